@@ -1,0 +1,162 @@
+#include "commands.hpp"
+
+#include "calibrate.hpp"
+#include "calibration_json.hpp"
+#include "evaluate.hpp"
+#include "io_util.hpp"
+#include "ironcal/distortion.hpp"
+#include "log_flags.hpp"
+#include "report.hpp"
+#include "simulate.hpp"
+
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+
+namespace ironcal::cli {
+
+using namespace ironcal::app;
+
+namespace {
+
+Eigen::Vector3d parse_forward(const std::string& spec) {
+  const bool neg = !spec.empty() && spec[0] == '-';
+  const std::string axis = (!spec.empty() && (spec[0] == '-' || spec[0] == '+')) ? spec.substr(1) : spec;
+  if (axis != "x" && axis != "y" && axis != "z") throw InputError("--forward: expected +x, -x, +y, -y, +z or -z, got \"" + spec + "\"");
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
+  v(axis[0] - 'x') = neg ? -1 : 1;
+  return v;
+}
+
+}  // namespace
+
+void add_simulate(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("simulate", "simulate the paper's procedure: static, level turn, tilt, turn");
+  auto cfg = std::make_shared<SimConfig>();
+  auto out = std::make_shared<std::string>();
+  auto truth_path = std::make_shared<std::string>();
+  auto axis = std::make_shared<std::string>("x");
+  cmd->add_option("--seed", cfg->seed, "random seed (distortion, bias, noise)")->capture_default_str();
+  cmd->add_option("--rate", cfg->rate_hz, "sample rate, Hz")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--tilt", cfg->tilt_deg, "tilt of the second turn, deg")->capture_default_str();
+  cmd->add_option("--tilt-axis", *axis, "body axis of the tilt: x|y")->capture_default_str()->check(CLI::IsMember({"x", "y"}));
+  cmd->add_option("--inclination", cfg->inclination_deg, "true inclination, deg")->capture_default_str();
+  cmd->add_option("--heading0", cfg->heading0_deg, "true initial heading, deg")->capture_default_str();
+  cmd->add_option("--horizontal-field", cfg->horizontal_field, "m0, gauss")->capture_default_str();
+  cmd->add_option("--static", cfg->static_s, "static period at the start, s")->capture_default_str();
+  cmd->add_option("--turn", cfg->turn_s, "duration of each turn, s")->capture_default_str();
+  cmd->add_option("--mag-noise", cfg->mag_noise, "magnetometer noise σ, gauss")->capture_default_str();
+  cmd->add_option("--gyro-noise", cfg->gyro_noise, "gyro noise σ per sample, rad/s")->capture_default_str();
+  cmd->add_option("--gyro-bias", cfg->gyro_bias_max, "gyro bias, each axis within ±this, rad/s")->capture_default_str();
+  cmd->add_option("--hard-iron", cfg->hard_iron_max, "hard iron, each axis within ±this × |field|")->capture_default_str();
+  cmd->add_option("--soft-iron", cfg->soft_scale_max, "soft-iron scale error, within ±this")->capture_default_str();
+  cmd->add_option("--misalignment", cfg->misalignment_max_deg, "largest misalignment, deg")->capture_default_str();
+  cmd->add_option("-o,--output", *out, "log CSV to write ('-' for stdout)")->required();
+  cmd->add_option("--truth", *truth_path, "truth JSON to write");
+  cmd->callback([&run, cfg, out, truth_path, axis] {
+    run = [cfg, out, truth_path, axis] {
+      cfg->tilt_axis = *axis == "y" ? TiltAxis::Y : TiltAxis::X;
+      SimTruth truth;
+      const Log log = simulate(*cfg, &truth);
+      write_file_atomic(*out, format_log_csv(log));
+      if (!truth_path->empty()) write_file_atomic(*truth_path, truth_to_json(truth));
+    };
+  });
+}
+
+void add_calibrate(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("calibrate", "estimate S (soft and hard iron) from a log of the procedure");
+  struct Args {
+    std::string log, out, method = "refined", forward = "+y";
+    double inclination = NAN, heading0 = NAN, horizontal_field = NAN;
+    bool no_gyro_bias = false;
+    double gate = 16.27;
+    LogFlags flags;
+  };
+  auto a = std::make_shared<Args>();
+  cmd->add_option("log", a->log, "log CSV")->required();
+  cmd->add_option("-o,--output", a->out, "calibration JSON to write ('-' for stdout)")->required();
+  cmd->add_option("--method", a->method, "refined (default) | ekf14 | kf12 | sphere | ellipsoid")->capture_default_str();
+  cmd->add_option("--inclination", a->inclination, "guess of the inclination, deg (kf12 trusts it)");
+  cmd->add_option("--heading0", a->heading0, "guess of the initial heading, deg (kf12 trusts it)");
+  cmd->add_option("--horizontal-field", a->horizontal_field, "m0 in log units that S maps to (default: from the data)");
+  cmd->add_option("--forward", a->forward, "body forward axis: +y, -x, ...")->capture_default_str();
+  cmd->add_flag("--no-gyro-bias", a->no_gyro_bias, "refined: keep the static period's gyro bias fixed");
+  cmd->add_option("--gate", a->gate, "refined: χ²(3) gate on disturbed samples, 0 = off")->capture_default_str();
+  a->flags.add_to(cmd);
+  cmd->callback([&run, a] {
+    run = [a] {
+      CalibrateOptions opt;
+      opt.method = parse_method(a->method);
+      if (!std::isnan(a->inclination)) opt.inclination_deg = a->inclination;
+      if (!std::isnan(a->heading0)) opt.heading0_deg = a->heading0;
+      if (!std::isnan(a->horizontal_field)) {
+        if (!(a->horizontal_field > 0)) throw InputError("--horizontal-field: must be positive");
+        opt.horizontal_field = a->horizontal_field;
+      }
+      opt.estimate_gyro_bias = !a->no_gyro_bias;
+      opt.gate_chi2 = a->gate;
+      opt.attitude.forward_body = parse_forward(a->forward);
+      const Log log = read_log(a->log, a->flags.options());
+      const CalibrationResult r = calibrate(log, opt);
+      write_file_atomic(a->out, calibration_to_json(r, prediction_json(r)), {a->log});
+      std::ostream& summary = a->out == "-" ? std::cerr : std::cout;
+      summary << format_summary(r);
+      for (const std::string& w : r.warnings) std::cerr << "ironcal: warning: " << w << "\n";
+    };
+  });
+}
+
+void add_apply(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("apply", "apply a calibration to a log: calibrated field and tilt-compensated heading");
+  struct Args {
+    std::string cal, log, out, forward = "+y";
+    LogFlags flags;
+  };
+  auto a = std::make_shared<Args>();
+  cmd->add_option("calibration", a->cal, "calibration JSON")->required();
+  cmd->add_option("log", a->log, "log CSV")->required();
+  cmd->add_option("-o,--output", a->out, "CSV to write ('-' for stdout)")->required();
+  cmd->add_option("--forward", a->forward, "body forward axis for heading_deg")->capture_default_str();
+  a->flags.add_to(cmd);
+  cmd->callback([&run, a] {
+    run = [a] {
+      const CalibrationFile cal = read_calibration(a->cal);
+      const Log log = read_log(a->log, a->flags.options());
+      write_file_atomic(a->out, apply_to_log_csv(cal.S, log, parse_forward(a->forward)), {a->log, a->cal});
+    };
+  });
+}
+
+void add_evaluate(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("evaluate", "heading errors of a calibration: rotation-table test or ground truth");
+  struct Args {
+    std::string cal, log, truth;
+    bool json = false;
+    LogFlags flags;
+  };
+  auto a = std::make_shared<Args>();
+  cmd->add_option("calibration", a->cal, "calibration JSON")->required();
+  cmd->add_option("log", a->log, "log CSV with gt_q* columns (real-data evaluation)");
+  cmd->add_option("--truth", a->truth, "truth JSON of a simulation (the paper's heading test)");
+  cmd->add_flag("--json", a->json, "print JSON instead of a table");
+  a->flags.add_to(cmd);
+  cmd->callback([&run, a] {
+    run = [a] {
+      if (a->truth.empty() == a->log.empty()) throw InputError("evaluate: give either --truth TRUTH.json or a LOG.csv with ground truth");
+      const CalibrationFile cal = read_calibration(a->cal);
+      if (!a->truth.empty()) {
+        const SimTruth truth = truth_from_json(read_file(a->truth), a->truth);
+        const HeadingTest before = heading_test(identity_calibration<double>(), truth);
+        const HeadingTest after = heading_test(cal.S, truth);
+        std::cout << (a->json ? heading_test_json(before, after) : format_heading_test(before, after, cal.method));
+      } else {
+        const Log log = read_log(a->log, a->flags.options());
+        const GroundTruthEvaluation g = evaluate_against_ground_truth(cal.S, log);
+        std::cout << (a->json ? ground_truth_json(g) : format_ground_truth(g, cal.method));
+      }
+    };
+  });
+}
+
+}  // namespace ironcal::cli

@@ -1,0 +1,75 @@
+// The paper's 12-state Kalman filter (section III, eqs. 4–10).
+//
+// State X = the 12 coefficients of S, row by row (eq. 4), constant (eq. 6, 9).
+// Measurement (eq. 5): Z = m_b = R_t2b·m_t = H·X + V with H = I₃ ⊗ φᵀ, φ = [1, mx, my, mz]ᵀ.
+// m_t needs the local inclination and the initial heading: this filter trusts both (Params),
+// which is exactly its weakness when they are wrong (paper, cases 2 and 3).
+#pragma once
+
+#include "ironcal/distortion.hpp"
+#include "ironcal/filter_common.hpp"
+
+namespace ironcal {
+
+/// Tuning and the trusted field of the 12-state KF. Field quantities are in log units.
+template <typename Scalar = double> struct Kf12Params {
+  Scalar horizontal_field = Scalar(1);   ///< m0, the horizontal intensity S maps to
+  Scalar inclination = Scalar(0);        ///< rad, positive down; trusted
+  Scalar heading0 = Scalar(0);           ///< rad, true initial heading of the strapdown's frame; trusted
+  Scalar measurement_sigma = Scalar(0.001);  ///< σ of V (eq. 5), log units; the paper's 1 mGauss
+  Scalar prior_sigma_offset = Scalar(1);     ///< 1-σ of the prior on S's first column, log units
+  Scalar prior_sigma_gain = Scalar(1);       ///< 1-σ of the prior on S's 3×3 block (dimensionless)
+};
+
+/// Everything the KF carries; copy it to save, assign it to restore.
+template <typename Scalar = double> struct Kf12State {
+  Eigen::Matrix<Scalar, 12, 1> x;      ///< eq. (4)
+  Eigen::Matrix<Scalar, 12, 12> L;     ///< square root of the covariance: P = L·Lᵀ
+  UpdateCounters counters;
+};
+
+/// The field the strapdown frame sees: heading_rotation(ψ0)ᵀ·m_t (eq. 11 with known ψ0, θ).
+template <typename Scalar> Vec3<Scalar> kf12_field_in_strapdown_frame(const Kf12Params<Scalar>& p) {
+  return heading_rotation(p.heading0).transpose() * earth_field(p.horizontal_field, p.inclination);
+}
+
+/// Initial state: X0 = S0 (the paper uses [0 | I]) and a diagonal prior.
+template <typename Scalar>
+Kf12State<Scalar> kf12_init(const Kf12Params<Scalar>& p, const Mat34<Scalar>& S0 = identity_calibration<Scalar>()) {
+  Kf12State<Scalar> s;
+  s.x = s_to_state<Scalar>(S0);
+  s.L.setZero();
+  for (int r = 0; r < 3; ++r) {
+    s.L(4 * r, 4 * r) = p.prior_sigma_offset;
+    for (int c = 1; c < 4; ++c) s.L(4 * r + c, 4 * r + c) = p.prior_sigma_gain;
+  }
+  return s;
+}
+
+/// H of eq. (5): I₃ ⊗ φᵀ.
+template <typename Scalar> Eigen::Matrix<Scalar, 3, 12> kf12_measurement_matrix(const Vec3<Scalar>& m_raw) {
+  Eigen::Matrix<Scalar, 3, 12> H = Eigen::Matrix<Scalar, 3, 12>::Zero();
+  const Vec4<Scalar> phi = regressor(m_raw);
+  for (int r = 0; r < 3; ++r) H.template block<1, 4>(r, 4 * r) = phi.transpose();
+  return H;
+}
+
+/// One step, eqs. (6)–(10): predict (identity) and update with one magnetometer sample taken at
+/// strapdown attitude `q_b2t`. `field_sd` = kf12_field_in_strapdown_frame(p), computed once.
+template <typename Scalar>
+UpdateStatus kf12_step(Kf12State<Scalar>& s, const Kf12Params<Scalar>& p, const Vec3<Scalar>& field_sd,
+                       const Quat<Scalar>& q_b2t, const Vec3<Scalar>& m_raw) {
+  const Vec3<Scalar> z = q_b2t.conjugate() * field_sd;  // eq. (3)
+  const Eigen::Matrix<Scalar, 3, 12> H = kf12_measurement_matrix(m_raw);
+  const Vec3<Scalar> innovation = z - H * s.x;
+  const UpdateStatus st = kalman_update<Scalar, 12>(s.x, s.L, H, innovation, p.measurement_sigma, Scalar(0));
+  s.counters.count(st);
+  return st;
+}
+
+/// The calibration S of a KF state.
+template <typename Scalar> Mat34<Scalar> kf12_calibration(const Kf12State<Scalar>& s) {
+  return s_from_state<Scalar>(s.x);
+}
+
+}  // namespace ironcal

@@ -1,0 +1,156 @@
+// Batch refinement of the paper's measurement model (eq. 14) over all samples, and the closed-form
+// global initialisation that needs no guess of the initial heading or the inclination.
+//
+// Residual of one sample (the model of eq. 12 written without the division by tan θ, so that it
+// holds at any inclination, zero included):
+//   r = R_ψ0 · Exp(−G·δb) · R_b2t · S·φ − m0·[0, 1, −tan θ]ᵀ
+// with parameters p = [S (12, eq. 4), ψ0, tan θ, δb (gyro bias correction, rad/s)] and G the
+// strapdown's bias sensitivity (strapdown.hpp). Gauss–Newton iterates on Σ rᵀr/σ²: each pass
+// streams the samples once and accumulates JᵀJ (17×17) and Jᵀr; nothing grows with the log.
+//
+// Global initialisation (docs/derivation.md, "closed form"): for a fixed field direction
+// e = R_ψ0ᵀ·[0, 1, −tan θ]ᵀ = [−sin ψ0, cos ψ0, −tan θ]ᵀ the best S is linear least squares, and
+// the remaining cost is a quadratic form eᵀ M e with M = N·I − Q, Q_ij = tr(B_i Φ⁻¹ B_jᵀ),
+// Φ = Σ φφᵀ, B_i = Σ (row i of R_b2t)ᵀ φᵀ. Minimising it over tan θ (free) and the unit horizontal
+// part of e is a 2×2 eigenproblem: the global minimum of the attitude-fixed problem, from any start.
+#pragma once
+
+#include "ironcal/distortion.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
+namespace ironcal {
+
+/// Named indices of the refinement's parameter vector.
+enum RefineIndex : int { kRefHeading0 = 12, kRefTanIncl = 13, kRefGyroBias = 14, kRefSize = 17 };
+
+template <typename Scalar> using RefineVector = Eigen::Matrix<Scalar, kRefSize, 1>;
+template <typename Scalar> using RefineMatrix = Eigen::Matrix<Scalar, kRefSize, kRefSize>;
+template <typename Scalar> using RefineJacobian = Eigen::Matrix<Scalar, 3, kRefSize>;
+
+/// Residual r of one sample (header) at δb = 0 (the attitude already carries the current bias
+/// estimate) and optionally its Jacobian J_r_wrt_p (3×17).
+template <typename Scalar>
+Vec3<Scalar> refine_residual(const RefineVector<Scalar>& p, Scalar m0, const Mat3<Scalar>& R_b2t,
+                             const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw,
+                             RefineJacobian<Scalar>* J_r_wrt_p = nullptr) {
+  const Mat34<Scalar> S = s_from_state<Scalar>(p);
+  const Vec4<Scalar> phi = regressor(m_raw);
+  const Mat3<Scalar> Rpsi = heading_rotation(p(kRefHeading0));
+  const Vec3<Scalar> v = R_b2t * (S * phi);
+  const Vec3<Scalar> w = Rpsi * v;
+  const Vec3<Scalar> r = w - Vec3<Scalar>(0, m0, -m0 * p(kRefTanIncl));
+  if (J_r_wrt_p) {
+    RefineJacobian<Scalar>& J = *J_r_wrt_p;
+    const Mat3<Scalar> A = Rpsi * R_b2t;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) J.template block<1, 4>(i, 4 * j) = A(i, j) * phi.transpose();
+    J.col(kRefHeading0) = Vec3<Scalar>(w.y(), -w.x(), 0);
+    J.col(kRefTanIncl) = Vec3<Scalar>(0, 0, m0);
+    J.template block<3, 3>(0, kRefGyroBias) = Rpsi * skew(v) * bias_sensitivity;
+  }
+  return r;
+}
+
+/// Streaming normal equations Σ Jᵀ W J, Σ Jᵀ W r, Σ rᵀ W r of a least-squares problem.
+template <typename Scalar, int N> struct NormalEquations {
+  Eigen::Matrix<Scalar, N, N> JtJ = Eigen::Matrix<Scalar, N, N>::Zero();
+  Eigen::Matrix<Scalar, N, 1> Jtr = Eigen::Matrix<Scalar, N, 1>::Zero();
+  Scalar cost = 0;  ///< Σ weight·|r|²
+  long samples = 0;
+
+  void add(const Eigen::Matrix<Scalar, 3, N>& J, const Vec3<Scalar>& r, Scalar weight) {
+    JtJ.template selfadjointView<Eigen::Upper>().rankUpdate(J.transpose(), weight);
+    Jtr.noalias() += weight * (J.transpose() * r);
+    cost += weight * r.squaredNorm();
+    ++samples;
+  }
+  /// A Gaussian prior on parameter i: (p_i − mean)/sigma as one more residual.
+  void add_prior(int i, Scalar residual, Scalar sigma) {
+    const Scalar w = Scalar(1) / (sigma * sigma);
+    JtJ(i, i) += w;
+    Jtr(i) += w * residual;
+    cost += w * residual * residual;
+  }
+  /// The full symmetric information matrix.
+  Eigen::Matrix<Scalar, N, N> information() const {
+    return JtJ.template selfadjointView<Eigen::Upper>();
+  }
+};
+
+/// Solves (JᵀJ + λ·diag(JᵀJ)) δ = −Jᵀr with Jacobi scaling (Levenberg–Marquardt step; λ = 0 is
+/// Gauss–Newton). Returns false when the scaled system is not positive definite.
+template <typename Scalar, int N>
+bool solve_normal_step(const NormalEquations<Scalar, N>& ne, Scalar lambda, Eigen::Matrix<Scalar, N, 1>& step) {
+  const Eigen::Matrix<Scalar, N, N> H = ne.information();
+  Eigen::Matrix<Scalar, N, 1> d = H.diagonal().cwiseMax(Scalar(1e-30)).cwiseSqrt().cwiseInverse();
+  Eigen::Matrix<Scalar, N, N> Hs = d.asDiagonal() * H * d.asDiagonal();
+  Hs.diagonal().array() += lambda;
+  const Eigen::LLT<Eigen::Matrix<Scalar, N, N>> llt(Hs);
+  if (llt.info() != Eigen::Success) return false;
+  step = -(d.asDiagonal() * llt.solve(d.asDiagonal() * ne.Jtr));
+  return step.allFinite();
+}
+
+/// The closed-form global initialisation (header). One sample in at a time.
+template <typename Scalar = double> struct GlobalInitAccumulator {
+  Eigen::Matrix<Scalar, 4, 4> Phi = Eigen::Matrix<Scalar, 4, 4>::Zero();  ///< Σ φφᵀ
+  Mat34<Scalar> B[3] = {Mat34<Scalar>::Zero(), Mat34<Scalar>::Zero(), Mat34<Scalar>::Zero()};
+  long samples = 0;
+
+  void add(const Mat3<Scalar>& R_b2t, const Vec3<Scalar>& m_raw) {
+    const Vec4<Scalar> phi = regressor(m_raw);
+    Phi.noalias() += phi * phi.transpose();
+    for (int i = 0; i < 3; ++i) B[i].noalias() += R_b2t.row(i).transpose() * phi.transpose();
+    ++samples;
+  }
+};
+
+template <typename Scalar = double> struct GlobalInitResult {
+  bool ok = false;
+  Mat34<Scalar> S = Mat34<Scalar>::Zero();
+  Scalar heading0 = 0;     ///< rad
+  Scalar tan_incl = 0;
+  Scalar rms = 0;          ///< RMS residual per axis at the optimum, log units
+  /// How well the data pin the vertical (M₃₃/N) and the heading (eigenvalue gap of the 2×2
+  /// problem /N), both relative to m0²·N; near 0 means "not observable".
+  Scalar vertical_observability = 0, heading_observability = 0;
+};
+
+template <typename Scalar>
+GlobalInitResult<Scalar> solve_global_init(const GlobalInitAccumulator<Scalar>& acc, Scalar m0) {
+  GlobalInitResult<Scalar> out;
+  const Scalar n = Scalar(acc.samples);
+  if (acc.samples < 12) return out;
+  const Eigen::LDLT<Eigen::Matrix<Scalar, 4, 4>> phi_solve(acc.Phi);
+  if (phi_solve.info() != Eigen::Success || !(phi_solve.vectorD().minCoeff() > 0)) return out;
+  Mat34<Scalar> BPinv[3];
+  for (int i = 0; i < 3; ++i) BPinv[i] = phi_solve.solve(acc.B[i].transpose()).transpose();
+  Mat3<Scalar> M;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) M(i, j) = (i == j ? n : Scalar(0)) - (BPinv[i].cwiseProduct(acc.B[j])).sum();
+  M = Scalar(0.5) * (M + M.transpose()).eval();
+  out.vertical_observability = M(2, 2) / n;
+  if (!(M(2, 2) > Scalar(1e-9) * n)) return out;
+  const Eigen::Matrix<Scalar, 2, 2> Mh =
+      M.template topLeftCorner<2, 2>() - M.template topRightCorner<2, 1>() * M.template bottomLeftCorner<1, 2>() / M(2, 2);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Scalar, 2, 2>> eig(Mh);
+  out.heading_observability = (eig.eigenvalues()(1) - eig.eigenvalues()(0)) / n;
+  Vec3<Scalar> e;
+  e.template head<2>() = eig.eigenvectors().col(0).normalized();
+  e(2) = -(M(2, 0) * e(0) + M(2, 1) * e(1)) / M(2, 2);
+  Mat34<Scalar> Y = m0 * (e(0) * BPinv[0] + e(1) * BPinv[1] + e(2) * BPinv[2]);
+  if (Y.template rightCols<3>().determinant() < 0) {  // ±e fit equally; k must keep the axes' handedness
+    e = -e;
+    Y = -Y;
+  }
+  out.S = Y;
+  out.heading0 = std::atan2(-e(0), e(1));
+  out.tan_incl = -e(2);
+  out.rms = m0 * std::sqrt(std::max(Scalar(0), e.dot(M * e)) / (Scalar(3) * n));
+  out.ok = out.S.allFinite();
+  return out;
+}
+
+}  // namespace ironcal

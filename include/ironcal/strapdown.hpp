@@ -1,0 +1,124 @@
+// Strapdown attitude: static-period detection, initial alignment, quaternion integration.
+//
+// The paper (section II, V.A) relies on the AHRS's gyro-integrated attitude after an initial
+// alignment: roll and pitch from the mean specific force of a static period, the gyro bias from
+// its mean rate, the heading given. ironcal integrates bias-corrected rates with the rotation
+// exponential of the mean rate over each interval (exact for a constant rate over a step) and
+// accumulates the sensitivity of the attitude to a gyro bias error, so that an estimator can
+// correct the bias afterwards: R_true ≈ Exp(-G·δb)·R with G = ∫ R_b2t dt (nav-frame error).
+#pragma once
+
+#include "ironcal/conventions.hpp"
+
+namespace ironcal {
+
+/// Tuning of the static-period detector. The test is on a short exponential average of each
+/// sample's deviation from the running mean, so that white noise does not end the period but a
+/// slow start of a turn does.
+template <typename Scalar = double> struct StaticDetectorParams {
+  Scalar gyro_deviation = Scalar(0.01);   ///< rad/s (0.6°/s); averaged deviation that ends the period
+  Scalar accel_deviation = Scalar(0.3);   ///< m/s²; same for the specific force
+  Scalar smoothing = Scalar(0.1);         ///< weight of a new sample in the average (0–1]
+  Scalar min_duration = Scalar(1.0);      ///< s; shorter periods are not enough to align
+};
+
+/// Running state of the static-period detector (one sample in, status out).
+template <typename Scalar = double> struct StaticDetectorState {
+  Vec3<Scalar> gyro_sum = Vec3<Scalar>::Zero();
+  Vec3<Scalar> accel_sum = Vec3<Scalar>::Zero();
+  Vec3<Scalar> gyro_dev = Vec3<Scalar>::Zero(), accel_dev = Vec3<Scalar>::Zero();  ///< averaged deviations
+  int count = 0;
+  Scalar t_first = 0, t_last = 0;
+  bool ended = false;
+};
+
+/// Feeds one IMU sample. Returns false once the static period has ended (that sample excluded).
+template <typename Scalar>
+bool static_detector_step(StaticDetectorState<Scalar>& s, const StaticDetectorParams<Scalar>& p, Scalar t,
+                          const Vec3<Scalar>& gyro, const Vec3<Scalar>& accel) {
+  if (s.ended) return false;
+  if (s.count >= 8) {  // judge against the mean once it means something
+    const Vec3<Scalar> gm = s.gyro_sum / Scalar(s.count), am = s.accel_sum / Scalar(s.count);
+    s.gyro_dev += p.smoothing * ((gyro - gm) - s.gyro_dev);
+    s.accel_dev += p.smoothing * ((accel - am) - s.accel_dev);
+    if (s.gyro_dev.norm() > p.gyro_deviation || s.accel_dev.norm() > p.accel_deviation) {
+      s.ended = true;
+      return false;
+    }
+  }
+  if (s.count == 0) s.t_first = t;
+  s.t_last = t;
+  s.gyro_sum += gyro;
+  s.accel_sum += accel;
+  ++s.count;
+  return true;
+}
+
+/// Duration of the static period seen so far (s).
+template <typename Scalar> Scalar static_duration(const StaticDetectorState<Scalar>& s) {
+  return s.count > 1 ? s.t_last - s.t_first : Scalar(0);
+}
+
+/// Initial alignment: the attitude whose "up" is the mean specific force and whose forward axis
+/// has heading `heading0` (radians, clockwise). `forward_body` is the body's forward axis (unit);
+/// when it is near vertical, the body axis least aligned with up stands in for it.
+template <typename Scalar>
+Quat<Scalar> align(const Vec3<Scalar>& mean_specific_force, Scalar heading0,
+                   const Vec3<Scalar>& forward_body = Vec3<Scalar>(0, 1, 0)) {
+  const Vec3<Scalar> up = mean_specific_force.normalized();
+  Vec3<Scalar> fwd = forward_body - forward_body.dot(up) * up;
+  if (fwd.norm() < Scalar(0.2)) {
+    int axis;
+    up.cwiseAbs().minCoeff(&axis);
+    const Vec3<Scalar> alt = Vec3<Scalar>::Unit(axis);
+    fwd = alt - alt.dot(up) * up;
+  }
+  const Vec3<Scalar> north = fwd.normalized();
+  const Vec3<Scalar> east = north.cross(up);
+  Mat3<Scalar> r_t2b;  // columns: nav axes in the body frame
+  r_t2b.col(0) = east;
+  r_t2b.col(1) = north;
+  r_t2b.col(2) = up;
+  const Mat3<Scalar> r_b2t = heading_rotation(heading0) * r_t2b.transpose();
+  return Quat<Scalar>(r_b2t).normalized();
+}
+
+/// Everything the integrator carries from one IMU sample to the next.
+template <typename Scalar = double> struct StrapdownState {
+  Quat<Scalar> q_b2t = Quat<Scalar>::Identity();
+  Vec3<Scalar> gyro_bias = Vec3<Scalar>::Zero();  ///< rad/s, subtracted from every sample
+  Mat3<Scalar> bias_sensitivity = Mat3<Scalar>::Zero();  ///< G = ∫ R_b2t dt (s), see header
+  Vec3<Scalar> last_rate = Vec3<Scalar>::Zero();  ///< bias-corrected rate of the previous sample
+  Scalar t = 0;
+  bool started = false;
+};
+
+/// Starts the integrator at time `t` with attitude `q_b2t` and the gyro bias estimate.
+template <typename Scalar>
+StrapdownState<Scalar> strapdown_start(Scalar t, const Quat<Scalar>& q_b2t, const Vec3<Scalar>& gyro_bias,
+                                       const Vec3<Scalar>& first_gyro) {
+  StrapdownState<Scalar> s;
+  s.q_b2t = q_b2t;
+  s.gyro_bias = gyro_bias;
+  s.last_rate = first_gyro - gyro_bias;
+  s.t = t;
+  s.started = true;
+  return s;
+}
+
+/// Integrates from the previous sample to this one (time `t`, rate `gyro`, rad/s): the rate over
+/// the interval is the mean of the two samples, applied with the exact rotation exponential.
+template <typename Scalar> void strapdown_step(StrapdownState<Scalar>& s, Scalar t, const Vec3<Scalar>& gyro) {
+  const Vec3<Scalar> rate = gyro - s.gyro_bias;
+  const Scalar dt = t - s.t;
+  if (dt > 0) {
+    const Mat3<Scalar> before = s.q_b2t.toRotationMatrix();
+    const Vec3<Scalar> mean_rate = Scalar(0.5) * (rate + s.last_rate);
+    s.q_b2t = (s.q_b2t * quat_exp<Scalar>(mean_rate * dt)).normalized();
+    s.bias_sensitivity += Scalar(0.5) * dt * (before + s.q_b2t.toRotationMatrix());
+  }
+  s.last_rate = rate;
+  s.t = t;
+}
+
+}  // namespace ironcal

@@ -1,0 +1,93 @@
+#include "attitude.hpp"
+
+#include "io_util.hpp"
+
+#include <algorithm>
+#include <cstdio>
+
+namespace ironcal::app {
+
+Alignment align_on_static_start(const Log& log, const AttitudeOptions& opt) {
+  StaticDetectorState<double> st;
+  for (const ImuSample& s : log.imu)
+    if (!static_detector_step(st, opt.static_detector, s.t, s.gyro, s.accel)) break;
+  const double duration = static_duration(st);
+  if (log.imu.empty() || duration < opt.static_detector.min_duration) {
+    char msg[256];
+    std::snprintf(msg, sizeof msg,
+                  "%s: no static period to align on (%.2f s at rest at the start, %.1f s needed): "
+                  "hold the device still for a few seconds before the first turn",
+                  log.path.c_str(), duration, opt.static_detector.min_duration);
+    throw DegenerateData(msg);
+  }
+  Alignment al;
+  al.t_start = st.t_first;
+  al.t_static_end = st.t_last;
+  // The detector ends a little after the motion starts: average without the period's last part.
+  const double t_use = st.t_last - std::min(opt.static_trim_s, 0.2 * duration);
+  Eigen::Vector3d gyro_sum = Eigen::Vector3d::Zero(), accel_sum = Eigen::Vector3d::Zero();
+  for (const ImuSample& s : log.imu) {
+    if (s.t > t_use) break;
+    gyro_sum += s.gyro;
+    accel_sum += s.accel;
+    ++al.static_samples;
+  }
+  al.gyro_bias = gyro_sum / al.static_samples;
+  al.mean_specific_force = accel_sum / al.static_samples;
+  al.q0 = align<double>(al.mean_specific_force, 0.0, opt.forward_body);
+  return al;
+}
+
+std::vector<Observation> integrate_observations(const Log& log, const Alignment& al,
+                                                const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
+                                                std::vector<std::string>* warnings) {
+  std::vector<Observation> out;
+  out.reserve(log.mag.size());
+  size_t i = 0;
+  while (i < log.imu.size() && log.imu[i].t < al.t_start) ++i;
+  if (i >= log.imu.size()) return out;
+  StrapdownState<double> sd = strapdown_start<double>(log.imu[i].t, al.q0, gyro_bias, log.imu[i].gyro);
+  size_t m = 0;
+  while (m < log.mag.size() && log.mag[m].t < al.t_start) ++m;
+  // Each magnetometer time is bracketed by two IMU samples: interpolate between them.
+  Eigen::Quaterniond q_prev = sd.q_b2t;
+  Eigen::Matrix3d g_prev = sd.bias_sensitivity;
+  double t_prev = sd.t;
+  auto emit_until = [&](double t_now) {
+    while (m < log.mag.size() && log.mag[m].t <= t_now) {
+      const double span = t_now - t_prev;
+      const double a = span > 0 ? (log.mag[m].t - t_prev) / span : 1.0;
+      Observation o;
+      o.t = log.mag[m].t;
+      o.m_raw = log.mag[m].mag;
+      o.q_b2t = q_prev.slerp(a, sd.q_b2t);
+      o.bias_sensitivity = (1 - a) * g_prev + a * sd.bias_sensitivity;
+      o.line = log.mag[m].line;
+      out.push_back(o);
+      ++m;
+    }
+  };
+  emit_until(sd.t);
+  for (++i; i < log.imu.size(); ++i) {
+    const ImuSample& s = log.imu[i];
+    if (s.t - sd.t > opt.max_gap_s) {
+      if (warnings) {
+        char msg[256];
+        std::snprintf(msg, sizeof msg,
+                      "%s:%d: gap of %.3f s in the IMU stream at t = %.3f s (more than %.2f s cannot be "
+                      "integrated): samples after it are not used",
+                      log.path.c_str(), s.line, s.t - sd.t, sd.t, opt.max_gap_s);
+        warnings->push_back(msg);
+      }
+      break;
+    }
+    q_prev = sd.q_b2t;
+    g_prev = sd.bias_sensitivity;
+    t_prev = sd.t;
+    strapdown_step<double>(sd, s.t, s.gyro);
+    emit_until(sd.t);
+  }
+  return out;
+}
+
+}  // namespace ironcal::app

@@ -1,0 +1,47 @@
+// Samples → attitude: static-period detection, alignment, strapdown integration at the IMU's
+// times, and the attitude (and its gyro-bias sensitivity) at each magnetometer sample's time.
+#pragma once
+
+#include "ironcal/strapdown.hpp"
+#include "log.hpp"
+
+#include <vector>
+
+namespace ironcal::app {
+
+/// One magnetometer sample with the strapdown attitude at its time.
+struct Observation {
+  double t = 0;
+  Eigen::Vector3d m_raw;
+  Eigen::Quaterniond q_b2t;         ///< strapdown attitude, integrated from heading 0
+  Eigen::Matrix3d bias_sensitivity; ///< G at this time (strapdown.hpp)
+  int line = 0;
+};
+
+struct AttitudeOptions {
+  StaticDetectorParams<double> static_detector;
+  double static_trim_s = 1.0;  ///< the static period's last second is left out of the means
+  double max_gap_s = 0.5;  ///< a longer IMU gap cannot be integrated across: the stream stops there
+  Eigen::Vector3d forward_body = Eigen::Vector3d::UnitY();
+};
+
+struct Alignment {
+  double t_start = 0, t_static_end = 0;
+  Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();
+  Eigen::Vector3d mean_specific_force = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond q0 = Eigen::Quaterniond::Identity();
+  int static_samples = 0;
+};
+
+/// Detects the static period at the start of the log and aligns on it. Throws DegenerateData
+/// (exit 3) when there is none long enough.
+Alignment align_on_static_start(const Log& log, const AttitudeOptions& opt);
+
+/// Integrates the attitude with the gyro bias `gyro_bias` from the alignment's start and returns
+/// one Observation per magnetometer sample inside the integrated span. Reports a gap that stops
+/// the stream in `warnings`.
+std::vector<Observation> integrate_observations(const Log& log, const Alignment& al,
+                                                const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
+                                                std::vector<std::string>* warnings);
+
+}  // namespace ironcal::app

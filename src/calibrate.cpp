@@ -1,0 +1,155 @@
+#include "calibrate.hpp"
+
+#include "io_util.hpp"
+#include "ironcal/ekf14.hpp"
+#include "ironcal/kf12.hpp"
+#include "ironcal/refine.hpp"
+#include "calibrate_internal.hpp"
+#include "motion.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace ironcal::app {
+
+const char* to_string(Method m) {
+  switch (m) {
+    case Method::Refined: return "refined";
+    case Method::Ekf14: return "ekf14";
+    case Method::Kf12: return "kf12";
+    case Method::Sphere: return "sphere";
+    case Method::Ellipsoid: return "ellipsoid";
+  }
+  return "?";
+}
+
+Method parse_method(const std::string& name) {
+  for (Method m : {Method::Refined, Method::Ekf14, Method::Kf12, Method::Sphere, Method::Ellipsoid})
+    if (name == to_string(m)) return m;
+  throw InputError("--method: unknown method \"" + name + "\" (refined, ekf14, kf12, sphere, ellipsoid)");
+}
+
+namespace detail {
+
+double mean_field_norm(const std::vector<Observation>& obs) {
+  double sum = 0;
+  for (const Observation& o : obs) sum += o.m_raw.norm();
+  return obs.empty() ? 1.0 : sum / static_cast<double>(obs.size());
+}
+
+void fill_soft_hard(CalibrationResult& r) {
+  bool ok = false;
+  r.k = soft_iron_of<double>(r.S, &ok);
+  if (!ok) throw DegenerateData(r.log_path + ": the estimated calibration is singular: the motion does not "
+                                "determine all axes (turn one full turn level, tilt about 30°, turn again)");
+  r.b = hard_iron_of<double>(r.S);
+}
+
+FilterSetup filter_setup(const std::vector<Observation>& obs, const CalibrateOptions& opt,
+                         const GlobalInitResult<double>& gi) {
+  FilterSetup f;
+  f.field_norm = mean_field_norm(obs);
+  f.heading0 = opt.heading0_deg ? deg2rad(*opt.heading0_deg) : gi.heading0;
+  f.inclination = opt.inclination_deg ? deg2rad(*opt.inclination_deg) : std::atan(gi.tan_incl);
+  f.m0 = opt.horizontal_field ? *opt.horizontal_field : f.field_norm * std::cos(f.inclination);
+  // 0.2 % of the field: the paper's 1 mGauss on a 0.5 G field.
+  f.sigma = std::isnan(opt.measurement_sigma) ? 0.002 * f.field_norm : opt.measurement_sigma;
+  return f;
+}
+
+CalibrationResult run_kf12(const std::vector<Observation>& obs, const FilterSetup& f) {
+  Kf12Params<double> p;
+  p.horizontal_field = f.m0;
+  p.inclination = f.inclination;
+  p.heading0 = f.heading0;
+  p.measurement_sigma = f.sigma;
+  p.prior_sigma_offset = f.field_norm;
+  Kf12State<double> s = kf12_init(p);
+  const Eigen::Vector3d field_sd = kf12_field_in_strapdown_frame(p);
+  for (const Observation& o : obs) kf12_step<double>(s, p, field_sd, o.q_b2t, o.m_raw);
+  CalibrationResult r;
+  r.S = kf12_calibration(s);
+  r.has_field = true;
+  r.heading0 = f.heading0;
+  r.inclination = f.inclination;
+  r.horizontal_field = f.m0;
+  r.samples_used = s.counters.updated;
+  r.samples_rejected = s.counters.refused;
+  const Eigen::Matrix<double, 12, 12> P = covariance_of(s.L);
+  Eigen::Matrix<double, 3, 4> sig;
+  for (int i = 0; i < 12; ++i) sig(i / 4, i % 4) = std::sqrt(P(i, i));
+  r.S_sigma = sig;
+  return r;
+}
+
+Ekf14State<double> run_ekf14_pass(const std::vector<Observation>& obs, const FilterSetup& f,
+                                  const Eigen::Matrix<double, 3, 4>& S0, double heading0, double inclination) {
+  Ekf14Params<double> p;
+  p.horizontal_field = f.m0;
+  p.measurement_sigma = f.sigma;
+  p.prior_sigma_offset = f.field_norm;
+  Ekf14State<double> s = ekf14_init<double>(p, heading0, inclination, S0);
+  for (const Observation& o : obs) ekf14_step<double>(s, p, o.q_b2t, o.m_raw);
+  return s;
+}
+
+CalibrationResult ekf14_result(const Ekf14State<double>& s, const FilterSetup& f) {
+  CalibrationResult r;
+  r.S = ekf14_calibration(s);
+  r.has_field = true;
+  r.heading0 = wrap_pi(s.x(kHeading0));
+  r.inclination = ekf14_inclination(s);
+  r.horizontal_field = f.m0;
+  const Ekf14Matrix<double> P = covariance_of(s.L);
+  r.heading0_sigma = std::sqrt(P(kHeading0, kHeading0));
+  r.inclination_sigma = std::sqrt(P(kTanIncl, kTanIncl)) / (1 + s.x(kTanIncl) * s.x(kTanIncl));
+  r.samples_used = s.counters.updated;
+  r.samples_rejected = s.counters.refused + s.counters.gated;
+  Eigen::Matrix<double, 3, 4> sig;
+  for (int i = 0; i < 12; ++i) sig(i / 4, i % 4) = std::sqrt(P(i, i));
+  r.S_sigma = sig;
+  return r;
+}
+
+}  // namespace detail
+
+using namespace detail;
+
+CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt) {
+  if (opt.method == Method::Sphere || opt.method == Method::Ellipsoid)
+    return run_attitude_free_fit(log, opt.method, opt);
+  std::vector<std::string> warnings = log.warnings;
+  const Alignment al = align_on_static_start(log, opt.attitude);
+  std::vector<Observation> obs = integrate_observations(log, al, al.gyro_bias, opt.attitude, &warnings);
+  require_calibration_motion(log.path, obs);
+
+  GlobalInitAccumulator<double> acc;
+  for (const Observation& o : obs) acc.add(o.q_b2t.toRotationMatrix(), o.m_raw);
+  const GlobalInitResult<double> gi = solve_global_init(acc, 1.0);
+  if (!gi.ok) throw DegenerateData(log.path + ": " + describe_missing_motion(obs));
+
+  CalibrationResult r;
+  if (opt.method == Method::Refined) {
+    r = run_refined(log, al, obs, opt, gi, warnings);
+  } else {
+    const FilterSetup f = filter_setup(obs, opt, gi);
+    if (opt.method == Method::Kf12) {
+      r = run_kf12(obs, f);
+    } else {
+      r = ekf14_result(run_ekf14_pass(obs, f, identity_calibration<double>(), f.heading0, f.inclination), f);
+    }
+    if (!opt.heading0_deg || !opt.inclination_deg)
+      warnings.push_back(std::string(to_string(opt.method)) +
+                         ": no --heading0/--inclination given: the closed-form estimate stands in for the guess");
+    r.residual_rms = model_residual_rms(obs, r.S, r.heading0, r.inclination, r.horizontal_field);
+  }
+  r.method = opt.method;
+  r.log_path = log.path;
+  r.static_period_s = al.t_static_end - al.t_start;
+  fill_soft_hard(r);
+  r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
+  return r;
+}
+
+}  // namespace ironcal::app

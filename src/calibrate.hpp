@@ -1,0 +1,62 @@
+// The pipeline: log → static detection and alignment → attitude stream → estimator → result.
+#pragma once
+
+#include "attitude.hpp"
+#include "log.hpp"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace ironcal::app {
+
+enum class Method { Refined, Ekf14, Kf12, Sphere, Ellipsoid };
+const char* to_string(Method m);
+Method parse_method(const std::string& name);  ///< throws InputError naming --method
+
+struct CalibrateOptions {
+  Method method = Method::Refined;
+  std::optional<double> inclination_deg;     ///< guess (kf12: trusted)
+  std::optional<double> heading0_deg;        ///< guess (kf12: trusted)
+  double inclination_sigma_deg = 5;          ///< uncertainty of the guess, used as a prior
+  double heading0_sigma_deg = 15;
+  std::optional<double> horizontal_field;    ///< m0 in log units; default from the data
+  bool estimate_gyro_bias = true;            ///< refined: jointly with the 14 parameters
+  double gate_chi2 = 16.27;                  ///< refined: χ²(3) at 0.999; 0 = keep every sample
+  int max_iterations = 30;
+  AttitudeOptions attitude;
+  /// ekf14/kf12 tuning; NaN = derived from the data (docs/method.md).
+  double measurement_sigma = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// A time range of rejected samples (s).
+struct TimeRange {
+  double from = 0, to = 0;
+  int samples = 0;
+};
+
+struct CalibrationResult {
+  Method method = Method::Refined;
+  Eigen::Matrix<double, 3, 4> S;
+  Eigen::Matrix3d k;
+  Eigen::Vector3d b;
+  bool has_field = false;                 ///< heading0 / inclination estimated or used
+  double heading0 = 0, inclination = 0;   ///< rad
+  double horizontal_field = 1;            ///< m0 that S maps to
+  std::optional<double> heading0_sigma, inclination_sigma;  ///< rad, 1-σ
+  std::optional<Eigen::Matrix<double, 3, 4>> S_sigma;
+  std::optional<Eigen::Matrix<double, 12, 12>> S_covariance;
+  std::optional<Eigen::Vector3d> gyro_bias, gyro_bias_sigma;  ///< rad/s
+  double residual_rms = 0;                ///< per axis, log units (field-model residual)
+  long samples_used = 0, samples_rejected = 0;
+  int iterations = 0;
+  std::vector<TimeRange> rejected_ranges;
+  double static_period_s = 0;
+  std::vector<std::string> warnings;
+  std::string log_path;
+};
+
+/// Runs the chosen method. Throws InputError (exit 2) or DegenerateData (exit 3).
+CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt);
+
+}  // namespace ironcal::app

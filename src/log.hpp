@@ -1,0 +1,43 @@
+// In-memory form of a log CSV (DESIGN.md "Log CSV"): samples already in SI units, the sign
+// conventions of ironcal (specific force) and the body axes of the IMU.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+namespace ironcal::app {
+
+struct ImuSample {
+  double t = 0;                                   ///< s
+  Eigen::Vector3d gyro = Eigen::Vector3d::Zero();   ///< rad/s, body axes
+  Eigen::Vector3d accel = Eigen::Vector3d::Zero();  ///< m/s², specific force (+g up at rest)
+  int line = 0;                                   ///< 1-based line in the file
+};
+
+struct MagSample {
+  double t = 0;                                   ///< s
+  Eigen::Vector3d mag = Eigen::Vector3d::Zero();  ///< log units, body axes (after any axis map)
+  int line = 0;
+};
+
+struct TruthSample {
+  double t = 0;
+  Eigen::Quaterniond q_b2t = Eigen::Quaterniond::Identity();  ///< ground-truth body→navigation
+  bool moving = true;  ///< the log's `moving` flag, true where the column is absent
+  int line = 0;
+};
+
+struct Log {
+  std::string path;
+  std::vector<ImuSample> imu;
+  std::vector<MagSample> mag;
+  std::vector<TruthSample> truth;
+  bool has_moving_column = false;
+  int data_rows = 0;            ///< rows after the header that carried any data
+  int held_mag_rows = 0;        ///< repeated magnetometer values dropped (held by the logger)
+  std::vector<std::string> warnings;  ///< one line each, for stderr and the diagnostics
+};
+
+}  // namespace ironcal::app

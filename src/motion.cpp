@@ -1,0 +1,79 @@
+#include "motion.hpp"
+
+#include "io_util.hpp"
+#include "ironcal/conventions.hpp"
+
+#include <cmath>
+#include <cstdio>
+
+namespace ironcal::app {
+
+MotionSummary summarize_motion(const std::vector<Observation>& obs) {
+  MotionSummary m;
+  if (obs.empty()) return m;
+  const Eigen::Vector3d up0 = obs.front().q_b2t.conjugate() * Eigen::Vector3d::UnitZ();
+  for (size_t i = 1; i < obs.size(); ++i) {
+    const Eigen::Quaterniond dq = obs[i].q_b2t * obs[i - 1].q_b2t.conjugate();  // nav-frame increment
+    const double dyaw = std::abs(quat_log<double>(dq).z());
+    const Eigen::Vector3d up = obs[i].q_b2t.conjugate() * Eigen::Vector3d::UnitZ();
+    const double tilt = rad2deg(std::acos(std::clamp(up.dot(up0), -1.0, 1.0)));
+    m.heading_swept_deg += rad2deg(dyaw);
+    m.max_tilt_deg = std::max(m.max_tilt_deg, tilt);
+    if (tilt > 10) m.tilted_turn_deg += rad2deg(dyaw);
+  }
+  return m;
+}
+
+std::string describe_missing_motion(const std::vector<Observation>& obs) {
+  const MotionSummary m = summarize_motion(obs);
+  char msg[400];
+  if (m.heading_swept_deg < 90 && m.max_tilt_deg < 10) {
+    std::snprintf(msg, sizeof msg,
+                  "no rotation (%.0f° of turn, %.0f° of tilt): turn the device one full turn level, then tilt "
+                  "it about 30° and turn once more",
+                  m.heading_swept_deg, m.max_tilt_deg);
+  } else if (m.max_tilt_deg < 10) {
+    std::snprintf(msg, sizeof msg,
+                  "rotation without tilt (largest tilt %.1f°): the vertical axis is unobservable: tilt about "
+                  "30° and turn once more",
+                  m.max_tilt_deg);
+  } else if (m.heading_swept_deg < 180) {
+    std::snprintf(msg, sizeof msg,
+                  "too little of a turn (%.0f° in all): turn one full turn level and one full turn tilted "
+                  "about 30°",
+                  m.heading_swept_deg);
+  } else if (m.tilted_turn_deg < 90) {
+    std::snprintf(msg, sizeof msg,
+                  "the device was tilted (%.0f°) but hardly turned while tilted (%.0f°): turn once more "
+                  "while tilted about 30°",
+                  m.max_tilt_deg, m.tilted_turn_deg);
+  } else {
+    return "";
+  }
+  return msg;
+}
+
+void require_calibration_motion(const std::string& path, const std::vector<Observation>& obs) {
+  if (obs.size() < 50) {
+    char msg[200];
+    std::snprintf(msg, sizeof msg, "%s: only %zu magnetometer samples inside the integrated attitude stream "
+                  "(50 needed): record the whole procedure", path.c_str(), obs.size());
+    throw DegenerateData(msg);
+  }
+  const std::string missing = describe_missing_motion(obs);
+  if (!missing.empty()) throw DegenerateData(path + ": " + missing);
+}
+
+double model_residual_rms(const std::vector<Observation>& obs, const Eigen::Matrix<double, 3, 4>& S,
+                          double heading0, double inclination, double m0) {
+  const Eigen::Matrix3d Rpsi = heading_rotation(heading0);
+  const Eigen::Vector3d field = earth_field(m0, inclination);
+  double sum = 0;
+  for (const Observation& o : obs) {
+    const Eigen::Vector3d r = Rpsi * (o.q_b2t * (S.col(0) + S.rightCols<3>() * o.m_raw)) - field;
+    sum += r.squaredNorm();
+  }
+  return obs.empty() ? 0.0 : std::sqrt(sum / (3.0 * obs.size()));
+}
+
+}  // namespace ironcal::app

@@ -1,0 +1,29 @@
+// Is there enough motion to calibrate? Coverage of the turn and the tilt, and the model residual.
+#pragma once
+
+#include "attitude.hpp"
+
+#include <string>
+#include <vector>
+
+namespace ironcal::app {
+
+struct MotionSummary {
+  double heading_swept_deg = 0;  ///< total |heading change| of the body about the vertical
+  double max_tilt_deg = 0;       ///< largest angle between the body's up axis at rest and later
+  double tilted_turn_deg = 0;    ///< heading swept while tilted more than 10°
+};
+
+MotionSummary summarize_motion(const std::vector<Observation>& obs);
+
+/// What the user must do for the missing motion, as one sentence (empty when nothing is missing).
+std::string describe_missing_motion(const std::vector<Observation>& obs);
+
+/// Throws DegenerateData (exit 3) naming the missing motion when a calibration cannot be had.
+void require_calibration_motion(const std::string& path, const std::vector<Observation>& obs);
+
+/// RMS per axis of the navigation-frame field residual of a calibration (log units).
+double model_residual_rms(const std::vector<Observation>& obs, const Eigen::Matrix<double, 3, 4>& S,
+                          double heading0, double inclination, double m0);
+
+}  // namespace ironcal::app

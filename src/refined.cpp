@@ -1,0 +1,204 @@
+// The default method (docs/method.md): the closed-form global start, one pass of the paper's
+// EKF from it, then Gauss–Newton over all samples on [S, ψ0, tan θ, gyro bias] with the
+// attitude re-integrated at each new bias, χ² gating of disturbed samples, and covariances
+// from the final information matrix.
+#include "calibrate_internal.hpp"
+#include "io_util.hpp"
+#include "motion.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace ironcal::app::detail {
+namespace {
+
+constexpr double kChi2MedianDof3 = 2.365974;  // median of χ²(3): turns a median |r|² into σ²
+constexpr double kBiasPriorSigma = 0.005;     // rad/s: how far the bias may stray from the static mean
+
+struct Pass {
+  NormalEquations<double, kRefSize> ne;
+  std::vector<double> r2;  // |r|² per observation
+  double sum_sq_used = 0;
+  long used = 0;
+};
+
+Pass accumulate(const std::vector<Observation>& obs, const RefineVector<double>& p, double m0, double sigma2,
+                const std::vector<char>* rejected) {
+  Pass pass;
+  pass.r2.reserve(obs.size());
+  RefineJacobian<double> J;
+  for (size_t i = 0; i < obs.size(); ++i) {
+    const Observation& o = obs[i];
+    const Eigen::Vector3d r = refine_residual<double>(p, m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, &J);
+    pass.r2.push_back(r.squaredNorm());
+    if (rejected && (*rejected)[i]) continue;
+    pass.ne.add(J, r, 1.0 / sigma2);
+    pass.sum_sq_used += r.squaredNorm();
+    ++pass.used;
+  }
+  return pass;
+}
+
+double robust_sigma2(std::vector<double> r2) {
+  if (r2.empty()) return 1;
+  std::nth_element(r2.begin(), r2.begin() + r2.size() / 2, r2.end());
+  return std::max(r2[r2.size() / 2] / kChi2MedianDof3, 1e-30);
+}
+
+const char* parameter_group(int i) {
+  if (i < 12) return i % 4 == 0 ? "hard-iron offsets" : (i >= 8 ? "the vertical axis (S row 3)" : "soft-iron gains");
+  if (i == kRefHeading0) return "the initial heading";
+  if (i == kRefTanIncl) return "the inclination";
+  return "the gyro bias";
+}
+
+/// Names what the information matrix cannot determine, from its weakest direction.
+std::string describe_unobservable(const RefineMatrix<double>& info) {
+  const RefineVector<double> d = info.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  const RefineMatrix<double> corr = d.asDiagonal() * info * d.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<RefineMatrix<double>> eig(corr);
+  int worst;
+  eig.eigenvectors().col(0).cwiseAbs().maxCoeff(&worst);
+  char msg[200];
+  std::snprintf(msg, sizeof msg, "the data cannot determine %s (information matrix condition %.1e)",
+                parameter_group(worst), eig.eigenvalues()(kRefSize - 1) / std::max(eig.eigenvalues()(0), 1e-300));
+  return msg;
+}
+
+std::vector<TimeRange> ranges_of(const std::vector<Observation>& obs, const std::vector<char>& rejected) {
+  std::vector<TimeRange> out;
+  for (size_t i = 0; i < obs.size(); ++i) {
+    if (!rejected[i]) continue;
+    if (!out.empty() && obs[i].t - out.back().to < 0.5) {
+      out.back().to = obs[i].t;
+      ++out.back().samples;
+    } else {
+      out.push_back({obs[i].t, obs[i].t, 1});
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+CalibrationResult run_refined(const Log& log, const Alignment& al, std::vector<Observation> obs,
+                              const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
+                              std::vector<std::string>& warnings) {
+  FilterSetup f = filter_setup(obs, CalibrateOptions{}, gi);  // the closed form, not the guesses, starts it
+  if (opt.horizontal_field) f.m0 = *opt.horizontal_field;
+  const Eigen::Matrix<double, 3, 4> S_gi = f.m0 * gi.S;
+  RefineVector<double> p = RefineVector<double>::Zero();
+  p.head<12>() = s_to_state<double>(S_gi);
+  p(kRefHeading0) = gi.heading0;
+  p(kRefTanIncl) = gi.tan_incl;
+  if (std::abs(gi.tan_incl) > 0.1) {  // eq. (17) divides by tan θ: near the magnetic equator skip the EKF
+    const Ekf14State<double> ekf = run_ekf14_pass(obs, f, S_gi, gi.heading0, std::atan(gi.tan_incl));
+    const double rms_ekf = model_residual_rms(obs, ekf14_calibration(ekf), ekf.x(kHeading0),
+                                              std::atan(ekf.x(kTanIncl)), f.m0);
+    const double rms_gi = model_residual_rms(obs, S_gi, gi.heading0, std::atan(gi.tan_incl), f.m0);
+    if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) {
+      p.head<14>() = ekf.x;
+      p(kRefTanIncl) = ekf.x(kTanIncl);
+    }
+  }
+
+  Eigen::Vector3d bias = al.gyro_bias;
+  std::vector<char> rejected(obs.size(), 0);
+  double sigma2 = robust_sigma2(accumulate(obs, p, f.m0, 1.0, nullptr).r2);
+  int iterations = 0;
+  Pass pass;
+  const int stages = opt.gate_chi2 > 0 ? 3 : 1;
+  for (int stage = 0; stage < stages; ++stage) {
+    double prev_cost = INFINITY;
+    RefineVector<double> p_prev = p;
+    Eigen::Vector3d bias_prev = bias;
+    RefineVector<double> step = RefineVector<double>::Zero();
+    for (int it = 0; it < opt.max_iterations; ++it, ++iterations) {
+      pass = accumulate(obs, p, f.m0, sigma2, stage > 0 ? &rejected : nullptr);
+      NormalEquations<double, kRefSize>& ne = pass.ne;
+      for (int i = 0; i < 3; ++i) {
+        if (opt.estimate_gyro_bias) ne.add_prior(kRefGyroBias + i, bias(i) - al.gyro_bias(i), kBiasPriorSigma);
+        else ne.add_prior(kRefGyroBias + i, 0.0, 1e-9);
+      }
+      if (opt.heading0_deg)
+        ne.add_prior(kRefHeading0, wrap_pi(p(kRefHeading0) - deg2rad(*opt.heading0_deg)), deg2rad(opt.heading0_sigma_deg));
+      if (opt.inclination_deg) {
+        const double t = p(kRefTanIncl);
+        ne.add_prior(kRefTanIncl, t - std::tan(deg2rad(*opt.inclination_deg)), deg2rad(opt.inclination_sigma_deg) * (1 + t * t));
+      }
+      if (ne.cost > prev_cost * (1 + 1e-12) && it > 0) {  // overshoot: halve the last step
+        step *= 0.5;
+        p = p_prev + step;
+        bias = bias_prev + step.tail<3>();
+        p.tail<3>().setZero();
+        if (opt.estimate_gyro_bias) obs = integrate_observations(log, al, bias, opt.attitude, nullptr);
+        if (step.cwiseAbs().maxCoeff() < 1e-15) break;
+        continue;
+      }
+      const bool converged = it > 0 && prev_cost - ne.cost < 1e-10 * ne.cost;
+      prev_cost = ne.cost;
+      if (converged) break;
+      if (!solve_normal_step<double, kRefSize>(ne, 0.0, step))
+        throw DegenerateData(log.path + ": " + describe_unobservable(ne.information()) + ": " +
+                             "turn one full turn level, tilt about 30° and turn once more");
+      p_prev = p;
+      bias_prev = bias;
+      p += step;
+      bias += step.tail<3>();
+      p.tail<3>().setZero();
+      if (opt.estimate_gyro_bias) obs = integrate_observations(log, al, bias, opt.attitude, nullptr);
+    }
+    if (stage + 1 == stages) break;
+    // Gate on the converged residuals with a robust σ; stop when the set no longer changes.
+    sigma2 = robust_sigma2(pass.r2);
+    long changed = 0;
+    for (size_t i = 0; i < obs.size(); ++i) {
+      const char rej = pass.r2[i] / sigma2 > opt.gate_chi2;
+      changed += rej != rejected[i];
+      rejected[i] = rej;
+    }
+    if (stage > 0 && changed == 0) break;
+  }
+
+  const long used = pass.used;
+  const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * used - kRefSize);
+  // The information matrix was weighted with sigma2; rescale it to the a-posteriori noise.
+  RefineMatrix<double> info = pass.ne.information() * (sigma2 / sigma2_post);
+  const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
+  if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
+    throw DegenerateData(log.path + ": " + describe_unobservable(info));
+  const RefineMatrix<double> cov = ldlt.solve(RefineMatrix<double>::Identity());
+
+  CalibrationResult r;
+  r.S = s_from_state<double>(p);
+  r.has_field = true;
+  r.heading0 = wrap_pi(p(kRefHeading0));
+  r.inclination = std::atan(p(kRefTanIncl));
+  r.horizontal_field = f.m0;
+  r.heading0_sigma = std::sqrt(cov(kRefHeading0, kRefHeading0));
+  r.inclination_sigma = std::sqrt(cov(kRefTanIncl, kRefTanIncl)) / (1 + p(kRefTanIncl) * p(kRefTanIncl));
+  r.S_covariance = cov.topLeftCorner<12, 12>();
+  Eigen::Matrix<double, 3, 4> sig;
+  for (int i = 0; i < 12; ++i) sig(i / 4, i % 4) = std::sqrt(cov(i, i));
+  r.S_sigma = sig;
+  if (opt.estimate_gyro_bias) {
+    r.gyro_bias = bias;
+    r.gyro_bias_sigma = cov.bottomRightCorner<3, 3>().diagonal().cwiseSqrt();
+  }
+  r.residual_rms = std::sqrt(pass.sum_sq_used / std::max(1.0, 3.0 * used));
+  r.samples_used = used;
+  r.samples_rejected = static_cast<long>(obs.size()) - used;
+  r.rejected_ranges = ranges_of(obs, rejected);
+  r.iterations = iterations;
+  // A 0.999 gate refuses ~0.1 % of clean samples: warn only when clearly more were refused.
+  if (r.samples_rejected > 0.005 * static_cast<double>(obs.size())) {
+    char msg[200];
+    std::snprintf(msg, sizeof msg, "%ld of %zu samples rejected by the χ² gate (disturbed field) in %zu time range(s)",
+                  r.samples_rejected, obs.size(), r.rejected_ranges.size());
+    warnings.push_back(msg);
+  }
+  return r;
+}
+
+}  // namespace ironcal::app::detail

@@ -1,0 +1,35 @@
+// Human and JSON reports of the commands: calibration summary, predicted accuracy, heading test,
+// ground-truth evaluation, and the calibrated log that `apply` writes.
+#pragma once
+
+#include "calibrate.hpp"
+#include "evaluate.hpp"
+
+#include <string>
+
+namespace ironcal::app {
+
+std::string format_summary(const CalibrationResult& r);
+
+/// Predicted heading error (1-σ RMS over the 12 points of the heading test at tilts 0/30/60),
+/// propagated from the covariance of S at the estimated field. Empty when there is none.
+struct HeadingPrediction {
+  bool available = false;
+  double tilt_deg[3] = {0, 30, 60};
+  double rms_deg[3] = {0, 0, 0};
+};
+HeadingPrediction predict_heading_error(const CalibrationResult& r);
+
+/// {"predicted_heading_error_deg": {...}} for calibration_to_json's extra fields.
+std::string prediction_json(const CalibrationResult& r);
+
+std::string format_heading_test(const HeadingTest& before, const HeadingTest& after, const std::string& method);
+std::string heading_test_json(const HeadingTest& before, const HeadingTest& after);
+std::string format_ground_truth(const GroundTruthEvaluation& g, const std::string& method);
+std::string ground_truth_json(const GroundTruthEvaluation& g);
+
+/// One row per magnetometer sample: t, raw field, calibrated field, tilt-compensated heading
+/// (roll and pitch from the nearest accelerometer sample; forward axis `forward_body`).
+std::string apply_to_log_csv(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const Eigen::Vector3d& forward_body);
+
+}  // namespace ironcal::app

@@ -1,0 +1,260 @@
+// Unit tests of the core formulas: conventions, S ⇄ (k, b), strapdown, the EKF Jacobian, the
+// refinement Jacobian and the closed-form initialisation.
+#include "ironcal/ekf14.hpp"
+#include "ironcal/kf12.hpp"
+#include "ironcal/refine.hpp"
+#include "ironcal/strapdown.hpp"
+
+#include <gtest/gtest.h>
+#include <random>
+
+using namespace ironcal;
+
+namespace {
+
+Eigen::Quaterniond random_quat(std::mt19937& rng) {
+  std::normal_distribution<double> n(0, 1);
+  return Eigen::Quaterniond(n(rng), n(rng), n(rng), n(rng)).normalized();
+}
+
+}  // namespace
+
+TEST(Conventions, HeadingRotationGivesClockwiseHeading) {
+  for (double deg : {0.0, 30.0, 90.0, 200.0, -45.0}) {
+    const Eigen::Quaterniond q = heading_quat(deg2rad(deg));
+    EXPECT_NEAR(rad2deg(wrap_pi(heading_of(q) - deg2rad(deg))), 0.0, 1e-9);
+    EXPECT_TRUE(q.toRotationMatrix().isApprox(heading_rotation(deg2rad(deg)), 1e-12));
+  }
+  // Heading 90° points the forward axis east.
+  EXPECT_TRUE((heading_quat(deg2rad(90.0)) * Eigen::Vector3d::UnitY()).isApprox(Eigen::Vector3d::UnitX(), 1e-12));
+}
+
+TEST(Conventions, HeadingErrorIsZeroForTheTrueField) {
+  std::mt19937 rng(3);
+  const Eigen::Vector3d field = earth_field(0.3, deg2rad(56.8));
+  for (int i = 0; i < 20; ++i) {
+    const Eigen::Quaterniond q = random_quat(rng);
+    EXPECT_NEAR(heading_error<double>(q, q.conjugate() * field), 0.0, 1e-12);
+  }
+  const Eigen::Quaterniond q = random_quat(rng);
+  const Eigen::Vector3d rotated = heading_quat(deg2rad(5.0)) * field;  // field 5° east of north
+  EXPECT_NEAR(rad2deg(heading_error<double>(q, q.conjugate() * rotated)), 5.0, 1e-9);
+}
+
+TEST(Conventions, TiltCompensatedHeadingMatchesTheAttitude) {
+  const Eigen::Vector3d field = earth_field(0.3, deg2rad(60.0));
+  for (double h : {10.0, 100.0, 250.0}) {
+    const Eigen::Quaterniond q = heading_quat(deg2rad(h)) * Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 0.5, 0).normalized()));
+    const Eigen::Quaterniond level = align<double>(q.conjugate() * Eigen::Vector3d(0, 0, 9.81), 0.0);
+    const double est = rad2deg(tilt_compensated_heading<double>(level, q.conjugate() * field));
+    EXPECT_NEAR(rad2deg(wrap_pi(deg2rad(est) - rad2deg(0.0) - heading_of(q))), 0.0, 1e-9);
+  }
+}
+
+TEST(Conventions, QuaternionExpLogRoundTrip) {
+  for (const Eigen::Vector3d v : {Eigen::Vector3d(0.1, -0.2, 0.3), Eigen::Vector3d(1e-8, 0, 0), Eigen::Vector3d(2.5, 1.0, -0.3)})
+    EXPECT_TRUE(quat_log<double>(quat_exp<double>(v)).isApprox(v, 1e-9) || v.norm() < 1e-7);
+}
+
+TEST(Distortion, SoftHardRoundTrip) {
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<double> u(-0.2, 0.2);
+  for (int i = 0; i < 20; ++i) {
+    Eigen::Matrix3d k = Eigen::Matrix3d::Identity();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) k(r, c) += u(rng);
+    const Eigen::Vector3d b(u(rng), u(rng), u(rng));
+    bool ok = false;
+    const Mat34<double> S = s_from_soft_hard<double>(k, b, &ok);
+    ASSERT_TRUE(ok);
+    EXPECT_TRUE(soft_iron_of<double>(S).isApprox(k, 1e-12));
+    EXPECT_TRUE(hard_iron_of<double>(S).isApprox(b, 1e-12));
+    const Eigen::Vector3d mb(0.1, 0.3, -0.4);
+    EXPECT_TRUE(compensate<double>(S, distort<double>(k, b, mb)).isApprox(mb, 1e-12));
+    EXPECT_TRUE(s_from_state<double>(s_to_state<double>(S)).isApprox(S));
+  }
+  bool ok = true;
+  s_from_soft_hard<double>(Eigen::Matrix3d::Zero(), Eigen::Vector3d::Zero(), &ok);
+  EXPECT_FALSE(ok);
+}
+
+TEST(Strapdown, ConstantRateIsIntegratedExactly) {
+  const Eigen::Vector3d rate(0.3, -0.5, 1.1), bias(0.01, 0.02, -0.03);
+  const Eigen::Quaterniond q0 = Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()));
+  StrapdownState<double> s = strapdown_start<double>(0.0, q0, bias, rate + bias);
+  const double dt = 0.01;
+  for (int i = 1; i <= 1000; ++i) strapdown_step<double>(s, i * dt, rate + bias);
+  const Eigen::Quaterniond expected = q0 * quat_exp<double>(rate * 10.0);
+  EXPECT_LT(expected.angularDistance(s.q_b2t), 1e-9);
+}
+
+TEST(Strapdown, KnownRotationSequence) {
+  // 90° about z, then 90° about x, each at a constant rate over 1 s, sampled at 200 Hz.
+  StrapdownState<double> s = strapdown_start<double>(0.0, Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(),
+                                                     Eigen::Vector3d(0, 0, M_PI / 2));
+  for (int i = 1; i <= 200; ++i) strapdown_step<double>(s, i / 200.0, Eigen::Vector3d(0, 0, M_PI / 2));
+  s.last_rate = Eigen::Vector3d(M_PI / 2, 0, 0);
+  for (int i = 1; i <= 200; ++i) strapdown_step<double>(s, 1 + i / 200.0, Eigen::Vector3d(M_PI / 2, 0, 0));
+  const Eigen::Quaterniond expected = Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ())) *
+                                      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()));
+  EXPECT_LT(expected.angularDistance(s.q_b2t), 1e-9);
+}
+
+TEST(Strapdown, BiasSensitivityPredictsTheAttitudeChange) {
+  std::vector<Eigen::Vector3d> rates;
+  for (int i = 0; i <= 3000; ++i) rates.emplace_back(0.2 * std::sin(i * 0.003), 0.1, 0.6 * std::cos(i * 0.002));
+  auto run = [&](const Eigen::Vector3d& bias) {
+    StrapdownState<double> s = strapdown_start<double>(0.0, Eigen::Quaterniond::Identity(), bias, rates[0]);
+    for (size_t i = 1; i < rates.size(); ++i) strapdown_step<double>(s, i * 0.01, rates[i]);
+    return s;
+  };
+  const StrapdownState<double> a = run(Eigen::Vector3d::Zero());
+  const Eigen::Vector3d db(1e-4, -2e-4, 1.5e-4);
+  const StrapdownState<double> b = run(db);
+  // R(b + δb) ≈ Exp(−G δb) R(b): compare the nav-frame rotation between the two runs.
+  const Eigen::Vector3d predicted = -a.bias_sensitivity * db;
+  const Eigen::Vector3d actual = quat_log<double>(b.q_b2t * a.q_b2t.conjugate());
+  EXPECT_LT((predicted - actual).norm(), 0.02 * actual.norm());
+}
+
+TEST(Strapdown, AlignmentFindsUpAndHeading) {
+  const Eigen::Quaterniond q = heading_quat(deg2rad(40.0)) * Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 1, 0).normalized()));
+  const Eigen::Vector3d f = q.conjugate() * Eigen::Vector3d(0, 0, 9.81);
+  const Eigen::Quaterniond a = align<double>(f, deg2rad(40.0));
+  EXPECT_TRUE((a * f).normalized().isApprox(Eigen::Vector3d::UnitZ(), 1e-12));
+  EXPECT_NEAR(rad2deg(heading_of(a)), 40.0, 1e-9);
+  // The same attitude as q once q is turned about the vertical to put its forward axis at 40°.
+  EXPECT_LT(a.angularDistance(heading_quat(deg2rad(40.0) - heading_of(q)) * q), 1e-9);
+}
+
+TEST(Strapdown, StaticDetectorEndsAtMotion) {
+  StaticDetectorParams<double> p;
+  StaticDetectorState<double> s;
+  int accepted = 0;
+  for (int i = 0; i < 500; ++i) {
+    const Eigen::Vector3d g = i < 300 ? Eigen::Vector3d(0.01, 0, 0) : Eigen::Vector3d(0.5, 0, 0);
+    if (static_detector_step(s, p, i * 0.01, g, Eigen::Vector3d(0, 0, 9.8))) ++accepted;
+  }
+  EXPECT_EQ(accepted, 300);
+  EXPECT_NEAR(static_duration(s), 2.99, 1e-9);
+}
+
+template <int N, typename F>
+Eigen::Matrix<double, 3, N> numeric_jacobian(F f, const Eigen::Matrix<double, N, 1>& x) {
+  Eigen::Matrix<double, 3, N> J;
+  for (int i = 0; i < N; ++i) {
+    const double h = 1e-6 * std::max(1.0, std::abs(x(i)));
+    Eigen::Matrix<double, N, 1> xp = x, xm = x;
+    xp(i) += h;
+    xm(i) -= h;
+    J.col(i) = (f(xp) - f(xm)) / (2 * h);
+  }
+  return J;
+}
+
+TEST(Ekf14, JacobianMatchesNumericDifferentiation) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  for (int trial = 0; trial < 20; ++trial) {
+    Ekf14Vector<double> x;
+    for (int i = 0; i < 14; ++i) x(i) = u(rng);
+    x.head<12>() += s_to_state<double>(identity_calibration<double>());
+    x(kHeading0) = 3 * u(rng);
+    x(kTanIncl) = 1.5 + u(rng);
+    const Eigen::Matrix3d R = random_quat(rng).toRotationMatrix();
+    const Eigen::Vector3d m(u(rng), u(rng), u(rng));
+    Ekf14Jacobian<double> J;
+    ekf14_measurement<double>(x, R, m, &J);
+    const auto Jn = numeric_jacobian<14>([&](const Ekf14Vector<double>& xx) { return ekf14_measurement<double>(xx, R, m); }, x);
+    EXPECT_LT((J - Jn).cwiseAbs().maxCoeff(), 1e-7) << "trial " << trial;
+  }
+}
+
+TEST(Refine, JacobianMatchesNumericDifferentiation) {
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  for (int trial = 0; trial < 20; ++trial) {
+    RefineVector<double> p;
+    for (int i = 0; i < kRefSize; ++i) p(i) = u(rng);
+    p.head<12>() += s_to_state<double>(identity_calibration<double>());
+    const Eigen::Matrix3d R = random_quat(rng).toRotationMatrix();
+    Eigen::Matrix3d G;
+    for (int i = 0; i < 9; ++i) G(i) = 10 * u(rng);
+    const Eigen::Vector3d m(u(rng), u(rng), u(rng));
+    const double m0 = 0.3;
+    RefineJacobian<double> J;
+    refine_residual<double>(p, m0, R, G, m, &J);
+    // The bias columns are the derivative of the exact model R(δb) = Exp(−G δb)·R at δb = 0.
+    auto f = [&](const RefineVector<double>& pp) {
+      RefineVector<double> q = pp;
+      q.tail<3>().setZero();
+      const Eigen::Matrix3d Rb = quat_exp<double>(-G * pp.tail<3>()).toRotationMatrix() * R;
+      return refine_residual<double>(q, m0, Rb, G, m);
+    };
+    RefineVector<double> p0 = p;
+    p0.tail<3>().setZero();
+    const auto Jn = numeric_jacobian<kRefSize>(f, p0);
+    RefineJacobian<double> J0;
+    refine_residual<double>(p0, m0, R, G, m, &J0);
+    EXPECT_LT((J0 - Jn).cwiseAbs().maxCoeff(), 1e-6) << "trial " << trial;
+  }
+}
+
+TEST(Refine, ClosedFormRecoversHeadingAndInclinationFromAnyStart) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (double heading_deg : {0.0, 95.0, 181.0, 300.0}) {
+    for (double incl_deg : {0.0, 30.0, 70.0}) {
+      Eigen::Matrix3d k = Eigen::Matrix3d::Identity();
+      for (int i = 0; i < 9; ++i) k(i) += 0.1 * u(rng);
+      const Eigen::Vector3d b(0.1 * u(rng), 0.1 * u(rng), 0.1 * u(rng));
+      const Eigen::Vector3d field = earth_field(0.3, deg2rad(incl_deg));
+      const Eigen::Matrix3d Rpsi = heading_rotation(deg2rad(heading_deg));
+      GlobalInitAccumulator<double> acc;
+      for (int i = 0; i < 400; ++i) {  // level turn then a turn tilted 30° about x
+        const double yaw = 2 * M_PI * (i % 200) / 200.0, tilt = i < 200 ? 0.0 : 0.5;
+        const Eigen::Matrix3d R_sd = heading_rotation(yaw) * Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()).toRotationMatrix();
+        const Eigen::Matrix3d R_true = Rpsi * R_sd;
+        acc.add(R_sd, distort<double>(k, b, R_true.transpose() * field));
+      }
+      const GlobalInitResult<double> gi = solve_global_init(acc, 0.3);
+      ASSERT_TRUE(gi.ok);
+      EXPECT_NEAR(rad2deg(wrap_pi(gi.heading0 - deg2rad(heading_deg))), 0.0, 1e-6);
+      EXPECT_NEAR(rad2deg(std::atan(gi.tan_incl)), incl_deg, 1e-6);
+      EXPECT_TRUE(gi.S.isApprox(s_from_soft_hard<double>(k, b), 1e-6));
+    }
+  }
+}
+
+TEST(Refine, ClosedFormRefusesLevelOnlyMotion) {
+  GlobalInitAccumulator<double> acc;
+  const Eigen::Vector3d field = earth_field(0.3, deg2rad(56.8));
+  for (int i = 0; i < 400; ++i) {
+    const Eigen::Matrix3d R = heading_rotation(2 * M_PI * i / 200.0);
+    acc.add(R, R.transpose() * field + Eigen::Vector3d(0.05, 0.02, -0.1));
+  }
+  EXPECT_FALSE(solve_global_init(acc, 0.3).ok);
+}
+
+TEST(FloatBuild, FiltersRunInFloat) {
+  Ekf14Params<float> p;
+  p.horizontal_field = 0.3f;
+  Ekf14State<float> s = ekf14_init<float>(p, 0.1f, 0.9f);
+  Kf12Params<float> kp;
+  kp.horizontal_field = 0.3f;
+  kp.inclination = 0.99f;
+  Kf12State<float> ks = kf12_init<float>(kp);
+  const Eigen::Vector3f field_sd = kf12_field_in_strapdown_frame(kp);
+  const Eigen::Vector3f field = earth_field(0.3f, 0.99f);
+  for (int i = 0; i < 800; ++i) {
+    const float yaw = 2 * kPi<float> * (i % 400) / 400.0f, tilt = i < 400 ? 0.0f : 0.5f;
+    const Eigen::Quaternionf q = heading_quat(yaw) * Eigen::Quaternionf(Eigen::AngleAxisf(tilt, Eigen::Vector3f::UnitX()));
+    const Eigen::Vector3f m = 1.1f * (q.conjugate() * field) + Eigen::Vector3f(0.05f, -0.02f, 0.04f);
+    EXPECT_EQ(ekf14_step<float>(s, p, q, m), UpdateStatus::Updated);
+    kf12_step<float>(ks, kp, field_sd, q, m);
+  }
+  const Eigen::Matrix<float, 3, 4> S = kf12_calibration(ks);
+  EXPECT_NEAR(S(0, 1), 1 / 1.1f, 2e-3f);
+  EXPECT_NEAR(ekf14_inclination(s), 0.99f, 0.02f);
+  EXPECT_NEAR(s.x(kHeading0), 0.0f, 0.02f);
+}
