@@ -6,6 +6,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -64,7 +65,9 @@ void expect_same_samples(const Log& a, const Log& b, bool same_lines = true) {
     EXPECT_EQ(a.imu[i].t, b.imu[i].t);
     EXPECT_EQ(a.imu[i].gyro, b.imu[i].gyro);
     EXPECT_EQ(a.imu[i].accel, b.imu[i].accel);
-    if (same_lines) EXPECT_EQ(a.imu[i].line, b.imu[i].line);
+    if (same_lines) {
+      EXPECT_EQ(a.imu[i].line, b.imu[i].line);
+    }
   }
   for (size_t i = 0; i < a.mag.size(); ++i) {
     EXPECT_EQ(a.mag[i].t, b.mag[i].t);
@@ -140,9 +143,9 @@ INSTANTIATE_TEST_SUITE_P(
                       BadCase{"gyro_in_deg.csv", "gyro_in_deg.csv: ", "pass --gyro-units deg/s"},
                       BadCase{"accel_in_g.csv", "accel_in_g.csv: ", "pass --accel-units g"},
                       BadCase{"saturated_gyro.csv", "saturated_gyro.csv:12:gz: ", "saturated: 6 consecutive"}),
-    [](const auto& info) {
-      std::string n = info.param.file;
-      n = n.substr(0, n.find('.')) + std::to_string(info.index);
+    [](const auto& test) {
+      std::string n = test.param.file;
+      n = n.substr(0, n.find('.')) + std::to_string(test.index);
       for (char& ch : n) ch = std::isalnum(static_cast<unsigned char>(ch)) ? ch : '_';
       return n;
     });

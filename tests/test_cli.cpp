@@ -1,0 +1,151 @@
+// End-to-end tests of the CLI: simulate → calibrate → evaluate → apply, exit statuses, messages,
+// and that a failed command leaves no output file.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <sys/wait.h>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CmdResult {
+  int status;
+  std::string out, err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  fs::path dir;
+  void SetUp() override {
+    dir = fs::temp_directory_path() / ("ironcal_cli_" + std::to_string(::getpid()) + "_" +
+                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir);
+  }
+  void TearDown() override { fs::remove_all(dir); }
+  CmdResult run(const std::string& args) {
+    const std::string out = (dir / "stdout").string(), err = (dir / "stderr").string();
+    const std::string cmd = std::string(IRONCAL_CLI) + " " + args + " >" + out + " 2>" + err + " </dev/null";
+    const int raw = std::system(cmd.c_str());
+    return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, slurp(out), slurp(err)};
+  }
+  std::string p(const std::string& name) { return (dir / name).string(); }
+};
+
+}  // namespace
+
+TEST_F(Cli, SimulateCalibrateEvaluateApply) {
+  ASSERT_EQ(run("simulate --seed 3 --heading0 200 -o " + p("log.csv") + " --truth " + p("truth.json")).status, 0);
+  const CmdResult cal = run("calibrate " + p("log.csv") + " -o " + p("cal.json"));
+  ASSERT_EQ(cal.status, 0) << cal.err;
+  EXPECT_NE(cal.out.find("method: refined"), std::string::npos);
+  EXPECT_NE(cal.out.find("initial heading"), std::string::npos);
+  const nlohmann::json j = nlohmann::json::parse(slurp(dir / "cal.json"));
+  EXPECT_EQ(j["format"], "ironcal.calibration.v1");
+  EXPECT_EQ(j["S"].size(), 3u);
+  EXPECT_EQ(j["S"][0].size(), 4u);
+  EXPECT_NEAR(j["initial_heading_deg"].get<double>(), -160.0, 0.3);
+  EXPECT_NEAR(j["inclination_deg"].get<double>(), 56.8, 0.3);
+  const CmdResult ev = run("evaluate " + p("cal.json") + " --truth " + p("truth.json") + " --json");
+  ASSERT_EQ(ev.status, 0) << ev.err;
+  const nlohmann::json e = nlohmann::json::parse(ev.out);
+  EXPECT_LT(e["worst_max_deg"].get<double>(), 0.3);
+  EXPECT_GT(e["before"]["60"]["max_deg"].get<double>(), 2.0);
+  const CmdResult ap = run("apply " + p("cal.json") + " " + p("log.csv") + " -o " + p("out.csv"));
+  ASSERT_EQ(ap.status, 0) << ap.err;
+  const std::string applied = slurp(dir / "out.csv");
+  EXPECT_EQ(applied.rfind("t,mx,my,mz,mx_cal,my_cal,mz_cal,heading_deg\n", 0), 0u);
+  // The first sample is at rest with heading 200°: the calibrated heading must say so.
+  const size_t nl = applied.find('\n');
+  const std::string row = applied.substr(nl + 1, applied.find('\n', nl + 1) - nl - 1);
+  const double heading = std::stod(row.substr(row.rfind(',') + 1));
+  EXPECT_NEAR(heading, 200.0, 0.5);
+  const CmdResult gt = run("evaluate " + p("cal.json") + " " + p("log.csv"));
+  ASSERT_EQ(gt.status, 0) << gt.err;
+  EXPECT_NE(gt.out.find("RMS"), std::string::npos);
+}
+
+TEST_F(Cli, EveryMethodWritesTheSameContract) {
+  ASSERT_EQ(run("simulate --seed 4 -o " + p("log.csv") + " --truth " + p("truth.json")).status, 0);
+  for (const char* m : {"refined", "ekf14", "kf12", "sphere", "ellipsoid"}) {
+    const CmdResult r = run("calibrate " + p("log.csv") + " --method " + m + " --heading0 0 --inclination 56.8 -o " + p("cal.json"));
+    ASSERT_EQ(r.status, 0) << m << ": " << r.err;
+    const nlohmann::json j = nlohmann::json::parse(slurp(dir / "cal.json"));
+    EXPECT_EQ(j["method"], m);
+    EXPECT_EQ(j["soft_iron"].size(), 3u);
+    EXPECT_EQ(j["hard_iron"].size(), 3u);
+  }
+}
+
+TEST_F(Cli, BadUsageIsStatus2) {
+  EXPECT_EQ(run("calibrate").status, 2);
+  EXPECT_EQ(run("nonsense").status, 2);
+  const CmdResult r = run("calibrate " + p("missing.csv") + " -o " + p("cal.json"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("missing.csv"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir / "cal.json"));
+  ASSERT_EQ(run("simulate --seed 1 -o " + p("log.csv")).status, 0);
+  const CmdResult m = run("calibrate " + p("log.csv") + " --method magic -o " + p("cal.json"));
+  EXPECT_EQ(m.status, 2);
+  EXPECT_NE(m.err.find("--method"), std::string::npos);
+  EXPECT_EQ(run("--help").status, 0);
+  EXPECT_EQ(run("calibrate --help").status, 0);
+}
+
+TEST_F(Cli, UnreadableLogIsStatus2WithLineAndColumn) {
+  {
+    std::ofstream f(dir / "bad.csv");
+    f << "t,gx,gy,gz,ax,ay,az,mx,my,mz\n0,0,0,0,0,0,9.8,0.1,0.2,0.3\n0.01,0,abc,0,0,0,9.8,0.1,0.2,0.3\n";
+  }
+  const CmdResult r = run("calibrate " + p("bad.csv") + " -o " + p("cal.json"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("bad.csv:3"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("gy"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1);
+  EXPECT_FALSE(fs::exists(dir / "cal.json"));
+}
+
+TEST_F(Cli, RotationWithoutTiltIsStatus3) {
+  ASSERT_EQ(run("simulate --seed 2 --tilt 0 -o " + p("log.csv")).status, 0);
+  const CmdResult r = run("calibrate " + p("log.csv") + " -o " + p("cal.json"));
+  EXPECT_EQ(r.status, 3);
+  EXPECT_NE(r.err.find("tilt about 30"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "cal.json"));
+}
+
+TEST_F(Cli, RefusesToOverwriteTheInput) {
+  ASSERT_EQ(run("simulate --seed 2 -o " + p("log.csv")).status, 0);
+  const std::string before = slurp(dir / "log.csv");
+  EXPECT_EQ(run("calibrate " + p("log.csv") + " -o " + p("log.csv")).status, 2);
+  EXPECT_EQ(slurp(dir / "log.csv"), before);
+}
+
+TEST_F(Cli, ReproduceWritesTheJsonShape) {
+  const CmdResult r = run("reproduce --seeds 2 --json " + p("rep.json") + " --out " + p("rep"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(slurp(dir / "rep.json"));
+  EXPECT_EQ(j["seeds"], 2);
+  for (const char* key : {"before", "kf12_case1", "kf12_case2", "ekf14_case1", "ekf14_case2", "ekf14_case3", "refined_case3"})
+    for (const char* tilt : {"0", "30", "60"}) {
+      EXPECT_TRUE(j["table1"][key][tilt]["max_deg"].is_number()) << key << " " << tilt;
+      EXPECT_TRUE(j["table1"][key][tilt]["std_deg"].is_number()) << key << " " << tilt;
+    }
+  EXPECT_TRUE(j["estimates"]["ekf14_case3"]["initial_heading_error_deg"].is_number());
+  EXPECT_TRUE(j["estimates"]["ekf14_case3"]["inclination_error_deg"].is_number());
+  EXPECT_LT(j["table1"]["refined_case3"]["60"]["std_deg"].get<double>(), 0.4);
+  EXPECT_GT(j["table1"]["kf12_case2"]["60"]["std_deg"].get<double>(), j["table1"]["ekf14_case2"]["60"]["std_deg"].get<double>());
+  EXPECT_TRUE(fs::exists(dir / "rep" / "history_ekf14_case3.csv"));
+  EXPECT_TRUE(fs::exists(dir / "rep" / "axis_up_refined_case3.csv"));
+}

@@ -1,0 +1,93 @@
+// Recovery tests: simulate a known distortion, calibrate, and bound the heading error of the
+// paper's test (tilts 0/30/60) and the estimated heading and inclination, over 20 seeds.
+#include "calibrate.hpp"
+#include "evaluate.hpp"
+#include "experiments.hpp"
+#include "simulate.hpp"
+
+#include <gtest/gtest.h>
+
+using namespace ironcal;
+using namespace ironcal::app;
+
+namespace {
+
+struct Worst {
+  double heading_test = 0, heading0 = 0, inclination = 0;
+};
+
+Worst worst_over_seeds(Method method, const PaperCase& c, int seeds, SimConfig base = SimConfig{}) {
+  Worst w;
+  for (int seed = 1; seed <= seeds; ++seed) {
+    SimConfig cfg = base;
+    cfg.seed = static_cast<std::uint64_t>(seed);
+    SimTruth truth;
+    const Log log = simulate(cfg, &truth);
+    const CaseRun run = run_case(log, truth, method, c);
+    w.heading_test = std::max(w.heading_test, run.heading.worst_max_abs_deg());
+    w.heading0 = std::max(w.heading0, std::abs(run.heading0_error_deg));
+    w.inclination = std::max(w.inclination, std::abs(run.inclination_error_deg));
+  }
+  std::printf("worst over %d seeds: heading test %.3f°, initial heading %.3f°, inclination %.3f°\n", seeds,
+              w.heading_test, w.heading0, w.inclination);
+  return w;
+}
+
+}  // namespace
+
+TEST(Recovery, Kf12GivenTheTrueHeadingAndInclination) {
+  const Worst w = worst_over_seeds(Method::Kf12, kPaperCases[0], 20);
+  EXPECT_LT(w.heading_test, 1.2);
+}
+
+TEST(Recovery, Ekf14FromPaperCase3) {
+  const Worst w = worst_over_seeds(Method::Ekf14, kPaperCases[2], 20);
+  EXPECT_LT(w.heading_test, 1.5);
+  EXPECT_LT(w.heading0, 0.5);
+  EXPECT_LT(w.inclination, 0.3);
+}
+
+TEST(Recovery, RefinedFromPaperCase3) {
+  const Worst w = worst_over_seeds(Method::Refined, kPaperCases[2], 20);
+  EXPECT_LT(w.heading_test, 0.3);
+  EXPECT_LT(w.heading0, 0.15);
+  EXPECT_LT(w.inclination, 0.15);
+}
+
+TEST(Recovery, Kf12IsHurtByWrongGuessesWhereEkf14IsNot) {
+  const Worst kf = worst_over_seeds(Method::Kf12, kPaperCases[1], 5);
+  const Worst ekf = worst_over_seeds(Method::Ekf14, kPaperCases[1], 5);
+  EXPECT_GT(kf.heading_test, 3 * ekf.heading_test);
+}
+
+TEST(Recovery, RefinedWithNoGuessFromAnyHeadingAndInclination) {
+  double worst = 0;
+  for (int seed = 1; seed <= 20; ++seed) {
+    SimConfig cfg;
+    cfg.seed = static_cast<std::uint64_t>(100 + seed);
+    cfg.heading0_deg = 18.0 * seed - 7;         // 11° … 353°
+    cfg.inclination_deg = 4.0 * (seed - 1);     // 0° … 76°
+    cfg.tilt_axis = seed % 2 ? TiltAxis::X : TiltAxis::Y;
+    SimTruth truth;
+    const Log log = simulate(cfg, &truth);
+    const CalibrationResult r = calibrate(log, CalibrateOptions{});
+    const HeadingTest t = heading_test(r.S, truth);
+    worst = std::max(worst, t.worst_max_abs_deg());
+    EXPECT_NEAR(rad2deg(wrap_pi(r.heading0 - deg2rad(cfg.heading0_deg))), 0.0, 0.3) << "seed " << seed;
+    EXPECT_NEAR(rad2deg(r.inclination), cfg.inclination_deg, 0.3) << "seed " << seed;
+  }
+  std::printf("worst heading-test error over 20 seeds, no guesses: %.3f°\n", worst);
+  EXPECT_LT(worst, 0.75);  // issue 3's acceptance bound; measured 0.56° (high inclination, 60° tilt)
+}
+
+TEST(Recovery, RefinedEstimatesTheGyroBias) {
+  SimConfig cfg;
+  cfg.seed = 5;
+  cfg.static_s = 1.5;  // a short static period: the alignment's bias is poor
+  SimTruth truth;
+  const Log log = simulate(cfg, &truth);
+  const CalibrationResult r = calibrate(log, CalibrateOptions{});
+  ASSERT_TRUE(r.gyro_bias.has_value());
+  EXPECT_LT((*r.gyro_bias - truth.gyro_bias).norm(), 2e-4);
+  EXPECT_LT(heading_test(r.S, truth).worst_max_abs_deg(), 0.3);
+}
