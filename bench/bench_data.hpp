@@ -31,6 +31,7 @@ template <typename Scalar> struct FilterStream {
   std::vector<Vec3<Scalar>> m;     ///< raw magnetometer sample
   Ekf14Params<Scalar> ekf;
   Kf12Params<Scalar> kf;
+  Vec3<Scalar> field_sd;           ///< kf12_field_in_strapdown_frame(kf), computed once as run_kf12 does
   Mat34<Scalar> S0;                ///< closed-form start of the EKF (as run_refined uses it)
   Scalar heading0 = 0, inclination = 0;
 };
@@ -78,6 +79,7 @@ template <typename Scalar> FilterStream<Scalar> make_stream() {
   s.kf.heading0 = Scalar(f.heading0);
   s.kf.measurement_sigma = Scalar(f.sigma);
   s.kf.prior_sigma_offset = Scalar(f.field_norm);
+  s.field_sd = kf12_field_in_strapdown_frame(s.kf);
   s.S0 = (f.m0 * d.gi.S).cast<Scalar>();
   s.heading0 = Scalar(d.gi.heading0);
   s.inclination = Scalar(std::atan(d.gi.tan_incl));

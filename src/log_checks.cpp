@@ -161,8 +161,7 @@ void validate_options(const LogOptions& opt) {
 
 void check_log(Log& log, const std::vector<Reading>& accel_readings, const CheckContext& ctx) {
   const std::string& f = ctx.name;
-  const bool windowed = std::isfinite(ctx.from) || std::isfinite(ctx.to);
-  const std::string where = windowed ? " between --from and --to" : "";
+  const std::string where = ctx.windowed ? " between --from and --to" : "";
   if (log.imu.size() < 10)
     throw InputError(f + ": only " + std::to_string(log.imu.size()) + " IMU samples" + where +
                      " (rows with gyro and an accelerometer reading); need at least 10");

@@ -267,7 +267,7 @@ Log parse_log(std::string_view text, const std::string& name, const LogOptions& 
   double tscale = 1, gscale = 1, ascale = 1, prev_t = -std::numeric_limits<double>::infinity();
   Eigen::Vector3d last_accel = Eigen::Vector3d::Zero(), prev_mag = Eigen::Vector3d::Zero();
   bool have_accel = false, have_mag = false;
-  long dropped = 0, held = 0, data_rows = 0;
+  long dropped = 0, held = 0, data_rows = 0, outside = 0;
   std::vector<detail::Reading> accel_readings;
   GyroUnits gyro_units = GyroUnits::RadPerSec;
   AccelUnits accel_units = AccelUnits::MetersPerSec2;
@@ -350,6 +350,7 @@ Log parse_log(std::string_view text, const std::string& name, const LogOptions& 
       fail(line_no, col_name(kT), "time goes backwards (" + fmt_num(v[kT]) + " after " + fmt_num(prev_t / tscale) + ")");
     prev_t = t;
     const bool keep = t >= opt.from && t <= opt.to;
+    outside += !keep;
     const int li = line_int(line_no);
     bool moving = true;
     if (present & (1u << kMoving)) {
@@ -393,7 +394,7 @@ Log parse_log(std::string_view text, const std::string& name, const LogOptions& 
     log.warnings.push_back(fname + ": " + std::to_string(dropped) +
                            " gyro rows before the first accelerometer reading were dropped");
 
-  detail::CheckContext ctx{fname, gyro_units, accel_units, {}, opt.allow_saturation, opt.from, opt.to};
+  detail::CheckContext ctx{fname, gyro_units, accel_units, {}, opt.allow_saturation, outside > 0};
   const AxisMap* maps[3] = {&opt.gyro_axes, &opt.accel_axes, &opt.mag_axes};
   for (int g = 0; g < 3; ++g)
     for (int i = 0; i < 3; ++i) ctx.columns[3 * g + i] = h.names[h.col_of_slot[kGx + 3 * g + maps[g]->source[i]]];

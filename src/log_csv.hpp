@@ -73,7 +73,7 @@ struct CheckContext {
   AccelUnits accel_units;
   std::array<std::string, 9> columns;  ///< header name behind body gyro x..z, accel x..z, mag x..z
   bool allow_saturation;
-  double from, to;
+  bool windowed;  ///< --from/--to left out some rows
 };
 /// Throws InputError naming the flag for options that no flag parser would produce.
 void validate_options(const LogOptions& opt);

@@ -1,0 +1,125 @@
+// Cost of the pipeline's stages per sample (strapdown, one refinement pass), of log parsing
+// (MB/s) and of a whole calibrate() on 100 000 and 1 000 000 simulated samples.
+#include "bench_data.hpp"
+
+#include <benchmark/benchmark.h>
+
+#include <map>
+#include <memory>
+#include <string>
+
+namespace ironcal::bench {
+namespace {
+
+// strapdown_step on the simulated gyro stream, cycled; time keeps increasing so dt > 0 always.
+void BM_strapdown_step_double(benchmark::State& st) {
+  const app::Log& log = pipeline_data().log;
+  const size_t n = log.imu.size();
+  const double dt = log.imu[1].t - log.imu[0].t;
+  StrapdownState<double> sd =
+      strapdown_start<double>(0.0, pipeline_data().al.q0, pipeline_data().al.gyro_bias, log.imu[0].gyro);
+  double t = 0;
+  size_t i = 1;
+  for (auto _ : st) {
+    t += dt;
+    strapdown_step<double>(sd, t, log.imu[i].gyro);
+    if (++i == n) i = 0;
+  }
+  benchmark::DoNotOptimize(sd.q_b2t.coeffs().data());
+  benchmark::DoNotOptimize(sd.bias_sensitivity.data());
+  st.SetItemsProcessed(st.iterations());
+}
+BENCHMARK(BM_strapdown_step_double)->Name("strapdown_step_double");
+
+// One Gauss–Newton pass as refined.cpp's accumulate() does it: rotation matrix, residual with
+// its 3×17 Jacobian, NormalEquations::add. One iteration = the whole stream.
+void BM_refine_pass(benchmark::State& st) {
+  const PipelineData& d = pipeline_data();
+  RefineVector<double> p = RefineVector<double>::Zero();
+  p.head<12>() = s_to_state<double>(d.setup.m0 * d.gi.S);
+  p(kRefHeading0) = d.gi.heading0;
+  p(kRefTanIncl) = d.gi.tan_incl;
+  const double w = 1.0 / (d.setup.sigma * d.setup.sigma);
+  RefineJacobian<double> J;
+  for (auto _ : st) {
+    NormalEquations<double, kRefSize> ne;
+    for (const app::Observation& o : d.obs) {
+      const Vec3<double> r =
+          refine_residual<double>(p, d.setup.m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, &J);
+      ne.add(J, r, w);
+    }
+    benchmark::DoNotOptimize(ne.JtJ.data());
+    benchmark::DoNotOptimize(ne.Jtr.data());
+  }
+  const double n = double(d.obs.size());
+  st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
+  st.counters["ns_per_sample"] =
+      benchmark::Counter(double(st.iterations()) * n * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_refine_pass)->Name("refine_pass_double")->Unit(benchmark::kMicrosecond);
+
+// Simulated logs and their CSV text, made once per size (they are large: keep them).
+const app::Log& sim_log(long samples) {
+  static std::map<long, std::unique_ptr<app::Log>> cache;
+  auto& slot = cache[samples];
+  if (!slot) slot = std::make_unique<app::Log>(app::simulate(sim_config_for(samples), nullptr));
+  return *slot;
+}
+const std::string& sim_csv(long samples) {
+  static std::map<long, std::unique_ptr<std::string>> cache;
+  auto& slot = cache[samples];
+  if (!slot) slot = std::make_unique<std::string>(app::format_log_csv(sim_log(samples)));
+  return *slot;
+}
+
+void BM_parse_log(benchmark::State& st) {
+  const std::string& text = sim_csv(st.range(0));
+  for (auto _ : st) {
+    app::Log log = app::parse_log(text, "bench.csv", app::LogOptions{});
+    benchmark::DoNotOptimize(log.mag.data());
+  }
+  st.SetBytesProcessed(int64_t(st.iterations()) * int64_t(text.size()));
+  st.SetItemsProcessed(int64_t(st.iterations()) * st.range(0));
+  st.counters["MB"] = double(text.size()) / 1e6;
+}
+BENCHMARK(BM_parse_log)->Name("parse_log")->Arg(100000)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+// The default method (refined) end to end on an in-memory log; items = magnetometer samples.
+void BM_calibrate(benchmark::State& st) {
+  const app::Log& log = sim_log(st.range(0));
+  const app::CalibrateOptions opt;
+  long used = 0;
+  int iterations = 0;
+  for (auto _ : st) {
+    const app::CalibrationResult r = app::calibrate(log, opt);
+    used = r.samples_used;
+    iterations = r.iterations;
+    benchmark::DoNotOptimize(r.S.data());
+  }
+  st.SetItemsProcessed(int64_t(st.iterations()) * int64_t(log.mag.size()));
+  st.counters["gn_iterations"] = iterations;
+  st.counters["samples_used"] = double(used);
+}
+BENCHMARK(BM_calibrate)->Name("calibrate_refined")->Arg(100000)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_calibrate)->Name("calibrate_refined")->Arg(1000000)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+// The same with parse_log of the CSV text in the timed region (what `ironcal calibrate` does
+// after reading the file).
+void BM_parse_and_calibrate(benchmark::State& st) {
+  const std::string& text = sim_csv(st.range(0));
+  const app::CalibrateOptions opt;
+  for (auto _ : st) {
+    const app::Log log = app::parse_log(text, "bench.csv", app::LogOptions{});
+    const app::CalibrationResult r = app::calibrate(log, opt);
+    benchmark::DoNotOptimize(r.S.data());
+  }
+  st.SetItemsProcessed(int64_t(st.iterations()) * st.range(0));
+  st.SetBytesProcessed(int64_t(st.iterations()) * int64_t(text.size()));
+}
+BENCHMARK(BM_parse_and_calibrate)->Name("parse_and_calibrate_refined")->Arg(100000)->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
+BENCHMARK(BM_parse_and_calibrate)->Name("parse_and_calibrate_refined")->Arg(1000000)->Unit(benchmark::kMillisecond)
+    ->Iterations(1);
+
+}  // namespace
+}  // namespace ironcal::bench
