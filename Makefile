@@ -36,5 +36,52 @@ reproduce: build
 figures: reproduce
 	/usr/bin/python3 scripts/figures.py out/reproduce docs/figures
 
+# libFuzzer targets (fuzz/) for the log reader and the calibration JSON reader, built with clang++
+# into build-fuzz/ and run for FUZZ_SECONDS each on a copy of the committed corpus (fuzz/corpus/
+# stays untouched). Crash inputs go to build-fuzz/artifacts/; the target fails if there are any.
+FUZZ_SECONDS ?= 60
+FUZZ_FLAGS := -fsanitize=fuzzer,address,undefined -std=c++17 -O1 -g -Iinclude -Isrc -I/usr/include/eigen3
+fuzz: setup
+	@missing=""; for p in clang libclang-rt-14-dev; do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing:$$missing"; SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing; \
+	fi
+	@mkdir -p build-fuzz/obj
+	@# One object per source, rebuilt when it or any header is newer; two compilers at a time.
+	@for f in fuzz/fuzz_log_csv fuzz/fuzz_calibration_json src/log_csv src/log_checks src/io_util \
+	          src/calibration_json src/calibrate src/refined src/attitude src/motion src/fits; do \
+	  o=build-fuzz/obj/$$(basename $$f).o; \
+	  if [ ! -f $$o ] || [ $$f.cpp -nt $$o ] || [ -n "$$(find src include -name '*.hpp' -newer $$o)" ]; then \
+	    echo "clang++ $(FUZZ_FLAGS) -c $$f.cpp -o $$o"; fi; \
+	done | xargs -P $(JOBS) -I{} sh -c '{} || exit 255'
+	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_log_csv.o build-fuzz/obj/log_csv.o build-fuzz/obj/log_checks.o \
+	  build-fuzz/obj/io_util.o -o build-fuzz/fuzz_log_csv
+	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_calibration_json.o build-fuzz/obj/calibration_json.o \
+	  build-fuzz/obj/io_util.o build-fuzz/obj/calibrate.o build-fuzz/obj/refined.o build-fuzz/obj/attitude.o \
+	  build-fuzz/obj/motion.o build-fuzz/obj/fits.o -o build-fuzz/fuzz_calibration_json
+	@status=0; for t in log:fuzz_log_csv cal:fuzz_calibration_json; do \
+	  c=$${t%%:*}; bin=$${t#*:}; rm -rf build-fuzz/corpus/$$c build-fuzz/artifacts/$$c; \
+	  mkdir -p build-fuzz/corpus/$$c build-fuzz/artifacts/$$c; cp fuzz/corpus/$$c/* build-fuzz/corpus/$$c/; \
+	  echo "== $$bin: $(FUZZ_SECONDS) s on build-fuzz/corpus/$$c (log: build-fuzz/$$bin.log)"; \
+	  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	    ./build-fuzz/$$bin -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=2048 -max_len=16384 \
+	    -fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1 \
+	    -artifact_prefix=build-fuzz/artifacts/$$c/ build-fuzz/corpus/$$c >build-fuzz/$$bin.log 2>&1; \
+	  tail -n 3 build-fuzz/$$bin.log; \
+	  n=$$(ls build-fuzz/artifacts/$$c | wc -l); \
+	  if [ $$n -gt 0 ]; then status=1; echo "$$bin: $$n failing input(s) in build-fuzz/artifacts/$$c/:"; \
+	    ls build-fuzz/artifacts/$$c | head -n 5; fi; \
+	done; exit $$status
+
+# The test suite under AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/ (leaks fatal,
+# any UB fatal). Builds only what ctest runs (ironcal, ironcal_tests), not the benchmark.
+test-sanitize: setup
+	cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" >/dev/null
+	cmake --build build-asan -j $(JOBS) --target ironcal ironcal_tests
+	cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
+	  ctest --output-on-failure -j $(JOBS)
+
 clean:
 	rm -rf $(BUILD) build-* out

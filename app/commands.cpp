@@ -67,7 +67,7 @@ void add_simulate(CLI::App& app, Runner& run) {
 void add_calibrate(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("calibrate", "estimate S (soft and hard iron) from a log of the procedure");
   struct Args {
-    std::string log, out, method = "refined", forward = "+y";
+    std::string log, out, method = "refined", forward = "+y", attitude = "strapdown";
     double inclination = NAN, heading0 = NAN, horizontal_field = NAN;
     bool no_gyro_bias = false;
     double gate = 16.27;
@@ -81,6 +81,8 @@ void add_calibrate(CLI::App& app, Runner& run) {
   cmd->add_option("--heading0", a->heading0, "guess of the initial heading, deg (kf12 trusts it)");
   cmd->add_option("--horizontal-field", a->horizontal_field, "m0 in log units that S maps to (default: from the data)");
   cmd->add_option("--forward", a->forward, "body forward axis: +y, -x, ...")->capture_default_str();
+  cmd->add_option("--attitude", a->attitude, "strapdown (the IMU's gyros) | ground-truth (the log's gt_q* columns)")
+      ->capture_default_str()->check(CLI::IsMember({"strapdown", "ground-truth"}));
   cmd->add_flag("--no-gyro-bias", a->no_gyro_bias, "refined: keep the static period's gyro bias fixed");
   cmd->add_option("--gate", a->gate, "refined: χ²(3) gate on disturbed samples, 0 = off")->capture_default_str();
   a->flags.add_to(cmd);
@@ -95,9 +97,16 @@ void add_calibrate(CLI::App& app, Runner& run) {
         opt.horizontal_field = a->horizontal_field;
       }
       opt.estimate_gyro_bias = !a->no_gyro_bias;
+      if (a->attitude == "ground-truth") opt.attitude_source = AttitudeSource::GroundTruth;
       opt.gate_chi2 = a->gate;
       opt.attitude.forward_body = parse_forward(a->forward);
-      const Log log = read_log(a->log, a->flags.options());
+      // --from/--to select magnetometer samples; the attitude is integrated from the log's start.
+      opt.from = a->flags.from;
+      opt.to = a->flags.to;
+      LogOptions log_opt = a->flags.options();
+      log_opt.from = -1e300;
+      log_opt.to = 1e300;
+      const Log log = read_log(a->log, log_opt);
       const CalibrationResult r = calibrate(log, opt);
       write_file_atomic(a->out, calibration_to_json(r, prediction_json(r)), {a->log});
       std::ostream& summary = a->out == "-" ? std::cerr : std::cout;

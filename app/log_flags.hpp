@@ -12,6 +12,7 @@ struct LogFlags {
   std::string gyro_units, accel_units, time_units = "s", accel_sign = "specific-force";
   std::string columns, gyro_axes, accel_axes, mag_axes;
   double from = -1e300, to = 1e300;
+  bool allow_saturation = false;
 
   void add_to(CLI::App* cmd) {
     cmd->add_option("--gyro-units", gyro_units, "rad/s|deg/s (default: from the header, else rad/s)");
@@ -25,6 +26,7 @@ struct LogFlags {
     cmd->add_option("--mag-axes", mag_axes, "magnetometer axis map, e.g. -y,x,z");
     cmd->add_option("--from", from, "use samples from this time on (s)");
     cmd->add_option("--to", to, "use samples up to this time (s)");
+    cmd->add_flag("--allow-saturation", allow_saturation, "warn about saturated sensor runs instead of refusing the log");
   }
 
   app::LogOptions options() const {
@@ -39,6 +41,7 @@ struct LogFlags {
     if (!mag_axes.empty()) o.mag_axes = app::parse_axis_map(mag_axes, "--mag-axes");
     o.from = from;
     o.to = to;
+    o.allow_saturation = allow_saturation;
     return o;
   }
 };

@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   ironcal::cli::add_calibrate(app, run);
   ironcal::cli::add_apply(app, run);
   ironcal::cli::add_evaluate(app, run);
+  ironcal::cli::add_compare(app, run);
   ironcal::cli::add_reproduce(app, run);
   try {
     app.parse(argc, argv);

@@ -62,6 +62,15 @@ inline const PipelineData& pipeline_data() {
   return d;
 }
 
+/// Refinement parameters at the closed-form start (as run_refined begins).
+inline RefineVector<double> refine_start(const PipelineData& d) {
+  RefineVector<double> p = RefineVector<double>::Zero();
+  p.head<12>() = s_to_state<double>(d.setup.m0 * d.gi.S);
+  p(kRefHeading0) = d.gi.heading0;
+  p(kRefTanIncl) = d.gi.tan_incl;
+  return p;
+}
+
 template <typename Scalar> FilterStream<Scalar> make_stream() {
   const PipelineData& d = pipeline_data();
   const auto& f = d.setup;
@@ -94,5 +103,8 @@ template <typename Scalar> const FilterStream<Scalar>& filter_stream() {
 /// Command-line modes of the bench executable (outside Google Benchmark).
 int count_updates_main(int argc, char** argv);  ///< --count-updates NAME N (for callgrind)
 int verify_dense_main();                        ///< --verify: dense reference == core
+int verify_experiments();                       ///< --verify: prototypes == core
+double run_rls4_updates(long count);            ///< kf12 shared-4×4 prototype, for --count-updates
+template <typename Scalar> double run_pad16_updates(long count);  ///< ekf14 padded to 16 states
 
 }  // namespace ironcal::bench

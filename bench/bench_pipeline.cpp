@@ -35,10 +35,7 @@ BENCHMARK(BM_strapdown_step_double)->Name("strapdown_step_double");
 // its 3×17 Jacobian, NormalEquations::add. One iteration = the whole stream.
 void BM_refine_pass(benchmark::State& st) {
   const PipelineData& d = pipeline_data();
-  RefineVector<double> p = RefineVector<double>::Zero();
-  p.head<12>() = s_to_state<double>(d.setup.m0 * d.gi.S);
-  p(kRefHeading0) = d.gi.heading0;
-  p(kRefTanIncl) = d.gi.tan_incl;
+  const RefineVector<double> p = refine_start(d);
   const double w = 1.0 / (d.setup.sigma * d.setup.sigma);
   RefineJacobian<double> J;
   for (auto _ : st) {
@@ -57,6 +54,22 @@ void BM_refine_pass(benchmark::State& st) {
       benchmark::Counter(double(st.iterations()) * n * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_refine_pass)->Name("refine_pass_double")->Unit(benchmark::kMicrosecond);
+
+// The attitude stream of the pipeline: strapdown at every IMU sample, interpolation to each
+// magnetometer sample, a fresh Observation vector (calibrate() redoes this every Gauss–Newton step).
+void BM_integrate_observations(benchmark::State& st) {
+  const PipelineData& d = pipeline_data();
+  const app::AttitudeOptions ao;
+  for (auto _ : st) {
+    std::vector<app::Observation> obs = app::integrate_observations(d.log, d.al, d.al.gyro_bias, ao, nullptr);
+    benchmark::DoNotOptimize(obs.data());
+  }
+  const double n = double(d.log.mag.size());
+  st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
+  st.counters["ns_per_sample"] =
+      benchmark::Counter(double(st.iterations()) * n * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_integrate_observations)->Name("integrate_observations_double")->Unit(benchmark::kMicrosecond);
 
 // Simulated logs and their CSV text, made once per size (they are large: keep them).
 const app::Log& sim_log(long samples) {

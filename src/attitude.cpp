@@ -90,4 +90,23 @@ std::vector<Observation> integrate_observations(const Log& log, const Alignment&
   return out;
 }
 
+std::vector<Observation> ground_truth_observations(const Log& log) {
+  std::vector<Observation> out;
+  size_t j = 0;
+  for (const MagSample& m : log.mag) {
+    while (j + 1 < log.truth.size() && log.truth[j + 1].t < m.t) ++j;
+    if (j + 1 >= log.truth.size()) break;
+    const TruthSample &a = log.truth[j], &b = log.truth[j + 1];
+    if (m.t < a.t || b.t - a.t > 0.1) continue;  // markers lost around this sample
+    Observation o;
+    o.t = m.t;
+    o.m_raw = m.mag;
+    o.q_b2t = a.q_b2t.slerp(b.t > a.t ? (m.t - a.t) / (b.t - a.t) : 0.0, b.q_b2t);
+    o.bias_sensitivity.setZero();
+    o.line = m.line;
+    out.push_back(o);
+  }
+  return out;
+}
+
 }  // namespace ironcal::app

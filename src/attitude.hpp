@@ -44,4 +44,9 @@ std::vector<Observation> integrate_observations(const Log& log, const Alignment&
                                                 const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
                                                 std::vector<std::string>* warnings);
 
+/// The log's own reference attitude (gt_q* columns) at each magnetometer sample, for a
+/// calibration against an external attitude (motion capture, a navigation-grade INS) and for
+/// separating strapdown errors from magnetic ones. G is zero: there is no gyro to correct.
+std::vector<Observation> ground_truth_observations(const Log& log);
+
 }  // namespace ironcal::app

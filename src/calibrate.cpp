@@ -32,6 +32,10 @@ Method parse_method(const std::string& name) {
 
 namespace detail {
 
+void keep_time_window(std::vector<Observation>& obs, double from, double to) {
+  obs.erase(std::remove_if(obs.begin(), obs.end(), [&](const Observation& o) { return o.t < from || o.t > to; }), obs.end());
+}
+
 double mean_field_norm(const std::vector<Observation>& obs) {
   double sum = 0;
   for (const Observation& o : obs) sum += o.m_raw.norm();
@@ -120,8 +124,13 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt) {
   if (opt.method == Method::Sphere || opt.method == Method::Ellipsoid)
     return run_attitude_free_fit(log, opt.method, opt);
   std::vector<std::string> warnings = log.warnings;
-  const Alignment al = align_on_static_start(log, opt.attitude);
-  std::vector<Observation> obs = integrate_observations(log, al, al.gyro_bias, opt.attitude, &warnings);
+  const bool use_truth = opt.attitude_source == AttitudeSource::GroundTruth;
+  if (use_truth && log.truth.size() < 2) throw InputError(log.path + ": --attitude ground-truth needs the gt_qw, gt_qx, gt_qy, gt_qz columns");
+  Alignment al;
+  if (!use_truth) al = align_on_static_start(log, opt.attitude);
+  std::vector<Observation> obs = use_truth ? ground_truth_observations(log)
+                                           : integrate_observations(log, al, al.gyro_bias, opt.attitude, &warnings);
+  keep_time_window(obs, opt.from, opt.to);
   require_calibration_motion(log.path, obs);
 
   GlobalInitAccumulator<double> acc;
@@ -131,7 +140,9 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt) {
 
   CalibrationResult r;
   if (opt.method == Method::Refined) {
-    r = run_refined(log, al, obs, opt, gi, warnings);
+    CalibrateOptions refined_opt = opt;
+    if (use_truth) refined_opt.estimate_gyro_bias = false;  // no gyro in the loop
+    r = run_refined(log, al, obs, refined_opt, gi, warnings);
   } else {
     const FilterSetup f = filter_setup(obs, opt, gi);
     if (opt.method == Method::Kf12) {

@@ -14,6 +14,9 @@ enum class Method { Refined, Ekf14, Kf12, Sphere, Ellipsoid };
 const char* to_string(Method m);
 Method parse_method(const std::string& name);  ///< throws InputError naming --method
 
+/// Where the attitude of each magnetometer sample comes from.
+enum class AttitudeSource { Strapdown, GroundTruth };
+
 struct CalibrateOptions {
   Method method = Method::Refined;
   std::optional<double> inclination_deg;     ///< guess (kf12: trusted)
@@ -24,6 +27,10 @@ struct CalibrateOptions {
   bool estimate_gyro_bias = true;            ///< refined: jointly with the 14 parameters
   double gate_chi2 = 16.27;                  ///< refined: χ²(3) at 0.999; 0 = keep every sample
   int max_iterations = 30;
+  AttitudeSource attitude_source = AttitudeSource::Strapdown;
+  /// Magnetometer samples used (s). The attitude is still integrated from the log's first
+  /// static period, so a segment need not start at rest (a magnet attached mid-log, say).
+  double from = -std::numeric_limits<double>::infinity(), to = std::numeric_limits<double>::infinity();
   AttitudeOptions attitude;
   /// ekf14/kf12 tuning; NaN = derived from the data (docs/method.md).
   double measurement_sigma = std::numeric_limits<double>::quiet_NaN();

@@ -12,6 +12,8 @@ struct FilterSetup {
   double m0, heading0, inclination, sigma, field_norm;
 };
 
+/// Drops the observations outside [from, to] (s).
+void keep_time_window(std::vector<Observation>& obs, double from, double to);
 double mean_field_norm(const std::vector<Observation>& obs);
 void fill_soft_hard(CalibrationResult& r);
 FilterSetup filter_setup(const std::vector<Observation>& obs, const CalibrateOptions& opt,

@@ -155,6 +155,47 @@ std::string attitude_csv(const Log& log) {
 
 }  // namespace
 
+UncertaintyStudy uncertainty_study(int seeds, const SimConfig& base) {
+  UncertaintyStudy u;
+  u.seeds = seeds;
+  for (int seed = 1; seed <= seeds; ++seed) {
+    SimConfig cfg = base;
+    cfg.seed = static_cast<std::uint64_t>(1000 + seed);
+    SimTruth truth;
+    const Log log = simulate(cfg, &truth);
+    const CalibrationResult r = calibrate(log, CalibrateOptions{});
+    const double dh = wrap_pi(r.heading0 - deg2rad(cfg.heading0_deg));
+    const double di = r.inclination - deg2rad(cfg.inclination_deg);
+    u.nees_heading0 += dh * dh / (*r.heading0_sigma * *r.heading0_sigma);
+    u.nees_inclination += di * di / (*r.inclination_sigma * *r.inclination_sigma);
+    u.rms_error_heading0_deg += rad2deg(dh) * rad2deg(dh);
+    u.rms_error_inclination_deg += rad2deg(di) * rad2deg(di);
+    u.reported_sigma_heading0_deg += rad2deg(*r.heading0_sigma);
+    u.reported_sigma_inclination_deg += rad2deg(*r.inclination_sigma);
+    // Fisher information at the truth: true attitude (ψ0 = 0 in the reference frame), true S, m0, σ.
+    const std::vector<Observation> obs = ground_truth_observations(log);
+    RefineVector<double> p = RefineVector<double>::Zero();
+    p.head<12>() = s_to_state<double>(truth.S);
+    p(kRefTanIncl) = std::tan(deg2rad(cfg.inclination_deg));
+    Eigen::Matrix<double, 14, 14> info = Eigen::Matrix<double, 14, 14>::Zero();
+    RefineJacobian<double> J;
+    for (const Observation& o : obs) {
+      refine_residual<double>(p, cfg.horizontal_field, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, &J);
+      info += J.leftCols<14>().transpose() * J.leftCols<14>() / (cfg.mag_noise * cfg.mag_noise);
+    }
+    const Eigen::Matrix<double, 14, 14> crb = info.ldlt().solve(Eigen::Matrix<double, 14, 14>::Identity());
+    const double t = p(kRefTanIncl);
+    u.crb_heading0_deg += rad2deg(std::sqrt(crb(kRefHeading0, kRefHeading0)));
+    u.crb_inclination_deg += rad2deg(std::sqrt(crb(kRefTanIncl, kRefTanIncl)) / (1 + t * t));
+  }
+  u.nees_heading0 /= seeds, u.nees_inclination /= seeds;
+  u.rms_error_heading0_deg = std::sqrt(u.rms_error_heading0_deg / seeds);
+  u.rms_error_inclination_deg = std::sqrt(u.rms_error_inclination_deg / seeds);
+  u.crb_heading0_deg /= seeds, u.crb_inclination_deg /= seeds;
+  u.reported_sigma_heading0_deg /= seeds, u.reported_sigma_inclination_deg /= seeds;
+  return u;
+}
+
 std::string run_reproduce(int seeds, const std::string& out_dir, std::string* table_text) {
   if (seeds < 1) throw InputError("--seeds: must be at least 1");
   const std::vector<TableKey> keys = table1_keys();
@@ -223,6 +264,19 @@ std::string run_reproduce(int seeds, const std::string& out_dir, std::string* ta
     std::snprintf(line, sizeof line, "%-15s  %.3f  %.3f\n", k.key.c_str(), heading_err[k.key].mean(), incl_err[k.key].mean());
     text += line;
   }
+  const UncertaintyStudy u = uncertainty_study(seeds);
+  j["uncertainty"] = {{"nees_initial_heading", u.nees_heading0}, {"nees_inclination", u.nees_inclination},
+                      {"rms_error_initial_heading_deg", u.rms_error_heading0_deg}, {"rms_error_inclination_deg", u.rms_error_inclination_deg},
+                      {"reported_sigma_initial_heading_deg", u.reported_sigma_heading0_deg},
+                      {"reported_sigma_inclination_deg", u.reported_sigma_inclination_deg},
+                      {"cramer_rao_initial_heading_deg", u.crb_heading0_deg}, {"cramer_rao_inclination_deg", u.crb_inclination_deg}};
+  char uline[512];
+  std::snprintf(uline, sizeof uline,
+                "uncertainty of refined (no guesses), %d seeds: RMS error ψ0 %.4f° θ %.4f°; reported 1σ %.4f° %.4f°; "
+                "NEES %.2f %.2f (1 = consistent); Cramér–Rao bound %.4f° %.4f°\n",
+                seeds, u.rms_error_heading0_deg, u.rms_error_inclination_deg, u.reported_sigma_heading0_deg,
+                u.reported_sigma_inclination_deg, u.nees_heading0, u.nees_inclination, u.crb_heading0_deg, u.crb_inclination_deg);
+  text += uline;
   if (table_text) *table_text = text;
   return j.dump(2) + "\n";
 }

@@ -50,4 +50,17 @@ struct AxisUpCurve {
 };
 std::vector<AxisUpCurve> axis_up_curves(const Eigen::Matrix<double, 3, 4>& S, const SimTruth& truth, int points = 36);
 
+/// Is the reported uncertainty honest? Over `seeds` simulations of the paper's procedure, the
+/// default method's errors of ψ0 and θ against its own 1-σ (NEES, 1 when consistent) and against
+/// the Cramér–Rao bound of the procedure (the Fisher information of eq. 12 at the truth, with
+/// the true attitude and the true magnetometer noise).
+struct UncertaintyStudy {
+  int seeds = 0;
+  double nees_heading0 = 0, nees_inclination = 0;     ///< mean of (error/σ)²
+  double rms_error_heading0_deg = 0, rms_error_inclination_deg = 0;
+  double crb_heading0_deg = 0, crb_inclination_deg = 0;  ///< √ of the bound, mean over seeds
+  double reported_sigma_heading0_deg = 0, reported_sigma_inclination_deg = 0;
+};
+UncertaintyStudy uncertainty_study(int seeds, const SimConfig& base = SimConfig{});
+
 }  // namespace ironcal::app

@@ -6,7 +6,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <sstream>
 #include <unistd.h>
 
 namespace ironcal::app {
@@ -49,11 +48,14 @@ void write_file_atomic(const std::string& path, const std::string& content,
 std::string read_file(const std::string& path) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) throw InputError(path + ": is a directory, not a file");
-  std::ifstream in(path, std::ios::binary);
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) throw InputError(path + ": cannot open (" + std::strerror(errno) + ")");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  const std::streamoff size = in.tellg();
+  if (size < 0) throw InputError(path + ": cannot read its size");
+  std::string text(static_cast<size_t>(size), '\0');  // one sized read: no stream copy
+  in.seekg(0);
+  if (size > 0 && !in.read(text.data(), size)) throw InputError(path + ": read failed");
+  return text;
 }
 
 }  // namespace ironcal::app

@@ -19,6 +19,7 @@ constexpr double kBiasPriorSigma = 0.005;     // rad/s: how far the bias may str
 struct Pass {
   NormalEquations<double, kRefSize> ne;
   std::vector<double> r2;  // |r|² per observation
+  std::vector<Eigen::Vector3d> r;  // residual per observation
   double sum_sq_used = 0;
   long used = 0;
 };
@@ -27,17 +28,56 @@ Pass accumulate(const std::vector<Observation>& obs, const RefineVector<double>&
                 const std::vector<char>* rejected) {
   Pass pass;
   pass.r2.reserve(obs.size());
+  pass.r.reserve(obs.size());
   RefineJacobian<double> J;
   for (size_t i = 0; i < obs.size(); ++i) {
     const Observation& o = obs[i];
     const Eigen::Vector3d r = refine_residual<double>(p, m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, &J);
     pass.r2.push_back(r.squaredNorm());
+    pass.r.push_back(r);
     if (rejected && (*rejected)[i]) continue;
     pass.ne.add(J, r, 1.0 / sigma2);
     pass.sum_sq_used += r.squaredNorm();
     ++pass.used;
   }
   return pass;
+}
+
+void reintegrate(std::vector<Observation>& obs, const Log& log, const Alignment& al, const Eigen::Vector3d& bias,
+                 const CalibrateOptions& opt) {
+  obs = integrate_observations(log, al, bias, opt.attitude, nullptr);
+  keep_time_window(obs, opt.from, opt.to);
+}
+
+/// Residuals of consecutive samples are correlated (the gyro's random walk, a slowly varying
+/// field), so N samples carry less information than N independent ones. Batch means estimate
+/// the inflation 1 + 2·Σρ_k: for blocks of b samples, b·var(block mean)/var(sample) tends to it
+/// as b grows. The largest over b = 10 … N/20 is taken (conservative), never below 1.
+double correlation_inflation(const std::vector<Eigen::Vector3d>& r, const std::vector<char>& rejected) {
+  const size_t n = r.size();
+  double c0 = 0;
+  long used = 0;
+  for (size_t i = 0; i < n; ++i)
+    if (!rejected[i]) c0 += r[i].squaredNorm(), ++used;
+  if (used < 200 || !(c0 > 0)) return 1;
+  const double var = c0 / used;
+  double factor = 1;
+  for (size_t b = 10; b <= n / 20; b *= 3) {
+    double sum_sq = 0;
+    long blocks = 0;
+    for (size_t start = 0; start + b <= n; start += b) {
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      long k = 0;
+      for (size_t i = start; i < start + b; ++i)
+        if (!rejected[i]) mean += r[i], ++k;
+      if (k < static_cast<long>(b / 2)) continue;
+      mean /= static_cast<double>(k);
+      sum_sq += static_cast<double>(k) * mean.squaredNorm();
+      ++blocks;
+    }
+    if (blocks >= 20) factor = std::max(factor, sum_sq / blocks / var);
+  }
+  return factor;
 }
 
 double robust_sigma2(std::vector<double> r2) {
@@ -132,7 +172,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, std::vector<O
         p = p_prev + step;
         bias = bias_prev + step.tail<3>();
         p.tail<3>().setZero();
-        if (opt.estimate_gyro_bias) obs = integrate_observations(log, al, bias, opt.attitude, nullptr);
+        if (opt.estimate_gyro_bias) reintegrate(obs, log, al, bias, opt);
         if (step.cwiseAbs().maxCoeff() < 1e-15) break;
         continue;
       }
@@ -147,7 +187,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, std::vector<O
       p += step;
       bias += step.tail<3>();
       p.tail<3>().setZero();
-      if (opt.estimate_gyro_bias) obs = integrate_observations(log, al, bias, opt.attitude, nullptr);
+      if (opt.estimate_gyro_bias) reintegrate(obs, log, al, bias, opt);
     }
     if (stage + 1 == stages) break;
     // Gate on the converged residuals with a robust σ; stop when the set no longer changes.
@@ -168,7 +208,8 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, std::vector<O
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
     throw DegenerateData(log.path + ": " + describe_unobservable(info));
-  const RefineMatrix<double> cov = ldlt.solve(RefineMatrix<double>::Identity());
+  const RefineMatrix<double> cov =
+      correlation_inflation(pass.r, rejected) * ldlt.solve(RefineMatrix<double>::Identity());
 
   CalibrationResult r;
   r.S = s_from_state<double>(p);

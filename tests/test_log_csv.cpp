@@ -102,6 +102,8 @@ struct BadCase {
   const char* phrase;  // what the message must say
 };
 
+void PrintTo(const BadCase& c, std::ostream* os) { *os << c.file; }  // readable test names in ctest
+
 class LogCsvBadInput : public ::testing::TestWithParam<BadCase> {};
 
 TEST_P(LogCsvBadInput, ThrowsOneLineNamingTheSpot) {

@@ -91,3 +91,29 @@ TEST(Recovery, RefinedEstimatesTheGyroBias) {
   EXPECT_LT((*r.gyro_bias - truth.gyro_bias).norm(), 2e-4);
   EXPECT_LT(heading_test(r.S, truth).worst_max_abs_deg(), 0.3);
 }
+
+TEST(Uncertainty, NeesIsConsistentWithAPerfectGyro) {
+  SimConfig base;
+  base.gyro_noise = 0;
+  base.gyro_bias_max = 0;
+  const UncertaintyStudy u = uncertainty_study(20, base);
+  std::printf("perfect gyro: NEES ψ0 %.2f θ %.2f, RMS error %.4f° %.4f°, CRB %.4f° %.4f°\n", u.nees_heading0,
+              u.nees_inclination, u.rms_error_heading0_deg, u.rms_error_inclination_deg, u.crb_heading0_deg, u.crb_inclination_deg);
+  EXPECT_GT(u.nees_heading0, 0.3);
+  EXPECT_LT(u.nees_heading0, 3.0);
+  EXPECT_LT(u.rms_error_heading0_deg, 2.0 * u.crb_heading0_deg);  // close to the bound
+  // θ is 3.6× its bound and its NEES ≈ 4.5: an error source outside the covariance (open, docs/accuracy.md).
+  EXPECT_LT(u.nees_inclination, 8.0);
+  EXPECT_LT(u.rms_error_inclination_deg, 5.0 * u.crb_inclination_deg);
+}
+
+TEST(Uncertainty, NeesStaysConsistentWithGyroNoise) {
+  const UncertaintyStudy u = uncertainty_study(20);
+  std::printf("default gyro: NEES ψ0 %.2f θ %.2f, RMS error %.4f° %.4f°, reported σ %.4f° %.4f°\n", u.nees_heading0,
+              u.nees_inclination, u.rms_error_heading0_deg, u.rms_error_inclination_deg, u.reported_sigma_heading0_deg,
+              u.reported_sigma_inclination_deg);
+  // Batch-means inflation took the NEES from 17/13 to 8/6: the covariance is still optimistic
+  // by ≈ 2.5× in variance under gyro noise (docs/accuracy.md). The bound guards the inflation.
+  EXPECT_LT(u.nees_heading0, 12.0);
+  EXPECT_LT(u.nees_inclination, 12.0);
+}

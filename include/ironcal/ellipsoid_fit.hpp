@@ -1,7 +1,6 @@
 // Attitude-independent baselines: sphere and ellipsoid fits to raw magnetometer samples.
 //
-// Neither fit uses the attitude. A compensated field has constant magnitude F, so the raw samples
-// m lie on the surface |S·[1; m]| = F, and fitting that surface gives S (eq. 2 of the paper).
+// Neither fit uses the attitude: the raw samples m lie on the surface |S·[1; m]| = F (eq. 2).
 //
 // Sphere fit (hard iron only, k = I, b = c): linear least squares of
 //   |m|² = 2 m·c + e,   e = r² − |c|²,   unknowns c (3) and e (1).
@@ -20,21 +19,18 @@
 //   S = [−W·c | W],  k = W⁻¹,  b = c,  semi-axes = eig(E)^−½.
 //
 // Limitation: |R·W(m − c)| = |W(m − c)| for any rotation R, so an attitude-independent fit finds
-// W only up to a rotation. It cannot see a misalignment between the magnetometer and IMU axes;
-// the symmetric root is the choice with no rotation. The attitude-aided estimators (kf12, ekf14)
-// find the rest.
+// W only up to a rotation: it cannot see a misalignment between the magnetometer and IMU axes.
+// The symmetric root is the choice with no rotation; kf12/ekf14 (with the attitude) find the rest.
 //
 // Coverage: samples from rotations about one axis lie on a plane (no fit). Rotations about two
 // axes (e.g. level, then tilted) give two circles, which a pair of planes fits as well as the
 // ellipsoid: the ellipsoid is then undetermined whatever the noise. `ambiguity` detects that.
 //
-// Conditioning: raw samples may sit far from the origin (|b| ≫ F) and be in any unit. The
-// accumulators store y = (m − m₀)/s, m₀ the first sample and s = |m₀| (1 if zero): the sums then
-// hold numbers of order one, and the quartic sums do not cancel when |b| ≫ F. The solve re-centres
-// on the sample mean and scales to unit RMS radius by an exact linear map of the sums, so the
-// eigenproblems see well-scaled data. Both fits are invariant to that similarity (translation and
-// isotropic scale); it changes only the rounding. Sums are kept in Scalar: with float, expect a
-// relative error of about √N·2⁻²⁴ in them.
+// Conditioning: raw samples may sit far from the origin (|b| ≫ F), in any unit. The accumulators
+// sum y = (m − m₀)/s, m₀ the first sample, s = |m₀| (1 if zero), so the quartic sums stay of
+// order one and do not cancel when |b| ≫ F. The solve maps the sums exactly to the sample mean and
+// unit RMS radius, so the eigenproblems see well-scaled data; both fits are invariant to that
+// similarity. Sums are kept in Scalar (float: relative error about √N·2⁻²⁴).
 #pragma once
 
 #include "ironcal/distortion.hpp"
@@ -238,7 +234,7 @@ template <typename Scalar = double> struct EllipsoidFitResult {
   Vec3<Scalar> hard_iron = Vec3<Scalar>::Zero();      ///< b = c, the ellipsoid's centre
   Vec3<Scalar> radii = Vec3<Scalar>::Zero();          ///< semi-axes, largest first
   Scalar field = 0;         ///< F, the magnitude |m_b| on the fitted surface
-  Scalar rms_residual = 0;  ///< RMS of |S·φ| − F, first order in the noise (float: floor ~1e-3·F)
+  Scalar rms_residual = 0;  ///< RMS of |S·φ| − F, first order in the noise; rounding floor ≈ √ε·F
   Scalar spread = 0;        ///< smallest/largest variance of the samples (1 = isotropic cover)
   /// Second-smallest/largest eigenvalue of the normalised DᵀD: how well the 9 quadric directions
   /// other than the fitted one are excited (the smallest eigenvalue is the fit's residual).
@@ -329,13 +325,10 @@ EllipsoidFitResult<Scalar> solve_ellipsoid(const EllipsoidFitAccumulator<Scalar>
   if (s22.info() == Eigen::Success) {
     const Eigen::Matrix<Scalar, 4, 6> s22i_s21 = s22.solve(sz.template bottomLeftCorner<4, 6>());
     const Mat6 m = sz.template topLeftCorner<6, 6>() - sz.template topRightCorner<6, 4>() * s22i_s21;
+    const Mat3<Scalar> ones = Mat3<Scalar>::Ones(), eye = Mat3<Scalar>::Identity();
     Mat6 c1 = Mat6::Zero(), c1i = Mat6::Zero();
-    c1.template topLeftCorner<3, 3>().setOnes();
-    c1.template topLeftCorner<3, 3>().diagonal().setConstant(-1);
-    c1.template bottomRightCorner<3, 3>().diagonal().setConstant(-4);
-    c1i.template topLeftCorner<3, 3>().setConstant(Scalar(0.5));
-    c1i.template topLeftCorner<3, 3>().diagonal().setZero();
-    c1i.template bottomRightCorner<3, 3>().diagonal().setConstant(Scalar(-0.25));
+    c1 << ones - 2 * eye, Mat3<Scalar>::Zero(), Mat3<Scalar>::Zero(), -4 * eye;
+    c1i << (ones - eye) / 2, Mat3<Scalar>::Zero(), Mat3<Scalar>::Zero(), -eye / 4;
     const Eigen::EigenSolver<Mat6> es(c1i * m);
     // The eigenvector with v1ᵀC1v1 > 0 (one in exact arithmetic; else the least residual).
     Scalar best = std::numeric_limits<Scalar>::infinity();
@@ -377,15 +370,10 @@ EllipsoidFitResult<Scalar> solve_ellipsoid(const EllipsoidFitAccumulator<Scalar>
 }
 
 /// Exact RMS of |S·[1; m]| − field over raw samples [first, last): a second pass, for checks.
-template <typename Scalar, typename It>
-Scalar field_residual_rms(const Mat34<Scalar>& S, Scalar field, It first, It last) {
-  Scalar sum = 0;
-  int n = 0;
-  for (; first != last; ++first, ++n) {
-    const Scalar e = compensate<Scalar>(S, *first).norm() - field;
-    sum += e * e;
-  }
-  return n > 0 ? std::sqrt(sum / Scalar(n)) : Scalar(0);
+template <typename Scalar, typename It> Scalar field_residual_rms(const Mat34<Scalar>& S, Scalar field, It first, It last) {
+  Scalar sum = 0, n = 0;
+  for (; first != last; ++first, ++n) sum += std::pow(compensate<Scalar>(S, *first).norm() - field, 2);
+  return n > 0 ? std::sqrt(sum / n) : Scalar(0);
 }
 
 }  // namespace ironcal

@@ -1,0 +1,307 @@
+// Prototypes of speed-ups the core could adopt, measured next to it (docs/performance.md).
+// They live here only to put numbers on the suggestions; the core is unchanged.
+#include "bench_data.hpp"
+
+#include <benchmark/benchmark.h>
+
+#include <cstdio>
+
+namespace ironcal::bench {
+namespace {
+
+// kf12 as one shared 4×4 square-root RLS. H = I₃ ⊗ φᵀ, R = σ²I and the prior is the same for
+// every row of S, so the core's 12×12 L stays I₃ ⊗ L4 forever: one 4×4 Potter update serves all
+// three rows. Same filter, same numbers (checked by --verify), ~18× fewer multiply-adds.
+template <typename Scalar> struct Kf12Rls4 {
+  Eigen::Matrix<Scalar, 4, 3> X;  ///< column r = row r of S
+  Eigen::Matrix<Scalar, 4, 4> L;
+  long updated = 0;
+};
+
+template <typename Scalar> Kf12Rls4<Scalar> rls4_init(const Kf12Params<Scalar>& p) {
+  const Kf12State<Scalar> core = kf12_init<Scalar>(p);
+  Kf12Rls4<Scalar> s;
+  for (int r = 0; r < 3; ++r) s.X.col(r) = core.x.template segment<4>(4 * r);
+  s.L = core.L.template topLeftCorner<4, 4>();
+  return s;
+}
+
+template <typename Scalar>
+void rls4_step(Kf12Rls4<Scalar>& s, const Kf12Params<Scalar>& p, const Vec3<Scalar>& field_sd, const Quat<Scalar>& q,
+               const Vec3<Scalar>& m_raw) {
+  const Vec3<Scalar> z = q.conjugate() * field_sd;
+  const Vec4<Scalar> phi = regressor(m_raw);
+  const Vec3<Scalar> nu = z - s.X.transpose() * phi;
+  if (!nu.allFinite() || !phi.allFinite()) return;
+  const Scalar r = p.measurement_sigma * p.measurement_sigma;
+  // The core updates each row's block of L once with this φ; the blocks are equal, so one
+  // Potter update of L4 and one gain serve the three rows.
+  const Vec4<Scalar> f = s.L.transpose() * phi;
+  const Scalar alpha = f.squaredNorm() + r;
+  const Vec4<Scalar> K = (s.L * f) / alpha;
+  s.X.noalias() += K * nu.transpose();
+  const Scalar gamma = Scalar(1) / (Scalar(1) + std::sqrt(r / alpha));
+  s.L.noalias() -= (gamma * K) * f.transpose();
+  ++s.updated;
+}
+
+template <typename Scalar> void BM_kf12_rls4(benchmark::State& st) {
+  const FilterStream<Scalar>& d = filter_stream<Scalar>();
+  const size_t n = d.q.size();
+  Kf12Rls4<Scalar> s = rls4_init<Scalar>(d.kf);
+  size_t i = 0;
+  for (auto _ : st) {
+    rls4_step<Scalar>(s, d.kf, d.field_sd, d.q[i], d.m[i]);
+    if (++i == n) {
+      st.PauseTiming();
+      s = rls4_init<Scalar>(d.kf);
+      i = 0;
+      st.ResumeTiming();
+    }
+  }
+  benchmark::DoNotOptimize(s.X.data());
+  st.SetItemsProcessed(st.iterations());
+}
+BENCHMARK_TEMPLATE(BM_kf12_rls4, double)->Name("experiment_kf12_rls4_double");
+BENCHMARK_TEMPLATE(BM_kf12_rls4, float)->Name("experiment_kf12_rls4_float");
+
+// ekf14 padded to 16 states: the core's own kalman_update<Scalar, 16> with two zero rows and
+// columns in L and zero columns in H (Potter keeps them zero). 16 floats fill whole SIMD
+// registers where 14 leave a remainder Eigen handles with scalar code.
+template <typename Scalar> struct Ekf14Pad16 {
+  Eigen::Matrix<Scalar, 16, 1> x;
+  Eigen::Matrix<Scalar, 16, 16> L;
+};
+
+template <typename Scalar> Ekf14Pad16<Scalar> pad16_init(const FilterStream<Scalar>& d) {
+  const Ekf14State<Scalar> core = ekf14_init<Scalar>(d.ekf, d.heading0, d.inclination, d.S0);
+  Ekf14Pad16<Scalar> s;
+  s.x.setZero();
+  s.L.setZero();
+  s.x.template head<14>() = core.x;
+  s.L.template topLeftCorner<14, 14>() = core.L;
+  return s;
+}
+
+template <typename Scalar> void pad16_step(Ekf14Pad16<Scalar>& s, const FilterStream<Scalar>& d, size_t i) {
+  Ekf14Jacobian<Scalar> H14;
+  const Ekf14Vector<Scalar> x14 = s.x.template head<14>();
+  const Vec3<Scalar> h = ekf14_measurement<Scalar>(x14, d.q[i].toRotationMatrix(), d.m[i], &H14);
+  Eigen::Matrix<Scalar, 3, 16> H = Eigen::Matrix<Scalar, 3, 16>::Zero();
+  H.template leftCols<14>() = H14;
+  kalman_update<Scalar, 16>(s.x, s.L, H, ekf14_z(d.ekf) - h, d.ekf.measurement_sigma, Scalar(0));
+}
+
+template <typename Scalar> void BM_ekf14_pad16(benchmark::State& st) {
+  const FilterStream<Scalar>& d = filter_stream<Scalar>();
+  Ekf14Pad16<Scalar> s = pad16_init(d);
+  size_t i = 0;
+  for (auto _ : st) {
+    pad16_step(s, d, i);
+    if (++i == d.q.size()) {
+      st.PauseTiming();
+      s = pad16_init(d);
+      i = 0;
+      st.ResumeTiming();
+    }
+  }
+  benchmark::DoNotOptimize(s.x.data());
+  st.SetItemsProcessed(st.iterations());
+}
+BENCHMARK_TEMPLATE(BM_ekf14_pad16, double)->Name("experiment_ekf14_pad16_double");
+BENCHMARK_TEMPLATE(BM_ekf14_pad16, float)->Name("experiment_ekf14_pad16_float");
+
+// The refinement pass with JᵀJ as a fixed-size (inlined, coefficient-based) product instead of
+// selfadjointView().rankUpdate(), which Eigen sends through its blocked GEMM kernel with
+// packing: that overhead dominates for a 17×3 operand.
+void BM_refine_pass_lazy_jtj(benchmark::State& st) {
+  const PipelineData& d = pipeline_data();
+  const RefineVector<double> p = refine_start(d);
+  const double w = 1.0 / (d.setup.sigma * d.setup.sigma);
+  RefineJacobian<double> J;
+  for (auto _ : st) {
+    RefineMatrix<double> JtJ = RefineMatrix<double>::Zero();
+    RefineVector<double> Jtr = RefineVector<double>::Zero();
+    double cost = 0;
+    for (const app::Observation& o : d.obs) {
+      const Vec3<double> r =
+          refine_residual<double>(p, d.setup.m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, &J);
+      JtJ.noalias() += (w * J.transpose()).lazyProduct(J);
+      Jtr.noalias() += w * (J.transpose() * r);
+      cost += w * r.squaredNorm();
+    }
+    benchmark::DoNotOptimize(JtJ.data());
+    benchmark::DoNotOptimize(Jtr.data());
+    benchmark::DoNotOptimize(cost);
+  }
+  const double n = double(d.obs.size());
+  st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
+}
+BENCHMARK(BM_refine_pass_lazy_jtj)->Name("experiment_refine_pass_lazy_jtj_double")->Unit(benchmark::kMicrosecond);
+
+// Normal equations from the structure of J. Its S columns are J(i, 4j..4j+3) = A(i,j)·φᵀ with
+// A = R_ψ0·R_b2t a rotation, so JᵀJ's 12×12 block is Σ (AᵀA) ⊗ φφᵀ = I₃ ⊗ Σφφᵀ, the S/rest
+// block is φ ⊗ (Aᵀ·J_rest) and Jᵀr's S part φ ⊗ (Aᵀr): ~180 multiply-adds a sample instead of
+// the ~460 of a dense 17×17 rank-3 update. A is read off J (φ₀ = 1), the core is unchanged.
+struct StructuredNormal {
+  Eigen::Matrix4d Phi = Eigen::Matrix4d::Zero();                  // Σ w φφᵀ
+  Eigen::Matrix<double, 12, 5> C = Eigen::Matrix<double, 12, 5>::Zero();  // S × rest block
+  Eigen::Matrix<double, 5, 5> E = Eigen::Matrix<double, 5, 5>::Zero();    // rest × rest block
+  RefineVector<double> Jtr = RefineVector<double>::Zero();
+  double cost = 0;
+
+  void add(const RefineJacobian<double>& J, const Vec3<double>& r, const Vec4<double>& phi, double w) {
+    Mat3<double> A;
+    for (int j = 0; j < 3; ++j) A.col(j) = J.col(4 * j);
+    const Eigen::Matrix<double, 3, 5> Jr = J.rightCols<5>();
+    const Eigen::Matrix<double, 3, 5> AtJr = A.transpose() * Jr;
+    const Vec3<double> Atr = A.transpose() * r;
+    const Vec4<double> wphi = w * phi;
+    Phi.noalias() += wphi * phi.transpose();
+    for (int j = 0; j < 3; ++j) {
+      C.block<4, 5>(4 * j, 0).noalias() += wphi * AtJr.row(j);
+      Jtr.segment<4>(4 * j) += wphi * Atr(j);
+    }
+    E.noalias() += (w * Jr.transpose()).lazyProduct(Jr);
+    Jtr.tail<5>().noalias() += w * (Jr.transpose() * r);
+    cost += w * r.squaredNorm();
+  }
+  RefineMatrix<double> information() const {
+    RefineMatrix<double> H = RefineMatrix<double>::Zero();
+    for (int j = 0; j < 3; ++j) H.block<4, 4>(4 * j, 4 * j) = Phi;
+    H.topRightCorner<12, 5>() = C;
+    H.bottomLeftCorner<5, 12>() = C.transpose();
+    H.bottomRightCorner<5, 5>() = E;
+    return H;
+  }
+};
+
+void BM_refine_pass_structured(benchmark::State& st) {
+  const PipelineData& d = pipeline_data();
+  const RefineVector<double> p = refine_start(d);
+  const double w = 1.0 / (d.setup.sigma * d.setup.sigma);
+  RefineJacobian<double> J;
+  for (auto _ : st) {
+    StructuredNormal ne;
+    for (const app::Observation& o : d.obs) {
+      const Vec3<double> r =
+          refine_residual<double>(p, d.setup.m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, &J);
+      ne.add(J, r, regressor(o.m_raw), w);
+    }
+    benchmark::DoNotOptimize(ne.C.data());
+    benchmark::DoNotOptimize(ne.Jtr.data());
+  }
+  st.SetItemsProcessed(int64_t(double(st.iterations()) * double(d.obs.size())));
+}
+BENCHMARK(BM_refine_pass_structured)->Name("experiment_refine_pass_structured_double")->Unit(benchmark::kMicrosecond);
+
+// Residual and Jacobian alone: how much of a pass is the model and how much the accumulation.
+void BM_refine_residual_only(benchmark::State& st) {
+  const PipelineData& d = pipeline_data();
+  const RefineVector<double> p = refine_start(d);
+  RefineJacobian<double> J;
+  for (auto _ : st) {
+    double acc = 0;
+    for (const app::Observation& o : d.obs) {
+      const Vec3<double> r =
+          refine_residual<double>(p, d.setup.m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, &J);
+      benchmark::DoNotOptimize(J.data());
+      acc += r.sum();
+    }
+    benchmark::DoNotOptimize(acc);
+  }
+  st.SetItemsProcessed(int64_t(double(st.iterations()) * double(d.obs.size())));
+}
+BENCHMARK(BM_refine_residual_only)->Name("experiment_refine_residual_only_double")->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+/// --count-updates for the prototype (noinline: one symbol for callgrind).
+__attribute__((noinline)) double run_rls4_updates(long count) {
+  const FilterStream<double>& d = filter_stream<double>();
+  Kf12Rls4<double> s = rls4_init<double>(d.kf);
+  double checksum = 0;
+  size_t i = 0;
+  for (long k = 0; k < count; ++k) {
+    rls4_step<double>(s, d.kf, d.field_sd, d.q[i], d.m[i]);
+    if (++i == d.q.size()) {
+      checksum += s.X.sum();
+      s = rls4_init<double>(d.kf);
+      i = 0;
+    }
+  }
+  return checksum + s.X.sum();
+}
+
+/// --count-updates for the padded ekf14 prototype.
+template <typename Scalar> __attribute__((noinline)) double run_pad16_updates(long count) {
+  const FilterStream<Scalar>& d = filter_stream<Scalar>();
+  Ekf14Pad16<Scalar> s = pad16_init(d);
+  double checksum = 0;
+  size_t i = 0;
+  for (long k = 0; k < count; ++k) {
+    pad16_step(s, d, i);
+    if (++i == d.q.size()) {
+      checksum += double(s.x.sum());
+      s = pad16_init(d);
+      i = 0;
+    }
+  }
+  return checksum + double(s.x.sum());
+}
+template double run_pad16_updates<double>(long);
+template double run_pad16_updates<float>(long);
+
+/// --verify part for the prototypes: same results as the core.
+int verify_experiments() {
+  const FilterStream<double>& d = filter_stream<double>();
+  Ekf14State<float> ekf = ekf14_init<float>(filter_stream<float>().ekf, filter_stream<float>().heading0,
+                                            filter_stream<float>().inclination, filter_stream<float>().S0);
+  Ekf14Pad16<float> pad = pad16_init(filter_stream<float>());
+  for (size_t i = 0; i < d.q.size(); ++i) {
+    ekf14_step<float>(ekf, filter_stream<float>().ekf, filter_stream<float>().q[i], filter_stream<float>().m[i]);
+    pad16_step(pad, filter_stream<float>(), i);
+  }
+  const double dpad = (ekf.x - pad.x.head<14>()).cwiseAbs().maxCoeff();
+  Kf12State<double> core = kf12_init<double>(d.kf);
+  Kf12Rls4<double> rls = rls4_init<double>(d.kf);
+  for (size_t i = 0; i < d.q.size(); ++i) {
+    kf12_step<double>(core, d.kf, d.field_sd, d.q[i], d.m[i]);
+    rls4_step<double>(rls, d.kf, d.field_sd, d.q[i], d.m[i]);
+  }
+  double dx = 0, dP = 0;
+  const Eigen::Matrix<double, 12, 12> P = core.L * core.L.transpose();
+  const Eigen::Matrix4d P4 = rls.L * rls.L.transpose();
+  for (int r = 0; r < 3; ++r) {
+    dx = std::max(dx, (core.x.segment<4>(4 * r) - rls.X.col(r)).cwiseAbs().maxCoeff());
+    dP = std::max(dP, (P.block<4, 4>(4 * r, 4 * r) - P4).cwiseAbs().maxCoeff());
+  }
+  Eigen::Matrix<double, 12, 12> cross = P;  // P outside its three 4×4 diagonal blocks
+  for (int r = 0; r < 3; ++r) cross.block<4, 4>(4 * r, 4 * r).setZero();
+  const double off_block = cross.cwiseAbs().maxCoeff();
+
+  const PipelineData& pd = pipeline_data();
+  const RefineVector<double> p = refine_start(pd);
+  NormalEquations<double, kRefSize> ne;
+  StructuredNormal sn;
+  RefineMatrix<double> JtJ = RefineMatrix<double>::Zero();
+  RefineJacobian<double> J;
+  for (const app::Observation& o : pd.obs) {
+    const Vec3<double> r = refine_residual<double>(p, pd.setup.m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity,
+                                                   o.m_raw, &J);
+    ne.add(J, r, 1.0);
+    sn.add(J, r, regressor(o.m_raw), 1.0);
+    JtJ.noalias() += J.transpose().lazyProduct(J);
+  }
+  const double dJ = (ne.information() - JtJ).cwiseAbs().maxCoeff() / JtJ.cwiseAbs().maxCoeff();
+  const double dS = (ne.information() - sn.information()).cwiseAbs().maxCoeff() / JtJ.cwiseAbs().maxCoeff();
+  const double dg = (ne.Jtr - sn.Jtr).cwiseAbs().maxCoeff() / ne.Jtr.cwiseAbs().maxCoeff();
+  std::printf("kf12 rls4 prototype: max|dx| %.3g, max|dP block| %.3g (core P outside the blocks: %.3g)\n", dx, dP,
+              off_block);
+  std::printf("ekf14 pad16 prototype (float): max|dx| %.3g vs the core\n", dpad);
+  std::printf("lazy JtJ prototype: relative max|dJtJ| %.3g\n", dJ);
+  std::printf("structured prototype: relative max|dJtJ| %.3g, max|dJtr| %.3g\n", dS, dg);
+  return dx < 1e-9 && dP < 1e-15 && dJ < 1e-12 && dS < 1e-9 && dg < 1e-9 && dpad < 1e-4 ? 0 : 1;
+}
+
+}  // namespace ironcal::bench

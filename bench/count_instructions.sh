@@ -1,0 +1,20 @@
+#!/bin/sh
+# Instructions per filter update under callgrind: (Ir of N updates − Ir of 0 updates) / N, so the
+# setup (simulation, attitude stream) cancels. Usage: bench/count_instructions.sh [BUILD] [N]
+set -eu
+BUILD=${1:-build}
+N=${2:-100000}
+BIN="$BUILD/ironcal-bench"
+TMP=$(mktemp -d)
+trap 'rm -rf "$TMP"' EXIT
+ir() {  # total instructions of one --count-updates run
+  valgrind --tool=callgrind --callgrind-out-file="$TMP/out" "$BIN" --count-updates "$1" "$2" >/dev/null 2>"$TMP/log"
+  sed -n 's/.*Collected : \([0-9]*\).*/\1/p' "$TMP/log"
+}
+for name in kf12_double kf12_float kf12_dense_reference_double kf12_dense_reference_float \
+            ekf14_double ekf14_float ekf14_dense_reference_double ekf14_dense_reference_float \
+            experiment_kf12_rls4_double experiment_ekf14_pad16_double experiment_ekf14_pad16_float; do
+  a=$(ir "$name" 0)
+  b=$(ir "$name" "$N")
+  echo "$name $(( (b - a) / N )) instructions/update"
+done
