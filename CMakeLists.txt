@@ -44,6 +44,7 @@ gtest_discover_tests(ironcal_tests DISCOVERY_TIMEOUT 60)
 find_package(benchmark QUIET)
 file(GLOB IRONCAL_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
 if(benchmark_FOUND AND IRONCAL_BENCH_SOURCES)
-  add_executable(ironcal-bench ${IRONCAL_BENCH_SOURCES})
+  # Not part of `all`: `make bench` builds it, so `make test` does not pay for it.
+  add_executable(ironcal-bench EXCLUDE_FROM_ALL ${IRONCAL_BENCH_SOURCES})
   target_link_libraries(ironcal-bench PRIVATE ironcal_app benchmark::benchmark)
 endif()
