@@ -28,6 +28,7 @@ test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
 bench: build
+	cmake --build $(BUILD) -j $(JOBS) --target ironcal-bench
 	$(BUILD)/ironcal-bench
 
 reproduce: build
