@@ -103,7 +103,7 @@ template <typename Scalar> const FilterStream<Scalar>& filter_stream() {
 /// Command-line modes of the bench executable (outside Google Benchmark).
 int count_updates_main(int argc, char** argv);  ///< --count-updates NAME N (for callgrind)
 int verify_dense_main();                        ///< --verify: dense reference == core
-int verify_experiments();                       ///< --verify: prototypes == core
+int verify_prototypes();                       ///< --verify: prototypes == core
 double run_rls4_updates(long count);            ///< kf12 shared-4×4 prototype, for --count-updates
 template <typename Scalar> double run_pad16_updates(long count);  ///< ekf14 padded to 16 states
 

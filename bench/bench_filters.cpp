@@ -119,9 +119,9 @@ int count_updates_main(int argc, char** argv) {
   if (name == "ekf14_float") run = run_updates<Ekf14Core<float>>;
   if (name == "ekf14_dense_reference_double") run = run_updates<Ekf14Dense<double>>;
   if (name == "ekf14_dense_reference_float") run = run_updates<Ekf14Dense<float>>;
-  if (name == "experiment_kf12_rls4_double") run = run_rls4_updates;
-  if (name == "experiment_ekf14_pad16_double") run = run_pad16_updates<double>;
-  if (name == "experiment_ekf14_pad16_float") run = run_pad16_updates<float>;
+  if (name == "prototype_kf12_rls4_double") run = run_rls4_updates;
+  if (name == "prototype_ekf14_pad16_double") run = run_pad16_updates<double>;
+  if (name == "prototype_ekf14_pad16_float") run = run_pad16_updates<float>;
   if (!run || n < 0) {
     std::fprintf(stderr,
                  "usage: ironcal-bench --count-updates NAME N   (NAME: kf12|ekf14 [_dense_reference] _double|_float)\n");
@@ -164,9 +164,9 @@ int verify_dense_main() {
               (ekf_f.x.cast<double>() - ekf.x).cwiseAbs().maxCoeff(), (kf_f.x.cast<double>() - kf.x).cwiseAbs().maxCoeff());
   const bool ok = ekf_dx < 1e-6 && kf_dx < 1e-6 && ekf_dP < 1e-6 * ekf_Pmax + 1e-12 && kf_dP < 1e-6 * kf_Pmax + 1e-12;
   std::printf("%s\n", ok ? "dense reference agrees with the core" : "MISMATCH between dense reference and core");
-  const bool ok_experiments = verify_experiments() == 0;
-  std::printf("%s\n", ok_experiments ? "prototypes agree with the core" : "MISMATCH between prototypes and core");
-  return ok && ok_experiments ? 0 : 1;
+  const bool ok_prototypes = verify_prototypes() == 0;
+  std::printf("%s\n", ok_prototypes ? "prototypes agree with the core" : "MISMATCH between prototypes and core");
+  return ok && ok_prototypes ? 0 : 1;
 }
 
 }  // namespace ironcal::bench

@@ -50,8 +50,8 @@ void BM_refine_pass(benchmark::State& st) {
   }
   const double n = double(d.obs.size());
   st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
-  st.counters["ns_per_sample"] =
-      benchmark::Counter(double(st.iterations()) * n * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  st.counters["time_per_sample"] =
+      benchmark::Counter(double(st.iterations()) * n, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_refine_pass)->Name("refine_pass_double")->Unit(benchmark::kMicrosecond);
 
@@ -66,8 +66,8 @@ void BM_integrate_observations(benchmark::State& st) {
   }
   const double n = double(d.log.mag.size());
   st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
-  st.counters["ns_per_sample"] =
-      benchmark::Counter(double(st.iterations()) * n * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  st.counters["time_per_sample"] =
+      benchmark::Counter(double(st.iterations()) * n, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_integrate_observations)->Name("integrate_observations_double")->Unit(benchmark::kMicrosecond);
 

@@ -62,8 +62,8 @@ template <typename Scalar> void BM_kf12_rls4(benchmark::State& st) {
   benchmark::DoNotOptimize(s.X.data());
   st.SetItemsProcessed(st.iterations());
 }
-BENCHMARK_TEMPLATE(BM_kf12_rls4, double)->Name("experiment_kf12_rls4_double");
-BENCHMARK_TEMPLATE(BM_kf12_rls4, float)->Name("experiment_kf12_rls4_float");
+BENCHMARK_TEMPLATE(BM_kf12_rls4, double)->Name("prototype_kf12_rls4_double");
+BENCHMARK_TEMPLATE(BM_kf12_rls4, float)->Name("prototype_kf12_rls4_float");
 
 // ekf14 padded to 16 states: the core's own kalman_update<Scalar, 16> with two zero rows and
 // columns in L and zero columns in H (Potter keeps them zero). 16 floats fill whole SIMD
@@ -108,8 +108,8 @@ template <typename Scalar> void BM_ekf14_pad16(benchmark::State& st) {
   benchmark::DoNotOptimize(s.x.data());
   st.SetItemsProcessed(st.iterations());
 }
-BENCHMARK_TEMPLATE(BM_ekf14_pad16, double)->Name("experiment_ekf14_pad16_double");
-BENCHMARK_TEMPLATE(BM_ekf14_pad16, float)->Name("experiment_ekf14_pad16_float");
+BENCHMARK_TEMPLATE(BM_ekf14_pad16, double)->Name("prototype_ekf14_pad16_double");
+BENCHMARK_TEMPLATE(BM_ekf14_pad16, float)->Name("prototype_ekf14_pad16_float");
 
 // The refinement pass with JᵀJ as a fixed-size (inlined, coefficient-based) product instead of
 // selfadjointView().rankUpdate(), which Eigen sends through its blocked GEMM kernel with
@@ -137,7 +137,7 @@ void BM_refine_pass_lazy_jtj(benchmark::State& st) {
   const double n = double(d.obs.size());
   st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
 }
-BENCHMARK(BM_refine_pass_lazy_jtj)->Name("experiment_refine_pass_lazy_jtj_double")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_refine_pass_lazy_jtj)->Name("prototype_refine_pass_lazy_jtj_double")->Unit(benchmark::kMicrosecond);
 
 // Normal equations from the structure of J. Its S columns are J(i, 4j..4j+3) = A(i,j)·φᵀ with
 // A = R_ψ0·R_b2t a rotation, so JᵀJ's 12×12 block is Σ (AᵀA) ⊗ φφᵀ = I₃ ⊗ Σφφᵀ, the S/rest
@@ -193,7 +193,7 @@ void BM_refine_pass_structured(benchmark::State& st) {
   }
   st.SetItemsProcessed(int64_t(double(st.iterations()) * double(d.obs.size())));
 }
-BENCHMARK(BM_refine_pass_structured)->Name("experiment_refine_pass_structured_double")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_refine_pass_structured)->Name("prototype_refine_pass_structured_double")->Unit(benchmark::kMicrosecond);
 
 // Residual and Jacobian alone: how much of a pass is the model and how much the accumulation.
 void BM_refine_residual_only(benchmark::State& st) {
@@ -212,7 +212,7 @@ void BM_refine_residual_only(benchmark::State& st) {
   }
   st.SetItemsProcessed(int64_t(double(st.iterations()) * double(d.obs.size())));
 }
-BENCHMARK(BM_refine_residual_only)->Name("experiment_refine_residual_only_double")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_refine_residual_only)->Name("prototype_refine_residual_only_double")->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
@@ -253,7 +253,7 @@ template double run_pad16_updates<double>(long);
 template double run_pad16_updates<float>(long);
 
 /// --verify part for the prototypes: same results as the core.
-int verify_experiments() {
+int verify_prototypes() {
   const FilterStream<double>& d = filter_stream<double>();
   Ekf14State<float> ekf = ekf14_init<float>(filter_stream<float>().ekf, filter_stream<float>().heading0,
                                             filter_stream<float>().inclination, filter_stream<float>().S0);
