@@ -90,7 +90,7 @@ std::vector<Observation> integrate_observations(const Log& log, const Alignment&
   return out;
 }
 
-std::vector<Observation> ground_truth_observations(const Log& log) {
+std::vector<Observation> ground_truth_observations(const Log& log, bool moving_only) {
   std::vector<Observation> out;
   size_t j = 0;
   for (const MagSample& m : log.mag) {
@@ -98,6 +98,7 @@ std::vector<Observation> ground_truth_observations(const Log& log) {
     if (j + 1 >= log.truth.size()) break;
     const TruthSample &a = log.truth[j], &b = log.truth[j + 1];
     if (m.t < a.t || b.t - a.t > 0.1) continue;  // markers lost around this sample
+    if (moving_only && !(a.moving && b.moving)) continue;
     Observation o;
     o.t = m.t;
     o.m_raw = m.mag;

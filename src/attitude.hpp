@@ -47,6 +47,7 @@ std::vector<Observation> integrate_observations(const Log& log, const Alignment&
 /// The log's own reference attitude (gt_q* columns) at each magnetometer sample, for a
 /// calibration against an external attitude (motion capture, a navigation-grade INS) and for
 /// separating strapdown errors from magnetic ones. G is zero: there is no gyro to correct.
-std::vector<Observation> ground_truth_observations(const Log& log);
+/// `moving_only` keeps the samples whose bracketing truth rows both carry moving = 1.
+std::vector<Observation> ground_truth_observations(const Log& log, bool moving_only = false);
 
 }  // namespace ironcal::app

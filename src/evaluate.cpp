@@ -1,5 +1,6 @@
 #include "evaluate.hpp"
 
+#include "attitude.hpp"
 #include "io_util.hpp"
 #include "ironcal/distortion.hpp"
 
@@ -44,18 +45,8 @@ HeadingTest heading_test(const Eigen::Matrix<double, 3, 4>& S, const SimTruth& t
 GroundTruthEvaluation evaluate_against_ground_truth(const Eigen::Matrix<double, 3, 4>& S, const Log& log) {
   if (log.truth.size() < 2) throw InputError(log.path + ": no ground-truth columns (gt_qw, gt_qx, gt_qy, gt_qz) to evaluate against");
   std::vector<double> err;
-  err.reserve(log.mag.size());
-  size_t j = 0;
-  for (const MagSample& m : log.mag) {
-    while (j + 1 < log.truth.size() && log.truth[j + 1].t < m.t) ++j;
-    if (j + 1 >= log.truth.size()) break;
-    const TruthSample &a = log.truth[j], &b = log.truth[j + 1];
-    if (m.t < a.t || b.t - a.t > 0.1) continue;  // no truth here (markers lost)
-    if (log.has_moving_column && !(a.moving && b.moving)) continue;
-    const double u = b.t > a.t ? (m.t - a.t) / (b.t - a.t) : 0.0;
-    const Eigen::Quaterniond q = a.q_b2t.slerp(u, b.q_b2t);
-    err.push_back(heading_error<double>(q, compensate<double>(S, m.mag)));
-  }
+  for (const Observation& o : ground_truth_observations(log, log.has_moving_column))
+    err.push_back(heading_error<double>(o.q_b2t, compensate<double>(S, o.m_raw)));
   if (err.empty()) throw InputError(log.path + ": no magnetometer sample has a ground-truth attitude");
   double s = 0, c = 0;
   for (double e : err) s += std::sin(e), c += std::cos(e);
