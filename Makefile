@@ -49,12 +49,13 @@ fuzz: setup
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing; \
 	fi
 	@mkdir -p build-fuzz/obj
-	@# One object per source, rebuilt when it or any header is newer; two compilers at a time.
+	@# One object per source, rebuilt when it or any header is newer than the start of its last
+	@# compile (so an edit during a compile is caught next time); $(JOBS) compilers at a time.
 	@for f in fuzz/fuzz_log_csv fuzz/fuzz_calibration_json src/log_csv src/log_checks src/io_util \
 	          src/calibration_json src/calibrate src/refined src/attitude src/motion src/fits; do \
 	  o=build-fuzz/obj/$$(basename $$f).o; \
 	  if [ ! -f $$o ] || [ $$f.cpp -nt $$o ] || [ -n "$$(find src include -name '*.hpp' -newer $$o)" ]; then \
-	    echo "clang++ $(FUZZ_FLAGS) -c $$f.cpp -o $$o"; fi; \
+	    echo "touch $$o.start && clang++ $(FUZZ_FLAGS) -c $$f.cpp -o $$o && touch -r $$o.start $$o && rm $$o.start"; fi; \
 	done | xargs -P $(JOBS) -I{} sh -c '{} || exit 255'
 	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_log_csv.o build-fuzz/obj/log_csv.o build-fuzz/obj/log_checks.o \
 	  build-fuzz/obj/io_util.o -o build-fuzz/fuzz_log_csv
