@@ -68,7 +68,7 @@ fuzz: setup
 	  echo "== $$bin: $(FUZZ_SECONDS) s on build-fuzz/corpus/$$c (log: build-fuzz/$$bin.log)"; \
 	  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	    ./build-fuzz/$$bin -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=2048 -max_len=16384 \
-	    -fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1 \
+	    -fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1 -dict=fuzz/$$c.dict \
 	    -artifact_prefix=build-fuzz/artifacts/$$c/ build-fuzz/corpus/$$c >build-fuzz/$$bin.log 2>&1; \
 	  tail -n 3 build-fuzz/$$bin.log; \
 	  n=$$(ls build-fuzz/artifacts/$$c | wc -l); \

@@ -72,6 +72,7 @@ CalibrationFile calibration_from_json(const std::string& text, const std::string
   if (!j.contains("format") || !j["format"].is_string() || j["format"] != "ironcal.calibration.v1")
     throw InputError(name + ": field \"format\": expected \"ironcal.calibration.v1\"");
   CalibrationFile c;
+  if (j.contains("method") && !j["method"].is_string()) throw InputError(name + ": field \"method\" is not a string");
   c.method = j.value("method", std::string("unknown"));
   const json& S = j.contains("S") ? j["S"] : json();
   if (!S.is_array() || S.size() != 3) throw InputError(name + ": field \"S\": expected 3 rows of 4 numbers");

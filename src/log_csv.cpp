@@ -322,6 +322,8 @@ Log parse_log(std::string_view text, const std::string& name, const LogOptions& 
           const auto r = fast_float::from_chars(b, e, x);
           if (r.ec != std::errc() || r.ptr != e) fail(line_no, h.names[col], "not a number: " + quote(cell));
           if (!std::isfinite(x)) fail(line_no, h.names[col], "not a finite number: " + quote(cell));
+          // No sensor or clock reads 1e30; the bound also keeps unit scaling from overflowing to inf.
+          if (std::abs(x) > 1e30) fail(line_no, h.names[col], "too large to be a reading: " + quote(cell));
           v[slot] = x;
           present |= 1u << slot;
         }

@@ -117,6 +117,19 @@ TEST_F(Cli, UnreadableLogIsStatus2WithLineAndColumn) {
   EXPECT_FALSE(fs::exists(dir / "cal.json"));
 }
 
+TEST_F(Cli, MalformedCalibrationIsStatus2WithTheField) {
+  ASSERT_EQ(run("simulate --seed 1 -o " + p("log.csv")).status, 0);
+  {
+    std::ofstream f(dir / "cal.json");
+    f << "{\"format\": \"ironcal.calibration.v1\", \"method\": 7, \"S\": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]}\n";
+  }
+  const CmdResult r = run("apply " + p("cal.json") + " " + p("log.csv") + " -o " + p("out.csv"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("cal.json: field \"method\" is not a string"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1);
+  EXPECT_FALSE(fs::exists(dir / "out.csv"));
+}
+
 TEST_F(Cli, RotationWithoutTiltIsStatus3) {
   ASSERT_EQ(run("simulate --seed 2 --tilt 0 -o " + p("log.csv")).status, 0);
   const CmdResult r = run("calibrate " + p("log.csv") + " -o " + p("cal.json"));

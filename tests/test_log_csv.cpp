@@ -132,6 +132,7 @@ INSTANTIATE_TEST_SUITE_P(
                       BadCase{"not_a_number.csv", "not_a_number.csv:7:gy: ", "not a number: \"abc\""},
                       BadCase{"nan_cell.csv", "nan_cell.csv:5:mx: ", "not a finite number: \"nan\""},
                       BadCase{"inf_cell.csv", "inf_cell.csv:6:ax: ", "not a finite number: \"-inf\""},
+                      BadCase{"huge_cell.csv", "huge_cell.csv:6:ax: ", "too large to be a reading: \"1e308\""},
                       BadCase{"time_backwards.csv", "time_backwards.csv:9:t: ", "time goes backwards"},
                       BadCase{"partial_group.csv", "partial_group.csv:6:gy: ", "partly filled group"},
                       BadCase{"empty_time.csv", "empty_time.csv:8:t: ", "empty time"},
