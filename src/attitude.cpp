@@ -42,19 +42,33 @@ std::vector<Observation> integrate_observations(const Log& log, const Alignment&
                                                 const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
                                                 std::vector<std::string>* warnings) {
   std::vector<Observation> out;
-  out.reserve(log.mag.size());
+  integrate_observations_into(out, log, al, gyro_bias, opt, warnings);
+  return out;
+}
+
+void integrate_observations_into(std::vector<Observation>& out, const Log& log, const Alignment& al,
+                                 const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
+                                 std::vector<std::string>* warnings, const EmitOptions& emit) {
+  out.clear();  // keeps the capacity: re-integrations reuse the buffer
+  out.reserve(log.mag.size() / std::max<size_t>(emit.stride, 1) + 1);
   size_t i = 0;
   while (i < log.imu.size() && log.imu[i].t < al.t_start) ++i;
-  if (i >= log.imu.size()) return out;
+  if (i >= log.imu.size()) return;
   StrapdownState<double> sd = strapdown_start<double>(log.imu[i].t, al.q0, gyro_bias, log.imu[i].gyro);
   size_t m = 0;
   while (m < log.mag.size() && log.mag[m].t < al.t_start) ++m;
+  size_t in_window = 0;
   // Each magnetometer time is bracketed by two IMU samples: interpolate between them.
   Eigen::Quaterniond q_prev = sd.q_b2t;
   Eigen::Matrix3d g_prev = sd.bias_sensitivity;
   double t_prev = sd.t;
   auto emit_until = [&](double t_now) {
     while (m < log.mag.size() && log.mag[m].t <= t_now) {
+      const double t_mag = log.mag[m].t;
+      if (t_mag < emit.from || t_mag > emit.to || in_window++ % emit.stride != 0) {
+        ++m;
+        continue;
+      }
       const double span = t_now - t_prev;
       const double a = span > 0 ? (log.mag[m].t - t_prev) / span : 1.0;
       Observation o;
@@ -87,7 +101,6 @@ std::vector<Observation> integrate_observations(const Log& log, const Alignment&
     strapdown_step<double>(sd, s.t, s.gyro);
     emit_until(sd.t);
   }
-  return out;
 }
 
 std::vector<Observation> ground_truth_observations(const Log& log, bool moving_only) {

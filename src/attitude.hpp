@@ -5,6 +5,7 @@
 #include "ironcal/strapdown.hpp"
 #include "log.hpp"
 
+#include <limits>
 #include <vector>
 
 namespace ironcal::app {
@@ -43,6 +44,18 @@ Alignment align_on_static_start(const Log& log, const AttitudeOptions& opt);
 std::vector<Observation> integrate_observations(const Log& log, const Alignment& al,
                                                 const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
                                                 std::vector<std::string>* warnings);
+
+/// Which magnetometer samples an integration emits: those in [from, to] (s), and of them every
+/// `stride`-th.
+struct EmitOptions {
+  size_t stride = 1;
+  double from = -std::numeric_limits<double>::infinity(), to = std::numeric_limits<double>::infinity();
+};
+
+/// The same into `out` (its capacity is reused), for the samples `emit` selects.
+void integrate_observations_into(std::vector<Observation>& out, const Log& log, const Alignment& al,
+                                 const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
+                                 std::vector<std::string>* warnings, const EmitOptions& emit = {});
 
 /// The log's own reference attitude (gt_q* columns) at each magnetometer sample, for a
 /// calibration against an external attitude (motion capture, a navigation-grade INS) and for

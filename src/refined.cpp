@@ -16,37 +16,52 @@ namespace {
 constexpr double kChi2MedianDof3 = 2.365974;  // median of χ²(3): turns a median |r|² into σ²
 constexpr double kBiasPriorSigma = 0.005;     // rad/s: how far the bias may stray from the static mean
 
+// Between re-integrations the bias correction δb acts through the first-order model
+// Exp(−G·δb); its neglected second-order term is below (|G·δb|)²/2, so re-integrating once
+// |G·δb| may exceed 0.01 rad keeps that error under 5e-5 of the field (noise is ~2e-3).
+constexpr double kReintegrateAngle = 0.01;
+// Logs longer than this are first solved on every k-th sample (the coarse phase), then
+// finished on all of them from that start: the full-data iterations are few.
+constexpr size_t kCoarseSamples = 50000;
+
 struct Pass {
-  NormalEquations<double, kRefSize> ne;
+  RefineNormalEquations<double> ne;
   std::vector<double> r2;  // |r|² per observation
   std::vector<Eigen::Vector3d> r;  // residual per observation
   double sum_sq_used = 0;
   long used = 0;
+  double sigma2 = 1;  // the noise variance this pass was weighted with
 };
 
-Pass accumulate(const std::vector<Observation>& obs, const RefineVector<double>& p, double m0, double sigma2,
-                const std::vector<char>* rejected) {
-  Pass pass;
-  pass.r2.reserve(obs.size());
-  pass.r.reserve(obs.size());
-  RefineJacobian<double> J;
+/// One streaming pass: residuals of every observation, normal equations of the accepted ones.
+/// The buffers of `pass` are reused, so repeated passes allocate nothing.
+void accumulate(Pass& pass, const std::vector<Observation>& obs, const RefineVector<double>& p, double m0,
+                double sigma2, const std::vector<char>* rejected) {
+  pass.ne = RefineNormalEquations<double>();
+  pass.r2.resize(obs.size());
+  pass.r.resize(obs.size());
+  pass.sum_sq_used = 0;
+  pass.used = 0;
+  pass.sigma2 = sigma2;
+  const double w = 1.0 / sigma2;
   for (size_t i = 0; i < obs.size(); ++i) {
     const Observation& o = obs[i];
-    const Eigen::Vector3d r = refine_residual<double>(p, m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, &J);
-    pass.r2.push_back(r.squaredNorm());
-    pass.r.push_back(r);
+    const RefineLinearization<double> lin =
+        refine_linearize<double>(p, m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw);
+    const double r2 = lin.r.squaredNorm();
+    pass.r2[i] = r2;
+    pass.r[i] = lin.r;
     if (rejected && (*rejected)[i]) continue;
-    pass.ne.add(J, r, 1.0 / sigma2);
-    pass.sum_sq_used += r.squaredNorm();
+    pass.ne.add(lin, w);
+    pass.sum_sq_used += r2;
     ++pass.used;
   }
-  return pass;
 }
 
-void reintegrate(std::vector<Observation>& obs, const Log& log, const Alignment& al, const Eigen::Vector3d& bias,
-                 const CalibrateOptions& opt) {
-  obs = integrate_observations(log, al, bias, opt.attitude, nullptr);
-  keep_time_window(obs, opt.from, opt.to);
+double max_sensitivity_norm(const std::vector<Observation>& obs) {
+  double g = 0;
+  for (const Observation& o : obs) g = std::max(g, o.bias_sensitivity.squaredNorm());
+  return std::sqrt(g);  // Frobenius ≥ spectral: |G·δb| ≤ this·|δb|
 }
 
 /// Residuals of consecutive samples are correlated (the gyro's random walk, a slowly varying
@@ -120,91 +135,160 @@ std::vector<TimeRange> ranges_of(const std::vector<Observation>& obs, const std:
   return out;
 }
 
+/// What Gauss–Newton works on besides the parameters.
+struct Problem {
+  const Log& log;
+  const Alignment& al;
+  const CalibrateOptions& opt;
+  double m0;
+};
+
+/// The Gauss–Newton state. p's last three entries are δb relative to `integrated_bias`, the bias
+/// the observations' attitude was integrated with.
+struct Estimate {
+  RefineVector<double> p = RefineVector<double>::Zero();
+  Eigen::Vector3d integrated_bias = Eigen::Vector3d::Zero();
+  double sensitivity = 0;  // max ‖G‖ over the current integration
+  double sigma2 = 1;
+  std::vector<char> rejected;
+  int iterations = 0;
+  Eigen::Vector3d bias() const { return integrated_bias + p.tail<3>(); }
+};
+
+/// Re-integrates the attitude (every `stride`-th sample) once δb's first-order model may be off.
+void maybe_reintegrate(const Problem& pb, std::vector<Observation>& obs, size_t stride, Estimate& est,
+                       RefineVector<double>* p_prev) {
+  const Eigen::Vector3d db = est.p.tail<3>();
+  if (!pb.opt.estimate_gyro_bias || est.sensitivity * db.norm() <= kReintegrateAngle) return;
+  est.integrated_bias += db;
+  est.p.tail<3>().setZero();
+  if (p_prev) p_prev->tail<3>() -= db;
+  integrate_observations_into(obs, pb.log, pb.al, est.integrated_bias, pb.opt.attitude, nullptr,
+                              {stride, pb.opt.from, pb.opt.to});
+  est.sensitivity = max_sensitivity_norm(obs);
+}
+
+void add_priors(const Problem& pb, const Estimate& est, RefineNormalEquations<double>& ne) {
+  const CalibrateOptions& opt = pb.opt;
+  const Eigen::Vector3d bias = est.bias();
+  for (int i = 0; i < 3; ++i) {
+    if (opt.estimate_gyro_bias) ne.add_prior(kRefGyroBias + i, bias(i) - pb.al.gyro_bias(i), kBiasPriorSigma);
+    else ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), 1e-9);
+  }
+  if (opt.heading0_deg)
+    ne.add_prior(kRefHeading0, wrap_pi(est.p(kRefHeading0) - deg2rad(*opt.heading0_deg)), deg2rad(opt.heading0_sigma_deg));
+  if (opt.inclination_deg) {
+    const double t = est.p(kRefTanIncl);
+    ne.add_prior(kRefTanIncl, t - std::tan(deg2rad(*opt.inclination_deg)), deg2rad(opt.inclination_sigma_deg) * (1 + t * t));
+  }
+}
+
+/// Gauss–Newton from `est` until the cost stops falling; `pass` keeps the last linearisation.
+void iterate(const Problem& pb, std::vector<Observation>& obs, size_t stride, bool gated, Estimate& est, Pass& pass) {
+  double prev_cost = INFINITY;
+  RefineVector<double> p_prev = est.p, step = RefineVector<double>::Zero();
+  for (int it = 0; it < pb.opt.max_iterations; ++it, ++est.iterations) {
+    accumulate(pass, obs, est.p, pb.m0, est.sigma2, gated ? &est.rejected : nullptr);
+    add_priors(pb, est, pass.ne);
+    if (pass.ne.cost > prev_cost * (1 + 1e-12) && it > 0) {  // overshoot: halve the last step
+      step *= 0.5;
+      est.p = p_prev + step;
+      maybe_reintegrate(pb, obs, stride, est, &p_prev);
+      if (step.cwiseAbs().maxCoeff() < 1e-15) break;
+      continue;
+    }
+    const bool converged = it > 0 && prev_cost - pass.ne.cost < 1e-10 * pass.ne.cost;
+    prev_cost = pass.ne.cost;
+    if (converged) break;
+    if (!solve_normal_step<double, kRefSize>(pass.ne, 0.0, step))
+      throw DegenerateData(pb.log.path + ": " + describe_unobservable(pass.ne.information()) + ": " +
+                           "turn one full turn level, tilt about 30° and turn once more");
+    p_prev = est.p;
+    est.p += step;
+    maybe_reintegrate(pb, obs, stride, est, &p_prev);
+  }
+}
+
+/// Gates on the converged residuals with a robust σ; returns how many samples changed side.
+long update_gate(const Problem& pb, const Pass& pass, Estimate& est) {
+  est.sigma2 = robust_sigma2(pass.r2);
+  est.rejected.resize(pass.r2.size(), 0);
+  long changed = 0;
+  for (size_t i = 0; i < pass.r2.size(); ++i) {
+    const char rej = pass.r2[i] / est.sigma2 > pb.opt.gate_chi2;
+    changed += rej != est.rejected[i];
+    est.rejected[i] = rej;
+  }
+  return changed;
+}
+
+/// Ungated iterations (stage 0), then gated ones until the accepted set stops changing.
+void solve_stages(const Problem& pb, std::vector<Observation>& obs, size_t stride, int first_stage, Estimate& est,
+                  Pass& pass) {
+  const int stages = pb.opt.gate_chi2 > 0 ? 3 : 1;
+  for (int stage = first_stage; stage < stages; ++stage) {
+    iterate(pb, obs, stride, stage > 0, est, pass);
+    if (stage + 1 == stages) break;
+    if (update_gate(pb, pass, est) == 0 && stage > 0) break;
+  }
+}
+
 }  // namespace
 
 CalibrationResult run_refined(const Log& log, const Alignment& al, std::vector<Observation> obs,
                               const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
                               std::vector<std::string>& warnings) {
-  FilterSetup f = filter_setup(obs, CalibrateOptions{}, gi);  // the closed form, not the guesses, starts it
+  // A long log: solve on every stride-th sample first (the same subset a strided re-integration
+  // gives), then finish on all samples.
+  const size_t stride = obs.size() > 2 * kCoarseSamples ? obs.size() / kCoarseSamples : 1;
+  std::vector<Observation> coarse;
+  if (stride > 1)
+    for (size_t i = 0; i < obs.size(); i += stride) coarse.push_back(obs[i]);
+  std::vector<Observation>& start = stride > 1 ? coarse : obs;
+
+  FilterSetup f = filter_setup(start, CalibrateOptions{}, gi);  // the closed form, not the guesses, starts it
   if (opt.horizontal_field) f.m0 = *opt.horizontal_field;
   const Eigen::Matrix<double, 3, 4> S_gi = f.m0 * gi.S;
-  RefineVector<double> p = RefineVector<double>::Zero();
-  p.head<12>() = s_to_state<double>(S_gi);
-  p(kRefHeading0) = gi.heading0;
-  p(kRefTanIncl) = gi.tan_incl;
+  Estimate est;
+  est.p.head<12>() = s_to_state<double>(S_gi);
+  est.p(kRefHeading0) = gi.heading0;
+  est.p(kRefTanIncl) = gi.tan_incl;
   if (std::abs(gi.tan_incl) > 0.1) {  // eq. (17) divides by tan θ: near the magnetic equator skip the EKF
-    const Ekf14State<double> ekf = run_ekf14_pass(obs, f, S_gi, gi.heading0, std::atan(gi.tan_incl));
-    const double rms_ekf = model_residual_rms(obs, ekf14_calibration(ekf), ekf.x(kHeading0),
+    const Ekf14State<double> ekf = run_ekf14_pass(start, f, S_gi, gi.heading0, std::atan(gi.tan_incl));
+    const double rms_ekf = model_residual_rms(start, ekf14_calibration(ekf), ekf.x(kHeading0),
                                               std::atan(ekf.x(kTanIncl)), f.m0);
-    const double rms_gi = model_residual_rms(obs, S_gi, gi.heading0, std::atan(gi.tan_incl), f.m0);
-    if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) {
-      p.head<14>() = ekf.x;
-      p(kRefTanIncl) = ekf.x(kTanIncl);
-    }
+    const double rms_gi = model_residual_rms(start, S_gi, gi.heading0, std::atan(gi.tan_incl), f.m0);
+    if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) est.p.head<14>() = ekf.x;
   }
-
-  Eigen::Vector3d bias = al.gyro_bias;
-  std::vector<char> rejected(obs.size(), 0);
-  double sigma2 = robust_sigma2(accumulate(obs, p, f.m0, 1.0, nullptr).r2);
-  int iterations = 0;
+  const Problem pb{log, al, opt, f.m0};
+  est.integrated_bias = al.gyro_bias;
+  est.sensitivity = max_sensitivity_norm(start);
+  est.rejected.assign(start.size(), 0);
   Pass pass;
-  const int stages = opt.gate_chi2 > 0 ? 3 : 1;
-  for (int stage = 0; stage < stages; ++stage) {
-    double prev_cost = INFINITY;
-    RefineVector<double> p_prev = p;
-    Eigen::Vector3d bias_prev = bias;
-    RefineVector<double> step = RefineVector<double>::Zero();
-    for (int it = 0; it < opt.max_iterations; ++it, ++iterations) {
-      pass = accumulate(obs, p, f.m0, sigma2, stage > 0 ? &rejected : nullptr);
-      NormalEquations<double, kRefSize>& ne = pass.ne;
-      for (int i = 0; i < 3; ++i) {
-        if (opt.estimate_gyro_bias) ne.add_prior(kRefGyroBias + i, bias(i) - al.gyro_bias(i), kBiasPriorSigma);
-        else ne.add_prior(kRefGyroBias + i, 0.0, 1e-9);
-      }
-      if (opt.heading0_deg)
-        ne.add_prior(kRefHeading0, wrap_pi(p(kRefHeading0) - deg2rad(*opt.heading0_deg)), deg2rad(opt.heading0_sigma_deg));
-      if (opt.inclination_deg) {
-        const double t = p(kRefTanIncl);
-        ne.add_prior(kRefTanIncl, t - std::tan(deg2rad(*opt.inclination_deg)), deg2rad(opt.inclination_sigma_deg) * (1 + t * t));
-      }
-      if (ne.cost > prev_cost * (1 + 1e-12) && it > 0) {  // overshoot: halve the last step
-        step *= 0.5;
-        p = p_prev + step;
-        bias = bias_prev + step.tail<3>();
-        p.tail<3>().setZero();
-        if (opt.estimate_gyro_bias) reintegrate(obs, log, al, bias, opt);
-        if (step.cwiseAbs().maxCoeff() < 1e-15) break;
-        continue;
-      }
-      const bool converged = it > 0 && prev_cost - ne.cost < 1e-10 * ne.cost;
-      prev_cost = ne.cost;
-      if (converged) break;
-      if (!solve_normal_step<double, kRefSize>(ne, 0.0, step))
-        throw DegenerateData(log.path + ": " + describe_unobservable(ne.information()) + ": " +
-                             "turn one full turn level, tilt about 30° and turn once more");
-      p_prev = p;
-      bias_prev = bias;
-      p += step;
-      bias += step.tail<3>();
-      p.tail<3>().setZero();
-      if (opt.estimate_gyro_bias) reintegrate(obs, log, al, bias, opt);
-    }
-    if (stage + 1 == stages) break;
-    // Gate on the converged residuals with a robust σ; stop when the set no longer changes.
-    sigma2 = robust_sigma2(pass.r2);
-    long changed = 0;
-    for (size_t i = 0; i < obs.size(); ++i) {
-      const char rej = pass.r2[i] / sigma2 > opt.gate_chi2;
-      changed += rej != rejected[i];
-      rejected[i] = rej;
-    }
-    if (stage > 0 && changed == 0) break;
+  accumulate(pass, start, est.p, f.m0, 1.0, nullptr);
+  est.sigma2 = robust_sigma2(pass.r2);
+  solve_stages(pb, start, stride, 0, est, pass);
+  if (stride > 1) {
+    std::vector<Observation>().swap(coarse);
+    // `obs` carry the static bias: move the coarse phase's bias into δb, re-integrate if it is large.
+    est.p.tail<3>() = est.bias() - al.gyro_bias;
+    est.integrated_bias = al.gyro_bias;
+    est.sensitivity = max_sensitivity_norm(obs);
+    maybe_reintegrate(pb, obs, 1, est, nullptr);
+    accumulate(pass, obs, est.p, f.m0, est.sigma2, nullptr);
+    if (opt.gate_chi2 > 0) update_gate(pb, pass, est);
+    else est.rejected.assign(obs.size(), 0);
+    solve_stages(pb, obs, 1, opt.gate_chi2 > 0 ? 1 : 0, est, pass);
   }
+  const std::vector<char>& rejected = est.rejected;
+  const RefineVector<double>& p = est.p;
+  const Eigen::Vector3d bias = est.bias();
+  const int iterations = est.iterations;
 
   const long used = pass.used;
   const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * used - kRefSize);
-  // The information matrix was weighted with sigma2; rescale it to the a-posteriori noise.
-  RefineMatrix<double> info = pass.ne.information() * (sigma2 / sigma2_post);
+  // The information matrix was weighted with the pass's σ²; rescale it to the a-posteriori noise.
+  RefineMatrix<double> info = pass.ne.information() * (pass.sigma2 / sigma2_post);
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
     throw DegenerateData(log.path + ": " + describe_unobservable(info));

@@ -6,7 +6,8 @@
 //   r = R_ψ0 · Exp(−G·δb) · R_b2t · S·φ − m0·[0, 1, −tan θ]ᵀ
 // with parameters p = [S (12, eq. 4), ψ0, tan θ, δb (gyro bias correction, rad/s)] and G the
 // strapdown's bias sensitivity (strapdown.hpp). Gauss–Newton iterates on Σ rᵀr/σ²: each pass
-// streams the samples once and accumulates JᵀJ (17×17) and Jᵀr; nothing grows with the log.
+// streams the samples once and accumulates JᵀJ (17×17, from its Kronecker structure) and Jᵀr;
+// nothing grows with the log.
 //
 // Global initialisation (docs/derivation.md, "closed form"): for a fixed field direction
 // e = R_ψ0ᵀ·[0, 1, −tan θ]ᵀ = [−sin ψ0, cos ψ0, −tan θ]ᵀ the best S is linear least squares, and
@@ -29,29 +30,97 @@ template <typename Scalar> using RefineVector = Eigen::Matrix<Scalar, kRefSize, 
 template <typename Scalar> using RefineMatrix = Eigen::Matrix<Scalar, kRefSize, kRefSize>;
 template <typename Scalar> using RefineJacobian = Eigen::Matrix<Scalar, 3, kRefSize>;
 
-/// Residual r of one sample (header) at δb = 0 (the attitude already carries the current bias
-/// estimate) and optionally its Jacobian J_r_wrt_p (3×17).
+/// One sample's residual and the non-trivial parts of its Jacobian J = [A ⊗ φᵀ | J_rest]
+/// (J_rest: the columns of ψ0, tan θ and δb; A = R_ψ0·Exp(−G·δb)·R_b2t).
+template <typename Scalar> struct RefineLinearization {
+  Vec3<Scalar> r;
+  Mat3<Scalar> A;
+  Vec4<Scalar> phi;
+  Eigen::Matrix<Scalar, 3, 5> J_rest;
+};
+
+/// Linearises the model (header) at p. A non-zero δb (p's last three entries) rotates the
+/// attitude by Exp(−G·δb): the first-order effect of a bias change, used between re-integrations.
+template <typename Scalar>
+RefineLinearization<Scalar> refine_linearize(const RefineVector<Scalar>& p, Scalar m0, const Mat3<Scalar>& R_b2t,
+                                             const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw) {
+  RefineLinearization<Scalar> out;
+  const Vec3<Scalar> db = p.template tail<3>();
+  Mat3<Scalar> R = R_b2t;
+  if (db.squaredNorm() > 0) R = quat_exp<Scalar>(-(bias_sensitivity * db)).toRotationMatrix() * R_b2t;
+  out.phi = regressor(m_raw);
+  const Mat3<Scalar> Rpsi = heading_rotation(p(kRefHeading0));
+  const Vec3<Scalar> v = R * (s_from_state<Scalar>(p) * out.phi);
+  const Vec3<Scalar> w = Rpsi * v;
+  out.r = w - Vec3<Scalar>(0, m0, -m0 * p(kRefTanIncl));
+  out.A = Rpsi * R;
+  out.J_rest.col(0) = Vec3<Scalar>(w.y(), -w.x(), 0);
+  out.J_rest.col(1) = Vec3<Scalar>(0, 0, m0);
+  // Exact at δb = 0; between re-integrations (|G·δb| small) the Gauss–Newton step needs no more.
+  out.J_rest.template rightCols<3>() = Rpsi * skew(v) * bias_sensitivity;
+  return out;
+}
+
+/// Residual r of one sample (header) and optionally its full Jacobian J_r_wrt_p (3×17).
 template <typename Scalar>
 Vec3<Scalar> refine_residual(const RefineVector<Scalar>& p, Scalar m0, const Mat3<Scalar>& R_b2t,
                              const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw,
                              RefineJacobian<Scalar>* J_r_wrt_p = nullptr) {
-  const Mat34<Scalar> S = s_from_state<Scalar>(p);
-  const Vec4<Scalar> phi = regressor(m_raw);
-  const Mat3<Scalar> Rpsi = heading_rotation(p(kRefHeading0));
-  const Vec3<Scalar> v = R_b2t * (S * phi);
-  const Vec3<Scalar> w = Rpsi * v;
-  const Vec3<Scalar> r = w - Vec3<Scalar>(0, m0, -m0 * p(kRefTanIncl));
+  const RefineLinearization<Scalar> lin = refine_linearize(p, m0, R_b2t, bias_sensitivity, m_raw);
   if (J_r_wrt_p) {
     RefineJacobian<Scalar>& J = *J_r_wrt_p;
-    const Mat3<Scalar> A = Rpsi * R_b2t;
     for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) J.template block<1, 4>(i, 4 * j) = A(i, j) * phi.transpose();
-    J.col(kRefHeading0) = Vec3<Scalar>(w.y(), -w.x(), 0);
-    J.col(kRefTanIncl) = Vec3<Scalar>(0, 0, m0);
-    J.template block<3, 3>(0, kRefGyroBias) = Rpsi * skew(v) * bias_sensitivity;
+      for (int j = 0; j < 3; ++j) J.template block<1, 4>(i, 4 * j) = lin.A(i, j) * lin.phi.transpose();
+    J.template rightCols<5>() = lin.J_rest;
   }
-  return r;
+  return lin.r;
 }
+
+/// Normal equations of the refinement from the structure of J. A is a rotation, so JᵀJ's
+/// 12×12 block is Σ (AᵀA) ⊗ φφᵀ = I₃ ⊗ Σφφᵀ, its S×rest block Σ φ ⊗ (Aᵀ·J_rest) and Jᵀr's S part
+/// Σ φ ⊗ (Aᵀr): about 180 multiply-adds a sample instead of the ~460 of a dense 17×17 rank-3
+/// update (docs/performance.md). Memory is constant: one streaming pass per iteration.
+template <typename Scalar> struct RefineNormalEquations {
+  Eigen::Matrix<Scalar, 4, 4> Phi = Eigen::Matrix<Scalar, 4, 4>::Zero();      ///< Σ w φφᵀ
+  Eigen::Matrix<Scalar, 12, 5> C = Eigen::Matrix<Scalar, 12, 5>::Zero();      ///< S × rest
+  Eigen::Matrix<Scalar, 5, 5> E = Eigen::Matrix<Scalar, 5, 5>::Zero();        ///< rest × rest
+  RefineVector<Scalar> Jtr = RefineVector<Scalar>::Zero();
+  Scalar cost = 0;  ///< Σ weight·|r|² (+ priors)
+  long samples = 0;
+
+  void add(const RefineLinearization<Scalar>& lin, Scalar weight) {
+    const Eigen::Matrix<Scalar, 3, 5> AtJ = lin.A.transpose() * lin.J_rest;
+    const Vec3<Scalar> Atr = lin.A.transpose() * lin.r;
+    const Vec4<Scalar> wphi = weight * lin.phi;
+    Phi.noalias() += wphi * lin.phi.transpose();
+    for (int j = 0; j < 3; ++j) {
+      C.template block<4, 5>(4 * j, 0).noalias() += wphi * AtJ.row(j);
+      Jtr.template segment<4>(4 * j) += wphi * Atr(j);
+    }
+    E.noalias() += (weight * lin.J_rest.transpose()).lazyProduct(lin.J_rest);
+    Jtr.template tail<5>().noalias() += weight * (lin.J_rest.transpose() * lin.r);
+    cost += weight * lin.r.squaredNorm();
+    ++samples;
+  }
+  /// A Gaussian prior on parameter i ≥ 12 (a prior on one entry of S would break I₃ ⊗ Σφφᵀ).
+  void add_prior(int i, Scalar residual, Scalar sigma) {
+    eigen_assert(i >= 12 && i < kRefSize);
+    const Scalar w = Scalar(1) / (sigma * sigma);
+    E(i - 12, i - 12) += w;
+    Jtr(i) += w * residual;
+    cost += w * residual * residual;
+  }
+  RefineMatrix<Scalar> information() const {
+    RefineMatrix<Scalar> H;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b)
+        H.template block<4, 4>(4 * a, 4 * b) = a == b ? Phi : Eigen::Matrix<Scalar, 4, 4>::Zero();
+    H.template topRightCorner<12, 5>() = C;
+    H.template bottomLeftCorner<5, 12>() = C.transpose();
+    H.template bottomRightCorner<5, 5>() = E;
+    return H;
+  }
+};
 
 /// Streaming normal equations Σ Jᵀ W J, Σ Jᵀ W r, Σ rᵀ W r of a least-squares problem.
 template <typename Scalar, int N> struct NormalEquations {
@@ -81,8 +150,8 @@ template <typename Scalar, int N> struct NormalEquations {
 
 /// Solves (JᵀJ + λ·diag(JᵀJ)) δ = −Jᵀr with Jacobi scaling (Levenberg–Marquardt step; λ = 0 is
 /// Gauss–Newton). Returns false when the scaled system is not positive definite.
-template <typename Scalar, int N>
-bool solve_normal_step(const NormalEquations<Scalar, N>& ne, Scalar lambda, Eigen::Matrix<Scalar, N, 1>& step) {
+template <typename Scalar, int N, typename Normal>
+bool solve_normal_step(const Normal& ne, Scalar lambda, Eigen::Matrix<Scalar, N, 1>& step) {
   const Eigen::Matrix<Scalar, N, N> H = ne.information();
   Eigen::Matrix<Scalar, N, 1> d = H.diagonal().cwiseMax(Scalar(1e-30)).cwiseSqrt().cwiseInverse();
   Eigen::Matrix<Scalar, N, N> Hs = d.asDiagonal() * H * d.asDiagonal();
