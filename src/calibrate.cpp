@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <utility>
 
 namespace ironcal::app {
 
@@ -142,7 +143,7 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt) {
   if (opt.method == Method::Refined) {
     CalibrateOptions refined_opt = opt;
     if (use_truth) refined_opt.estimate_gyro_bias = false;  // no gyro in the loop
-    r = run_refined(log, al, obs, refined_opt, gi, warnings);
+    r = run_refined(log, al, std::move(obs), refined_opt, gi, warnings);  // obs is not used after
   } else {
     const FilterSetup f = filter_setup(obs, opt, gi);
     if (opt.method == Method::Kf12) {

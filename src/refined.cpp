@@ -1,7 +1,7 @@
 // The default method (docs/method.md): the closed-form global start, one pass of the paper's
 // EKF from it, then Gauss–Newton over all samples on [S, ψ0, tan θ, gyro bias] with the
-// attitude re-integrated at each new bias, χ² gating of disturbed samples, and covariances
-// from the final information matrix.
+// attitude re-expressed for each new bias (strapdown.hpp, BiasCorrectionChain), χ² gating of
+// disturbed samples, and covariances from the final information matrix.
 #include "calibrate_internal.hpp"
 #include "io_util.hpp"
 #include "motion.hpp"
@@ -16,10 +16,6 @@ namespace {
 constexpr double kChi2MedianDof3 = 2.365974;  // median of χ²(3): turns a median |r|² into σ²
 constexpr double kBiasPriorSigma = 0.005;     // rad/s: how far the bias may stray from the static mean
 
-// Between re-integrations the bias correction δb acts through the first-order model
-// Exp(−G·δb); its neglected second-order term is below (|G·δb|)²/2, so re-integrating once
-// |G·δb| may exceed 0.01 rad keeps that error under 5e-5 of the field (noise is ~2e-3).
-constexpr double kReintegrateAngle = 0.01;
 // Logs longer than this are first solved on every k-th sample (the coarse phase), then
 // finished on all of them from that start: the full-data iterations are few.
 constexpr size_t kCoarseSamples = 50000;
@@ -44,10 +40,22 @@ void accumulate(Pass& pass, const std::vector<Observation>& obs, const RefineVec
   pass.used = 0;
   pass.sigma2 = sigma2;
   const double w = 1.0 / sigma2;
+  // p's last three entries are the bias change since the integration: the chain applies it to
+  // the attitude, and the model is linearised at δb = 0 on the chained attitude.
+  RefineVector<double> p_lin = p;
+  p_lin.tail<3>().setZero();
+  const RefineModel<double> model(p_lin, m0);
+  const bool chained = p.tail<3>().squaredNorm() > 0;
+  BiasCorrectionChain<double> chain(p.tail<3>());
   for (size_t i = 0; i < obs.size(); ++i) {
     const Observation& o = obs[i];
-    const RefineLinearization<double> lin =
-        refine_linearize<double>(p, m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw);
+    RefineLinearization<double> lin;
+    if (chained) {
+      chain.next(o.q_b2t, o.bias_sensitivity);
+      lin = refine_linearize<double>(model, chain.R, chain.G, o.m_raw);
+    } else {
+      lin = refine_linearize<double>(model, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw);
+    }
     const double r2 = lin.r.squaredNorm();
     pass.r2[i] = r2;
     pass.r[i] = lin.r;
@@ -56,12 +64,6 @@ void accumulate(Pass& pass, const std::vector<Observation>& obs, const RefineVec
     pass.sum_sq_used += r2;
     ++pass.used;
   }
-}
-
-double max_sensitivity_norm(const std::vector<Observation>& obs) {
-  double g = 0;
-  for (const Observation& o : obs) g = std::max(g, o.bias_sensitivity.squaredNorm());
-  return std::sqrt(g);  // Frobenius ≥ spectral: |G·δb| ≤ this·|δb|
 }
 
 /// Residuals of consecutive samples are correlated (the gyro's random walk, a slowly varying
@@ -138,43 +140,22 @@ std::vector<TimeRange> ranges_of(const std::vector<Observation>& obs, const std:
 /// What Gauss–Newton works on besides the parameters.
 struct Problem {
   const Log& log;
-  const Alignment& al;
   const CalibrateOptions& opt;
   double m0;
 };
 
-/// The Gauss–Newton state. p's last three entries are δb relative to `integrated_bias`, the bias
-/// the observations' attitude was integrated with.
+/// The Gauss–Newton state. p's last three entries are the bias change since the integration.
 struct Estimate {
   RefineVector<double> p = RefineVector<double>::Zero();
-  Eigen::Vector3d integrated_bias = Eigen::Vector3d::Zero();
-  double sensitivity = 0;  // max ‖G‖ over the current integration
   double sigma2 = 1;
   std::vector<char> rejected;
   int iterations = 0;
-  Eigen::Vector3d bias() const { return integrated_bias + p.tail<3>(); }
 };
-
-/// Re-integrates the attitude (every `stride`-th sample) once δb's first-order model may be off.
-void maybe_reintegrate(const Problem& pb, std::vector<Observation>& obs, size_t stride, Estimate& est,
-                       RefineVector<double>* p_prev) {
-  const Eigen::Vector3d db = est.p.tail<3>();
-  if (!pb.opt.estimate_gyro_bias || est.sensitivity * db.norm() <= kReintegrateAngle) return;
-  est.integrated_bias += db;
-  est.p.tail<3>().setZero();
-  if (p_prev) p_prev->tail<3>() -= db;
-  integrate_observations_into(obs, pb.log, pb.al, est.integrated_bias, pb.opt.attitude, nullptr,
-                              {stride, pb.opt.from, pb.opt.to});
-  est.sensitivity = max_sensitivity_norm(obs);
-}
 
 void add_priors(const Problem& pb, const Estimate& est, RefineNormalEquations<double>& ne) {
   const CalibrateOptions& opt = pb.opt;
-  const Eigen::Vector3d bias = est.bias();
-  for (int i = 0; i < 3; ++i) {
-    if (opt.estimate_gyro_bias) ne.add_prior(kRefGyroBias + i, bias(i) - pb.al.gyro_bias(i), kBiasPriorSigma);
-    else ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), 1e-9);
-  }
+  for (int i = 0; i < 3; ++i)
+    ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), opt.estimate_gyro_bias ? kBiasPriorSigma : 1e-9);
   if (opt.heading0_deg)
     ne.add_prior(kRefHeading0, wrap_pi(est.p(kRefHeading0) - deg2rad(*opt.heading0_deg)), deg2rad(opt.heading0_sigma_deg));
   if (opt.inclination_deg) {
@@ -184,7 +165,7 @@ void add_priors(const Problem& pb, const Estimate& est, RefineNormalEquations<do
 }
 
 /// Gauss–Newton from `est` until the cost stops falling; `pass` keeps the last linearisation.
-void iterate(const Problem& pb, std::vector<Observation>& obs, size_t stride, bool gated, Estimate& est, Pass& pass) {
+void iterate(const Problem& pb, const std::vector<Observation>& obs, bool gated, Estimate& est, Pass& pass) {
   double prev_cost = INFINITY;
   RefineVector<double> p_prev = est.p, step = RefineVector<double>::Zero();
   for (int it = 0; it < pb.opt.max_iterations; ++it, ++est.iterations) {
@@ -193,7 +174,6 @@ void iterate(const Problem& pb, std::vector<Observation>& obs, size_t stride, bo
     if (pass.ne.cost > prev_cost * (1 + 1e-12) && it > 0) {  // overshoot: halve the last step
       step *= 0.5;
       est.p = p_prev + step;
-      maybe_reintegrate(pb, obs, stride, est, &p_prev);
       if (step.cwiseAbs().maxCoeff() < 1e-15) break;
       continue;
     }
@@ -205,7 +185,9 @@ void iterate(const Problem& pb, std::vector<Observation>& obs, size_t stride, bo
                            "turn one full turn level, tilt about 30° and turn once more");
     p_prev = est.p;
     est.p += step;
-    maybe_reintegrate(pb, obs, stride, est, &p_prev);
+    // The step's predicted cost decrease −δ·Jᵀr (χ² units): below 1e-4 it moves p by ~1 % of a
+    // σ, and one more pass would only confirm it.
+    if (-step.dot(pass.ne.Jtr) < 1e-4) break;
   }
 }
 
@@ -223,13 +205,13 @@ long update_gate(const Problem& pb, const Pass& pass, Estimate& est) {
 }
 
 /// Ungated iterations (stage 0), then gated ones until the accepted set stops changing.
-void solve_stages(const Problem& pb, std::vector<Observation>& obs, size_t stride, int first_stage, Estimate& est,
-                  Pass& pass) {
+void solve_stages(const Problem& pb, const std::vector<Observation>& obs, int first_stage, Estimate& est, Pass& pass) {
   const int stages = pb.opt.gate_chi2 > 0 ? 3 : 1;
   for (int stage = first_stage; stage < stages; ++stage) {
-    iterate(pb, obs, stride, stage > 0, est, pass);
+    iterate(pb, obs, stage > 0, est, pass);
     if (stage + 1 == stages) break;
-    if (update_gate(pb, pass, est) == 0 && stage > 0) break;
+    // A few samples at the gate's edge flip side each time: 1 in 10⁴ is "no change".
+    if (update_gate(pb, pass, est) <= static_cast<long>(1e-4 * obs.size()) && stage > 0) break;
   }
 }
 
@@ -238,13 +220,12 @@ void solve_stages(const Problem& pb, std::vector<Observation>& obs, size_t strid
 CalibrationResult run_refined(const Log& log, const Alignment& al, std::vector<Observation> obs,
                               const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
                               std::vector<std::string>& warnings) {
-  // A long log: solve on every stride-th sample first (the same subset a strided re-integration
-  // gives), then finish on all samples.
+  // A long log: solve on every stride-th sample first, then finish on all samples.
   const size_t stride = obs.size() > 2 * kCoarseSamples ? obs.size() / kCoarseSamples : 1;
   std::vector<Observation> coarse;
   if (stride > 1)
     for (size_t i = 0; i < obs.size(); i += stride) coarse.push_back(obs[i]);
-  std::vector<Observation>& start = stride > 1 ? coarse : obs;
+  const std::vector<Observation>& start = stride > 1 ? coarse : obs;
 
   FilterSetup f = filter_setup(start, CalibrateOptions{}, gi);  // the closed form, not the guesses, starts it
   if (opt.horizontal_field) f.m0 = *opt.horizontal_field;
@@ -260,29 +241,22 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, std::vector<O
     const double rms_gi = model_residual_rms(start, S_gi, gi.heading0, std::atan(gi.tan_incl), f.m0);
     if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) est.p.head<14>() = ekf.x;
   }
-  const Problem pb{log, al, opt, f.m0};
-  est.integrated_bias = al.gyro_bias;
-  est.sensitivity = max_sensitivity_norm(start);
+  const Problem pb{log, opt, f.m0};
   est.rejected.assign(start.size(), 0);
   Pass pass;
   accumulate(pass, start, est.p, f.m0, 1.0, nullptr);
   est.sigma2 = robust_sigma2(pass.r2);
-  solve_stages(pb, start, stride, 0, est, pass);
+  solve_stages(pb, start, 0, est, pass);
   if (stride > 1) {
     std::vector<Observation>().swap(coarse);
-    // `obs` carry the static bias: move the coarse phase's bias into δb, re-integrate if it is large.
-    est.p.tail<3>() = est.bias() - al.gyro_bias;
-    est.integrated_bias = al.gyro_bias;
-    est.sensitivity = max_sensitivity_norm(obs);
-    maybe_reintegrate(pb, obs, 1, est, nullptr);
     accumulate(pass, obs, est.p, f.m0, est.sigma2, nullptr);
     if (opt.gate_chi2 > 0) update_gate(pb, pass, est);
     else est.rejected.assign(obs.size(), 0);
-    solve_stages(pb, obs, 1, opt.gate_chi2 > 0 ? 1 : 0, est, pass);
+    solve_stages(pb, obs, opt.gate_chi2 > 0 ? 1 : 0, est, pass);
   }
   const std::vector<char>& rejected = est.rejected;
   const RefineVector<double>& p = est.p;
-  const Eigen::Vector3d bias = est.bias();
+  const Eigen::Vector3d bias = al.gyro_bias + est.p.tail<3>();
   const int iterations = est.iterations;
 
   const long used = pass.used;

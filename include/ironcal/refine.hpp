@@ -39,25 +39,35 @@ template <typename Scalar> struct RefineLinearization {
   Eigen::Matrix<Scalar, 3, 5> J_rest;
 };
 
-/// Linearises the model (header) at p. A non-zero δb (p's last three entries) rotates the
-/// attitude by Exp(−G·δb): the first-order effect of a bias change, used between re-integrations.
+/// What the residual needs from p, computed once per pass instead of once per sample.
+template <typename Scalar> struct RefineModel {
+  Mat34<Scalar> S;
+  Mat3<Scalar> Rpsi;
+  Vec3<Scalar> field;  ///< m0·[0, 1, −tan θ]ᵀ
+  Vec3<Scalar> db;     ///< δb
+  Scalar m0;
+  RefineModel(const RefineVector<Scalar>& p, Scalar m0_)
+      : S(s_from_state<Scalar>(p)), Rpsi(heading_rotation(p(kRefHeading0))),
+        field(0, m0_, -m0_ * p(kRefTanIncl)), db(p.template tail<3>()), m0(m0_) {}
+};
+
+/// Linearises the model (header). A non-zero δb rotates the attitude by Exp(−G·δb): the
+/// first-order effect of a bias change, used between re-integrations.
 template <typename Scalar>
-RefineLinearization<Scalar> refine_linearize(const RefineVector<Scalar>& p, Scalar m0, const Mat3<Scalar>& R_b2t,
+RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, const Mat3<Scalar>& R_b2t,
                                              const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw) {
   RefineLinearization<Scalar> out;
-  const Vec3<Scalar> db = p.template tail<3>();
   Mat3<Scalar> R = R_b2t;
-  if (db.squaredNorm() > 0) R = quat_exp<Scalar>(-(bias_sensitivity * db)).toRotationMatrix() * R_b2t;
+  if (model.db.squaredNorm() > 0) R = quat_exp<Scalar>(-(bias_sensitivity * model.db)).toRotationMatrix() * R_b2t;
   out.phi = regressor(m_raw);
-  const Mat3<Scalar> Rpsi = heading_rotation(p(kRefHeading0));
-  const Vec3<Scalar> v = R * (s_from_state<Scalar>(p) * out.phi);
-  const Vec3<Scalar> w = Rpsi * v;
-  out.r = w - Vec3<Scalar>(0, m0, -m0 * p(kRefTanIncl));
-  out.A = Rpsi * R;
+  const Vec3<Scalar> v = R * (model.S * out.phi);
+  const Vec3<Scalar> w = model.Rpsi * v;
+  out.r = w - model.field;
+  out.A = model.Rpsi * R;
   out.J_rest.col(0) = Vec3<Scalar>(w.y(), -w.x(), 0);
-  out.J_rest.col(1) = Vec3<Scalar>(0, 0, m0);
+  out.J_rest.col(1) = Vec3<Scalar>(0, 0, model.m0);
   // Exact at δb = 0; between re-integrations (|G·δb| small) the Gauss–Newton step needs no more.
-  out.J_rest.template rightCols<3>() = Rpsi * skew(v) * bias_sensitivity;
+  out.J_rest.template rightCols<3>() = model.Rpsi * skew(v) * bias_sensitivity;
   return out;
 }
 
@@ -66,7 +76,7 @@ template <typename Scalar>
 Vec3<Scalar> refine_residual(const RefineVector<Scalar>& p, Scalar m0, const Mat3<Scalar>& R_b2t,
                              const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw,
                              RefineJacobian<Scalar>* J_r_wrt_p = nullptr) {
-  const RefineLinearization<Scalar> lin = refine_linearize(p, m0, R_b2t, bias_sensitivity, m_raw);
+  const RefineLinearization<Scalar> lin = refine_linearize(RefineModel<Scalar>(p, m0), R_b2t, bias_sensitivity, m_raw);
   if (J_r_wrt_p) {
     RefineJacobian<Scalar>& J = *J_r_wrt_p;
     for (int i = 0; i < 3; ++i)

@@ -121,4 +121,39 @@ template <typename Scalar> void strapdown_step(StrapdownState<Scalar>& s, Scalar
   s.t = t;
 }
 
+/// A stored attitude stream (q⁰_i, G⁰_i, integrated with some bias b) re-expressed for the bias
+/// b + Δb without the gyro samples, one sample at a time (docs/derivation.md, "bias chain").
+/// Each interval's increment ΔR⁰_i = R⁰_{i−1}ᵀ·R⁰_i is corrected by its own first-order bias
+/// Jacobian J_i = R⁰_iᵀ·(G⁰_i − G⁰_{i−1}), as in IMU preintegration:
+///   R_i = R_{i−1}·ΔR⁰_i·Exp(−J_i·Δb),   G_i = G_{i−1} + R_i·J_i,
+/// so the neglected terms are second order in one interval's J·Δb, not in the log's G·Δb. The
+/// first sample takes Exp(−G⁰₀·Δb)·R⁰₀, which is exact for a static start.
+template <typename Scalar> struct BiasCorrectionChain {
+  Vec3<Scalar> db;
+  Quat<Scalar> q;    ///< corrected attitude of the last sample
+  Mat3<Scalar> R, G;  ///< its rotation matrix and corrected bias sensitivity
+  Quat<Scalar> q0_prev;
+  Mat3<Scalar> G0_prev;
+  bool started = false;
+
+  explicit BiasCorrectionChain(const Vec3<Scalar>& bias_change) : db(bias_change) {}
+
+  void next(const Quat<Scalar>& q0, const Mat3<Scalar>& G0) {
+    const Mat3<Scalar> R0 = q0.toRotationMatrix();
+    if (!started) {
+      q = (quat_exp<Scalar>(-(G0 * db)) * q0).normalized();
+      R = q.toRotationMatrix();
+      G = R * R0.transpose() * G0;
+      started = true;
+    } else {
+      const Mat3<Scalar> J = R0.transpose() * (G0 - G0_prev);
+      q = (q * (q0_prev.conjugate() * q0) * quat_exp<Scalar>(-(J * db))).normalized();
+      R = q.toRotationMatrix();
+      G += R * J;
+    }
+    q0_prev = q0;
+    G0_prev = G0;
+  }
+};
+
 }  // namespace ironcal

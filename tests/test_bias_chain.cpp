@@ -1,0 +1,59 @@
+// The bias chain (strapdown.hpp) against a true re-integration of the gyro with the changed bias.
+#include "attitude.hpp"
+#include "simulate.hpp"
+
+#include <gtest/gtest.h>
+
+using namespace ironcal;
+using namespace ironcal::app;
+
+namespace {
+
+double angle_between(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
+  return quat_log<double>(a.conjugate() * b).norm();
+}
+
+}  // namespace
+
+TEST(BiasChain, MatchesReintegrationWithTheChangedBias) {
+  SimConfig cfg;
+  cfg.seed = 5;
+  const Log log = simulate(cfg, nullptr);
+  const AttitudeOptions opt;
+  const Alignment al = align_on_static_start(log, opt);
+  const std::vector<Observation> base = integrate_observations(log, al, al.gyro_bias, opt, nullptr);
+  for (const Eigen::Vector3d db : {Eigen::Vector3d(2e-3, -1e-3, 3e-3), Eigen::Vector3d(-1e-2, 5e-3, 0)}) {
+    const std::vector<Observation> exact = integrate_observations(log, al, al.gyro_bias + db, opt, nullptr);
+    ASSERT_EQ(exact.size(), base.size());
+    BiasCorrectionChain<double> chain(db);
+    double worst_angle = 0, worst_g = 0, first_order = 0;
+    for (size_t i = 0; i < base.size(); ++i) {
+      chain.next(base[i].q_b2t, base[i].bias_sensitivity);
+      worst_angle = std::max(worst_angle, angle_between(chain.q, exact[i].q_b2t));
+      worst_g = std::max(worst_g, (chain.G - exact[i].bias_sensitivity).norm() / exact[i].bias_sensitivity.norm());
+      // The whole-log first-order model Exp(−G·Δb)·R⁰ for comparison.
+      const Eigen::Quaterniond lin = quat_exp<double>(-(base[i].bias_sensitivity * db)) * base[i].q_b2t;
+      first_order = std::max(first_order, angle_between(lin, exact[i].q_b2t));
+    }
+    // Measured: chain 2.6e-8 / 1.0e-7 rad; the whole-log first-order model 2.1e-3 / 1.8e-2 rad.
+    EXPECT_LT(worst_angle, 1e-6) << "Δb = " << db.transpose();
+    EXPECT_LT(worst_g, 1e-3) << "Δb = " << db.transpose();
+    EXPECT_GT(first_order, 100 * worst_angle) << "the test must exercise a large G·Δb";
+  }
+}
+
+TEST(BiasChain, ZeroChangeReproducesTheStream) {
+  SimConfig cfg;
+  cfg.seed = 6;
+  const Log log = simulate(cfg, nullptr);
+  const AttitudeOptions opt;
+  const Alignment al = align_on_static_start(log, opt);
+  const std::vector<Observation> base = integrate_observations(log, al, al.gyro_bias, opt, nullptr);
+  BiasCorrectionChain<double> chain(Eigen::Vector3d::Zero());
+  double worst = 0;
+  for (const Observation& o : base) {
+    chain.next(o.q_b2t, o.bias_sensitivity);
+    worst = std::max(worst, angle_between(chain.q, o.q_b2t));
+  }
+  EXPECT_LT(worst, 1e-12);
+}
