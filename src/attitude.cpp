@@ -3,9 +3,24 @@
 #include "io_util.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 namespace ironcal::app {
+namespace {
+
+/// slerp, with the endpoints exact and a normalised lerp for the small angles between two IMU
+/// samples (its error is below 1e-7 rad under 0.03 rad), which spares an acos and two sines.
+Eigen::Quaterniond interpolate(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b, double t) {
+  if (t <= 0) return a;
+  if (t >= 1) return b;
+  const double d = a.dot(b);
+  if (std::abs(d) < 0.9999) return a.slerp(t, b);
+  const double s = d < 0 ? -1.0 : 1.0;
+  return Eigen::Quaterniond((1 - t) * a.coeffs() + s * t * b.coeffs()).normalized();
+}
+
+}  // namespace
 
 Alignment align_on_static_start(const Log& log, const AttitudeOptions& opt) {
   StaticDetectorState<double> st;
@@ -50,7 +65,7 @@ void integrate_observations_into(std::vector<Observation>& out, const Log& log, 
                                  const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
                                  std::vector<std::string>* warnings, const EmitOptions& emit) {
   out.clear();  // keeps the capacity: re-integrations reuse the buffer
-  out.reserve(log.mag.size() / std::max<size_t>(emit.stride, 1) + 1);
+  reserve_huge(out, log.mag.size() / std::max<size_t>(emit.stride, 1) + 1);
   size_t i = 0;
   while (i < log.imu.size() && log.imu[i].t < al.t_start) ++i;
   if (i >= log.imu.size()) return;
@@ -74,7 +89,7 @@ void integrate_observations_into(std::vector<Observation>& out, const Log& log, 
       Observation o;
       o.t = log.mag[m].t;
       o.m_raw = log.mag[m].mag;
-      o.q_b2t = q_prev.slerp(a, sd.q_b2t);
+      o.q_b2t = interpolate(q_prev, sd.q_b2t, a);
       o.bias_sensitivity = (1 - a) * g_prev + a * sd.bias_sensitivity;
       o.line = log.mag[m].line;
       out.push_back(o);

@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <cstdint>
+#include <sys/mman.h>
 #include <unistd.h>
 
 namespace ironcal::app {
@@ -52,10 +54,25 @@ std::string read_file(const std::string& path) {
   if (!in) throw InputError(path + ": cannot open (" + std::strerror(errno) + ")");
   const std::streamoff size = in.tellg();
   if (size < 0) throw InputError(path + ": cannot read its size");
-  std::string text(static_cast<size_t>(size), '\0');  // one sized read: no stream copy
+  std::string text;
+  text.reserve(static_cast<size_t>(size));
+  prefer_huge_pages(text.data(), static_cast<size_t>(size));
+  text.resize(static_cast<size_t>(size));  // one sized read: no stream copy
   in.seekg(0);
   if (size > 0 && !in.read(text.data(), size)) throw InputError(path + ": read failed");
   return text;
+}
+
+void prefer_huge_pages(const void* data, size_t bytes) {
+#ifdef MADV_HUGEPAGE
+  constexpr uintptr_t kHuge = uintptr_t(2) << 20;
+  if (bytes < 4 * kHuge) return;
+  const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
+  const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kHuge - 1);
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);  // advice only
+#else
+  (void)data, (void)bytes;
+#endif
 }
 
 }  // namespace ironcal::app

@@ -2,6 +2,7 @@
 // failure never leaves a half-written output. "-" means standard output.
 #pragma once
 
+#include <cstddef>
 #include <stdexcept>
 #include <string>
 
@@ -25,5 +26,17 @@ void write_file_atomic(const std::string& path, const std::string& content,
 
 /// Reads a whole file; throws InputError naming it when it cannot be read.
 std::string read_file(const std::string& path);
+
+/// Asks the kernel to back a large, not yet touched buffer with 2 MB pages: a million-sample
+/// log would otherwise take one page fault per 4 KB, which costs more than parsing it
+/// (docs/performance.md). A no-op for small buffers and where unsupported.
+void prefer_huge_pages(const void* data, size_t bytes);
+
+/// v.reserve(n), then prefer_huge_pages on the new storage.
+template <class Vector> void reserve_huge(Vector& v, size_t n) {
+  if (n <= v.capacity()) return;
+  v.reserve(n);
+  prefer_huge_pages(v.data(), n * sizeof(typename Vector::value_type));
+}
 
 }  // namespace ironcal::app

@@ -334,10 +334,10 @@ Log parse_log(std::string_view text, const std::string& name, const LogOptions& 
     if ((present & (kGyroBits | kAccelBits | kMagBits | kQuatBits)) == 0) continue;
     if (++data_rows == 1) {  // growing big vectors costs more than the parse: size from the first row
       const size_t rows = static_cast<size_t>(end - lbeg) / std::max<size_t>(p - lbeg, 40) + 16;
-      log.imu.reserve(rows);
-      log.mag.reserve(rows);
-      accel_readings.reserve(rows);
-      if (h.col_of_slot[kQw] >= 0) log.truth.reserve(rows);
+      reserve_huge(log.imu, rows);
+      reserve_huge(log.mag, rows);
+      reserve_huge(accel_readings, rows);
+      if (h.col_of_slot[kQw] >= 0) reserve_huge(log.truth, rows);
     }
     const auto col_name = [&](int slot) -> const std::string& { return h.names[h.col_of_slot[slot]]; };
     for (const unsigned group : {kGyroBits, kAccelBits, kMagBits, kQuatBits}) {

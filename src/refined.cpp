@@ -31,9 +31,12 @@ struct Pass {
 
 /// One streaming pass: residuals of every observation, normal equations of the accepted ones.
 /// The buffers of `pass` are reused, so repeated passes allocate nothing.
+/// With `regate` > 0 the pass also gates: a sample is rejected when |r|²/σ² exceeds it.
 void accumulate(Pass& pass, const std::vector<Observation>& obs, const RefineVector<double>& p, double m0,
-                double sigma2, const std::vector<char>* rejected) {
+                double sigma2, std::vector<char>* rejected, double regate = 0) {
   pass.ne = RefineNormalEquations<double>();
+  reserve_huge(pass.r2, obs.size());
+  reserve_huge(pass.r, obs.size());
   pass.r2.resize(obs.size());
   pass.r.resize(obs.size());
   pass.sum_sq_used = 0;
@@ -59,6 +62,7 @@ void accumulate(Pass& pass, const std::vector<Observation>& obs, const RefineVec
     const double r2 = lin.r.squaredNorm();
     pass.r2[i] = r2;
     pass.r[i] = lin.r;
+    if (regate > 0) (*rejected)[i] = r2 * w > regate;
     if (rejected && (*rejected)[i]) continue;
     pass.ne.add(lin, w);
     pass.sum_sq_used += r2;
@@ -165,11 +169,13 @@ void add_priors(const Problem& pb, const Estimate& est, RefineNormalEquations<do
 }
 
 /// Gauss–Newton from `est` until the cost stops falling; `pass` keeps the last linearisation.
-void iterate(const Problem& pb, const std::vector<Observation>& obs, bool gated, Estimate& est, Pass& pass) {
+/// `first_gate` > 0: the first pass re-gates the samples with the current σ² (accumulate).
+void iterate(const Problem& pb, const std::vector<Observation>& obs, bool gated, Estimate& est, Pass& pass,
+             double first_gate = 0) {
   double prev_cost = INFINITY;
   RefineVector<double> p_prev = est.p, step = RefineVector<double>::Zero();
   for (int it = 0; it < pb.opt.max_iterations; ++it, ++est.iterations) {
-    accumulate(pass, obs, est.p, pb.m0, est.sigma2, gated ? &est.rejected : nullptr);
+    accumulate(pass, obs, est.p, pb.m0, est.sigma2, gated ? &est.rejected : nullptr, it == 0 ? first_gate : 0);
     add_priors(pb, est, pass.ne);
     if (pass.ne.cost > prev_cost * (1 + 1e-12) && it > 0) {  // overshoot: halve the last step
       step *= 0.5;
@@ -205,10 +211,11 @@ long update_gate(const Problem& pb, const Pass& pass, Estimate& est) {
 }
 
 /// Ungated iterations (stage 0), then gated ones until the accepted set stops changing.
-void solve_stages(const Problem& pb, const std::vector<Observation>& obs, int first_stage, Estimate& est, Pass& pass) {
+void solve_stages(const Problem& pb, const std::vector<Observation>& obs, int first_stage, Estimate& est, Pass& pass,
+                  double first_gate = 0) {
   const int stages = pb.opt.gate_chi2 > 0 ? 3 : 1;
   for (int stage = first_stage; stage < stages; ++stage) {
-    iterate(pb, obs, stage > 0, est, pass);
+    iterate(pb, obs, stage > 0, est, pass, stage == first_stage ? first_gate : 0);
     if (stage + 1 == stages) break;
     // A few samples at the gate's edge flip side each time: 1 in 10⁴ is "no change".
     if (update_gate(pb, pass, est) <= static_cast<long>(1e-4 * obs.size()) && stage > 0) break;
@@ -249,10 +256,9 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, std::vector<O
   solve_stages(pb, start, 0, est, pass);
   if (stride > 1) {
     std::vector<Observation>().swap(coarse);
-    accumulate(pass, obs, est.p, f.m0, est.sigma2, nullptr);
-    if (opt.gate_chi2 > 0) update_gate(pb, pass, est);
-    else est.rejected.assign(obs.size(), 0);
-    solve_stages(pb, obs, opt.gate_chi2 > 0 ? 1 : 0, est, pass);
+    est.rejected.assign(obs.size(), 0);
+    // Gated from the first full pass on, with the coarse phase's σ².
+    solve_stages(pb, obs, opt.gate_chi2 > 0 ? 1 : 0, est, pass, opt.gate_chi2);
   }
   const std::vector<char>& rejected = est.rejected;
   const RefineVector<double>& p = est.p;

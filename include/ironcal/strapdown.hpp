@@ -147,7 +147,12 @@ template <typename Scalar> struct BiasCorrectionChain {
       started = true;
     } else {
       const Mat3<Scalar> J = R0.transpose() * (G0 - G0_prev);
-      q = (q * (q0_prev.conjugate() * q0) * quat_exp<Scalar>(-(J * db))).normalized();
+      const Vec3<Scalar> e = -(J * db);
+      // One interval's correction is tiny: the series (error ~|e|⁴/384) spares the sin and cos.
+      const Quat<Scalar> dq = e.squaredNorm() < Scalar(1e-6)
+                                  ? Quat<Scalar>(Scalar(1) - e.squaredNorm() / Scalar(8), e.x() / 2, e.y() / 2, e.z() / 2)
+                                  : quat_exp<Scalar>(e);
+      q = (q * (q0_prev.conjugate() * q0) * dq).normalized();
       R = q.toRotationMatrix();
       G += R * J;
     }
