@@ -41,6 +41,13 @@ add_dependencies(ironcal_tests ironcal)
 include(GoogleTest)
 gtest_discover_tests(ironcal_tests DISCOVERY_TIMEOUT 60)
 
+# Own executable: it replaces the global allocator with a counting one (tests/noheap/).
+add_executable(ironcal_noheap_tests ${CMAKE_SOURCE_DIR}/tests/noheap/test_no_heap.cpp)
+target_link_libraries(ironcal_noheap_tests PRIVATE ironcal_app GTest::gtest GTest::gtest_main)
+target_compile_options(ironcal_noheap_tests PRIVATE -Wall -Wextra)
+gtest_discover_tests(ironcal_noheap_tests DISCOVERY_TIMEOUT 60)
+
+
 find_package(benchmark QUIET)
 file(GLOB IRONCAL_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
 if(benchmark_FOUND AND IRONCAL_BENCH_SOURCES)
