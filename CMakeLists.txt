@@ -47,6 +47,18 @@ target_link_libraries(ironcal_noheap_tests PRIVATE ironcal_app GTest::gtest GTes
 target_compile_options(ironcal_noheap_tests PRIVATE -Wall -Wextra)
 gtest_discover_tests(ironcal_noheap_tests DISCOVERY_TIMEOUT 60)
 
+# The float core as firmware would build it: no exceptions, no RTTI, Eigen forbidden to malloc.
+add_executable(ironcal-embedded-example ${CMAKE_SOURCE_DIR}/examples/embedded/main.cpp)
+target_link_libraries(ironcal-embedded-example PRIVATE ironcal_core)
+target_compile_options(ironcal-embedded-example PRIVATE -fno-exceptions -fno-rtti -Wall -Wextra)
+target_compile_definitions(ironcal-embedded-example PRIVATE EIGEN_NO_MALLOC EIGEN_NO_DEBUG)
+add_test(NAME EmbeddedExample COMMAND ironcal-embedded-example)
+# Same with asserts on: EIGEN_NO_DEBUG also silences EIGEN_NO_MALLOC's assertion.
+add_executable(ironcal-embedded-example-check ${CMAKE_SOURCE_DIR}/examples/embedded/main.cpp)
+target_link_libraries(ironcal-embedded-example-check PRIVATE ironcal_core)
+target_compile_options(ironcal-embedded-example-check PRIVATE -fno-exceptions -fno-rtti -UNDEBUG -Wall -Wextra)
+target_compile_definitions(ironcal-embedded-example-check PRIVATE EIGEN_NO_MALLOC)
+add_test(NAME EmbeddedExampleNoMallocAsserts COMMAND ironcal-embedded-example-check)
 
 find_package(benchmark QUIET)
 file(GLOB IRONCAL_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
