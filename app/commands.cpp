@@ -36,6 +36,7 @@ void add_simulate(CLI::App& app, Runner& run) {
   auto out = std::make_shared<std::string>();
   auto truth_path = std::make_shared<std::string>();
   auto axis = std::make_shared<std::string>("x");
+  auto magnet = std::make_shared<std::vector<double>>();
   cmd->add_option("--seed", cfg->seed, "random seed (distortion, bias, noise)")->capture_default_str();
   cmd->add_option("--rate", cfg->rate_hz, "sample rate, Hz")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--tilt", cfg->tilt_deg, "tilt of the second turn, deg")->capture_default_str();
@@ -51,11 +52,20 @@ void add_simulate(CLI::App& app, Runner& run) {
   cmd->add_option("--hard-iron", cfg->hard_iron_max, "hard iron, each axis within ±this × |field|")->capture_default_str();
   cmd->add_option("--soft-iron", cfg->soft_scale_max, "soft-iron scale error, within ±this")->capture_default_str();
   cmd->add_option("--misalignment", cfg->misalignment_max_deg, "largest misalignment, deg")->capture_default_str();
+  cmd->add_option("--magnet", *magnet, "FROM,TO,BX,BY,BZ: a magnet adds (BX,BY,BZ) gauss to the readings from FROM to TO s")
+      ->delimiter(',')->expected(5);
   cmd->add_option("-o,--output", *out, "log CSV to write ('-' for stdout)")->required();
   cmd->add_option("--truth", *truth_path, "truth JSON to write");
-  cmd->callback([&run, cfg, out, truth_path, axis] {
-    run = [cfg, out, truth_path, axis] {
+  cmd->callback([&run, cfg, out, truth_path, axis, magnet] {
+    run = [cfg, out, truth_path, axis, magnet] {
       cfg->tilt_axis = *axis == "y" ? TiltAxis::Y : TiltAxis::X;
+      if (!magnet->empty()) {
+        const std::vector<double>& v = *magnet;
+        if (!(v[0] < v[1])) throw InputError("--magnet: FROM must be before TO (FROM,TO,BX,BY,BZ)");
+        cfg->magnet_from = v[0];
+        cfg->magnet_to = v[1];
+        cfg->magnet_b = Eigen::Vector3d(v[2], v[3], v[4]);
+      }
       SimTruth truth;
       const Log log = simulate(*cfg, &truth);
       write_file_atomic(*out, format_log_csv(log));
@@ -69,7 +79,7 @@ void add_calibrate(CLI::App& app, Runner& run) {
   struct Args {
     std::string log, out, method = "refined", forward = "+y", attitude = "strapdown";
     double inclination = NAN, heading0 = NAN, horizontal_field = NAN;
-    bool no_gyro_bias = false;
+    bool no_gyro_bias = false, no_split = false;
     double gate = 16.27;
     LogFlags flags;
   };
@@ -85,6 +95,9 @@ void add_calibrate(CLI::App& app, Runner& run) {
       ->capture_default_str()->check(CLI::IsMember({"strapdown", "ground-truth"}));
   cmd->add_flag("--no-gyro-bias", a->no_gyro_bias, "refined: keep the static period's gyro bias fixed");
   cmd->add_option("--gate", a->gate, "refined: χ²(3) gate on disturbed samples, 0 = off")->capture_default_str();
+  cmd->add_flag("--no-split", a->no_split,
+                "refined/ekf14/kf12: calibrate on all samples even when the distortion changes mid-log "
+                "(default: detect the change, warn, and without --from/--to use the segment with the most rotation)");
   a->flags.add_to(cmd);
   cmd->callback([&run, a] {
     run = [a] {
@@ -99,6 +112,7 @@ void add_calibrate(CLI::App& app, Runner& run) {
       opt.estimate_gyro_bias = !a->no_gyro_bias;
       if (a->attitude == "ground-truth") opt.attitude_source = AttitudeSource::GroundTruth;
       opt.gate_chi2 = a->gate;
+      opt.split_on_change = !a->no_split;
       opt.attitude.forward_body = parse_forward(a->forward);
       // --from/--to select magnetometer samples; the attitude is integrated from the log's start.
       opt.from = a->flags.from;

@@ -120,9 +120,68 @@ CalibrationResult ekf14_result(const Ekf14State<double>& s, const FilterSetup& f
 
 using namespace detail;
 
-CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt) {
-  if (opt.method == Method::Sphere || opt.method == Method::Ellipsoid)
-    return run_attitude_free_fit(log, opt.method, opt);
+namespace {
+
+GlobalInitResult<double> global_init(const std::string& path, const std::vector<Observation>& obs) {
+  GlobalInitAccumulator<double> acc;
+  for (const Observation& o : obs) acc.add(o.q_b2t.toRotationMatrix(), o.m_raw);
+  const GlobalInitResult<double> gi = solve_global_init(acc, 1.0);
+  if (!gi.ok) throw DegenerateData(path + ": " + describe_missing_motion(obs));
+  return gi;
+}
+
+std::string times_of(const std::vector<double>& ts) {
+  std::string out;
+  char b[32];
+  for (size_t i = 0; i < ts.size(); ++i) {
+    std::snprintf(b, sizeof b, "%.1f s", ts[i]);
+    out += (i == 0 ? "" : i + 1 == ts.size() ? " and " : ", ") + std::string(b);
+  }
+  return out;
+}
+
+/// A distortion that changes mid-log: blending two hard irons ruins the calibration, so without
+/// a window chosen by the user, calibrate on the segment with the most rotation and say so.
+void split_on_change(const std::string& path, std::vector<Observation>& obs, CalibrateOptions& opt,
+                     GlobalInitResult<double>& gi, CalibrationResult& r, std::vector<std::string>& warnings) {
+  r.change_detection_ran = true;
+  r.distortion = detect_distortion_changes(obs);
+  const SegmentDetection& d = r.distortion;
+  if (!d.found()) return;
+  const bool user_window = opt.from > -1e299 || opt.to < 1e299;
+  const std::string what = "the distortion changes at " + times_of(d.changes) +
+                           " (a magnet attached or removed?): segments " + describe_segments(d);
+  if (user_window) {
+    warnings.push_back(what + "; calibrated on the whole --from/--to window as asked, blending them: narrow it, e.g. " +
+                       window_flags(d, d.chosen));
+    return;
+  }
+  std::string others;
+  for (int i = 0; i < static_cast<int>(d.segments.size()); ++i)
+    if (i != d.chosen) others += (others.empty() ? "" : "; ") + window_flags(d, i);
+  char used[96];
+  std::snprintf(used, sizeof used, "%.1f–%.1f s", d.use_from, d.use_to);
+  warnings.push_back(what + "; calibrated on " + used + " only (the segment with the most rotation); " +
+                     "for another segment pass " + others + "; --no-split blends them");
+  opt.from = d.use_from;
+  opt.to = d.use_to;
+  keep_time_window(obs, opt.from, opt.to);
+  r.segment_used = TimeRange{opt.from, opt.to, static_cast<int>(obs.size())};
+  try {
+    require_calibration_motion(path, obs);
+    gi = global_init(path, obs);
+  } catch (const DegenerateData& e) {
+    throw DegenerateData(std::string(e.what()) + " (in " + used + ", the segment with the most rotation between changes of the distortion at " +
+                         times_of(d.changes) + "; --no-split uses the whole log)");
+  }
+}
+
+}  // namespace
+
+CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
+  if (opt_in.method == Method::Sphere || opt_in.method == Method::Ellipsoid)
+    return run_attitude_free_fit(log, opt_in.method, opt_in);
+  CalibrateOptions opt = opt_in;  // a detected change narrows from/to
   std::vector<std::string> warnings = log.warnings;
   const bool use_truth = opt.attitude_source == AttitudeSource::GroundTruth;
   if (use_truth && log.truth.size() < 2) throw InputError(log.path + ": --attitude ground-truth needs the gt_qw, gt_qx, gt_qy, gt_qz columns");
@@ -132,11 +191,9 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt) {
                                            : integrate_observations(log, al, al.gyro_bias, opt.attitude, &warnings);
   keep_time_window(obs, opt.from, opt.to);
   require_calibration_motion(log.path, obs);
-
-  GlobalInitAccumulator<double> acc;
-  for (const Observation& o : obs) acc.add(o.q_b2t.toRotationMatrix(), o.m_raw);
-  const GlobalInitResult<double> gi = solve_global_init(acc, 1.0);
-  if (!gi.ok) throw DegenerateData(log.path + ": " + describe_missing_motion(obs));
+  GlobalInitResult<double> gi = global_init(log.path, obs);
+  CalibrationResult seg;
+  if (opt.split_on_change) split_on_change(log.path, obs, opt, gi, seg, warnings);
 
   CalibrationResult r;
   if (opt.method == Method::Refined) {
@@ -158,6 +215,9 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt) {
   r.method = opt.method;
   r.log_path = log.path;
   r.static_period_s = al.t_static_end - al.t_start;
+  r.change_detection_ran = seg.change_detection_ran;
+  r.distortion = seg.distortion;
+  r.segment_used = seg.segment_used;
   fill_soft_hard(r);
   r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
   return r;

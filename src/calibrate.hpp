@@ -3,6 +3,7 @@
 
 #include "attitude.hpp"
 #include "log.hpp"
+#include "segments.hpp"
 
 #include <optional>
 #include <string>
@@ -32,6 +33,9 @@ struct CalibrateOptions {
   /// static period, so a segment need not start at rest (a magnet attached mid-log, say).
   double from = -std::numeric_limits<double>::infinity(), to = std::numeric_limits<double>::infinity();
   AttitudeOptions attitude;
+  /// refined/ekf14/kf12: detect a distortion that changes mid-log and, without --from/--to,
+  /// calibrate on the segment with the most rotation (segments.hpp). false: --no-split.
+  bool split_on_change = true;
   /// ekf14/kf12 tuning; NaN = derived from the data (docs/method.md).
   double measurement_sigma = std::numeric_limits<double>::quiet_NaN();
 };
@@ -58,6 +62,9 @@ struct CalibrationResult {
   long samples_used = 0, samples_rejected = 0;
   int iterations = 0;
   std::vector<TimeRange> rejected_ranges;
+  bool change_detection_ran = false;
+  SegmentDetection distortion;            ///< changes of the distortion found in the samples
+  std::optional<TimeRange> segment_used;  ///< set when the changes made calibrate() cut the log
   double static_period_s = 0;
   std::vector<std::string> warnings;
   std::string log_path;

@@ -51,6 +51,16 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
   json ranges = json::array();
   for (const TimeRange& tr : r.rejected_ranges) ranges.push_back({{"from_s", tr.from}, {"to_s", tr.to}, {"samples", tr.samples}});
   d["rejected_ranges"] = ranges;
+  if (r.change_detection_ran) {
+    json changes = json::array(), segments = json::array();
+    for (double t : r.distortion.changes) changes.push_back({{"t_s", t}});
+    for (const DistortionSegment& s : r.distortion.segments)
+      segments.push_back({{"from_s", s.from}, {"to_s", s.to}, {"hard_iron", vec_json(s.b)}, {"samples", s.samples},
+                          {"calibratable", s.calibratable}});
+    d["distortion_changes"] = changes;
+    if (!segments.empty()) d["segments"] = segments;
+    if (r.segment_used) d["segment_used"] = {{"from_s", r.segment_used->from}, {"to_s", r.segment_used->to}};
+  }
   d["static_period_s"] = r.static_period_s;
   d["iterations"] = r.iterations;
   d["warnings"] = r.warnings;

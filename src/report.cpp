@@ -63,6 +63,11 @@ std::string format_summary(const CalibrationResult& r) {
   std::snprintf(line, sizeof line, "residual RMS: %.4g (horizontal field %.4g)\nsamples used: %ld, rejected: %ld\n",
                 r.residual_rms, r.horizontal_field, r.samples_used, r.samples_rejected);
   o << line;
+  if (r.segment_used) {
+    std::snprintf(line, sizeof line, "segment used: %.1f–%.1f s (the distortion changes within the log: see the warning)\n",
+                  r.segment_used->from, r.segment_used->to);
+    o << line;
+  }
   return o.str();
 }
 

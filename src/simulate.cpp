@@ -93,6 +93,7 @@ Log simulate(const SimConfig& c, SimTruth* truth_out) {
     mag.line = imu.line;
     mag.mag = distort<double>(truth.k, truth.b, p.q.conjugate() * field);
     for (int a = 0; a < 3; ++a) mag.mag(a) += c.mag_noise * gauss(rng);
+    if (t >= c.magnet_from && t < c.magnet_to) mag.mag += c.magnet_b;
     TruthSample gt;
     gt.t = t;
     gt.line = imu.line;
@@ -132,6 +133,8 @@ std::string truth_to_json(const SimTruth& t) {
             {"tilt_deg", c.tilt_deg},
             {"tilt_axis", c.tilt_axis == TiltAxis::X ? "x" : "y"},
             {"noise", {{"mag", c.mag_noise}, {"gyro_rad_s", c.gyro_noise}, {"accel_m_s2", c.accel_noise}}}};
+  if (c.magnet_to > c.magnet_from)
+    j["magnet"] = {{"from_s", c.magnet_from}, {"to_s", c.magnet_to}, {"hard_iron", {c.magnet_b(0), c.magnet_b(1), c.magnet_b(2)}}};
   return j.dump(2) + "\n";
 }
 

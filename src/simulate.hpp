@@ -31,6 +31,10 @@ struct SimConfig {
   double soft_scale_max = 0.15;        ///< diagonal of k uniform in 1 ± this
   double soft_cross_max = 0.05;        ///< symmetric off-diagonal uniform in ±this
   double misalignment_max_deg = 3;     ///< rotation of the magnetometer axes, random axis
+  /// A magnet attached for a while: the raw readings gain magnet_b (gauss) for
+  /// magnet_from ≤ t < magnet_to (s), a step change of the hard iron.
+  double magnet_from = 0, magnet_to = 0;
+  Eigen::Vector3d magnet_b = Eigen::Vector3d::Zero();
 };
 
 struct SimTruth {

@@ -1,0 +1,54 @@
+// A distortion that changes mid-log (a magnet attached, later removed): detection and the
+// segments between the changes. Model: m = K·φ + b_segment, one soft iron K shared by all
+// segments and one hard iron b per segment, with φ the unit Earth field in body axes from the
+// strapdown attitude and the closed-form heading/inclination (fitted on the samples it fits
+// best, so that a blend of two hard irons does not bias it). Linear least squares per row of S,
+// so the cost of any split comes in O(1) from prefix sums over a time grid; binary segmentation
+// with physical thresholds (docs/logs.md, "A distortion that changes").
+#pragma once
+
+#include "attitude.hpp"
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+namespace ironcal::app {
+
+struct SegmentOptions {
+  double grid_s = 0.5;             ///< candidate change points every grid_s
+  double min_segment_s = 5;        ///< a split leaves at least this much on each side
+  double margin_s = 3;             ///< left out on each side of a change (a magnet takes ~3 s to attach)
+  double min_jump_fraction = 0.1;  ///< |b1 − b2| at least this × the Earth field magnitude ...
+  double min_jump_fraction_at_rest = 0.5;  ///< ... up to this when a side is at rest (its b takes the attitude error) ...
+  double min_jump_sigmas = 5;      ///< ... and this × the per-axis residual RMS of the split fit
+  int max_changes = 8;
+};
+
+struct DistortionSegment {
+  double from = 0, to = 0;  ///< s: the log's first sample or a change, to the next change or the last sample
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();  ///< hard iron of the shared-K fit (margins left out), log units
+  double rotation = 0;      ///< how much φ varies, Σ |φ − φ̄|²: 0 at rest
+  bool calibratable = false;  ///< has the turn and the tilt a calibration needs
+  bool at_rest = false;       ///< hardly turned nor tilted
+  long samples = 0;
+};
+
+struct SegmentDetection {
+  std::vector<double> changes;              ///< s, in time order
+  std::vector<DistortionSegment> segments;  ///< changes.size() + 1 of them
+  int chosen = -1;                          ///< most rotation information (calibratable first)
+  double use_from = 0, use_to = 0;          ///< the chosen segment less the margins (s)
+  bool found() const { return !changes.empty(); }
+};
+
+/// Detects changes of the hard iron in `obs` (time order).
+SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, const SegmentOptions& opt = {});
+
+/// "0.0–36.5 s (b = [...]), ..." for messages.
+std::string describe_segments(const SegmentDetection& d);
+
+/// The --from/--to of segment i (its margins left out), e.g. "--from 39.5 --to 92.0".
+std::string window_flags(const SegmentDetection& d, int i, const SegmentOptions& opt = {});
+
+}  // namespace ironcal::app

@@ -1,0 +1,143 @@
+// A distortion that changes mid-log (segments.hpp): a simulated magnet is found and left out,
+// the normal procedure gives no false change, and BROAD trial 32's real magnet (skips without
+// ../shared/data).
+#include "calibrate.hpp"
+#include "evaluate.hpp"
+#include "ironcal/distortion.hpp"
+#include "log_csv.hpp"
+#include "simulate.hpp"
+
+#include <gtest/gtest.h>
+#include <filesystem>
+
+using namespace ironcal;
+using namespace ironcal::app;
+
+namespace {
+
+const std::string kData = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/broad/";
+const std::string kBroad32 = kData + "32_disturbed_attached_magnet_1cm.csv";
+const std::string kBroad01 = kData + "01_undisturbed_slow_rotation_A.csv";
+
+/// The default procedure with a magnet on from 15 s to 30 s, during the level turn.
+SimConfig magnet_config(std::uint64_t seed) {
+  SimConfig c;
+  c.seed = seed;
+  c.magnet_from = 15;
+  c.magnet_to = 30;
+  c.magnet_b = Eigen::Vector3d(0.12, -0.05, 0.25);  // gauss; |field| is 0.55
+  return c;
+}
+
+}  // namespace
+
+TEST(Segments, SimulatedMagnetIsFoundAndLeftOut) {
+  for (std::uint64_t seed : {1, 2, 3}) {
+    SimTruth truth;
+    const Log log = simulate(magnet_config(seed), &truth);
+    const CalibrationResult r = calibrate(log, CalibrateOptions{});
+    ASSERT_EQ(r.distortion.changes.size(), 2u) << "seed " << seed;
+    EXPECT_NEAR(r.distortion.changes[0], 15, 1.0);
+    EXPECT_NEAR(r.distortion.changes[1], 30, 1.0);
+    ASSERT_TRUE(r.segment_used);
+    EXPECT_GE(r.segment_used->from, 30);  // the segment after the magnet: the tilted turn is there
+    // The segments' hard irons differ by the magnet.
+    const Eigen::Vector3d step = r.distortion.segments[1].b - r.distortion.segments[2].b;
+    EXPECT_LT((step - magnet_config(seed).magnet_b).norm(), 0.1 * magnet_config(seed).magnet_b.norm()) << step.transpose();
+    bool warned = false;
+    for (const std::string& w : r.warnings) warned |= w.find("the distortion changes at") != std::string::npos;
+    EXPECT_TRUE(warned);
+
+    // As accurate as the same simulation without the magnet.
+    SimConfig clean_cfg = magnet_config(seed);
+    clean_cfg.magnet_to = clean_cfg.magnet_from;
+    const CalibrationResult clean = calibrate(simulate(clean_cfg, nullptr), CalibrateOptions{});
+    EXPECT_TRUE(clean.distortion.changes.empty());
+    const double ours = heading_test(r.S, truth).worst_max_abs_deg();
+    const double ref = heading_test(clean.S, truth).worst_max_abs_deg();
+    std::printf("seed %d: changes at %.1f, %.1f s; heading test worst %.3f° (clean log %.3f°)\n", static_cast<int>(seed),
+                r.distortion.changes[0], r.distortion.changes[1], ours, ref);
+    EXPECT_LT(ours, std::max(2 * ref, ref + 0.2));
+
+    // Blending both distortions is what the detection avoids.
+    CalibrateOptions blend;
+    blend.split_on_change = false;
+    EXPECT_GT(heading_test(calibrate(log, blend).S, truth).worst_max_abs_deg(), 3 * ours + 1);
+  }
+}
+
+TEST(Segments, NoChangeInTheNormalProcedure) {
+  int runs = 0;
+  for (std::uint64_t seed = 1; seed <= 20; ++seed)
+    for (double gyro_scale : {1.0, 3.0}) {  // default gyro errors, and three times them
+      SimConfig c;
+      c.seed = seed;
+      c.heading0_deg = 17.0 * seed;
+      c.gyro_noise *= gyro_scale;
+      c.gyro_bias_max *= gyro_scale;
+      const CalibrationResult r = calibrate(simulate(c, nullptr), CalibrateOptions{});
+      EXPECT_TRUE(r.change_detection_ran);
+      EXPECT_TRUE(r.distortion.changes.empty()) << "seed " << seed << " gyro ×" << gyro_scale << ": change at "
+                                                << r.distortion.changes.front() << " s";
+      EXPECT_FALSE(r.segment_used);
+      ++runs;
+    }
+  EXPECT_EQ(runs, 40);
+}
+
+TEST(Segments, WindowGivenIsKeptButWarned) {
+  const Log log = simulate(magnet_config(1), nullptr);
+  CalibrateOptions opt;
+  opt.from = 5;
+  const CalibrationResult r = calibrate(log, opt);
+  EXPECT_EQ(r.distortion.changes.size(), 2u);
+  EXPECT_FALSE(r.segment_used);  // the user's window wins
+  bool warned = false;
+  for (const std::string& w : r.warnings) warned |= w.find("narrow it, e.g. --from 33.0") != std::string::npos;
+  EXPECT_TRUE(warned);
+  // A window clear of the magnet: nothing left to warn about.
+  opt.from = 33;
+  EXPECT_TRUE(calibrate(log, opt).distortion.changes.empty());
+}
+
+TEST(Segments, Broad32MagnetAttachedAndRemoved) {
+  if (!std::filesystem::exists(kBroad32)) GTEST_SKIP() << "BROAD data not found at " << kBroad32;
+  const Log log = read_log(kBroad32, LogOptions{});
+  const CalibrationResult r = calibrate(log, CalibrateOptions{});
+  ASSERT_EQ(r.distortion.changes.size(), 2u);
+  EXPECT_GE(r.distortion.changes[0], 34);  // the README: attached about 35–38 s ...
+  EXPECT_LE(r.distortion.changes[0], 39);
+  EXPECT_GE(r.distortion.changes[1], 92);  // ... removed about 93–97 s
+  EXPECT_LE(r.distortion.changes[1], 98);
+  // The magnet's segment has the most rotation (motion 40–92 s against 100–125 s).
+  ASSERT_TRUE(r.segment_used);
+  EXPECT_GT(r.segment_used->from, r.distortion.changes[0]);
+  EXPECT_LT(r.segment_used->to, r.distortion.changes[1]);
+  // The magnet's hard iron, about (−6.6, −1.2, 57.8) µT; before and after it the same b.
+  const Eigen::Vector3d step = r.distortion.segments[1].b - r.distortion.segments[2].b;
+  EXPECT_NEAR(step.z(), 57.8, 5);
+  EXPECT_LT(step.head<2>().norm(), 10);
+  EXPECT_LT((r.distortion.segments[0].b - r.distortion.segments[2].b).norm(), 5);
+
+  // Scored on the segment it was calibrated on, as the blend of the whole log is.
+  LogOptions window;
+  window.from = r.segment_used->from;
+  window.to = r.segment_used->to;
+  const Log part = read_log(kBroad32, window);
+  CalibrateOptions blend;
+  blend.split_on_change = false;
+  const double ours = evaluate_against_ground_truth(r.S, part).rms_deg;
+  const double blended = evaluate_against_ground_truth(calibrate(log, blend).S, part).rms_deg;
+  std::printf("BROAD 32: changes at %.1f, %.1f s; heading RMS on %.1f–%.1f s %.3f° (blended %.3f°)\n",
+              r.distortion.changes[0], r.distortion.changes[1], window.from, window.to, ours, blended);
+  EXPECT_LT(ours, 10);
+  EXPECT_GT(blended, 2 * ours);
+}
+
+TEST(Segments, Broad01HasNoChange) {
+  if (!std::filesystem::exists(kBroad01)) GTEST_SKIP() << "BROAD data not found at " << kBroad01;
+  const CalibrationResult r = calibrate(read_log(kBroad01, LogOptions{}), CalibrateOptions{});
+  EXPECT_TRUE(r.change_detection_ran);
+  EXPECT_TRUE(r.distortion.changes.empty());
+  EXPECT_FALSE(r.segment_used);
+}
