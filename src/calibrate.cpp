@@ -142,10 +142,27 @@ std::string times_of(const std::vector<double>& ts) {
 
 /// A distortion that changes mid-log: blending two hard irons ruins the calibration, so without
 /// a window chosen by the user, calibrate on the segment with the most rotation and say so.
-void split_on_change(const std::string& path, std::vector<Observation>& obs, CalibrateOptions& opt,
+void split_on_change(const Log& log, const Alignment& al, std::vector<Observation>& obs, CalibrateOptions& opt,
                      GlobalInitResult<double>& gi, CalibrationResult& r, std::vector<std::string>& warnings) {
+  const std::string& path = log.path;
   r.change_detection_ran = true;
   r.distortion = detect_distortion_changes(obs);
+  if (r.distortion.found() && opt.attitude_source == AttitudeSource::Strapdown) {
+    // A drifting strapdown (the static period's gyro bias off) also looks like a change: keep
+    // only what survives the attitude re-integrated with the bias the refinement estimates.
+    std::vector<std::string> ignored;
+    const CalibrationResult whole = run_refined(log, al, obs, opt, gi, ignored);
+    if (whole.gyro_bias) {
+      std::vector<Observation> again = integrate_observations(log, al, *whole.gyro_bias, opt.attitude, nullptr);
+      keep_time_window(again, opt.from, opt.to);
+      SegmentDetection confirmed = detect_distortion_changes(again);
+      // Same changes: keep the first pass, whose attitude is the better one near the static start.
+      bool same = confirmed.changes.size() == r.distortion.changes.size();
+      for (size_t i = 0; same && i < confirmed.changes.size(); ++i)
+        same = std::abs(confirmed.changes[i] - r.distortion.changes[i]) <= SegmentOptions{}.margin_s;
+      if (!same) r.distortion = std::move(confirmed);
+    }
+  }
   const SegmentDetection& d = r.distortion;
   if (!d.found()) return;
   const bool user_window = opt.from > -1e299 || opt.to < 1e299;
@@ -156,13 +173,14 @@ void split_on_change(const std::string& path, std::vector<Observation>& obs, Cal
                        window_flags(d, d.chosen));
     return;
   }
-  std::string others;
+  std::string others;  // only segments with the turn and the tilt a calibration needs
   for (int i = 0; i < static_cast<int>(d.segments.size()); ++i)
-    if (i != d.chosen) others += (others.empty() ? "" : "; ") + window_flags(d, i);
+    if (i != d.chosen && d.segments[i].calibratable) others += (others.empty() ? "" : " or ") + window_flags(d, i);
   char used[96];
   std::snprintf(used, sizeof used, "%.1f–%.1f s", d.use_from, d.use_to);
   warnings.push_back(what + "; calibrated on " + used + " only (the segment with the most rotation); " +
-                     "for another segment pass " + others + "; --no-split blends them");
+                     (others.empty() ? std::string("no other segment has the motion to calibrate") : "to calibrate another, pass " + others) +
+                     "; --no-split blends them");
   opt.from = d.use_from;
   opt.to = d.use_to;
   keep_time_window(obs, opt.from, opt.to);
@@ -193,7 +211,7 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   require_calibration_motion(log.path, obs);
   GlobalInitResult<double> gi = global_init(log.path, obs);
   CalibrationResult seg;
-  if (opt.split_on_change) split_on_change(log.path, obs, opt, gi, seg, warnings);
+  if (opt.split_on_change) split_on_change(log, al, obs, opt, gi, seg, warnings);
 
   CalibrationResult r;
   if (opt.method == Method::Refined) {

@@ -188,7 +188,8 @@ SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, 
       const double jump = (f.c[i] - f.c[i + 1]).norm();
       const double still = std::max(rest_share(edges[i], edges[i + 1]), rest_share(edges[i + 1], edges[i + 2]));
       const double fraction = opt.min_jump_fraction + still * (opt.min_jump_fraction_at_rest - opt.min_jump_fraction);
-      if (jump >= std::max(fraction * f.e.norm(), opt.min_jump_sigmas * sigma)) accepted.push_back(splits[i]);
+      if (jump >= std::max(fraction * f.e.norm(), opt.min_jump_sigmas * sigma))
+        accepted.push_back(splits[i]);
     }
     if (accepted.empty()) continue;
     int from = lo;

@@ -21,7 +21,7 @@ struct SegmentOptions {
   double margin_s = 3;             ///< left out on each side of a change (a magnet takes ~3 s to attach)
   double min_jump_fraction = 0.1;  ///< |b1 − b2| at least this × the Earth field magnitude ...
   double min_jump_fraction_at_rest = 0.5;  ///< ... up to this when a side is at rest (its b takes the attitude error) ...
-  double min_jump_sigmas = 5;      ///< ... and this × the per-axis residual RMS of the split fit
+  double min_jump_sigmas = 5;      ///< ... and this × the per-axis residual RMS at the grid's scale
   int max_changes = 8;
 };
 

@@ -162,3 +162,34 @@ TEST_F(Cli, ReproduceWritesTheJsonShape) {
   EXPECT_TRUE(fs::exists(dir / "rep" / "history_ekf14_case3.csv"));
   EXPECT_TRUE(fs::exists(dir / "rep" / "axis_up_refined_case3.csv"));
 }
+
+TEST_F(Cli, MagnetMidLogIsFoundAndLeftOut) {
+  ASSERT_EQ(run("simulate --seed 2 --magnet 15,30,0.12,-0.05,0.25 -o " + p("log.csv") + " --truth " + p("truth.json")).status, 0);
+  const nlohmann::json truth = nlohmann::json::parse(slurp(dir / "truth.json"));
+  EXPECT_EQ(truth["magnet"]["from_s"], 15.0);
+  const CmdResult cal = run("calibrate " + p("log.csv") + " -o " + p("cal.json"));
+  ASSERT_EQ(cal.status, 0) << cal.err;
+  EXPECT_NE(cal.err.find("the distortion changes at 15.0 s and 30.0 s"), std::string::npos) << cal.err;
+  EXPECT_NE(cal.err.find("15.0–30.0 s (b = ["), std::string::npos) << cal.err;
+  EXPECT_NE(cal.err.find("too little motion)"), std::string::npos) << cal.err;
+  EXPECT_NE(cal.err.find("no other segment has the motion to calibrate"), std::string::npos) << cal.err;
+  EXPECT_NE(cal.out.find("segment used: 33.0–76.0 s"), std::string::npos) << cal.out;
+  const nlohmann::json d = nlohmann::json::parse(slurp(dir / "cal.json"))["diagnostics"];
+  ASSERT_EQ(d["distortion_changes"].size(), 2u);
+  EXPECT_NEAR(d["distortion_changes"][1]["t_s"].get<double>(), 30, 1);
+  EXPECT_EQ(d["segments"].size(), 3u);
+  EXPECT_NEAR(d["segment_used"]["from_s"].get<double>(), 33, 1);
+  const CmdResult ev = run("evaluate " + p("cal.json") + " --truth " + p("truth.json") + " --json");
+  ASSERT_EQ(ev.status, 0) << ev.err;
+  EXPECT_LT(nlohmann::json::parse(ev.out)["worst_max_deg"].get<double>(), 0.5);
+
+  // --no-split: the old blend, no detection in the diagnostics.
+  ASSERT_EQ(run("calibrate " + p("log.csv") + " --no-split -o " + p("blend.json")).status, 0);
+  const nlohmann::json b = nlohmann::json::parse(slurp(dir / "blend.json"))["diagnostics"];
+  EXPECT_FALSE(b.contains("distortion_changes"));
+  EXPECT_FALSE(b.contains("segment_used"));
+  const CmdResult evb = run("evaluate " + p("blend.json") + " --truth " + p("truth.json") + " --json");
+  EXPECT_GT(nlohmann::json::parse(evb.out)["worst_max_deg"].get<double>(), 5);
+  EXPECT_NE(run("calibrate --help").out.find("--no-split"), std::string::npos);
+  EXPECT_EQ(run("simulate --magnet 30,15,0,0,0.1 -o " + p("x.csv")).status, 2);
+}
