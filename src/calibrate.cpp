@@ -156,11 +156,18 @@ void split_on_change(const Log& log, const Alignment& al, std::vector<Observatio
       std::vector<Observation> again = integrate_observations(log, al, *whole.gyro_bias, opt.attitude, nullptr);
       keep_time_window(again, opt.from, opt.to);
       SegmentDetection confirmed = detect_distortion_changes(again);
-      // Same changes: keep the first pass, whose attitude is the better one near the static start.
-      bool same = confirmed.changes.size() == r.distortion.changes.size();
-      for (size_t i = 0; same && i < confirmed.changes.size(); ++i)
-        same = std::abs(confirmed.changes[i] - r.distortion.changes[i]) <= SegmentOptions{}.margin_s;
-      if (!same) r.distortion = std::move(confirmed);
+      // The first pass's attitude is the better one near the static start, and the refined bias
+      // of a blended log is itself biased: keep the first pass when the second finds all its
+      // changes; take the second when it only drops some (drift).
+      auto covers = [](const SegmentDetection& a, const SegmentDetection& b) {  // every change of b in a
+        for (double t : b.changes) {
+          bool hit = false;
+          for (double u : a.changes) hit |= std::abs(t - u) <= SegmentOptions{}.margin_s;
+          if (!hit) return false;
+        }
+        return true;
+      };
+      if (!covers(confirmed, r.distortion) && covers(r.distortion, confirmed)) r.distortion = std::move(confirmed);
     }
   }
   const SegmentDetection& d = r.distortion;

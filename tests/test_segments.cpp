@@ -48,22 +48,48 @@ TEST(Segments, SimulatedMagnetIsFoundAndLeftOut) {
     for (const std::string& w : r.warnings) warned |= w.find("the distortion changes at") != std::string::npos;
     EXPECT_TRUE(warned);
 
-    // As accurate as the same simulation without the magnet.
+    // As accurate as the same simulation without the magnet, calibrated on the same samples.
     SimConfig clean_cfg = magnet_config(seed);
     clean_cfg.magnet_to = clean_cfg.magnet_from;
-    const CalibrationResult clean = calibrate(simulate(clean_cfg, nullptr), CalibrateOptions{});
-    EXPECT_TRUE(clean.distortion.changes.empty());
+    const Log clean_log = simulate(clean_cfg, nullptr);
+    EXPECT_TRUE(calibrate(clean_log, CalibrateOptions{}).distortion.changes.empty());
+    CalibrateOptions same;
+    same.from = r.segment_used->from;
+    same.to = r.segment_used->to;
     const double ours = heading_test(r.S, truth).worst_max_abs_deg();
-    const double ref = heading_test(clean.S, truth).worst_max_abs_deg();
-    std::printf("seed %d: changes at %.1f, %.1f s; heading test worst %.3f° (clean log %.3f°)\n", static_cast<int>(seed),
-                r.distortion.changes[0], r.distortion.changes[1], ours, ref);
-    EXPECT_LT(ours, std::max(2 * ref, ref + 0.2));
+    const double ref = heading_test(calibrate(clean_log, same).S, truth).worst_max_abs_deg();
+    std::printf("seed %d: changes at %.1f, %.1f s; heading test worst %.3f° (clean log, same window %.3f°)\n",
+                static_cast<int>(seed), r.distortion.changes[0], r.distortion.changes[1], ours, ref);
+    EXPECT_LT(ours, 1.2 * ref + 0.05);
 
     // Blending both distortions is what the detection avoids.
     CalibrateOptions blend;
     blend.split_on_change = false;
     EXPECT_GT(heading_test(calibrate(log, blend).S, truth).worst_max_abs_deg(), 3 * ours + 1);
   }
+}
+
+TEST(Segments, MagnetDuringTheStaticStartLeavesTheWholeProcedure) {
+  // 20 s at rest, a magnet from 5 to 15 s: the segment after it holds the whole procedure.
+  SimConfig c;
+  c.seed = 4;
+  c.static_s = 20;
+  c.magnet_from = 5;
+  c.magnet_to = 15;
+  c.magnet_b = Eigen::Vector3d(0.2, -0.1, 0.4);  // gauss, 0.8 × |field|
+  SimTruth truth;
+  const CalibrationResult r = calibrate(simulate(c, &truth), CalibrateOptions{});
+  ASSERT_EQ(r.distortion.changes.size(), 2u);
+  EXPECT_NEAR(r.distortion.changes[0], 5, 1.0);
+  EXPECT_NEAR(r.distortion.changes[1], 15, 1.0);
+  ASSERT_TRUE(r.segment_used);
+  SimConfig clean = c;
+  clean.magnet_to = clean.magnet_from;
+  const double ours = heading_test(r.S, truth).worst_max_abs_deg();
+  const double ref = heading_test(calibrate(simulate(clean, nullptr), CalibrateOptions{}).S, truth).worst_max_abs_deg();
+  std::printf("magnet at rest: changes at %.1f, %.1f s; heading test worst %.3f° (clean log %.3f°)\n",
+              r.distortion.changes[0], r.distortion.changes[1], ours, ref);
+  EXPECT_LT(ours, 1.5 * ref + 0.05);
 }
 
 TEST(Segments, NoChangeInTheNormalProcedure) {
@@ -83,6 +109,18 @@ TEST(Segments, NoChangeInTheNormalProcedure) {
       ++runs;
     }
   EXPECT_EQ(runs, 40);
+}
+
+TEST(Segments, StrapdownDriftOnALongSlowLogIsNoChange) {
+  // 1000 s, 100k samples, turns of 490 s: the static period's gyro bias is off (the slow start of
+  // the turn looks static) and the attitude drifts; the first pass sees changes, the
+  // re-integration with the refined bias removes them.
+  SimConfig c;
+  c.seed = 5;
+  c.turn_s = 490;
+  const CalibrationResult r = calibrate(simulate(c, nullptr), CalibrateOptions{});
+  EXPECT_TRUE(r.distortion.changes.empty());
+  EXPECT_FALSE(r.segment_used);
 }
 
 TEST(Segments, WindowGivenIsKeptButWarned) {
