@@ -264,7 +264,7 @@ std::string window_flags(const SegmentDetection& d, int i, const SegmentOptions&
   const double from = i == 0 ? s.from : s.from + opt.margin_s;
   const double to = i + 1 == static_cast<int>(d.segments.size()) ? s.to : s.to - opt.margin_s;
   // Rounded inwards, so the window stays clear of the change.
-  return fmt("--from %.1f --to %.1f", std::ceil(from * 10) / 10, std::floor(to * 10) / 10);
+  return fmt("--from %.1f --to %.1f", std::ceil(from * 10 - 1e-6) / 10, std::floor(to * 10 + 1e-6) / 10);
 }
 
 }  // namespace ironcal::app
