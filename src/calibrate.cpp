@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <utility>
 
 namespace ironcal::app {
@@ -143,20 +144,30 @@ std::string times_of(const std::vector<double>& ts) {
 
 /// A distortion that changes mid-log: blending two hard irons ruins the calibration, so without
 /// a window chosen by the user, calibrate on the segment with the most rotation and say so.
+/// `whole` receives the whole-log refined calibration when the confirmation computed one: if no
+/// change survives, it is the answer, and the caller need not compute it again.
 void split_on_change(const Log& log, const Alignment& al, std::vector<Observation>& obs, CalibrateOptions& opt,
-                     GlobalInitResult<double>& gi, CalibrationResult& r, std::vector<std::string>& warnings) {
+                     GlobalInitResult<double>& gi, CalibrationResult& r, std::vector<std::string>& warnings,
+                     std::optional<CalibrationResult>& whole_out) {
   const std::string& path = log.path;
   r.change_detection_ran = true;
   r.distortion = detect_distortion_changes(obs);
   if (r.distortion.found() && opt.attitude_source == AttitudeSource::Strapdown) {
     // A drifting strapdown (the static period's gyro bias off) also looks like a change: keep
     // only what survives the attitude re-integrated with the bias the refinement estimates.
-    std::vector<std::string> ignored;
-    const CalibrationResult whole = run_refined(log, al, obs, opt, gi, ignored);
+    std::vector<std::string> whole_warnings;
+    CalibrationResult& whole = whole_out.emplace(run_refined(log, al, obs, opt, gi, whole_warnings));
+    whole.warnings = std::move(whole_warnings);  // the pipeline's own, added to the caller's if reused
     if (whole.gyro_bias) {
-      std::vector<Observation> again = integrate_observations(log, al, *whole.gyro_bias, opt.attitude, nullptr);
-      keep_time_window(again, opt.from, opt.to);
-      SegmentDetection confirmed = detect_distortion_changes(again);
+      // The attitude at the refined bias, re-expressed without re-integrating (strapdown.hpp).
+      std::vector<Eigen::Quaterniond> again;
+      reserve_huge(again, obs.size());
+      BiasCorrectionChain<double> chain(*whole.gyro_bias - al.gyro_bias);
+      for (const Observation& o : obs) {
+        chain.next(o.q_b2t, o.bias_sensitivity);
+        again.push_back(chain.q);
+      }
+      SegmentDetection confirmed = detect_distortion_changes(obs, SegmentOptions{}, &again);
       // The first pass's attitude is the better one near the static start, and the refined bias
       // of a blended log is itself biased: keep the first pass when the second finds all its
       // changes; take the second when it only drops some (drift).
@@ -173,6 +184,7 @@ void split_on_change(const Log& log, const Alignment& al, std::vector<Observatio
   }
   const SegmentDetection& d = r.distortion;
   if (!d.found()) return;
+  whole_out.reset();
   const bool user_window = opt.from > -1e299 || opt.to < 1e299;
   const std::string what = "the distortion changes at " + times_of(d.changes) +
                            " (a magnet attached or removed?): segments " + describe_segments(d);
@@ -219,13 +231,18 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   require_calibration_motion(log.path, obs);
   GlobalInitResult<double> gi = global_init(log.path, obs);
   CalibrationResult seg;
-  if (opt.split_on_change) split_on_change(log, al, obs, opt, gi, seg, warnings);
+  std::optional<CalibrationResult> whole;
+  if (opt.split_on_change) split_on_change(log, al, obs, opt, gi, seg, warnings, whole);
 
   CalibrationResult r;
-  if (opt.method == Method::Refined) {
+  if (whole && opt.method == Method::Refined) {  // the confirmation already calibrated the whole log
+    r = std::move(*whole);
+    warnings.insert(warnings.end(), r.warnings.begin(), r.warnings.end());
+    r.warnings.clear();
+  } else if (opt.method == Method::Refined) {
     CalibrateOptions refined_opt = opt;
     if (use_truth) refined_opt.estimate_gyro_bias = false;  // no gyro in the loop
-    r = run_refined(log, al, std::move(obs), refined_opt, gi, warnings);  // obs is not used after
+    r = run_refined(log, al, obs, refined_opt, gi, warnings);
   } else {
     const FilterSetup f = filter_setup(obs, opt, gi);
     if (opt.method == Method::Kf12) {

@@ -23,7 +23,7 @@ Ekf14State<double> run_ekf14_pass(const std::vector<Observation>& obs, const Fil
 CalibrationResult ekf14_result(const Ekf14State<double>& s, const FilterSetup& f);
 
 /// The default method: closed-form start, EKF pass, Gauss–Newton with the gyro bias (refined.cpp).
-CalibrationResult run_refined(const Log& log, const Alignment& al, std::vector<Observation> obs,
+CalibrationResult run_refined(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
                               const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
                               std::vector<std::string>& warnings);
 

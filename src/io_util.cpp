@@ -7,7 +7,9 @@
 #include <fstream>
 #include <iostream>
 #include <cstdint>
+#include <fcntl.h>
 #include <sys/mman.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 namespace ironcal::app {
@@ -61,6 +63,25 @@ std::string read_file(const std::string& path) {
   in.seekg(0);
   if (size > 0 && !in.read(text.data(), size)) throw InputError(path + ": read failed");
   return text;
+}
+
+InputFile::InputFile(const std::string& path) {
+  struct stat st {};
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd >= 0 && ::fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
+    void* p = ::mmap(nullptr, static_cast<size_t>(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
+    if (p != MAP_FAILED) {
+      ::madvise(p, static_cast<size_t>(st.st_size), MADV_SEQUENTIAL);
+      mapped_ = static_cast<const char*>(p);
+      size_ = static_cast<size_t>(st.st_size);
+    }
+  }
+  if (fd >= 0) ::close(fd);
+  if (!mapped_) copy_ = read_file(path);  // pipes, empty files, or mmap refused: its messages
+}
+
+InputFile::~InputFile() {
+  if (mapped_) ::munmap(const_cast<char*>(mapped_), size_);
 }
 
 void prefer_huge_pages(const void* data, size_t bytes) {

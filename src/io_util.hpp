@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace ironcal::app {
 
@@ -26,6 +27,22 @@ void write_file_atomic(const std::string& path, const std::string& content,
 
 /// Reads a whole file; throws InputError naming it when it cannot be read.
 std::string read_file(const std::string& path);
+
+/// A whole input file, mapped read-only where it is a regular file (no copy, no zeroed buffer),
+/// read into memory otherwise. Same errors as read_file.
+class InputFile {
+ public:
+  explicit InputFile(const std::string& path);
+  ~InputFile();
+  InputFile(const InputFile&) = delete;
+  InputFile& operator=(const InputFile&) = delete;
+  std::string_view text() const { return mapped_ ? std::string_view(mapped_, size_) : std::string_view(copy_); }
+
+ private:
+  const char* mapped_ = nullptr;
+  size_t size_ = 0;
+  std::string copy_;
+};
 
 /// Asks the kernel to back a large, not yet touched buffer with 2 MB pages: a million-sample
 /// log would otherwise take one page fault per 4 KB, which costs more than parsing it

@@ -240,7 +240,8 @@ Eigen::Vector3d apply_map(const AxisMap& m, const Eigen::Vector3d& raw) {
 }  // namespace
 
 Log read_log(const std::string& path, const LogOptions& opt) {
-  return parse_log(read_file(path), path, opt);
+  const InputFile file(path);
+  return parse_log(file.text(), path, opt);
 }
 
 Log parse_log(std::string_view text, const std::string& name, const LogOptions& opt) {

@@ -224,14 +224,16 @@ void solve_stages(const Problem& pb, const std::vector<Observation>& obs, int fi
 
 }  // namespace
 
-CalibrationResult run_refined(const Log& log, const Alignment& al, std::vector<Observation> obs,
+CalibrationResult run_refined(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
                               const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
                               std::vector<std::string>& warnings) {
   // A long log: solve on every stride-th sample first, then finish on all samples.
   const size_t stride = obs.size() > 2 * kCoarseSamples ? obs.size() / kCoarseSamples : 1;
   std::vector<Observation> coarse;
-  if (stride > 1)
+  if (stride > 1) {
+    coarse.reserve(obs.size() / stride + 1);
     for (size_t i = 0; i < obs.size(); i += stride) coarse.push_back(obs[i]);
+  }
   const std::vector<Observation>& start = stride > 1 ? coarse : obs;
 
   FilterSetup f = filter_setup(start, CalibrateOptions{}, gi);  // the closed form, not the guesses, starts it

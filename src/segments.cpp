@@ -1,5 +1,7 @@
 #include "segments.hpp"
 
+#include "io_util.hpp"
+
 #include "ironcal/conventions.hpp"
 #include "motion.hpp"
 
@@ -103,8 +105,10 @@ std::string fmt(const char* f, double a, double b = 0, double c = 0) {
 
 }  // namespace
 
-SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, const SegmentOptions& opt) {
+SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, const SegmentOptions& opt,
+                                           const std::vector<Eigen::Quaterniond>* attitudes) {
   SegmentDetection d;
+  auto q_of = [&](size_t k) -> const Eigen::Quaterniond& { return attitudes ? (*attitudes)[k] : obs[k].q_b2t; };
   if (obs.size() < 100) return d;
   const double t0 = obs.front().t, g = opt.grid_s;
   const int cells = static_cast<int>((obs.back().t - t0) / g) + 1;
@@ -125,8 +129,8 @@ SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, 
     const size_t first = k;
     bool still = true;
     for (; k < obs.size() && (obs[k].t - t0) / g < c + 1; ++k) {
-      prefix[c + 1].add(obs[k].q_b2t.toRotationMatrix(), obs[k].m_raw - mean);
-      still = still && obs[k].q_b2t.angularDistance(obs[first].q_b2t) < 0.01;
+      prefix[c + 1].add(q_of(k).toRotationMatrix(), obs[k].m_raw - mean);
+      still = still && q_of(k).angularDistance(q_of(first)) < 0.01;
     }
     rest[c + 1] = rest[c] + (still ? static_cast<double>(k - first) : 0);
   }
@@ -224,8 +228,14 @@ SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, 
     s.samples = static_cast<long>(blocks[i].n);
     const double from = i == 0 ? t0 : s.from + opt.margin_s, to = i == change_cells.size() ? s.to : s.to - opt.margin_s;
     std::vector<Observation> part;
-    for (const Observation& o : obs)
-      if (o.t >= from && o.t <= to) part.push_back(o);
+    size_t in_part = 0;
+    for (const Observation& o : obs) in_part += o.t >= from && o.t <= to;
+    reserve_huge(part, in_part);
+    for (size_t k = 0; k < obs.size(); ++k)
+      if (obs[k].t >= from && obs[k].t <= to) {
+        part.push_back(obs[k]);
+        part.back().q_b2t = q_of(k);
+      }
     // Rotation: how much the field's direction in body axes varies, Σ |φ − φ̄|².
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     double sq = 0;

@@ -42,8 +42,10 @@ struct SegmentDetection {
   bool found() const { return !changes.empty(); }
 };
 
-/// Detects changes of the hard iron in `obs` (time order).
-SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, const SegmentOptions& opt = {});
+/// Detects changes of the hard iron in `obs` (time order). `attitudes`, when given, replaces
+/// each observation's q_b2t (the same stream re-expressed for another gyro bias).
+SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, const SegmentOptions& opt = {},
+                                           const std::vector<Eigen::Quaterniond>* attitudes = nullptr);
 
 /// "0.0–36.5 s (b = [...]), ..." for messages.
 std::string describe_segments(const SegmentDetection& d);
