@@ -31,9 +31,29 @@ void BM_strapdown_step_double(benchmark::State& st) {
 }
 BENCHMARK(BM_strapdown_step_double)->Name("strapdown_step_double");
 
-// One Gauss–Newton pass as refined.cpp's accumulate() does it: rotation matrix, residual with
-// its 3×17 Jacobian, NormalEquations::add. One iteration = the whole stream.
+// One Gauss–Newton pass as refined.cpp's accumulate() does it: rotation matrix, linearisation,
+// RefineNormalEquations::add (the Kronecker structure). One iteration = the whole stream.
 void BM_refine_pass(benchmark::State& st) {
+  const PipelineData& d = pipeline_data();
+  const RefineVector<double> p = refine_start(d);
+  const double w = 1.0 / (d.setup.sigma * d.setup.sigma);
+  const RefineModel<double> model(p, d.setup.m0);
+  for (auto _ : st) {
+    RefineNormalEquations<double> ne;
+    for (const app::Observation& o : d.obs)
+      ne.add(refine_linearize<double>(model, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw), w);
+    benchmark::DoNotOptimize(ne.C.data());
+    benchmark::DoNotOptimize(ne.Jtr.data());
+  }
+  const double n = double(d.obs.size());
+  st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
+  st.counters["time_per_sample"] =
+      benchmark::Counter(double(st.iterations()) * n, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_refine_pass)->Name("refine_pass_double")->Unit(benchmark::kMicrosecond);
+
+// The same pass with the dense 3×17 Jacobian and a 17×17 rank-3 update (the reference).
+void BM_refine_pass_dense(benchmark::State& st) {
   const PipelineData& d = pipeline_data();
   const RefineVector<double> p = refine_start(d);
   const double w = 1.0 / (d.setup.sigma * d.setup.sigma);
@@ -53,10 +73,25 @@ void BM_refine_pass(benchmark::State& st) {
   st.counters["time_per_sample"] =
       benchmark::Counter(double(st.iterations()) * n, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_refine_pass)->Name("refine_pass_double")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_refine_pass_dense)->Name("refine_pass_dense_reference_double")->Unit(benchmark::kMicrosecond);
+
+// The bias chain of each pass (strapdown.hpp): the attitude re-expressed for a changed bias.
+void BM_bias_chain(benchmark::State& st) {
+  const PipelineData& d = pipeline_data();
+  for (auto _ : st) {
+    BiasCorrectionChain<double> chain(Vec3<double>(1e-3, -2e-3, 5e-4));
+    for (const app::Observation& o : d.obs) chain.next(o.q_b2t, o.bias_sensitivity);
+    benchmark::DoNotOptimize(chain.G.data());
+  }
+  const double n = double(d.obs.size());
+  st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
+  st.counters["time_per_sample"] =
+      benchmark::Counter(double(st.iterations()) * n, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_bias_chain)->Name("bias_chain_double")->Unit(benchmark::kMicrosecond);
 
 // The attitude stream of the pipeline: strapdown at every IMU sample, interpolation to each
-// magnetometer sample, a fresh Observation vector (calibrate() redoes this every Gauss–Newton step).
+// magnetometer sample, a fresh Observation vector (once per calibrate(); the bias chain replaces re-integration).
 void BM_integrate_observations(benchmark::State& st) {
   const PipelineData& d = pipeline_data();
   const app::AttitudeOptions ao;

@@ -139,62 +139,6 @@ void BM_refine_pass_lazy_jtj(benchmark::State& st) {
 }
 BENCHMARK(BM_refine_pass_lazy_jtj)->Name("prototype_refine_pass_lazy_jtj_double")->Unit(benchmark::kMicrosecond);
 
-// Normal equations from the structure of J. Its S columns are J(i, 4j..4j+3) = A(i,j)·φᵀ with
-// A = R_ψ0·R_b2t a rotation, so JᵀJ's 12×12 block is Σ (AᵀA) ⊗ φφᵀ = I₃ ⊗ Σφφᵀ, the S/rest
-// block is φ ⊗ (Aᵀ·J_rest) and Jᵀr's S part φ ⊗ (Aᵀr): ~180 multiply-adds a sample instead of
-// the ~460 of a dense 17×17 rank-3 update. A is read off J (φ₀ = 1), the core is unchanged.
-struct StructuredNormal {
-  Eigen::Matrix4d Phi = Eigen::Matrix4d::Zero();                  // Σ w φφᵀ
-  Eigen::Matrix<double, 12, 5> C = Eigen::Matrix<double, 12, 5>::Zero();  // S × rest block
-  Eigen::Matrix<double, 5, 5> E = Eigen::Matrix<double, 5, 5>::Zero();    // rest × rest block
-  RefineVector<double> Jtr = RefineVector<double>::Zero();
-  double cost = 0;
-
-  void add(const RefineJacobian<double>& J, const Vec3<double>& r, const Vec4<double>& phi, double w) {
-    Mat3<double> A;
-    for (int j = 0; j < 3; ++j) A.col(j) = J.col(4 * j);
-    const Eigen::Matrix<double, 3, 5> Jr = J.rightCols<5>();
-    const Eigen::Matrix<double, 3, 5> AtJr = A.transpose() * Jr;
-    const Vec3<double> Atr = A.transpose() * r;
-    const Vec4<double> wphi = w * phi;
-    Phi.noalias() += wphi * phi.transpose();
-    for (int j = 0; j < 3; ++j) {
-      C.block<4, 5>(4 * j, 0).noalias() += wphi * AtJr.row(j);
-      Jtr.segment<4>(4 * j) += wphi * Atr(j);
-    }
-    E.noalias() += (w * Jr.transpose()).lazyProduct(Jr);
-    Jtr.tail<5>().noalias() += w * (Jr.transpose() * r);
-    cost += w * r.squaredNorm();
-  }
-  RefineMatrix<double> information() const {
-    RefineMatrix<double> H = RefineMatrix<double>::Zero();
-    for (int j = 0; j < 3; ++j) H.block<4, 4>(4 * j, 4 * j) = Phi;
-    H.topRightCorner<12, 5>() = C;
-    H.bottomLeftCorner<5, 12>() = C.transpose();
-    H.bottomRightCorner<5, 5>() = E;
-    return H;
-  }
-};
-
-void BM_refine_pass_structured(benchmark::State& st) {
-  const PipelineData& d = pipeline_data();
-  const RefineVector<double> p = refine_start(d);
-  const double w = 1.0 / (d.setup.sigma * d.setup.sigma);
-  RefineJacobian<double> J;
-  for (auto _ : st) {
-    StructuredNormal ne;
-    for (const app::Observation& o : d.obs) {
-      const Vec3<double> r =
-          refine_residual<double>(p, d.setup.m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, &J);
-      ne.add(J, r, regressor(o.m_raw), w);
-    }
-    benchmark::DoNotOptimize(ne.C.data());
-    benchmark::DoNotOptimize(ne.Jtr.data());
-  }
-  st.SetItemsProcessed(int64_t(double(st.iterations()) * double(d.obs.size())));
-}
-BENCHMARK(BM_refine_pass_structured)->Name("prototype_refine_pass_structured_double")->Unit(benchmark::kMicrosecond);
-
 // Residual and Jacobian alone: how much of a pass is the model and how much the accumulation.
 void BM_refine_residual_only(benchmark::State& st) {
   const PipelineData& d = pipeline_data();
@@ -283,14 +227,15 @@ int verify_prototypes() {
   const PipelineData& pd = pipeline_data();
   const RefineVector<double> p = refine_start(pd);
   NormalEquations<double, kRefSize> ne;
-  StructuredNormal sn;
+  RefineNormalEquations<double> sn;
+  const RefineModel<double> model(p, pd.setup.m0);
   RefineMatrix<double> JtJ = RefineMatrix<double>::Zero();
   RefineJacobian<double> J;
   for (const app::Observation& o : pd.obs) {
     const Vec3<double> r = refine_residual<double>(p, pd.setup.m0, o.q_b2t.toRotationMatrix(), o.bias_sensitivity,
                                                    o.m_raw, &J);
     ne.add(J, r, 1.0);
-    sn.add(J, r, regressor(o.m_raw), 1.0);
+    sn.add(refine_linearize<double>(model, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw), 1.0);
     JtJ.noalias() += J.transpose().lazyProduct(J);
   }
   const double dJ = (ne.information() - JtJ).cwiseAbs().maxCoeff() / JtJ.cwiseAbs().maxCoeff();
@@ -300,7 +245,7 @@ int verify_prototypes() {
               off_block);
   std::printf("ekf14 pad16 prototype (float): max|dx| %.3g vs the core\n", dpad);
   std::printf("lazy JtJ prototype: relative max|dJtJ| %.3g\n", dJ);
-  std::printf("structured prototype: relative max|dJtJ| %.3g, max|dJtr| %.3g\n", dS, dg);
+  std::printf("structured normal equations (core): relative max|dJtJ| %.3g, max|dJtr| %.3g\n", dS, dg);
   return dx < 1e-9 && dP < 1e-15 && dJ < 1e-12 && dS < 1e-9 && dg < 1e-9 && dpad < 1e-4 ? 0 : 1;
 }
 

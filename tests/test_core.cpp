@@ -200,6 +200,34 @@ TEST(Refine, JacobianMatchesNumericDifferentiation) {
   }
 }
 
+TEST(Refine, StructuredNormalEquationsEqualTheDenseOnes) {
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  RefineVector<double> p;
+  for (int i = 0; i < kRefSize; ++i) p(i) = u(rng);
+  p.head<12>() += s_to_state<double>(identity_calibration<double>());
+  const double m0 = 0.3;
+  NormalEquations<double, kRefSize> dense;
+  RefineNormalEquations<double> structured;
+  const RefineModel<double> model(p, m0);
+  RefineJacobian<double> J;
+  for (int k = 0; k < 200; ++k) {
+    const Eigen::Matrix3d R = random_quat(rng).toRotationMatrix();
+    Eigen::Matrix3d G;
+    for (int i = 0; i < 9; ++i) G(i) = 10 * u(rng);
+    const Eigen::Vector3d m(u(rng), u(rng), u(rng));
+    const double w = 1 + u(rng);
+    dense.add(J, refine_residual<double>(p, m0, R, G, m, &J), w);
+    structured.add(refine_linearize<double>(model, R, G, m), w);
+  }
+  dense.add_prior(kRefHeading0, 0.1, 0.2);
+  structured.add_prior(kRefHeading0, 0.1, 0.2);
+  const RefineMatrix<double> Hd = dense.information();
+  EXPECT_LT((Hd - structured.information()).cwiseAbs().maxCoeff(), 1e-12 * Hd.cwiseAbs().maxCoeff());
+  EXPECT_LT((dense.Jtr - structured.Jtr).cwiseAbs().maxCoeff(), 1e-12 * dense.Jtr.cwiseAbs().maxCoeff());
+  EXPECT_NEAR(dense.cost, structured.cost, 1e-12 * dense.cost);
+}
+
 TEST(Refine, ClosedFormRecoversHeadingAndInclinationFromAnyStart) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(-1, 1);

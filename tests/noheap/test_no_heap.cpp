@@ -352,6 +352,31 @@ TYPED_TEST(NoHeap, RefineResidualAndNormalEquations) {
   EXPECT_GT(ne.JtJ(0, 0), S(0));
 }
 
+TYPED_TEST(NoHeap, StructuredNormalEquationsWithTheBiasChain) {
+  using S = TypeParam;
+  const Stream<S>& st = stream<S>();
+  const Data& d = data();
+  RefineVector<S> par = RefineVector<S>::Zero();
+  par.template head<12>() = s_to_state<S>((d.setup.m0 * d.gi.S).cast<S>());
+  par(kRefHeading0) = S(d.gi.heading0);
+  par(kRefTanIncl) = S(d.gi.tan_incl);
+  const S m0 = S(d.setup.m0), w = S(1) / (S(d.setup.sigma) * S(d.setup.sigma));
+  const RefineModel<S> model(par, m0);
+  RefineNormalEquations<S> ne;
+  const Allocations a = count_allocations([&] {
+    for (int pass = 0; pass < kPasses; ++pass) {
+      BiasCorrectionChain<S> chain(Vec3<S>(S(1e-3), S(-2e-3), S(5e-4)));  // what refined.cpp runs per pass
+      for (size_t i = 0; i < st.m.size(); ++i) {
+        chain.next(Quat<S>(st.R[i]), st.G[i]);
+        ne.add(refine_linearize<S>(model, chain.R, chain.G, st.m[i]), w);
+      }
+    }
+  });
+  EXPECT_NO_HEAP(a);
+  EXPECT_EQ(ne.samples, long(kPasses * st.m.size()));
+  EXPECT_GT(ne.Phi(0, 0), S(0));
+}
+
 TYPED_TEST(NoHeap, GlobalInitAccumulatorAdd) {
   using S = TypeParam;
   const Stream<S>& st = stream<S>();
