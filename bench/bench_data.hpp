@@ -104,7 +104,6 @@ template <typename Scalar> const FilterStream<Scalar>& filter_stream() {
 int count_updates_main(int argc, char** argv);  ///< --count-updates NAME N (for callgrind)
 int verify_dense_main();                        ///< --verify: dense reference == core
 int verify_prototypes();                       ///< --verify: prototypes == core
-double run_rls4_updates(long count);            ///< kf12 shared-4×4 prototype, for --count-updates
 template <typename Scalar> double run_pad16_updates(long count);  ///< ekf14 padded to 16 states
 
 }  // namespace ironcal::bench

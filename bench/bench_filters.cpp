@@ -119,7 +119,6 @@ int count_updates_main(int argc, char** argv) {
   if (name == "ekf14_float") run = run_updates<Ekf14Core<float>>;
   if (name == "ekf14_dense_reference_double") run = run_updates<Ekf14Dense<double>>;
   if (name == "ekf14_dense_reference_float") run = run_updates<Ekf14Dense<float>>;
-  if (name == "prototype_kf12_rls4_double") run = run_rls4_updates;
   if (name == "prototype_ekf14_pad16_double") run = run_pad16_updates<double>;
   if (name == "prototype_ekf14_pad16_float") run = run_pad16_updates<float>;
   if (!run || n < 0) {
@@ -152,9 +151,9 @@ int verify_dense_main() {
   }
   const double ekf_dx = (ekf.x - ekf_dense.x).cwiseAbs().maxCoeff();
   const double kf_dx = (kf.x - kf_dense.x).cwiseAbs().maxCoeff();
-  const double ekf_dP = max_abs_diff(ekf_dense.P, ekf.L), kf_dP = max_abs_diff(kf_dense.P, kf.L);
+  const double ekf_dP = max_abs_diff(ekf_dense.P, ekf.L), kf_dP = max_abs_diff(kf_dense.P, kf12_sqrt_covariance(kf));
   const double ekf_Pmax = (ekf.L * ekf.L.transpose()).cwiseAbs().maxCoeff();
-  const double kf_Pmax = (kf.L * kf.L.transpose()).cwiseAbs().maxCoeff();
+  const double kf_Pmax = covariance_of(kf12_sqrt_covariance(kf)).cwiseAbs().maxCoeff();
   std::printf("samples %zu\n", d.q.size());
   std::printf("ekf14: updated core %ld dense %ld float %ld; max|dx| %.3g; max|dP| %.3g (max|P| %.3g)\n",
               ekf.counters.updated, ekf_dense.counters.updated, ekf_f.counters.updated, ekf_dx, ekf_dP, ekf_Pmax);

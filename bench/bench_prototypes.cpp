@@ -1,5 +1,6 @@
 // Prototypes of speed-ups the core could adopt, measured next to it (docs/performance.md).
-// They live here only to put numbers on the suggestions; the core is unchanged.
+// They live here only to put numbers on the suggestions (the kf12 shared RLS and the structured
+// normal equations started here and are in the core now).
 #include "bench_data.hpp"
 
 #include <benchmark/benchmark.h>
@@ -8,62 +9,6 @@
 
 namespace ironcal::bench {
 namespace {
-
-// kf12 as one shared 4×4 square-root RLS. H = I₃ ⊗ φᵀ, R = σ²I and the prior is the same for
-// every row of S, so the core's 12×12 L stays I₃ ⊗ L4 forever: one 4×4 Potter update serves all
-// three rows. Same filter, same numbers (checked by --verify), ~18× fewer multiply-adds.
-template <typename Scalar> struct Kf12Rls4 {
-  Eigen::Matrix<Scalar, 4, 3> X;  ///< column r = row r of S
-  Eigen::Matrix<Scalar, 4, 4> L;
-  long updated = 0;
-};
-
-template <typename Scalar> Kf12Rls4<Scalar> rls4_init(const Kf12Params<Scalar>& p) {
-  const Kf12State<Scalar> core = kf12_init<Scalar>(p);
-  Kf12Rls4<Scalar> s;
-  for (int r = 0; r < 3; ++r) s.X.col(r) = core.x.template segment<4>(4 * r);
-  s.L = core.L.template topLeftCorner<4, 4>();
-  return s;
-}
-
-template <typename Scalar>
-void rls4_step(Kf12Rls4<Scalar>& s, const Kf12Params<Scalar>& p, const Vec3<Scalar>& field_sd, const Quat<Scalar>& q,
-               const Vec3<Scalar>& m_raw) {
-  const Vec3<Scalar> z = q.conjugate() * field_sd;
-  const Vec4<Scalar> phi = regressor(m_raw);
-  const Vec3<Scalar> nu = z - s.X.transpose() * phi;
-  if (!nu.allFinite() || !phi.allFinite()) return;
-  const Scalar r = p.measurement_sigma * p.measurement_sigma;
-  // The core updates each row's block of L once with this φ; the blocks are equal, so one
-  // Potter update of L4 and one gain serve the three rows.
-  const Vec4<Scalar> f = s.L.transpose() * phi;
-  const Scalar alpha = f.squaredNorm() + r;
-  const Vec4<Scalar> K = (s.L * f) / alpha;
-  s.X.noalias() += K * nu.transpose();
-  const Scalar gamma = Scalar(1) / (Scalar(1) + std::sqrt(r / alpha));
-  s.L.noalias() -= (gamma * K) * f.transpose();
-  ++s.updated;
-}
-
-template <typename Scalar> void BM_kf12_rls4(benchmark::State& st) {
-  const FilterStream<Scalar>& d = filter_stream<Scalar>();
-  const size_t n = d.q.size();
-  Kf12Rls4<Scalar> s = rls4_init<Scalar>(d.kf);
-  size_t i = 0;
-  for (auto _ : st) {
-    rls4_step<Scalar>(s, d.kf, d.field_sd, d.q[i], d.m[i]);
-    if (++i == n) {
-      st.PauseTiming();
-      s = rls4_init<Scalar>(d.kf);
-      i = 0;
-      st.ResumeTiming();
-    }
-  }
-  benchmark::DoNotOptimize(s.X.data());
-  st.SetItemsProcessed(st.iterations());
-}
-BENCHMARK_TEMPLATE(BM_kf12_rls4, double)->Name("prototype_kf12_rls4_double");
-BENCHMARK_TEMPLATE(BM_kf12_rls4, float)->Name("prototype_kf12_rls4_float");
 
 // ekf14 padded to 16 states: the core's own kalman_update<Scalar, 16> with two zero rows and
 // columns in L and zero columns in H (Potter keeps them zero). 16 floats fill whole SIMD
@@ -160,23 +105,6 @@ BENCHMARK(BM_refine_residual_only)->Name("prototype_refine_residual_only_double"
 
 }  // namespace
 
-/// --count-updates for the prototype (noinline: one symbol for callgrind).
-__attribute__((noinline)) double run_rls4_updates(long count) {
-  const FilterStream<double>& d = filter_stream<double>();
-  Kf12Rls4<double> s = rls4_init<double>(d.kf);
-  double checksum = 0;
-  size_t i = 0;
-  for (long k = 0; k < count; ++k) {
-    rls4_step<double>(s, d.kf, d.field_sd, d.q[i], d.m[i]);
-    if (++i == d.q.size()) {
-      checksum += s.X.sum();
-      s = rls4_init<double>(d.kf);
-      i = 0;
-    }
-  }
-  return checksum + s.X.sum();
-}
-
 /// --count-updates for the padded ekf14 prototype.
 template <typename Scalar> __attribute__((noinline)) double run_pad16_updates(long count) {
   const FilterStream<Scalar>& d = filter_stream<Scalar>();
@@ -207,22 +135,6 @@ int verify_prototypes() {
     pad16_step(pad, filter_stream<float>(), i);
   }
   const double dpad = (ekf.x - pad.x.head<14>()).cwiseAbs().maxCoeff();
-  Kf12State<double> core = kf12_init<double>(d.kf);
-  Kf12Rls4<double> rls = rls4_init<double>(d.kf);
-  for (size_t i = 0; i < d.q.size(); ++i) {
-    kf12_step<double>(core, d.kf, d.field_sd, d.q[i], d.m[i]);
-    rls4_step<double>(rls, d.kf, d.field_sd, d.q[i], d.m[i]);
-  }
-  double dx = 0, dP = 0;
-  const Eigen::Matrix<double, 12, 12> P = core.L * core.L.transpose();
-  const Eigen::Matrix4d P4 = rls.L * rls.L.transpose();
-  for (int r = 0; r < 3; ++r) {
-    dx = std::max(dx, (core.x.segment<4>(4 * r) - rls.X.col(r)).cwiseAbs().maxCoeff());
-    dP = std::max(dP, (P.block<4, 4>(4 * r, 4 * r) - P4).cwiseAbs().maxCoeff());
-  }
-  Eigen::Matrix<double, 12, 12> cross = P;  // P outside its three 4×4 diagonal blocks
-  for (int r = 0; r < 3; ++r) cross.block<4, 4>(4 * r, 4 * r).setZero();
-  const double off_block = cross.cwiseAbs().maxCoeff();
 
   const PipelineData& pd = pipeline_data();
   const RefineVector<double> p = refine_start(pd);
@@ -241,12 +153,10 @@ int verify_prototypes() {
   const double dJ = (ne.information() - JtJ).cwiseAbs().maxCoeff() / JtJ.cwiseAbs().maxCoeff();
   const double dS = (ne.information() - sn.information()).cwiseAbs().maxCoeff() / JtJ.cwiseAbs().maxCoeff();
   const double dg = (ne.Jtr - sn.Jtr).cwiseAbs().maxCoeff() / ne.Jtr.cwiseAbs().maxCoeff();
-  std::printf("kf12 rls4 prototype: max|dx| %.3g, max|dP block| %.3g (core P outside the blocks: %.3g)\n", dx, dP,
-              off_block);
   std::printf("ekf14 pad16 prototype (float): max|dx| %.3g vs the core\n", dpad);
   std::printf("lazy JtJ prototype: relative max|dJtJ| %.3g\n", dJ);
   std::printf("structured normal equations (core): relative max|dJtJ| %.3g, max|dJtr| %.3g\n", dS, dg);
-  return dx < 1e-9 && dP < 1e-15 && dJ < 1e-12 && dS < 1e-9 && dg < 1e-9 && dpad < 1e-4 ? 0 : 1;
+  return dJ < 1e-12 && dS < 1e-9 && dg < 1e-9 && dpad < 1e-4 ? 0 : 1;
 }
 
 }  // namespace ironcal::bench

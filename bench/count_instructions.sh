@@ -14,7 +14,7 @@ ir() {  # total instructions of one --count-updates run, empty on failure
 }
 for name in kf12_double kf12_float kf12_dense_reference_double kf12_dense_reference_float \
             ekf14_double ekf14_float ekf14_dense_reference_double ekf14_dense_reference_float \
-            prototype_kf12_rls4_double prototype_ekf14_pad16_double prototype_ekf14_pad16_float; do
+            prototype_ekf14_pad16_double prototype_ekf14_pad16_float; do
   a=$(ir "$name" 0)
   b=$(ir "$name" "$N")
   if [ -z "$a" ] || [ -z "$b" ]; then

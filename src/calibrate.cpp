@@ -82,7 +82,7 @@ CalibrationResult run_kf12(const std::vector<Observation>& obs, const FilterSetu
   r.horizontal_field = f.m0;
   r.samples_used = s.counters.updated;
   r.samples_rejected = s.counters.refused;
-  const Eigen::Matrix<double, 12, 12> P = covariance_of(s.L);
+  const Eigen::Matrix<double, 12, 12> P = covariance_of(kf12_sqrt_covariance(s));
   Eigen::Matrix<double, 3, 4> sig;
   for (int i = 0; i < 12; ++i) sig(i / 4, i % 4) = std::sqrt(P(i, i));
   r.S_sigma = sig;

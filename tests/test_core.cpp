@@ -286,3 +286,37 @@ TEST(FloatBuild, FiltersRunInFloat) {
   EXPECT_NEAR(ekf14_inclination(s), 0.99f, 0.02f);
   EXPECT_NEAR(s.x(kHeading0), 0.0f, 0.02f);
 }
+
+TEST(Kf12, SharedUpdateEqualsTheGeneral12StateUpdate) {
+  Kf12Params<double> kp;
+  kp.horizontal_field = 0.3;
+  kp.inclination = 0.99;
+  kp.heading0 = 0.4;
+  kp.prior_sigma_offset = 0.5;
+  Kf12State<double> shared = kf12_init<double>(kp);
+  Kf12State<double> general = shared;
+  kf12_unshare(general);
+  ASSERT_TRUE(shared.shared);
+  ASSERT_FALSE(general.shared);
+  const Eigen::Vector3d field_sd = kf12_field_in_strapdown_frame(kp);
+  const Eigen::Vector3d field = heading_rotation(0.4).transpose() * earth_field(0.3, 0.99);
+  std::mt19937 rng(4);
+  std::normal_distribution<double> noise(0, 1e-3);
+  for (int i = 0; i < 800; ++i) {
+    const double yaw = 2 * M_PI * (i % 400) / 400.0, tilt = i < 400 ? 0.0 : 0.5;
+    const Eigen::Quaterniond q = heading_quat(yaw) * Eigen::Quaterniond(Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()));
+    const Eigen::Vector3d m = 1.1 * (q.conjugate() * field) + Eigen::Vector3d(0.05 + noise(rng), -0.02, 0.04);
+    EXPECT_EQ(kf12_step<double>(shared, kp, field_sd, q, m), UpdateStatus::Updated);
+    EXPECT_EQ(kf12_step<double>(general, kp, field_sd, q, m), UpdateStatus::Updated);
+  }
+  EXPECT_LT((shared.x - general.x).cwiseAbs().maxCoeff(), 1e-12);
+  const Eigen::Matrix<double, 12, 12> Ps = covariance_of(kf12_sqrt_covariance(shared));
+  const Eigen::Matrix<double, 12, 12> Pg = covariance_of(kf12_sqrt_covariance(general));
+  EXPECT_LT((Ps - Pg).cwiseAbs().maxCoeff(), 1e-12 * Pg.cwiseAbs().maxCoeff());
+  // A non-finite sample is refused by both, the state unchanged.
+  const Eigen::Vector3d bad(NAN, 0, 0);
+  const Eigen::Matrix<double, 12, 1> before = shared.x;
+  EXPECT_EQ(kf12_step<double>(shared, kp, field_sd, Eigen::Quaterniond::Identity(), bad), UpdateStatus::NonFiniteInput);
+  EXPECT_EQ(kf12_step<double>(general, kp, field_sd, Eigen::Quaterniond::Identity(), bad), UpdateStatus::NonFiniteInput);
+  EXPECT_EQ(shared.x, before);
+}

@@ -4,6 +4,13 @@
 // Measurement (eq. 5): Z = m_b = R_t2b·m_t = H·X + V with H = I₃ ⊗ φᵀ, φ = [1, mx, my, mz]ᵀ.
 // m_t needs the local inclination and the initial heading: this filter trusts both (Params),
 // which is exactly its weakness when they are wrong (paper, cases 2 and 3).
+//
+// Structure: H = I₃ ⊗ φᵀ, isotropic noise and the same prior for each row of S keep
+// P = I₃ ⊗ P₄ forever, so the filter is one 4×4 square-root recursive least squares shared by
+// the three rows (X as 4×3, one gain for all three innovations): the same estimate as the
+// 12-state update for about a tenth of the work (docs/performance.md). A state whose covariance
+// does not have that form (set by the user, e.g. with correlations between rows) runs the
+// general 12-state update instead.
 #pragma once
 
 #include "ironcal/distortion.hpp"
@@ -23,10 +30,26 @@ template <typename Scalar = double> struct Kf12Params {
 
 /// Everything the KF carries; copy it to save, assign it to restore.
 template <typename Scalar = double> struct Kf12State {
-  Eigen::Matrix<Scalar, 12, 1> x;      ///< eq. (4)
-  Eigen::Matrix<Scalar, 12, 12> L;     ///< square root of the covariance: P = L·Lᵀ
+  Eigen::Matrix<Scalar, 12, 1> x;   ///< eq. (4)
+  bool shared = true;               ///< P = I₃ ⊗ L4·L4ᵀ (kf12_init); false: P = L·Lᵀ
+  Eigen::Matrix<Scalar, 4, 4> L4;   ///< the shared square root, while `shared`
+  Eigen::Matrix<Scalar, 12, 12> L;  ///< the general square root, when not `shared`
   UpdateCounters counters;
 };
+
+/// The 12×12 square root of the covariance, P = L·Lᵀ, in either representation.
+template <typename Scalar> Eigen::Matrix<Scalar, 12, 12> kf12_sqrt_covariance(const Kf12State<Scalar>& s) {
+  if (!s.shared) return s.L;
+  Eigen::Matrix<Scalar, 12, 12> L = Eigen::Matrix<Scalar, 12, 12>::Zero();
+  for (int r = 0; r < 3; ++r) L.template block<4, 4>(4 * r, 4 * r) = s.L4;
+  return L;
+}
+
+/// Switches to the general representation, before giving the rows of S different priors.
+template <typename Scalar> void kf12_unshare(Kf12State<Scalar>& s) {
+  s.L = kf12_sqrt_covariance(s);
+  s.shared = false;
+}
 
 /// The field the strapdown frame sees: heading_rotation(ψ0)ᵀ·m_t (eq. 11 with known ψ0, θ).
 template <typename Scalar> Vec3<Scalar> kf12_field_in_strapdown_frame(const Kf12Params<Scalar>& p) {
@@ -38,11 +61,10 @@ template <typename Scalar>
 Kf12State<Scalar> kf12_init(const Kf12Params<Scalar>& p, const Mat34<Scalar>& S0 = identity_calibration<Scalar>()) {
   Kf12State<Scalar> s;
   s.x = s_to_state<Scalar>(S0);
-  s.L.setZero();
-  for (int r = 0; r < 3; ++r) {
-    s.L(4 * r, 4 * r) = p.prior_sigma_offset;
-    for (int c = 1; c < 4; ++c) s.L(4 * r + c, 4 * r + c) = p.prior_sigma_gain;
-  }
+  s.L4.setZero();
+  s.L4(0, 0) = p.prior_sigma_offset;
+  for (int c = 1; c < 4; ++c) s.L4(c, c) = p.prior_sigma_gain;
+  s.L.setZero();  // unused while shared
   return s;
 }
 
@@ -60,9 +82,30 @@ template <typename Scalar>
 UpdateStatus kf12_step(Kf12State<Scalar>& s, const Kf12Params<Scalar>& p, const Vec3<Scalar>& field_sd,
                        const Quat<Scalar>& q_b2t, const Vec3<Scalar>& m_raw) {
   const Vec3<Scalar> z = q_b2t.conjugate() * field_sd;  // eq. (3)
-  const Eigen::Matrix<Scalar, 3, 12> H = kf12_measurement_matrix(m_raw);
-  const Vec3<Scalar> innovation = z - H * s.x;
-  const UpdateStatus st = kalman_update<Scalar, 12>(s.x, s.L, H, innovation, p.measurement_sigma, Scalar(0));
+  if (!s.shared) {
+    const Eigen::Matrix<Scalar, 3, 12> H = kf12_measurement_matrix(m_raw);
+    const Vec3<Scalar> innovation = z - H * s.x;
+    const UpdateStatus st = kalman_update<Scalar, 12>(s.x, s.L, H, innovation, p.measurement_sigma, Scalar(0));
+    s.counters.count(st);
+    return st;
+  }
+  // The shared update: kalman_update's three scalar steps, each on its own row's block with the
+  // same φ and the same L4, collapse into one Potter step (eqs. 7–10) with a 3-column innovation.
+  Eigen::Map<Eigen::Matrix<Scalar, 4, 3>> X(s.x.data());  // column r = row r of S
+  const Vec4<Scalar> phi = regressor(m_raw);
+  const Vec3<Scalar> innovation = z - X.transpose() * phi;
+  const Scalar r = p.measurement_sigma * p.measurement_sigma;
+  UpdateStatus st = UpdateStatus::Updated;
+  if (!innovation.allFinite() || !phi.allFinite()) st = UpdateStatus::NonFiniteInput;
+  else if (!(r > 0)) st = UpdateStatus::RefusedInnovation;
+  if (st == UpdateStatus::Updated) {
+    const Vec4<Scalar> f = s.L4.transpose() * phi;
+    const Scalar alpha = f.squaredNorm() + r;
+    const Vec4<Scalar> K = (s.L4 * f) / alpha;
+    X.noalias() += K * innovation.transpose();
+    const Scalar gamma = Scalar(1) / (Scalar(1) + std::sqrt(r / alpha));
+    s.L4.noalias() -= (gamma * K) * f.transpose();
+  }
   s.counters.count(st);
   return st;
 }
