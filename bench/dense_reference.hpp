@@ -21,6 +21,12 @@ template <typename Scalar, int N, typename CoreState> DenseState<Scalar, N> dens
   d.P = s.L * s.L.transpose();
   return d;
 }
+template <typename Scalar, int N> DenseState<Scalar, N> dense_from(const Kf12State<Scalar>& s) {
+  DenseState<Scalar, N> d;
+  d.x = s.x;
+  d.P = covariance_of(kf12_sqrt_covariance(s));
+  return d;
+}
 
 /// Cofactor inverse of a 3×3 matrix; false when it is singular or not finite.
 template <typename Scalar> bool inverse3(const Mat3<Scalar>& a, Mat3<Scalar>& inv) {
