@@ -51,8 +51,9 @@ template <typename Scalar> struct RefineModel {
         field(0, m0_, -m0_ * p(kRefTanIncl)), db(p.template tail<3>()), m0(m0_) {}
 };
 
-/// Linearises the model (header). A non-zero δb rotates the attitude by Exp(−G·δb): the
-/// first-order effect of a bias change, used between re-integrations.
+/// Linearises the model (header). A non-zero δb rotates the attitude by Exp(−G·δb), the one-step
+/// first-order model of a bias change; for large G·δb chain the attitude instead
+/// (BiasCorrectionChain, strapdown.hpp) and linearise at δb = 0, as the app does.
 template <typename Scalar>
 RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, const Mat3<Scalar>& R_b2t,
                                              const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw) {
@@ -66,7 +67,7 @@ RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, c
   out.A = model.Rpsi * R;
   out.J_rest.col(0) = Vec3<Scalar>(w.y(), -w.x(), 0);
   out.J_rest.col(1) = Vec3<Scalar>(0, 0, model.m0);
-  // Exact at δb = 0; between re-integrations (|G·δb| small) the Gauss–Newton step needs no more.
+  // Exact at δb = 0; for small G·δb the Gauss–Newton step needs no more.
   out.J_rest.template rightCols<3>() = model.Rpsi * skew(v) * bias_sensitivity;
   return out;
 }
