@@ -13,17 +13,30 @@ double angle_between(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
   return quat_log<double>(a.conjugate() * b).norm();
 }
 
+struct Stream {
+  Log log;
+  Alignment al;
+  std::vector<Observation> obs;  // integrated with the static period's bias
+};
+
+Stream simulated_stream(unsigned seed) {
+  SimConfig cfg;
+  cfg.seed = seed;
+  Stream s;
+  s.log = simulate(cfg, nullptr);
+  s.al = align_on_static_start(s.log, AttitudeOptions{});
+  s.obs = integrate_observations(s.log, s.al, s.al.gyro_bias, AttitudeOptions{}, nullptr);
+  return s;
+}
+
 }  // namespace
 
 TEST(BiasChain, MatchesReintegrationWithTheChangedBias) {
-  SimConfig cfg;
-  cfg.seed = 5;
-  const Log log = simulate(cfg, nullptr);
-  const AttitudeOptions opt;
-  const Alignment al = align_on_static_start(log, opt);
-  const std::vector<Observation> base = integrate_observations(log, al, al.gyro_bias, opt, nullptr);
+  const Stream st = simulated_stream(5);
+  const std::vector<Observation>& base = st.obs;
   for (const Eigen::Vector3d db : {Eigen::Vector3d(2e-3, -1e-3, 3e-3), Eigen::Vector3d(-1e-2, 5e-3, 0)}) {
-    const std::vector<Observation> exact = integrate_observations(log, al, al.gyro_bias + db, opt, nullptr);
+    const std::vector<Observation> exact =
+        integrate_observations(st.log, st.al, st.al.gyro_bias + db, AttitudeOptions{}, nullptr);
     ASSERT_EQ(exact.size(), base.size());
     BiasCorrectionChain<double> chain(db);
     double worst_angle = 0, worst_g = 0, first_order = 0;
@@ -43,12 +56,7 @@ TEST(BiasChain, MatchesReintegrationWithTheChangedBias) {
 }
 
 TEST(BiasChain, ZeroChangeReproducesTheStream) {
-  SimConfig cfg;
-  cfg.seed = 6;
-  const Log log = simulate(cfg, nullptr);
-  const AttitudeOptions opt;
-  const Alignment al = align_on_static_start(log, opt);
-  const std::vector<Observation> base = integrate_observations(log, al, al.gyro_bias, opt, nullptr);
+  const std::vector<Observation> base = simulated_stream(6).obs;
   BiasCorrectionChain<double> chain(Eigen::Vector3d::Zero());
   double worst = 0;
   for (const Observation& o : base) {
