@@ -6,6 +6,7 @@
 #include "ironcal/refine.hpp"
 #include "calibrate_internal.hpp"
 #include "motion.hpp"
+#include "report.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -128,7 +129,13 @@ GlobalInitResult<double> global_init(const std::string& path, const std::vector<
   GlobalInitAccumulator<double> acc;
   for (const Observation& o : obs) acc.add(o.q_b2t.toRotationMatrix(), o.m_raw);
   const GlobalInitResult<double> gi = solve_global_init(acc, 1.0);
-  if (!gi.ok) throw DegenerateData(path + ": " + describe_missing_motion(obs));
+  if (!gi.ok) {
+    const std::string missing = describe_missing_motion(obs);
+    throw DegenerateData(path + ": " + (missing.empty() ? "the magnetometer readings do not follow the rotation the gyros "
+                                                          "measured (the closed-form fit is singular): check the magnetometer "
+                                                          "columns, their axis map and units"
+                                                        : missing));
+  }
   return gi;
 }
 
@@ -214,6 +221,33 @@ void split_on_change(const Log& log, const Alignment& al, std::vector<Observatio
   }
 }
 
+/// Judges the calibration by what its information matrix promises: the heading error (1σ) that
+/// the covariance of S predicts at tilts 0/30/60°. Beyond kRefuseDeg the heading is not
+/// determined at all (exit 3); beyond kMarginalDeg it succeeds with a warning that says what to
+/// add. The prediction includes the residuals' correlation inflation and can overstate the error
+/// several times on a short segment (docs/logs.md), hence a refusal only where it means nothing.
+constexpr double kMarginalDeg = 2, kRefuseDeg = 90;
+
+void judge_precision(const CalibrationResult& r, std::vector<std::string>& warnings) {
+  const HeadingPrediction p = predict_heading_error(r);
+  if (!p.available) return;
+  int t = 0;
+  for (int i = 1; i < 3; ++i) t = p.rms_deg[i] > p.rms_deg[t] ? i : t;
+  if (!(p.rms_deg[t] > kMarginalDeg)) return;  // NaN counts as beyond
+  const bool tilt_matters = p.rms_deg[2] > 1.5 * p.rms_deg[0];
+  const std::string advice = tilt_matters ? "tilt about 30° and turn one more full turn"
+                                          : "turn one full turn level, then tilt about 30° and turn again";
+  char msg[400];
+  std::snprintf(msg, sizeof msg,
+                "the motion determines the calibration poorly: predicted heading error (1σ) %.2f / %.2f / %.2f° "
+                "at tilt 0/30/60°, weakest: %s (information condition %.1e): %s",
+                p.rms_deg[0], p.rms_deg[1], p.rms_deg[2],
+                r.weakest_parameters.empty() ? "?" : r.weakest_parameters.c_str(), r.information_condition, advice.c_str());
+  if (!(p.rms_deg[t] <= kRefuseDeg))
+    throw DegenerateData(r.log_path + ": " + msg + " (if the device did turn, check that the magnetometer columns follow it)");
+  warnings.push_back(std::string("marginal: ") + msg);
+}
+
 }  // namespace
 
 CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
@@ -262,6 +296,7 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   r.distortion = seg.distortion;
   r.segment_used = seg.segment_used;
   fill_soft_hard(r);
+  judge_precision(r, warnings);
   r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
   return r;
 }

@@ -66,6 +66,10 @@ struct CalibrationResult {
   SegmentDetection distortion;            ///< changes of the distortion found in the samples
   std::optional<TimeRange> segment_used;  ///< set when the changes made calibrate() cut the log
   double static_period_s = 0;
+  /// refined: the parameter group the information matrix determines worst, and its condition
+  /// number (correlation-normalised), for diagnoses of marginal motion.
+  std::string weakest_parameters;
+  double information_condition = 0;
   std::vector<std::string> warnings;
   std::string log_path;
 };

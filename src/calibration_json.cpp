@@ -61,6 +61,10 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
     if (!segments.empty()) d["segments"] = segments;
     if (r.segment_used) d["segment_used"] = {{"from_s", r.segment_used->from}, {"to_s", r.segment_used->to}};
   }
+  if (!r.weakest_parameters.empty()) {
+    d["weakest_parameters"] = r.weakest_parameters;
+    d["information_condition"] = r.information_condition;
+  }
   d["static_period_s"] = r.static_period_s;
   d["iterations"] = r.iterations;
   d["warnings"] = r.warnings;

@@ -9,6 +9,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <tuple>
+#include <utility>
 
 namespace ironcal::app::detail {
 namespace {
@@ -114,16 +116,22 @@ const char* parameter_group(int i) {
   return "the gyro bias";
 }
 
-/// Names what the information matrix cannot determine, from its weakest direction.
-std::string describe_unobservable(const RefineMatrix<double>& info) {
+/// The weakest direction of the information matrix (correlation-normalised): the parameter group
+/// it loads most, and the condition number.
+std::pair<const char*, double> weakest_direction(const RefineMatrix<double>& info) {
   const RefineVector<double> d = info.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
   const RefineMatrix<double> corr = d.asDiagonal() * info * d.asDiagonal();
   const Eigen::SelfAdjointEigenSolver<RefineMatrix<double>> eig(corr);
   int worst;
   eig.eigenvectors().col(0).cwiseAbs().maxCoeff(&worst);
+  return {parameter_group(worst), eig.eigenvalues()(kRefSize - 1) / std::max(eig.eigenvalues()(0), 1e-300)};
+}
+
+/// Names what the information matrix cannot determine, from its weakest direction.
+std::string describe_unobservable(const RefineMatrix<double>& info) {
+  const auto [group, condition] = weakest_direction(info);
   char msg[200];
-  std::snprintf(msg, sizeof msg, "the data cannot determine %s (information matrix condition %.1e)",
-                parameter_group(worst), eig.eigenvalues()(kRefSize - 1) / std::max(eig.eigenvalues()(0), 1e-300));
+  std::snprintf(msg, sizeof msg, "the data cannot determine %s (information matrix condition %.1e)", group, condition);
   return msg;
 }
 
@@ -298,6 +306,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   r.samples_rejected = static_cast<long>(obs.size()) - used;
   r.rejected_ranges = ranges_of(obs, rejected);
   r.iterations = iterations;
+  std::tie(r.weakest_parameters, r.information_condition) = weakest_direction(info);
   // A 0.999 gate refuses ~0.1 % of clean samples: warn only when clearly more were refused.
   if (r.samples_rejected > 0.005 * static_cast<double>(obs.size())) {
     char msg[200];

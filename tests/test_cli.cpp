@@ -8,6 +8,8 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
+#include <algorithm>
 #include <sys/wait.h>
 
 namespace fs = std::filesystem;
@@ -128,6 +130,33 @@ TEST_F(Cli, MalformedCalibrationIsStatus2WithTheField) {
   EXPECT_NE(r.err.find("cal.json: field \"method\" is not a string"), std::string::npos) << r.err;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1);
   EXPECT_FALSE(fs::exists(dir / "out.csv"));
+}
+
+TEST_F(Cli, MagnetometerThatIgnoresTheRotationIsStatus3) {
+  ASSERT_EQ(run("simulate --seed 3 -o " + p("log.csv")).status, 0);
+  {  // the same log with a magnetometer stuck at one reading plus noise
+    std::ifstream in(dir / "log.csv");
+    std::ofstream out(dir / "stuck.csv");
+    std::string line;
+    std::getline(in, line);
+    out << line << "\n";
+    for (int k = 0; std::getline(in, line); ++k) {
+      std::vector<std::string> cells;
+      std::stringstream ss(line);
+      for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+      cells.resize(std::max<size_t>(cells.size(), 10));
+      cells[7] = std::to_string(0.2 + 1e-3 * (k % 7));  // t,gx,gy,gz,ax,ay,az,mx,my,mz,...
+      cells[8] = std::to_string(0.05 - 1e-3 * (k % 5));
+      cells[9] = "-0.4";
+      for (size_t i = 0; i < cells.size(); ++i) out << (i ? "," : "") << cells[i];
+      out << "\n";
+    }
+  }
+  const CmdResult r = run("calibrate " + p("stuck.csv") + " --no-split -o " + p("cal.json"));
+  EXPECT_EQ(r.status, 3);
+  EXPECT_NE(r.err.find("magnetometer"), std::string::npos) << r.err;  // the diagnosis names it
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "cal.json"));
 }
 
 TEST_F(Cli, RotationWithoutTiltIsStatus3) {
