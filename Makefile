@@ -83,7 +83,7 @@ test-sanitize: setup
 	  -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" >/dev/null
 	cmake --build build-asan -j $(JOBS) --target ironcal ironcal_tests
 	cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	  ctest --output-on-failure -j $(JOBS) -E 'NoHeap|EmbeddedExample'  # own allocator / not built here
+	  ctest --output-on-failure -j $(JOBS) -E 'NoHeap|noheap|EmbeddedExample'  # own allocator / not built here
 
 clean:
 	rm -rf $(BUILD) build-* out
