@@ -31,6 +31,13 @@ void BM_strapdown_step_double(benchmark::State& st) {
 }
 BENCHMARK(BM_strapdown_step_double)->Name("strapdown_step_double");
 
+/// Items and the time per sample of a benchmark that streams n samples per iteration.
+void report_per_sample(benchmark::State& st, double n) {
+  st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
+  st.counters["time_per_sample"] =
+      benchmark::Counter(double(st.iterations()) * n, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
 // One Gauss–Newton pass as refined.cpp's accumulate() does it: rotation matrix, linearisation,
 // RefineNormalEquations::add (the Kronecker structure). One iteration = the whole stream.
 void BM_refine_pass(benchmark::State& st) {
@@ -46,9 +53,7 @@ void BM_refine_pass(benchmark::State& st) {
     benchmark::DoNotOptimize(ne.Jtr.data());
   }
   const double n = double(d.obs.size());
-  st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
-  st.counters["time_per_sample"] =
-      benchmark::Counter(double(st.iterations()) * n, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  report_per_sample(st, n);
 }
 BENCHMARK(BM_refine_pass)->Name("refine_pass_double")->Unit(benchmark::kMicrosecond);
 
@@ -69,9 +74,7 @@ void BM_refine_pass_dense(benchmark::State& st) {
     benchmark::DoNotOptimize(ne.Jtr.data());
   }
   const double n = double(d.obs.size());
-  st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
-  st.counters["time_per_sample"] =
-      benchmark::Counter(double(st.iterations()) * n, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  report_per_sample(st, n);
 }
 BENCHMARK(BM_refine_pass_dense)->Name("refine_pass_dense_reference_double")->Unit(benchmark::kMicrosecond);
 
@@ -84,9 +87,7 @@ void BM_bias_chain(benchmark::State& st) {
     benchmark::DoNotOptimize(chain.G.data());
   }
   const double n = double(d.obs.size());
-  st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
-  st.counters["time_per_sample"] =
-      benchmark::Counter(double(st.iterations()) * n, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  report_per_sample(st, n);
 }
 BENCHMARK(BM_bias_chain)->Name("bias_chain_double")->Unit(benchmark::kMicrosecond);
 
@@ -100,9 +101,7 @@ void BM_integrate_observations(benchmark::State& st) {
     benchmark::DoNotOptimize(obs.data());
   }
   const double n = double(d.log.mag.size());
-  st.SetItemsProcessed(int64_t(double(st.iterations()) * n));
-  st.counters["time_per_sample"] =
-      benchmark::Counter(double(st.iterations()) * n, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  report_per_sample(st, n);
 }
 BENCHMARK(BM_integrate_observations)->Name("integrate_observations_double")->Unit(benchmark::kMicrosecond);
 

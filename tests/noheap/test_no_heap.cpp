@@ -329,14 +329,20 @@ TYPED_TEST(NoHeap, StaticDetectorStep) {
   EXPECT_GT(accepted, kPasses * 500);  // the 10 s static start at 100 Hz, judged every sample
 }
 
-TYPED_TEST(NoHeap, RefineResidualAndNormalEquations) {
-  using S = TypeParam;
-  const Stream<S>& st = stream<S>();
-  const Data& d = data();
+/// The refinement's parameters at the closed-form start, as run_refined begins.
+template <typename S> RefineVector<S> closed_form_start(const Data& d) {
   RefineVector<S> par = RefineVector<S>::Zero();
   par.template head<12>() = s_to_state<S>((d.setup.m0 * d.gi.S).cast<S>());
   par(kRefHeading0) = S(d.gi.heading0);
   par(kRefTanIncl) = S(d.gi.tan_incl);
+  return par;
+}
+
+TYPED_TEST(NoHeap, RefineResidualAndNormalEquations) {
+  using S = TypeParam;
+  const Stream<S>& st = stream<S>();
+  const Data& d = data();
+  const RefineVector<S> par = closed_form_start<S>(d);
   const S m0 = S(d.setup.m0), w = S(1) / (S(d.setup.sigma) * S(d.setup.sigma));
   NormalEquations<S, kRefSize> ne;
   RefineJacobian<S> J;
@@ -356,10 +362,7 @@ TYPED_TEST(NoHeap, StructuredNormalEquationsWithTheBiasChain) {
   using S = TypeParam;
   const Stream<S>& st = stream<S>();
   const Data& d = data();
-  RefineVector<S> par = RefineVector<S>::Zero();
-  par.template head<12>() = s_to_state<S>((d.setup.m0 * d.gi.S).cast<S>());
-  par(kRefHeading0) = S(d.gi.heading0);
-  par(kRefTanIncl) = S(d.gi.tan_incl);
+  const RefineVector<S> par = closed_form_start<S>(d);
   const S m0 = S(d.setup.m0), w = S(1) / (S(d.setup.sigma) * S(d.setup.sigma));
   const RefineModel<S> model(par, m0);
   RefineNormalEquations<S> ne;
