@@ -133,7 +133,8 @@ GlobalInitResult<double> global_init(const std::string& path, const std::vector<
     const std::string missing = describe_missing_motion(obs);
     throw DegenerateData(path + ": " + (missing.empty() ? "the magnetometer readings do not follow the rotation the gyros "
                                                           "measured (the closed-form fit is singular): check the magnetometer "
-                                                          "columns, their axis map and units"
+                                                          "columns, their axis map and units (or, near a magnetic pole, there is no "
+                                                          "horizontal field to give a heading)"
                                                         : missing));
   }
   return gi;
@@ -263,6 +264,7 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
                                            : integrate_observations(log, al, al.gyro_bias, opt.attitude, &warnings);
   keep_time_window(obs, opt.from, opt.to);
   require_calibration_motion(log.path, obs);
+  if (!use_truth) require_magnetometer_follows(log, al, obs);
   GlobalInitResult<double> gi = global_init(log.path, obs);
   CalibrationResult seg;
   std::optional<CalibrationResult> whole;

@@ -3,6 +3,7 @@
 #include "io_util.hpp"
 #include "ironcal/conventions.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -62,6 +63,34 @@ void require_calibration_motion(const std::string& path, const std::vector<Obser
   }
   const std::string missing = describe_missing_motion(obs);
   if (!missing.empty()) throw DegenerateData(path + ": " + missing);
+}
+
+void require_magnetometer_follows(const Log& log, const Alignment& al, const std::vector<Observation>& obs) {
+  // The spread of a rotating field is about its horizontal magnitude; real noise is ~1 % of it.
+  constexpr double kMinSpreadToNoise = 5;
+  // Noise at rest from the median squared step between consecutive readings (a step in the
+  // static period, a magnet moved, or a slow drift do not count): |Δm|²/2 ~ σ²·χ²₃, median 2.366.
+  auto first = std::lower_bound(log.mag.begin(), log.mag.end(), al.t_start,
+                                [](const MagSample& s, double t) { return s.t < t; });
+  std::vector<double> steps;
+  for (auto it = first; it + 1 != log.mag.end() && (it + 1)->t <= al.t_static_end; ++it)
+    steps.push_back((it[1].mag - it[0].mag).squaredNorm());
+  if (steps.size() < 10 || obs.size() < 10) return;
+  std::nth_element(steps.begin(), steps.begin() + steps.size() / 2, steps.end());
+  const double noise = std::sqrt(steps[steps.size() / 2] / 2 * 3 / 2.366);
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  double sum_sq = 0;
+  for (const Observation& o : obs) sum += o.m_raw, sum_sq += o.m_raw.squaredNorm();
+  const double n = static_cast<double>(obs.size());
+  const double spread = std::sqrt(std::max(0.0, sum_sq / n - (sum / n).squaredNorm()));
+  if (!(noise > 0) || !(spread < kMinSpreadToNoise * noise)) return;  // quantised to 0: cannot tell
+  char msg[400];
+  std::snprintf(msg, sizeof msg,
+                "%s: the magnetometer readings do not follow the rotation the gyros measured (their spread %.3g is "
+                "%.1f× their noise at rest %.3g): a stuck or unconnected magnetometer, or the wrong columns: check "
+                "the mx, my, mz columns and their axis map",
+                log.path.c_str(), spread, spread / noise, noise);
+  throw DegenerateData(msg);
 }
 
 double model_residual_rms(const std::vector<Observation>& obs, const Eigen::Matrix<double, 3, 4>& S,

@@ -22,6 +22,11 @@ std::string describe_missing_motion(const std::vector<Observation>& obs);
 /// Throws DegenerateData (exit 3) naming the missing motion when a calibration cannot be had.
 void require_calibration_motion(const std::string& path, const std::vector<Observation>& obs);
 
+/// Throws DegenerateData (exit 3) when the magnetometer's spread over the motion is within a few
+/// times its noise at rest (the alignment's static period): a stuck or disconnected sensor, or the
+/// wrong columns. Runs before anything that would read that noise as changes of the distortion.
+void require_magnetometer_follows(const Log& log, const Alignment& al, const std::vector<Observation>& obs);
+
 /// RMS per axis of the navigation-frame field residual of a calibration (log units).
 double model_residual_rms(const std::vector<Observation>& obs, const Eigen::Matrix<double, 3, 4>& S,
                           double heading0, double inclination, double m0);

@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -132,31 +134,45 @@ TEST_F(Cli, MalformedCalibrationIsStatus2WithTheField) {
   EXPECT_FALSE(fs::exists(dir / "out.csv"));
 }
 
+// The log of `simulate --seed 3` with the magnetometer replaced by `reading(k)` of row k.
+void write_stuck_log(const fs::path& from, const fs::path& to, const std::function<std::string(int, int)>& reading) {
+  std::ifstream in(from);
+  std::ofstream out(to);
+  std::string line;
+  std::getline(in, line);
+  out << line << "\n";
+  for (int k = 0; std::getline(in, line); ++k) {
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+    cells.resize(std::max<size_t>(cells.size(), 10));
+    for (int axis = 0; axis < 3; ++axis) cells[7 + axis] = reading(k, axis);  // t,gx,gy,gz,ax,ay,az,mx,my,mz
+    for (size_t i = 0; i < cells.size(); ++i) out << (i ? "," : "") << cells[i];
+    out << "\n";
+  }
+}
+
 TEST_F(Cli, MagnetometerThatIgnoresTheRotationIsStatus3) {
   ASSERT_EQ(run("simulate --seed 3 -o " + p("log.csv")).status, 0);
-  {  // the same log with a magnetometer stuck at one reading plus noise
-    std::ifstream in(dir / "log.csv");
-    std::ofstream out(dir / "stuck.csv");
-    std::string line;
-    std::getline(in, line);
-    out << line << "\n";
-    for (int k = 0; std::getline(in, line); ++k) {
-      std::vector<std::string> cells;
-      std::stringstream ss(line);
-      for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
-      cells.resize(std::max<size_t>(cells.size(), 10));
-      cells[7] = std::to_string(0.2 + 1e-3 * (k % 7));  // t,gx,gy,gz,ax,ay,az,mx,my,mz,...
-      cells[8] = std::to_string(0.05 - 1e-3 * (k % 5));
-      cells[9] = "-0.4";
-      for (size_t i = 0; i < cells.size(); ++i) out << (i ? "," : "") << cells[i];
-      out << "\n";
+  // Stuck at one reading plus a small pattern, then plus Gaussian noise; with and without the
+  // search for a changed distortion, which must not read the noise as changes.
+  const double stuck[3] = {0.2, 0.05, -0.4};
+  write_stuck_log(dir / "log.csv", dir / "pattern.csv", [&](int k, int axis) {
+    return std::to_string(stuck[axis] + 1e-3 * (axis == 0 ? k % 7 : axis == 1 ? -(k % 5) : 0));
+  });
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0, 3e-3);
+  write_stuck_log(dir / "log.csv", dir / "noisy.csv",
+                  [&](int, int axis) { return std::to_string(stuck[axis] + noise(rng)); });
+  for (const char* log : {"pattern.csv", "noisy.csv"})
+    for (const char* flags : {"", " --no-split"}) {
+      const CmdResult r = run("calibrate " + p(log) + flags + " -o " + p("cal.json"));
+      EXPECT_EQ(r.status, 3) << log << flags;
+      EXPECT_NE(r.err.find("magnetometer"), std::string::npos) << r.err;  // the diagnosis names it
+      EXPECT_EQ(r.err.find("segment"), std::string::npos) << r.err;       // not a changed distortion
+      EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+      EXPECT_FALSE(fs::exists(dir / "cal.json"));
     }
-  }
-  const CmdResult r = run("calibrate " + p("stuck.csv") + " --no-split -o " + p("cal.json"));
-  EXPECT_EQ(r.status, 3);
-  EXPECT_NE(r.err.find("magnetometer"), std::string::npos) << r.err;  // the diagnosis names it
-  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
-  EXPECT_FALSE(fs::exists(dir / "cal.json"));
 }
 
 TEST_F(Cli, RotationWithoutTiltIsStatus3) {
