@@ -41,7 +41,7 @@ figures: reproduce
 # into build-fuzz/ and run for FUZZ_SECONDS each on a copy of the committed corpus (fuzz/corpus/
 # stays untouched). Crash inputs go to build-fuzz/artifacts/; the target fails if there are any.
 FUZZ_SECONDS ?= 60
-FUZZ_FLAGS := -fsanitize=fuzzer,address,undefined -std=c++17 -O1 -g -Iinclude -Isrc -I/usr/include/eigen3
+FUZZ_FLAGS := -fsanitize=fuzzer,address,undefined -pthread -std=c++17 -O1 -g -Iinclude -Isrc -I/usr/include/eigen3
 fuzz: setup
 	@missing=""; for p in clang libclang-rt-14-dev; do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then \

@@ -81,6 +81,7 @@ void add_calibrate(CLI::App& app, Runner& run) {
     double inclination = NAN, heading0 = NAN, horizontal_field = NAN;
     bool no_gyro_bias = false, no_split = false;
     double gate = 16.27;
+    bool weight_by_time = false;
     LogFlags flags;
   };
   auto a = std::make_shared<Args>();
@@ -95,6 +96,9 @@ void add_calibrate(CLI::App& app, Runner& run) {
       ->capture_default_str()->check(CLI::IsMember({"strapdown", "ground-truth"}));
   cmd->add_flag("--no-gyro-bias", a->no_gyro_bias, "refined: keep the static period's gyro bias fixed");
   cmd->add_option("--gate", a->gate, "refined: χ²(3) gate on disturbed samples, 0 = off")->capture_default_str();
+  cmd->add_flag("--weight-by-time", a->weight_by_time,
+                "refined: every sample counts in full (default: consecutive samples within 0.6° of attitude, at rest or "
+                "turning slowly, count as at most 3)");
   cmd->add_flag("--no-split", a->no_split,
                 "refined/ekf14/kf12: calibrate on all samples even when the distortion changes mid-log "
                 "(default: detect the change, warn, and without --from/--to use the segment with the most rotation)");
@@ -112,6 +116,7 @@ void add_calibrate(CLI::App& app, Runner& run) {
       opt.estimate_gyro_bias = !a->no_gyro_bias;
       if (a->attitude == "ground-truth") opt.attitude_source = AttitudeSource::GroundTruth;
       opt.gate_chi2 = a->gate;
+      opt.weight_by_attitude = !a->weight_by_time;
       opt.split_on_change = !a->no_split;
       opt.attitude.forward_body = parse_forward(a->forward);
       // --from/--to select magnetometer samples; the attitude is integrated from the log's start.

@@ -41,13 +41,17 @@ Alignment align_on_static_start(const Log& log, const AttitudeOptions& opt) {
   // The detector ends a little after the motion starts: average without the period's last part.
   const double t_use = st.t_last - std::min(opt.static_trim_s, 0.2 * duration);
   Eigen::Vector3d gyro_sum = Eigen::Vector3d::Zero(), accel_sum = Eigen::Vector3d::Zero();
+  Eigen::Vector3d gyro_sq = Eigen::Vector3d::Zero();
   for (const ImuSample& s : log.imu) {
     if (s.t > t_use) break;
     gyro_sum += s.gyro;
+    gyro_sq += s.gyro.cwiseAbs2();
     accel_sum += s.accel;
     ++al.static_samples;
   }
-  al.gyro_bias = gyro_sum / al.static_samples;
+  const double n = al.static_samples;
+  al.gyro_bias = gyro_sum / n;
+  al.gyro_bias_sigma = ((gyro_sq / n - al.gyro_bias.cwiseAbs2()).cwiseMax(0.0) / n).cwiseSqrt();
   al.mean_specific_force = accel_sum / al.static_samples;
   al.q0 = align<double>(al.mean_specific_force, 0.0, opt.forward_body);
   return al;

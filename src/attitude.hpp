@@ -29,6 +29,7 @@ struct AttitudeOptions {
 struct Alignment {
   double t_start = 0, t_static_end = 0;
   Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();
+  Eigen::Vector3d gyro_bias_sigma = Eigen::Vector3d::Zero();  ///< of the static mean: std / √samples
   Eigen::Vector3d mean_specific_force = Eigen::Vector3d::Zero();
   Eigen::Quaterniond q0 = Eigen::Quaterniond::Identity();
   int static_samples = 0;

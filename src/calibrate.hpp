@@ -36,7 +36,11 @@ struct CalibrateOptions {
   /// refined/ekf14/kf12: detect a distortion that changes mid-log and, without --from/--to,
   /// calibrate on the segment with the most rotation (segments.hpp). false: --no-split.
   bool split_on_change = true;
-  /// ekf14/kf12 tuning; NaN = derived from the data (docs/method.md).
+  /// refined: consecutive samples within 0.6° of attitude (a rest, a slow turn) count as at
+  /// most 3 samples, since they share one spot of the field and one attitude error (refined.cpp);
+  /// false: every sample counts in full (--weight-by-time).
+  bool weight_by_attitude = true;
+  /// ekf14/kf12 tuning; NaN = derived from the data (docs/derivation.md).
   double measurement_sigma = std::numeric_limits<double>::quiet_NaN();
 };
 
@@ -66,6 +70,7 @@ struct CalibrationResult {
   SegmentDetection distortion;            ///< changes of the distortion found in the samples
   std::optional<TimeRange> segment_used;  ///< set when the changes made calibrate() cut the log
   double static_period_s = 0;
+  double downweighted_s = 0;  ///< refined: time in runs of samples weighted down (weight_by_attitude)
   /// refined: the parameter group the information matrix determines worst, and its condition
   /// number (correlation-normalised), for diagnoses of marginal motion.
   std::string weakest_parameters;

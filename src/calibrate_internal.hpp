@@ -7,7 +7,7 @@
 
 namespace ironcal::app::detail {
 
-/// The data-derived defaults shared by the estimators (docs/method.md).
+/// The data-derived defaults shared by the estimators (docs/derivation.md).
 struct FilterSetup {
   double m0, heading0, inclination, sigma, field_norm;
 };

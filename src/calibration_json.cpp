@@ -66,6 +66,7 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
     d["information_condition"] = r.information_condition;
   }
   d["static_period_s"] = r.static_period_s;
+  if (r.method == Method::Refined) d["downweighted_s"] = r.downweighted_s;
   d["iterations"] = r.iterations;
   d["warnings"] = r.warnings;
   j["diagnostics"] = d;

@@ -4,6 +4,7 @@
 
 #include <cstddef>
 #include <stdexcept>
+#include <functional>
 #include <string>
 #include <string_view>
 
@@ -55,5 +56,10 @@ template <class Vector> void reserve_huge(Vector& v, size_t n) {
   v.reserve(n);
   prefer_huge_pages(v.data(), n * sizeof(typename Vector::value_type));
 }
+
+/// Runs `here` on this thread and `there` (when set) on a second one if the machine has two
+/// cores, else after `here`; returns when both are done and rethrows what either threw. Callers
+/// split work by size alone, so the result never depends on which of the two ran it.
+void run_in_parallel(const std::function<void()>& here, const std::function<void()>& there);
 
 }  // namespace ironcal::app

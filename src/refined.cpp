@@ -1,4 +1,4 @@
-// The default method (docs/method.md): the closed-form global start, one pass of the paper's
+// The default method (docs/derivation.md): the closed-form global start, one pass of the paper's
 // EKF from it, then Gauss–Newton over all samples on [S, ψ0, tan θ, gyro bias] with the
 // attitude re-expressed for each new bias (strapdown.hpp, BiasCorrectionChain), χ² gating of
 // disturbed samples, and covariances from the final information matrix.
@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <tuple>
 #include <utility>
 
@@ -16,7 +17,10 @@ namespace ironcal::app::detail {
 namespace {
 
 constexpr double kChi2MedianDof3 = 2.365974;  // median of χ²(3): turns a median |r|² into σ²
-constexpr double kBiasPriorSigma = 0.005;     // rad/s: how far the bias may stray from the static mean
+// The gyro-bias prior: what the static period knows, the std of its mean, but no tighter than the
+// in-run bias instability of a consumer MEMS gyro (~20°/h) nor looser than kBiasPriorMaxSigma.
+constexpr double kBiasInstability = 1e-4;  // rad/s
+constexpr double kBiasPriorMaxSigma = 0.005;  // rad/s
 
 // Logs longer than this are first solved on every k-th sample (the coarse phase), then
 // finished on all of them from that start: the full-data iterations are few.
@@ -31,29 +35,54 @@ struct Pass {
   double sigma2 = 1;  // the noise variance this pass was weighted with
 };
 
-/// One streaming pass: residuals of every observation, normal equations of the accepted ones.
-/// The buffers of `pass` are reused, so repeated passes allocate nothing.
-/// With `regate` > 0 the pass also gates: a sample is rejected when |r|²/σ² exceeds it.
-void accumulate(Pass& pass, const std::vector<Observation>& obs, const RefineVector<double>& p, double m0,
-                double sigma2, std::vector<char>* rejected, double regate = 0) {
-  pass.ne = RefineNormalEquations<double>();
-  reserve_huge(pass.r2, obs.size());
-  reserve_huge(pass.r, obs.size());
-  pass.r2.resize(obs.size());
-  pass.r.resize(obs.size());
-  pass.sum_sq_used = 0;
-  pass.used = 0;
-  pass.sigma2 = sigma2;
-  const double w = 1.0 / sigma2;
-  // p's last three entries are the bias change since the integration: the chain applies it to
-  // the attitude, and the model is linearised at δb = 0 on the chained attitude.
-  RefineVector<double> p_lin = p;
-  p_lin.tail<3>().setZero();
-  const RefineModel<double> model(p_lin, m0);
-  const bool chained = p.tail<3>().squaredNorm() > 0;
-  BiasCorrectionChain<double> chain(p.tail<3>());
-  for (size_t i = 0; i < obs.size(); ++i) {
-    const Observation& o = obs[i];
+/// The samples of a solve and their weights (attitude_weights).
+struct Samples {
+  const std::vector<Observation>& obs;
+  std::vector<float> weight;
+};
+
+/// Consecutive samples within 0.6° of attitude of each other (a rest, a slow turn) share the
+/// error that dominates a real log: the field's inhomogeneity at that spot and the attitude
+/// error then. So a run of them counts as at most kSamplesPerRun samples (each of its n weighs
+/// kSamplesPerRun/n), and the fit weighs orientations, not time. The paper's procedure turns
+/// ~0.2° a sample at 100 Hz, so its turns keep nearly full weight; its static start does not.
+/// BROAD 01 heading RMS: 4.46° with every sample in full (the 35 s static start pins S to one
+/// direction), 3.36° with this, 3.30° with the bias prior below too, 3.29° with the factory
+/// calibration (docs/accuracy.md).
+constexpr double kRunAngleRad = 0.01;
+constexpr float kSamplesPerRun = 3;
+
+std::vector<float> attitude_weights(const std::vector<Observation>& obs, bool by_attitude,
+                                    double* downweighted_s = nullptr) {
+  std::vector<float> w(obs.size(), 1.0f);
+  if (downweighted_s) *downweighted_s = 0;
+  if (!by_attitude) return w;
+  for (size_t begin = 0; begin < obs.size();) {
+    size_t end = begin + 1;
+    while (end < obs.size() && obs[end].q_b2t.angularDistance(obs[begin].q_b2t) < kRunAngleRad) ++end;
+    const auto n = static_cast<float>(end - begin);
+    if (n > kSamplesPerRun) {
+      std::fill(w.begin() + begin, w.begin() + end, kSamplesPerRun / n);
+      if (downweighted_s) *downweighted_s += obs[end - 1].t - obs[begin].t;
+    }
+    begin = end;
+  }
+  return w;
+}
+
+/// The sums of one part of a pass.
+struct PartSums {
+  RefineNormalEquations<double> ne;
+  double sum_sq_used = 0;
+  long used = 0;
+};
+
+/// Samples [from, to) of a pass; `chain` holds the re-expressed attitude up to `from`.
+void accumulate_part(Pass& pass, PartSums& out, const Samples& samples, size_t from, size_t to,
+                     const RefineModel<double>& model, bool chained, BiasCorrectionChain<double> chain, double w,
+                     std::vector<char>* rejected, double regate) {
+  for (size_t i = from; i < to; ++i) {
+    const Observation& o = samples.obs[i];
     RefineLinearization<double> lin;
     if (chained) {
       chain.next(o.q_b2t, o.bias_sensitivity);
@@ -66,10 +95,52 @@ void accumulate(Pass& pass, const std::vector<Observation>& obs, const RefineVec
     pass.r[i] = lin.r;
     if (regate > 0) (*rejected)[i] = r2 * w > regate;
     if (rejected && (*rejected)[i]) continue;
-    pass.ne.add(lin, w);
-    pass.sum_sq_used += r2;
-    ++pass.used;
+    out.ne.add(lin, w * samples.weight[i]);
+    out.sum_sq_used += r2;
+    ++out.used;
   }
+}
+
+/// Above this many samples a pass runs as two parts on two threads. The second part first runs
+/// the chain alone over the first part's samples (half the cost of the full step), so the split
+/// sits at 2/3 when chained. The split depends only on the sample count, so the result does not
+/// depend on the threads: with one core the parts run one after the other.
+constexpr size_t kParallelSamples = 200000;
+
+/// One streaming pass: residuals of every observation, normal equations of the accepted ones.
+/// The buffers of `pass` are reused, so repeated passes allocate nothing.
+/// With `regate` > 0 the pass also gates: a sample is rejected when |r|²/σ² exceeds it.
+void accumulate(Pass& pass, const Samples& samples, const RefineVector<double>& p, double m0,
+                double sigma2, std::vector<char>* rejected, double regate = 0) {
+  const std::vector<Observation>& obs = samples.obs;
+  reserve_huge(pass.r2, obs.size());
+  reserve_huge(pass.r, obs.size());
+  pass.r2.resize(obs.size());
+  pass.r.resize(obs.size());
+  pass.sigma2 = sigma2;
+  const double w = 1.0 / sigma2;
+  // p's last three entries are the bias change since the integration: the chain applies it to
+  // the attitude, and the model is linearised at δb = 0 on the chained attitude.
+  RefineVector<double> p_lin = p;
+  p_lin.tail<3>().setZero();
+  const RefineModel<double> model(p_lin, m0);
+  const bool chained = p.tail<3>().squaredNorm() > 0;
+  const BiasCorrectionChain<double> chain(p.tail<3>());
+  const size_t n = obs.size();
+  const size_t split = n < kParallelSamples ? n : chained ? n / 3 * 2 : n / 2;
+  PartSums first, second;
+  auto run_second = [&] {
+    BiasCorrectionChain<double> at_split = chain;
+    if (chained)
+      for (size_t i = 0; i < split; ++i) at_split.next(obs[i].q_b2t, obs[i].bias_sensitivity);
+    accumulate_part(pass, second, samples, split, n, model, chained, at_split, w, rejected, regate);
+  };
+  run_in_parallel([&] { accumulate_part(pass, first, samples, 0, split, model, chained, chain, w, rejected, regate); },
+                  split < n ? std::function<void()>(run_second) : std::function<void()>());
+  pass.ne = first.ne;
+  pass.ne.merge(second.ne);
+  pass.sum_sq_used = first.sum_sq_used + second.sum_sq_used;
+  pass.used = first.used + second.used;
 }
 
 /// Residuals of consecutive samples are correlated (the gyro's random walk, a slowly varying
@@ -154,6 +225,7 @@ struct Problem {
   const Log& log;
   const CalibrateOptions& opt;
   double m0;
+  Eigen::Vector3d bias_sigma;  // prior on the bias change, rad/s
 };
 
 /// The Gauss–Newton state. p's last three entries are the bias change since the integration.
@@ -167,7 +239,7 @@ struct Estimate {
 void add_priors(const Problem& pb, const Estimate& est, RefineNormalEquations<double>& ne) {
   const CalibrateOptions& opt = pb.opt;
   for (int i = 0; i < 3; ++i)
-    ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), opt.estimate_gyro_bias ? kBiasPriorSigma : 1e-9);
+    ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), opt.estimate_gyro_bias ? pb.bias_sigma(i) : 1e-9);
   if (opt.heading0_deg)
     ne.add_prior(kRefHeading0, wrap_pi(est.p(kRefHeading0) - deg2rad(*opt.heading0_deg)), deg2rad(opt.heading0_sigma_deg));
   if (opt.inclination_deg) {
@@ -178,12 +250,12 @@ void add_priors(const Problem& pb, const Estimate& est, RefineNormalEquations<do
 
 /// Gauss–Newton from `est` until the cost stops falling; `pass` keeps the last linearisation.
 /// `first_gate` > 0: the first pass re-gates the samples with the current σ² (accumulate).
-void iterate(const Problem& pb, const std::vector<Observation>& obs, bool gated, Estimate& est, Pass& pass,
+void iterate(const Problem& pb, const Samples& samples, bool gated, Estimate& est, Pass& pass,
              double first_gate = 0) {
   double prev_cost = INFINITY;
   RefineVector<double> p_prev = est.p, step = RefineVector<double>::Zero();
   for (int it = 0; it < pb.opt.max_iterations; ++it, ++est.iterations) {
-    accumulate(pass, obs, est.p, pb.m0, est.sigma2, gated ? &est.rejected : nullptr, it == 0 ? first_gate : 0);
+    accumulate(pass, samples, est.p, pb.m0, est.sigma2, gated ? &est.rejected : nullptr, it == 0 ? first_gate : 0);
     add_priors(pb, est, pass.ne);
     if (pass.ne.cost > prev_cost * (1 + 1e-12) && it > 0) {  // overshoot: halve the last step
       step *= 0.5;
@@ -199,9 +271,10 @@ void iterate(const Problem& pb, const std::vector<Observation>& obs, bool gated,
                            "turn one full turn level, tilt about 30° and turn once more");
     p_prev = est.p;
     est.p += step;
-    // The step's predicted cost decrease −δ·Jᵀr (χ² units): below 1e-4 it moves p by ~1 % of a
-    // σ, and one more pass would only confirm it.
-    if (-step.dot(pass.ne.Jtr) < 1e-4) break;
+    // The step's predicted cost decrease −δ·Jᵀr (χ² units) is its squared length in σ: below
+    // 1e-2 it is under 0.1 σ, and since each step here shrinks the next ~1000× (measured on the
+    // 1 M-sample benchmark: 310, then 6e-4, then 1e-8) one more pass would move p by ~1e-4 σ.
+    if (-step.dot(pass.ne.Jtr) < 1e-2) break;
   }
 }
 
@@ -219,14 +292,14 @@ long update_gate(const Problem& pb, const Pass& pass, Estimate& est) {
 }
 
 /// Ungated iterations (stage 0), then gated ones until the accepted set stops changing.
-void solve_stages(const Problem& pb, const std::vector<Observation>& obs, int first_stage, Estimate& est, Pass& pass,
+void solve_stages(const Problem& pb, const Samples& samples, int first_stage, Estimate& est, Pass& pass,
                   double first_gate = 0) {
   const int stages = pb.opt.gate_chi2 > 0 ? 3 : 1;
   for (int stage = first_stage; stage < stages; ++stage) {
-    iterate(pb, obs, stage > 0, est, pass, stage == first_stage ? first_gate : 0);
+    iterate(pb, samples, stage > 0, est, pass, stage == first_stage ? first_gate : 0);
     if (stage + 1 == stages) break;
     // A few samples at the gate's edge flip side each time: 1 in 10⁴ is "no change".
-    if (update_gate(pb, pass, est) <= static_cast<long>(1e-4 * obs.size()) && stage > 0) break;
+    if (update_gate(pb, pass, est) <= static_cast<long>(1e-4 * samples.obs.size()) && stage > 0) break;
   }
 }
 
@@ -258,17 +331,22 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     const double rms_gi = model_residual_rms(start, S_gi, gi.heading0, std::atan(gi.tan_incl), f.m0);
     if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) est.p.head<14>() = ekf.x;
   }
-  const Problem pb{log, opt, f.m0};
+  const Problem pb{log, opt, f.m0, al.gyro_bias_sigma.cwiseMax(kBiasInstability).cwiseMin(kBiasPriorMaxSigma)};
   est.rejected.assign(start.size(), 0);
   Pass pass;
-  accumulate(pass, start, est.p, f.m0, 1.0, nullptr);
-  est.sigma2 = robust_sigma2(pass.r2);
-  solve_stages(pb, start, 0, est, pass);
+  double downweighted_s = 0;
+  {
+    const Samples first{start, attitude_weights(start, opt.weight_by_attitude, &downweighted_s)};
+    accumulate(pass, first, est.p, f.m0, 1.0, nullptr);
+    est.sigma2 = robust_sigma2(pass.r2);
+    solve_stages(pb, first, 0, est, pass);
+  }
   if (stride > 1) {
     std::vector<Observation>().swap(coarse);
     est.rejected.assign(obs.size(), 0);
     // Gated from the first full pass on, with the coarse phase's σ².
-    solve_stages(pb, obs, opt.gate_chi2 > 0 ? 1 : 0, est, pass, opt.gate_chi2);
+    const Samples all{obs, attitude_weights(obs, opt.weight_by_attitude, &downweighted_s)};
+    solve_stages(pb, all, opt.gate_chi2 > 0 ? 1 : 0, est, pass, opt.gate_chi2);
   }
   const std::vector<char>& rejected = est.rejected;
   const RefineVector<double>& p = est.p;
@@ -306,6 +384,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   r.samples_rejected = static_cast<long>(obs.size()) - used;
   r.rejected_ranges = ranges_of(obs, rejected);
   r.iterations = iterations;
+  r.downweighted_s = downweighted_s;
   std::tie(r.weakest_parameters, r.information_condition) = weakest_direction(info);
   // A 0.999 gate refuses ~0.1 % of clean samples: warn only when clearly more were refused.
   if (r.samples_rejected > 0.005 * static_cast<double>(obs.size())) {

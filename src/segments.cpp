@@ -8,6 +8,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <cstdio>
 
@@ -103,10 +104,12 @@ std::string fmt(const char* f, double a, double b = 0, double c = 0) {
   return s;
 }
 
-}  // namespace
+/// Above this many samples the search runs on every k-th one: a 0.5 s cell still holds dozens,
+/// and the thresholds are per sample (σ) or physical, so they do not depend on k.
+constexpr size_t kDetectSamples = 100000;
 
-SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, const SegmentOptions& opt,
-                                           const std::vector<Eigen::Quaterniond>* attitudes) {
+SegmentDetection detect_on_all(const std::vector<Observation>& obs, const SegmentOptions& opt,
+                               const std::vector<Eigen::Quaterniond>* attitudes) {
   SegmentDetection d;
   auto q_of = [&](size_t k) -> const Eigen::Quaterniond& { return attitudes ? (*attitudes)[k] : obs[k].q_b2t; };
   if (obs.size() < 100) return d;
@@ -255,6 +258,36 @@ SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, 
       d.use_from = from;
       d.use_to = to;
     }
+  }
+  return d;
+}
+
+}  // namespace
+
+SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, const SegmentOptions& opt,
+                                           const std::vector<Eigen::Quaterniond>* attitudes) {
+  const size_t stride = obs.size() > 2 * kDetectSamples ? obs.size() / kDetectSamples : 1;
+  if (stride == 1) return detect_on_all(obs, opt, attitudes);
+  std::vector<Observation> thin;
+  thin.reserve(obs.size() / stride + 1);
+  for (size_t k = 0; k < obs.size(); k += stride) {
+    thin.push_back(obs[k]);
+    if (attitudes) thin.back().q_b2t = (*attitudes)[k];
+  }
+  SegmentDetection d = detect_on_all(thin, opt, nullptr);
+  // Each segment's count on all samples, over the same grid cells (margins left out).
+  const double t0 = thin.front().t;
+  auto cell = [&](double t) { return static_cast<long>(std::floor((t - t0) / opt.grid_s + 1e-9)); };
+  const long margin_cells = static_cast<long>(std::ceil(opt.margin_s / opt.grid_s));
+  for (size_t i = 0; i < d.segments.size(); ++i) {
+    const long lo = i == 0 ? LONG_MIN : cell(d.changes[i - 1]) + margin_cells;
+    const long hi = i == d.changes.size() ? LONG_MAX : cell(d.changes[i]) - margin_cells;
+    long n = 0;
+    for (const Observation& o : obs) {
+      const long c = static_cast<long>((o.t - t0) / opt.grid_s);
+      n += c >= lo && c < hi;
+    }
+    d.segments[i].samples = n;
   }
   return d;
 }

@@ -1,5 +1,6 @@
-// Real data: BROAD trial 01 (Laidig et al., Data 2021, CC BY 4.0, optical ground truth) with a
-// known distortion injected into its factory-calibrated magnetometer. Skips without ../shared.
+// Real data: BROAD trials 01 and 32 (Laidig et al., Data 2021, CC BY 4.0, optical ground truth)
+// with a known distortion injected into their factory-calibrated magnetometer (issue 3's
+// acceptance (b): within 1.05× the factory calibration's heading RMS). Skips without ../shared.
 #include "calibrate.hpp"
 #include "evaluate.hpp"
 #include "ironcal/distortion.hpp"
@@ -13,7 +14,9 @@ using namespace ironcal::app;
 
 namespace {
 
-const std::string kBroad01 = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/broad/01_undisturbed_slow_rotation_A.csv";
+const std::string kBroad = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/broad/";
+const std::string kBroad01 = kBroad + "01_undisturbed_slow_rotation_A.csv";
+const std::string kBroad32 = kBroad + "32_disturbed_attached_magnet_1cm.csv";
 
 /// k = R(4° about a skewed axis) · symmetric soft iron, b = (25, −18, 12) µT.
 void inject_distortion(Log& log) {
@@ -41,6 +44,27 @@ TEST(Broad, InjectedDistortionWithMisalignment) {
   std::printf("heading RMS: factory %.3f°, distorted %.3f°, refined %.3f°, ellipsoid %.3f°\n", factory.rms_deg,
               raw.rms_deg, ours.rms_deg, theirs.rms_deg);
   EXPECT_GT(raw.rms_deg, 3 * factory.rms_deg);       // the injection matters
-  EXPECT_LT(ours.rms_deg, 1.5 * factory.rms_deg);    // measured 1.36×: see docs/accuracy.md
-  EXPECT_GT(theirs.rms_deg, 1.4 * ours.rms_deg);     // the ellipsoid fit cannot see the misalignment
+  EXPECT_LT(ours.rms_deg, 1.05 * factory.rms_deg);   // measured 1.002× (1.36× before the weighting)
+  EXPECT_GT(theirs.rms_deg, 2 * ours.rms_deg);       // the ellipsoid fit cannot see the misalignment
+}
+
+// Trial 32 after the magnet was removed (the window its change warning suggests), as a second trial.
+TEST(Broad, Trial32WithoutTheMagnetInjectedDistortion) {
+  if (!std::filesystem::exists(kBroad32)) GTEST_SKIP() << "BROAD data not found at " << kBroad32;
+  const double from = 98.5, to = 166.7;
+  LogOptions window;
+  window.from = from;
+  window.to = to;
+  const Log clean_window = read_log(kBroad32, window);
+  Log distorted = read_log(kBroad32, LogOptions{}), distorted_window = clean_window;
+  inject_distortion(distorted);
+  inject_distortion(distorted_window);
+  CalibrateOptions opt;
+  opt.from = from;
+  opt.to = to;
+  const CalibrationResult refined = calibrate(distorted, opt);
+  const GroundTruthEvaluation factory = evaluate_against_ground_truth(identity_calibration<double>(), clean_window);
+  const GroundTruthEvaluation ours = evaluate_against_ground_truth(refined.S, distorted_window);
+  std::printf("trial 32, %.1f–%.1f s: heading RMS factory %.3f°, refined %.3f°\n", from, to, factory.rms_deg, ours.rms_deg);
+  EXPECT_LT(ours.rms_deg, 1.05 * factory.rms_deg);  // measured 0.89×
 }

@@ -113,6 +113,12 @@ template <typename Scalar> struct RefineNormalEquations {
     cost += weight * lin.r.squaredNorm();
     ++samples;
   }
+  /// Adds the sums of another part of the samples (parts accumulated in parallel).
+  void merge(const RefineNormalEquations& o) {
+    Phi += o.Phi, C += o.C, E += o.E, Jtr += o.Jtr;
+    cost += o.cost;
+    samples += o.samples;
+  }
   /// A Gaussian prior on parameter i ≥ 12 (a prior on one entry of S would break I₃ ⊗ Σφφᵀ).
   void add_prior(int i, Scalar residual, Scalar sigma) {
     eigen_assert(i >= 12 && i < kRefSize);
