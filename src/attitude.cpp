@@ -69,7 +69,7 @@ void integrate_observations_into(std::vector<Observation>& out, const Log& log, 
                                  const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
                                  std::vector<std::string>* warnings, const EmitOptions& emit) {
   out.clear();  // keeps the capacity: re-integrations reuse the buffer
-  reserve_huge(out, log.mag.size() / std::max<size_t>(emit.stride, 1) + 1);
+  reserve_huge(out, log.mag.size() / std::max<size_t>(emit.stride, 1) + 1, true);
   size_t i = 0;
   while (i < log.imu.size() && log.imu[i].t < al.t_start) ++i;
   if (i >= log.imu.size()) return;

@@ -169,7 +169,7 @@ void split_on_change(const Log& log, const Alignment& al, std::vector<Observatio
     if (whole.gyro_bias) {
       // The attitude at the refined bias, re-expressed without re-integrating (strapdown.hpp).
       std::vector<Eigen::Quaterniond> again;
-      reserve_huge(again, obs.size());
+      reserve_huge(again, obs.size(), true);
       BiasCorrectionChain<double> chain(*whole.gyro_bias - al.gyro_bias);
       for (const Observation& o : obs) {
         chain.next(o.q_b2t, o.bias_sensitivity);

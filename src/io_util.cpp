@@ -72,7 +72,9 @@ InputFile::InputFile(const std::string& path) {
   struct stat st {};
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd >= 0 && ::fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
-    void* p = ::mmap(nullptr, static_cast<size_t>(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
+    // MAP_POPULATE: the parse reads every page, and mapping them in one call costs less than a
+    // page fault per 4 KB (docs/performance.md).
+    void* p = ::mmap(nullptr, static_cast<size_t>(st.st_size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
     if (p != MAP_FAILED) {
       ::madvise(p, static_cast<size_t>(st.st_size), MADV_SEQUENTIAL);
       mapped_ = static_cast<const char*>(p);
@@ -87,15 +89,20 @@ InputFile::~InputFile() {
   if (mapped_) ::munmap(const_cast<char*>(mapped_), size_);
 }
 
-void prefer_huge_pages(const void* data, size_t bytes) {
+void prefer_huge_pages(const void* data, size_t bytes, bool populate) {
 #ifdef MADV_HUGEPAGE
   constexpr uintptr_t kHuge = uintptr_t(2) << 20;
   if (bytes < 4 * kHuge) return;
   const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
   const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kHuge - 1);
-  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);  // advice only
+  if (end <= begin) return;
+  madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);  // advice only
+  // Linux ≥ 5.14: fault the whole range in with one call (144 MB: 76 ms against 181 ms page by
+  // page on this VM; docs/performance.md). Contents are unchanged; older kernels refuse it.
+  constexpr int kPopulateWrite = 23;  // MADV_POPULATE_WRITE
+  if (populate) madvise(reinterpret_cast<void*>(begin), end - begin, kPopulateWrite);
 #else
-  (void)data, (void)bytes;
+  (void)data, (void)bytes, (void)populate;
 #endif
 }
 

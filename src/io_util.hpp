@@ -47,14 +47,15 @@ class InputFile {
 
 /// Asks the kernel to back a large, not yet touched buffer with 2 MB pages: a million-sample
 /// log would otherwise take one page fault per 4 KB, which costs more than parsing it
-/// (docs/performance.md). A no-op for small buffers and where unsupported.
-void prefer_huge_pages(const void* data, size_t bytes);
+/// (docs/performance.md). With `populate` the pages are faulted in at once, for a buffer that
+/// will be filled. A no-op for small buffers and where unsupported.
+void prefer_huge_pages(const void* data, size_t bytes, bool populate = false);
 
-/// v.reserve(n), then prefer_huge_pages on the new storage.
-template <class Vector> void reserve_huge(Vector& v, size_t n) {
+/// v.reserve(n), then prefer_huge_pages on the new storage (populated when `will_fill`).
+template <class Vector> void reserve_huge(Vector& v, size_t n, bool will_fill = false) {
   if (n <= v.capacity()) return;
   v.reserve(n);
-  prefer_huge_pages(v.data(), n * sizeof(typename Vector::value_type));
+  prefer_huge_pages(v.data(), n * sizeof(typename Vector::value_type), will_fill);
 }
 
 /// Runs `here` on this thread and `there` (when set) on a second one if the machine has two

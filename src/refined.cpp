@@ -113,8 +113,8 @@ constexpr size_t kParallelSamples = 200000;
 void accumulate(Pass& pass, const Samples& samples, const RefineVector<double>& p, double m0,
                 double sigma2, std::vector<char>* rejected, double regate = 0) {
   const std::vector<Observation>& obs = samples.obs;
-  reserve_huge(pass.r2, obs.size());
-  reserve_huge(pass.r, obs.size());
+  reserve_huge(pass.r2, obs.size(), true);
+  reserve_huge(pass.r, obs.size(), true);
   pass.r2.resize(obs.size());
   pass.r.resize(obs.size());
   pass.sigma2 = sigma2;
@@ -278,28 +278,30 @@ void iterate(const Problem& pb, const Samples& samples, bool gated, Estimate& es
   }
 }
 
-/// Gates on the converged residuals with a robust σ; returns how many samples changed side.
-long update_gate(const Problem& pb, const Pass& pass, Estimate& est) {
+/// Gates on the converged residuals with a robust σ; returns the share of the total weight
+/// whose samples changed side (a flip of a sample weighted 1/100 barely moves the solution).
+double update_gate(const Problem& pb, const Samples& samples, const Pass& pass, Estimate& est) {
   est.sigma2 = robust_sigma2(pass.r2);
   est.rejected.resize(pass.r2.size(), 0);
-  long changed = 0;
+  double changed = 0, total = 0;
   for (size_t i = 0; i < pass.r2.size(); ++i) {
     const char rej = pass.r2[i] / est.sigma2 > pb.opt.gate_chi2;
-    changed += rej != est.rejected[i];
+    changed += rej != est.rejected[i] ? samples.weight[i] : 0.0f;
+    total += samples.weight[i];
     est.rejected[i] = rej;
   }
-  return changed;
+  return total > 0 ? changed / total : 0;
 }
 
 /// Ungated iterations (stage 0), then gated ones until the accepted set stops changing.
-void solve_stages(const Problem& pb, const Samples& samples, int first_stage, Estimate& est, Pass& pass,
-                  double first_gate = 0) {
-  const int stages = pb.opt.gate_chi2 > 0 ? 3 : 1;
+void solve_stages(const Problem& pb, const Samples& samples, int first_stage, int max_stages, Estimate& est,
+                  Pass& pass, double first_gate = 0) {
+  const int stages = pb.opt.gate_chi2 > 0 ? max_stages : 1;
   for (int stage = first_stage; stage < stages; ++stage) {
     iterate(pb, samples, stage > 0, est, pass, stage == first_stage ? first_gate : 0);
     if (stage + 1 == stages) break;
-    // A few samples at the gate's edge flip side each time: 1 in 10⁴ is "no change".
-    if (update_gate(pb, pass, est) <= static_cast<long>(1e-4 * samples.obs.size()) && stage > 0) break;
+    // A few samples at the gate's edge flip side each time: 1 in 10⁴ of the weight is "no change".
+    if (update_gate(pb, samples, pass, est) <= 1e-4 && stage > 0) break;
   }
 }
 
@@ -339,14 +341,17 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     const Samples first{start, attitude_weights(start, opt.weight_by_attitude, &downweighted_s)};
     accumulate(pass, first, est.p, f.m0, 1.0, nullptr);
     est.sigma2 = robust_sigma2(pass.r2);
-    solve_stages(pb, first, 0, est, pass);
+    // The coarse phase gates until the gate settles (its passes are cheap), so that the full
+    // data start from a settled σ² and gate: on the 1 M-sample benchmark σ² fell 26× and then 8×
+    // between stages, and each unsettled stage cost the full data two more passes.
+    solve_stages(pb, first, 0, stride > 1 ? 8 : 3, est, pass);
   }
   if (stride > 1) {
     std::vector<Observation>().swap(coarse);
     est.rejected.assign(obs.size(), 0);
     // Gated from the first full pass on, with the coarse phase's σ².
     const Samples all{obs, attitude_weights(obs, opt.weight_by_attitude, &downweighted_s)};
-    solve_stages(pb, all, opt.gate_chi2 > 0 ? 1 : 0, est, pass, opt.gate_chi2);
+    solve_stages(pb, all, opt.gate_chi2 > 0 ? 1 : 0, 3, est, pass, opt.gate_chi2);
   }
   const std::vector<char>& rejected = est.rejected;
   const RefineVector<double>& p = est.p;

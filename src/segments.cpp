@@ -233,7 +233,7 @@ SegmentDetection detect_on_all(const std::vector<Observation>& obs, const Segmen
     std::vector<Observation> part;
     size_t in_part = 0;
     for (const Observation& o : obs) in_part += o.t >= from && o.t <= to;
-    reserve_huge(part, in_part);
+    reserve_huge(part, in_part, true);
     for (size_t k = 0; k < obs.size(); ++k)
       if (obs[k].t >= from && obs[k].t <= to) {
         part.push_back(obs[k]);
@@ -282,12 +282,13 @@ SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, 
   for (size_t i = 0; i < d.segments.size(); ++i) {
     const long lo = i == 0 ? LONG_MIN : cell(d.changes[i - 1]) + margin_cells;
     const long hi = i == d.changes.size() ? LONG_MAX : cell(d.changes[i]) - margin_cells;
-    long n = 0;
-    for (const Observation& o : obs) {
-      const long c = static_cast<long>((o.t - t0) / opt.grid_s);
-      n += c >= lo && c < hi;
-    }
-    d.segments[i].samples = n;
+    // The cell of a sample grows with its time, so each bound is a partition point.
+    auto before = [&](long c) {
+      return std::partition_point(obs.begin(), obs.end(), [&](const Observation& o) {
+        return static_cast<long>((o.t - t0) / opt.grid_s) < c;
+      });
+    };
+    d.segments[i].samples = std::distance(before(lo), before(hi));
   }
   return d;
 }
