@@ -52,7 +52,8 @@ fuzz: setup
 	@# One object per source, rebuilt when it or any header is newer than the start of its last
 	@# compile (so an edit during a compile is caught next time); $(JOBS) compilers at a time.
 	@for f in fuzz/fuzz_log_csv fuzz/fuzz_calibration_json src/log_csv src/log_checks src/io_util \
-	          src/calibration_json src/calibrate src/refined src/attitude src/motion src/fits; do \
+	          src/calibration_json src/calibrate src/refined src/attitude src/motion src/fits src/segments \
+	          src/report src/evaluate; do \
 	  o=build-fuzz/obj/$$(basename $$f).o; \
 	  if [ ! -f $$o ] || [ $$f.cpp -nt $$o ] || [ -n "$$(find src include -name '*.hpp' -newer $$o)" ]; then \
 	    echo "touch $$o.start && clang++ $(FUZZ_FLAGS) -c $$f.cpp -o $$o && touch -r $$o.start $$o && rm $$o.start"; fi; \
@@ -61,7 +62,8 @@ fuzz: setup
 	  build-fuzz/obj/io_util.o -o build-fuzz/fuzz_log_csv
 	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_calibration_json.o build-fuzz/obj/calibration_json.o \
 	  build-fuzz/obj/io_util.o build-fuzz/obj/calibrate.o build-fuzz/obj/refined.o build-fuzz/obj/attitude.o \
-	  build-fuzz/obj/motion.o build-fuzz/obj/fits.o -o build-fuzz/fuzz_calibration_json
+	  build-fuzz/obj/motion.o build-fuzz/obj/fits.o build-fuzz/obj/segments.o build-fuzz/obj/report.o \
+	  build-fuzz/obj/evaluate.o -o build-fuzz/fuzz_calibration_json
 	@status=0; for t in log:fuzz_log_csv cal:fuzz_calibration_json; do \
 	  c=$${t%%:*}; bin=$${t#*:}; rm -rf build-fuzz/corpus/$$c build-fuzz/artifacts/$$c; \
 	  mkdir -p build-fuzz/corpus/$$c build-fuzz/artifacts/$$c; cp fuzz/corpus/$$c/* build-fuzz/corpus/$$c/; \
@@ -69,7 +71,8 @@ fuzz: setup
 	  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	    ./build-fuzz/$$bin -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=2048 -max_len=16384 \
 	    -fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1 -dict=fuzz/$$c.dict \
-	    -artifact_prefix=build-fuzz/artifacts/$$c/ build-fuzz/corpus/$$c >build-fuzz/$$bin.log 2>&1; \
+	    -artifact_prefix=build-fuzz/artifacts/$$c/ build-fuzz/corpus/$$c >build-fuzz/$$bin.log 2>&1 \
+	    || { status=1; echo "$$bin stopped with an error (a bad dictionary entry, say):"; }; \
 	  tail -n 3 build-fuzz/$$bin.log; \
 	  n=$$(ls build-fuzz/artifacts/$$c | wc -l); \
 	  if [ $$n -gt 0 ]; then status=1; echo "$$bin: $$n failing input(s) in build-fuzz/artifacts/$$c/:"; \

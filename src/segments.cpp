@@ -152,7 +152,7 @@ SegmentDetection detect_on_all(const std::vector<Observation>& obs, const Segmen
   std::vector<int> change_cells;
   std::vector<std::pair<int, int>> todo{{0, cells}};
   while (!todo.empty() && static_cast<int>(change_cells.size()) < opt.max_changes) {
-    const auto [lo, hi] = todo.back();
+    const int lo = todo.back().first, hi = todo.back().second;  // clang 14 cannot capture a structured binding
     todo.pop_back();
     if (hi - lo < 2 * min_cells) continue;
     // s1 == lo means one split only (at s2).
