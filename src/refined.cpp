@@ -393,9 +393,18 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   std::tie(r.weakest_parameters, r.information_condition) = weakest_direction(info);
   // A 0.999 gate refuses ~0.1 % of clean samples: warn only when clearly more were refused.
   if (r.samples_rejected > 0.005 * static_cast<double>(obs.size())) {
-    char msg[200];
-    std::snprintf(msg, sizeof msg, "%ld of %zu samples rejected by the χ² gate (disturbed field) in %zu time range(s)",
-                  r.samples_rejected, obs.size(), r.rejected_ranges.size());
+    long at_rest = 0;  // in the static start: the field where the device rested, not a disturbance
+    for (size_t i = 0; i < obs.size(); ++i) at_rest += rejected[i] && obs[i].t <= al.t_static_end;
+    char msg[320];
+    if (at_rest > r.samples_rejected / 2)
+      std::snprintf(msg, sizeof msg,
+                    "%ld of %zu samples rejected by the χ² gate in %zu time range(s), %ld of them in the static start: "
+                    "the field where the device rested differs from the one it turned in (a table, a stand?); "
+                    "the weighting by attitude change leaves that rest little weight anyway",
+                    r.samples_rejected, obs.size(), r.rejected_ranges.size(), at_rest);
+    else
+      std::snprintf(msg, sizeof msg, "%ld of %zu samples rejected by the χ² gate (disturbed field) in %zu time range(s)",
+                    r.samples_rejected, obs.size(), r.rejected_ranges.size());
     warnings.push_back(msg);
   }
   return r;
