@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <utility>
 
 namespace ironcal::app {
 
@@ -68,22 +69,21 @@ void require_calibration_motion(const std::string& path, const std::vector<Obser
 void require_magnetometer_follows(const Log& log, const Alignment& al, const std::vector<Observation>& obs) {
   // The spread of a rotating field is about its horizontal magnitude; real noise is ~1 % of it.
   constexpr double kMinSpreadToNoise = 5;
-  // Noise at rest from the median squared step between consecutive readings (a step in the
-  // static period, a magnet moved, or a slow drift do not count): |Δm|²/2 ~ σ²·χ²₃, median 2.366.
+  // Noise at rest from the steps between consecutive readings, robustly (a step in the static
+  // period, a magnet moved, or a slow drift do not count); a step has twice a reading's variance.
   auto first = std::lower_bound(log.mag.begin(), log.mag.end(), al.t_start,
                                 [](const MagSample& s, double t) { return s.t < t; });
   std::vector<double> steps;
   for (auto it = first; it + 1 != log.mag.end() && (it + 1)->t <= al.t_static_end; ++it)
     steps.push_back((it[1].mag - it[0].mag).squaredNorm());
   if (steps.size() < 10 || obs.size() < 10) return;
-  std::nth_element(steps.begin(), steps.begin() + steps.size() / 2, steps.end());
-  const double noise = std::sqrt(steps[steps.size() / 2] / 2 * 3 / 2.366);
+  const double noise = std::sqrt(3 * robust_axis_variance(std::move(steps)) / 2);
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   double sum_sq = 0;
   for (const Observation& o : obs) sum += o.m_raw, sum_sq += o.m_raw.squaredNorm();
   const double n = static_cast<double>(obs.size());
   const double spread = std::sqrt(std::max(0.0, sum_sq / n - (sum / n).squaredNorm()));
-  if (!(noise > 0) || !(spread < kMinSpreadToNoise * noise)) return;  // quantised to 0: cannot tell
+  if (!(spread < kMinSpreadToNoise * noise)) return;  // readings quantised to 0 steps: noise ~0, passes
   char msg[400];
   std::snprintf(msg, sizeof msg,
                 "%s: the magnetometer readings do not follow the rotation the gyros measured (their spread %.3g is "
@@ -91,6 +91,13 @@ void require_magnetometer_follows(const Log& log, const Alignment& al, const std
                 "the mx, my, mz columns and their axis map",
                 log.path.c_str(), spread, spread / noise, noise);
   throw DegenerateData(msg);
+}
+
+double robust_axis_variance(std::vector<double> squared_norms) {
+  constexpr double kChi2MedianDof3 = 2.365974;
+  if (squared_norms.empty()) return 1;
+  std::nth_element(squared_norms.begin(), squared_norms.begin() + squared_norms.size() / 2, squared_norms.end());
+  return std::max(squared_norms[squared_norms.size() / 2] / kChi2MedianDof3, 1e-30);
 }
 
 double model_residual_rms(const std::vector<Observation>& obs, const Eigen::Matrix<double, 3, 4>& S,

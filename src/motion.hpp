@@ -27,6 +27,10 @@ void require_calibration_motion(const std::string& path, const std::vector<Obser
 /// wrong columns. Runs before anything that would read that noise as changes of the distortion.
 void require_magnetometer_follows(const Log& log, const Alignment& al, const std::vector<Observation>& obs);
 
+/// Per-axis variance of zero-mean 3-vectors from the median of their squared norms (|r|²/σ² is
+/// χ²(3), median 2.366), so outliers do not count; 1 when empty, never below 1e-30.
+double robust_axis_variance(std::vector<double> squared_norms);
+
 /// RMS per axis of the navigation-frame field residual of a calibration (log units).
 double model_residual_rms(const std::vector<Observation>& obs, const Eigen::Matrix<double, 3, 4>& S,
                           double heading0, double inclination, double m0);

@@ -16,7 +16,6 @@
 namespace ironcal::app::detail {
 namespace {
 
-constexpr double kChi2MedianDof3 = 2.365974;  // median of χ²(3): turns a median |r|² into σ²
 // The gyro-bias prior: what the static period knows, the std of its mean, but no tighter than the
 // in-run bias instability of a consumer MEMS gyro (~20°/h) nor looser than kBiasPriorMaxSigma.
 constexpr double kBiasInstability = 1e-4;  // rad/s
@@ -174,12 +173,6 @@ double correlation_inflation(const std::vector<Eigen::Vector3d>& r, const std::v
   return factor;
 }
 
-double robust_sigma2(std::vector<double> r2) {
-  if (r2.empty()) return 1;
-  std::nth_element(r2.begin(), r2.begin() + r2.size() / 2, r2.end());
-  return std::max(r2[r2.size() / 2] / kChi2MedianDof3, 1e-30);
-}
-
 const char* parameter_group(int i) {
   if (i < 12) return i % 4 == 0 ? "hard-iron offsets" : (i >= 8 ? "the vertical axis (S row 3)" : "soft-iron gains");
   if (i == kRefHeading0) return "the initial heading";
@@ -281,7 +274,7 @@ void iterate(const Problem& pb, const Samples& samples, bool gated, Estimate& es
 /// Gates on the converged residuals with a robust σ; returns the share of the total weight
 /// whose samples changed side (a flip of a sample weighted 1/100 barely moves the solution).
 double update_gate(const Problem& pb, const Samples& samples, const Pass& pass, Estimate& est) {
-  est.sigma2 = robust_sigma2(pass.r2);
+  est.sigma2 = robust_axis_variance(pass.r2);
   est.rejected.resize(pass.r2.size(), 0);
   double changed = 0, total = 0;
   for (size_t i = 0; i < pass.r2.size(); ++i) {
@@ -340,7 +333,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   {
     const Samples first{start, attitude_weights(start, opt.weight_by_attitude, &downweighted_s)};
     accumulate(pass, first, est.p, f.m0, 1.0, nullptr);
-    est.sigma2 = robust_sigma2(pass.r2);
+    est.sigma2 = robust_axis_variance(pass.r2);
     // The coarse phase gates until the gate settles (its passes are cheap), so that the full
     // data start from a settled σ² and gate: on the 1 M-sample benchmark σ² fell 26× and then 8×
     // between stages, and each unsettled stage cost the full data two more passes.

@@ -284,9 +284,7 @@ SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, 
     const long hi = i == d.changes.size() ? LONG_MAX : cell(d.changes[i]) - margin_cells;
     // The cell of a sample grows with its time, so each bound is a partition point.
     auto before = [&](long c) {
-      return std::partition_point(obs.begin(), obs.end(), [&](const Observation& o) {
-        return static_cast<long>((o.t - t0) / opt.grid_s) < c;
-      });
+      return std::partition_point(obs.begin(), obs.end(), [&](const Observation& o) { return cell(o.t) < c; });
     };
     d.segments[i].samples = std::distance(before(lo), before(hi));
   }
