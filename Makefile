@@ -51,15 +51,15 @@ fuzz: setup
 	@mkdir -p build-fuzz/obj
 	@# One object per source, rebuilt when it or any header is newer than the start of its last
 	@# compile (so an edit during a compile is caught next time); $(JOBS) compilers at a time.
-	@for f in fuzz/fuzz_log_csv fuzz/fuzz_calibration_json src/log_csv src/log_checks src/io_util \
+	@for f in fuzz/fuzz_log_csv fuzz/fuzz_calibration_json src/log_csv src/log_csv_write src/log_checks src/io_util \
 	          src/calibration_json src/calibrate src/refined src/attitude src/motion src/fits src/segments \
 	          src/report src/evaluate; do \
 	  o=build-fuzz/obj/$$(basename $$f).o; \
 	  if [ ! -f $$o ] || [ $$f.cpp -nt $$o ] || [ -n "$$(find src include -name '*.hpp' -newer $$o)" ]; then \
 	    echo "touch $$o.start && clang++ $(FUZZ_FLAGS) -c $$f.cpp -o $$o && touch -r $$o.start $$o && rm $$o.start"; fi; \
 	done | xargs -P $(JOBS) -I{} sh -c '{} || exit 255'
-	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_log_csv.o build-fuzz/obj/log_csv.o build-fuzz/obj/log_checks.o \
-	  build-fuzz/obj/io_util.o -o build-fuzz/fuzz_log_csv
+	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_log_csv.o build-fuzz/obj/log_csv.o build-fuzz/obj/log_csv_write.o \
+	  build-fuzz/obj/log_checks.o build-fuzz/obj/io_util.o -o build-fuzz/fuzz_log_csv
 	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_calibration_json.o build-fuzz/obj/calibration_json.o \
 	  build-fuzz/obj/io_util.o build-fuzz/obj/calibrate.o build-fuzz/obj/refined.o build-fuzz/obj/attitude.o \
 	  build-fuzz/obj/motion.o build-fuzz/obj/fits.o build-fuzz/obj/segments.o build-fuzz/obj/report.o \

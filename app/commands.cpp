@@ -125,6 +125,7 @@ void add_calibrate(CLI::App& app, Runner& run) {
       LogOptions log_opt = a->flags.options();
       log_opt.from = -1e300;
       log_opt.to = 1e300;
+      log_opt.read_ground_truth = opt.attitude_source == AttitudeSource::GroundTruth;
       const Log log = read_log(a->log, log_opt);
       const CalibrationResult r = calibrate(log, opt);
       write_file_atomic(a->out, calibration_to_json(r, prediction_json(r)), {a->log});

@@ -4,6 +4,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <charconv>
 #include <map>
 #include <memory>
 #include <string>
@@ -119,19 +120,47 @@ const std::string& sim_csv(long samples) {
   return *slot;
 }
 
+// The same log as a flight controller writes it: float32 sensor values in their shortest form
+// (≈ 9 digits, not a double's 17) and no ground-truth columns. Rows pair IMU and magnetometer
+// samples of equal time, as the simulation makes them.
+const std::string& sim_csv_float(long samples) {
+  static std::map<long, std::unique_ptr<std::string>> cache;
+  auto& slot = cache[samples];
+  if (slot) return *slot;
+  const app::Log& log = sim_log(samples);
+  auto text = std::make_unique<std::string>("t,gx,gy,gz,ax,ay,az,mx,my,mz\n");
+  text->reserve(log.imu.size() * 110);
+  char b[32];
+  for (size_t i = 0; i < log.imu.size() && i < log.mag.size() && log.imu[i].t == log.mag[i].t; ++i) {
+    text->append(b, std::to_chars(b, b + sizeof b, log.imu[i].t).ptr);
+    for (const Eigen::Vector3d* v : {&log.imu[i].gyro, &log.imu[i].accel, &log.mag[i].mag})
+      for (int a = 0; a < 3; ++a) {
+        *text += ',';
+        text->append(b, std::to_chars(b, b + sizeof b, static_cast<float>((*v)[a])).ptr);
+      }
+    *text += '\n';
+  }
+  slot = std::move(text);
+  return *slot;
+}
+
+// Log parsing in MB/s: the default (two parts on two threads above 8 MB) and one thread.
 void BM_parse_log(benchmark::State& st) {
   const std::string& text = sim_csv(st.range(0));
+  const size_t split_above = st.range(1) ? app::detail::kParseInPartsBytes : 0;
   for (auto _ : st) {
-    app::Log log = app::parse_log(text, "bench.csv", app::LogOptions{});
+    app::Log log = app::detail::parse_log_in_parts(text, "bench.csv", app::LogOptions{}, split_above);
     benchmark::DoNotOptimize(log.mag.data());
   }
   st.SetBytesProcessed(int64_t(st.iterations()) * int64_t(text.size()));
   st.SetItemsProcessed(int64_t(st.iterations()) * st.range(0));
   st.counters["MB"] = double(text.size()) / 1e6;
 }
-BENCHMARK(BM_parse_log)->Name("parse_log")->Arg(100000)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_parse_log)->Name("parse_log")->UseRealTime()->Args({100000, 1})->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_parse_log)->Name("parse_log_one_thread")->UseRealTime()->Args({100000, 0})->Unit(benchmark::kMillisecond)->Iterations(3);
 
 // The default method (refined) end to end on an in-memory log; items = magnetometer samples.
+// Wall time (UseRealTime): the passes and the parse run on two threads.
 void BM_calibrate(benchmark::State& st) {
   const app::Log& log = sim_log(st.range(0));
   const app::CalibrateOptions opt;
@@ -147,26 +176,44 @@ void BM_calibrate(benchmark::State& st) {
   st.counters["gn_iterations"] = iterations;
   st.counters["samples_used"] = double(used);
 }
-BENCHMARK(BM_calibrate)->Name("calibrate_refined")->Arg(100000)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_calibrate)->Name("calibrate_refined")->Arg(1000000)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_calibrate)->Name("calibrate_refined")->UseRealTime()->Arg(100000)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_calibrate)->Name("calibrate_refined")->UseRealTime()->Arg(1000000)->Unit(benchmark::kMillisecond)->Iterations(1);
 
 // The same with parse_log of the CSV text in the timed region (what `ironcal calibrate` does
 // after reading the file).
 void BM_parse_and_calibrate(benchmark::State& st) {
   const std::string& text = sim_csv(st.range(0));
   const app::CalibrateOptions opt;
+  app::LogOptions log_opt;
+  log_opt.read_ground_truth = false;  // as `ironcal calibrate` reads it (the gt_q* cells are not used)
   for (auto _ : st) {
-    const app::Log log = app::parse_log(text, "bench.csv", app::LogOptions{});
+    const app::Log log = app::parse_log(text, "bench.csv", log_opt);
     const app::CalibrationResult r = app::calibrate(log, opt);
     benchmark::DoNotOptimize(r.S.data());
   }
   st.SetItemsProcessed(int64_t(st.iterations()) * st.range(0));
   st.SetBytesProcessed(int64_t(st.iterations()) * int64_t(text.size()));
 }
-BENCHMARK(BM_parse_and_calibrate)->Name("parse_and_calibrate_refined")->Arg(100000)->Unit(benchmark::kMillisecond)
+BENCHMARK(BM_parse_and_calibrate)->Name("parse_and_calibrate_refined")->UseRealTime()->Arg(100000)->Unit(benchmark::kMillisecond)
     ->Iterations(3);
-BENCHMARK(BM_parse_and_calibrate)->Name("parse_and_calibrate_refined")->Arg(1000000)->Unit(benchmark::kMillisecond)
+BENCHMARK(BM_parse_and_calibrate)->Name("parse_and_calibrate_refined")->UseRealTime()->Arg(1000000)->Unit(benchmark::kMillisecond)
     ->Iterations(1);
+
+// The same on the float32 text of sim_csv_float.
+void BM_parse_float_text_and_calibrate(benchmark::State& st) {
+  const std::string& text = sim_csv_float(st.range(0));
+  const app::CalibrateOptions opt;
+  for (auto _ : st) {
+    const app::Log log = app::parse_log(text, "bench.csv", app::LogOptions{});
+    const app::CalibrationResult r = app::calibrate(log, opt);
+    benchmark::DoNotOptimize(r.S.data());
+    st.counters["samples"] = double(log.mag.size());
+  }
+  st.SetItemsProcessed(int64_t(st.iterations()) * st.range(0));
+  st.SetBytesProcessed(int64_t(st.iterations()) * int64_t(text.size()));
+}
+BENCHMARK(BM_parse_float_text_and_calibrate)->Name("parse_float_text_and_calibrate_refined")->UseRealTime()->Arg(1000000)
+    ->Unit(benchmark::kMillisecond)->Iterations(1);
 
 }  // namespace
 }  // namespace ironcal::bench

@@ -3,6 +3,8 @@
 // --allow-saturation) so that the option-dependent paths are exercised too; the rest is the file.
 // Any input must either parse or throw InputError: another exception, a crash or a sanitizer
 // report is a bug. A parsed log is written back and read again (format_log_csv round trip).
+// The two-part parse of long logs, forced on every input, must give the serial outcome: the
+// same message, or the same samples, lines and warnings.
 #include "io_util.hpp"
 #include "log_csv.hpp"
 
@@ -15,6 +17,30 @@
 using namespace ironcal::app;
 
 namespace {
+
+std::string outcome_of(std::string_view text, const LogOptions& opt, size_t split_above) {
+  try {
+    const Log log = detail::parse_log_in_parts(text, "fuzz.csv", opt, split_above);
+    std::string out = std::to_string(log.data_rows) + " " + std::to_string(log.held_mag_rows) + "\n";
+    for (const std::string& w : log.warnings) out += w + "\n";
+    char b[200];
+    for (const ImuSample& s : log.imu) {
+      std::snprintf(b, sizeof b, "i %a %a %a %a %a %d\n", s.t, s.gyro.x(), s.gyro.z(), s.accel.x(), s.accel.z(), s.line);
+      out += b;
+    }
+    for (const MagSample& s : log.mag) {
+      std::snprintf(b, sizeof b, "m %a %a %a %d\n", s.t, s.mag.x(), s.mag.z(), s.line);
+      out += b;
+    }
+    for (const TruthSample& s : log.truth) {
+      std::snprintf(b, sizeof b, "q %a %a %d %d\n", s.t, s.q_b2t.w(), int(s.moving), s.line);
+      out += b;
+    }
+    return out;
+  } catch (const InputError& e) {
+    return std::string("error ") + e.what();
+  }
+}
 
 LogOptions options_from(uint8_t b) {
   LogOptions o;
@@ -38,6 +64,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size == 0) return 0;
   const LogOptions opt = options_from(data[0]);
   const std::string_view text(reinterpret_cast<const char*>(data + 1), size - 1);
+  if (outcome_of(text, opt, 0) != outcome_of(text, opt, 1)) {
+    std::fprintf(stderr, "the two-part parse differs from the serial one\n");
+    std::abort();
+  }
   Log log;
   try {
     log = parse_log(text, "fuzz.csv", opt);

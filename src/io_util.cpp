@@ -106,6 +106,19 @@ void prefer_huge_pages(const void* data, size_t bytes, bool populate) {
 #endif
 }
 
+void populate_for_writing(const void* data, size_t bytes) {
+#ifdef MADV_HUGEPAGE
+  constexpr uintptr_t kPage = 4096;
+  constexpr int kPopulateWrite = 23;  // MADV_POPULATE_WRITE
+  if (bytes == 0) return;
+  const uintptr_t begin = reinterpret_cast<uintptr_t>(data) & ~(kPage - 1);
+  const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes + kPage - 1) & ~(kPage - 1);
+  madvise(reinterpret_cast<void*>(begin), end - begin, kPopulateWrite);  // refused on old kernels
+#else
+  (void)data, (void)bytes;
+#endif
+}
+
 void run_in_parallel(const std::function<void()>& here, const std::function<void()>& there) {
   if (!there) return here();
   std::exception_ptr failed;

@@ -159,7 +159,10 @@ void validate_options(const LogOptions& opt) {
     throw InputError("--from/--to: the time window is empty (from " + num(opt.from) + " to " + num(opt.to) + ")");
 }
 
-void check_log(Log& log, const std::vector<Reading>& accel_readings, const CheckContext& ctx) {
+void check_log(Log& log, const std::vector<Reading>* readings, const CheckContext& ctx) {
+  const auto accel_count = [&] { return readings ? readings->size() : log.imu.size(); };
+  const auto accel_at = [&](size_t k) -> const Eigen::Vector3d& { return readings ? (*readings)[k].v : log.imu[k].accel; };
+  const auto accel_line = [&](size_t k) { return readings ? (*readings)[k].line : log.imu[k].line; };
   const std::string& f = ctx.name;
   const std::string where = ctx.windowed ? " between --from and --to" : "";
   if (log.imu.size() < 10)
@@ -182,7 +185,7 @@ void check_log(Log& log, const std::vector<Reading>& accel_readings, const Check
     throw InputError(f + ": gyro rates up to " + num(gmax) + " rad/s (median " + num(gmed) +
                      ") are not physical: is the log in deg/s? pass --gyro-units deg/s");
   buf.clear();
-  for (const auto& r : accel_readings) buf.push_back(r.v.norm());
+  for (size_t k = 0; k < accel_count(); ++k) buf.push_back(accel_at(k).norm());
   const double amed = median(buf);
   if (ctx.accel_units == AccelUnits::MetersPerSec2 && amed > 0.5 && amed < 2)
     throw InputError(f + ": the accelerometer's median magnitude is " + num(amed) +
@@ -195,12 +198,12 @@ void check_log(Log& log, const std::vector<Reading>& accel_readings, const Check
   const char* units[3] = {"rad/s", "m/s2", "(log units)"};
   for (int axis = 0; axis < 9; ++axis) {
     const int g = axis / 3, i = axis % 3;
-    const size_t n = g == 0 ? log.imu.size() : g == 1 ? accel_readings.size() : log.mag.size();
+    const size_t n = g == 0 ? log.imu.size() : g == 1 ? accel_count() : log.mag.size();
     const auto val = [&](size_t k) {
-      return std::abs(g == 0 ? log.imu[k].gyro[i] : g == 1 ? accel_readings[k].v[i] : log.mag[k].mag[i]);
+      return std::abs(g == 0 ? log.imu[k].gyro[i] : g == 1 ? accel_at(k)[i] : log.mag[k].mag[i]);
     };
     const auto line = [&](size_t k) {
-      return g == 0 ? log.imu[k].line : g == 1 ? accel_readings[k].line : log.mag[k].line;
+      return g == 0 ? log.imu[k].line : g == 1 ? accel_line(k) : log.mag[k].line;
     };
     double vmax = 0;
     for (size_t k = 0; k < n; ++k) vmax = std::max(vmax, val(k));

@@ -1,5 +1,6 @@
-// Log CSV reader: one pass over the text, string_view cells, fast_float numbers, no per-cell
-// allocation; and the writer. Option parsers and the checks of the samples are in log_checks.cpp.
+// Log CSV reader: one pass over the text (two parts on two threads for long logs), string_view
+// cells, fast_float numbers, no per-cell allocation. Option parsers and the checks of the
+// samples are in log_checks.cpp, the writer in log_csv_write.cpp.
 #include "log_csv.hpp"
 
 #include "io_util.hpp"
@@ -237,91 +238,89 @@ Eigen::Vector3d apply_map(const AxisMap& m, const Eigen::Vector3d& raw) {
   return {m.sign[0] * raw[m.source[0]], m.sign[1] * raw[m.source[1]], m.sign[2] * raw[m.source[2]]};
 }
 
-}  // namespace
+// One part of the data rows, parsed alone. The first part's state is exact; a later part starts
+// without the rows before it, so it keeps what the merge needs to give the serial result.
+struct Scales {
+  double t = 1, gyro = 1, accel = 1;
+};
+struct Part {
+  std::vector<ImuSample> imu;
+  std::vector<MagSample> mag;
+  std::vector<TruthSample> truth;
+  std::vector<detail::Reading> accel_readings;
+  // While every kept accelerometer reading is the accel of exactly one IMU sample (the usual
+  // log: both on every row), the readings are not stored: check_log takes them from `imu`.
+  bool readings_are_imu = true;
+  void store_readings() {
+    if (!readings_are_imu) return;
+    readings_are_imu = false;
+    reserve_huge(accel_readings, imu.capacity());
+    for (const ImuSample& s : imu) accel_readings.push_back({s.accel, s.line});
+  }
+  long last_line = 0, data_rows = 0, dropped = 0, held = 0, outside = 0;
+  double first_t = 0, last_t = -std::numeric_limits<double>::infinity();
+  bool any_data = false;
+  Eigen::Vector3d last_accel = Eigen::Vector3d::Zero();
+  bool have_accel = false;
+  size_t imu_waiting_for_accel = 0;  // later part: leading gyro samples before its first accel row
+  Eigen::Vector3d first_mag = Eigen::Vector3d::Zero(), last_mag = Eigen::Vector3d::Zero();
+  bool have_mag = false, first_mag_kept = false;
+};
 
-Log read_log(const std::string& path, const LogOptions& opt) {
-  const InputFile file(path);
-  return parse_log(file.text(), path, opt);
+// The line at p, without its end of line and trailing CR, spaces and tabs; p moves past it.
+std::string_view next_line(const char*& p, const char* end, char eol) {
+  const char* nl = static_cast<const char*>(std::memchr(p, eol, end - p));
+  const char* lbeg = p;
+  const char* lend = nl ? nl : end;
+  p = nl ? nl + 1 : end;
+  while (lend > lbeg && (lend[-1] == '\r' || lend[-1] == ' ' || lend[-1] == '\t')) --lend;
+  return {lbeg, static_cast<size_t>(lend - lbeg)};
+}
+std::string not_text_message(char bad) {
+  return "the file is not a text CSV (control byte " + hex_byte(bad) + " on this line)";
 }
 
-Log parse_log(std::string_view text, const std::string& name, const LogOptions& opt) {
-  detail::validate_options(opt);
-  const std::string fname = sanitize(name, 4096);  // for messages: one line whatever the path
-  Log log;
-  log.path = name;
-  const char* p = text.data();
-  const char* const end = p + text.size();
+int line_int(long l) { return static_cast<int>(std::min<long>(l, 2147483647L)); }
+
+// Parses the data rows in [b, e); lines are counted from `first_line` + 1 (0 for a later part). `reserve_end` bounds
+// the text the part's buffers are sized for (the whole file for the first part).
+void parse_rows(const char* b, const char* e, const char* reserve_end, char eol, long first_line,
+                const Header& h, const Scales& sc, const LogOptions& opt, const std::string& fname,
+                bool first_part, Part& out) {
+  long line_no = first_line;
   const auto fail = [&](long line, std::string_view col, const std::string& msg) {
     const std::string where = fname + ":" + std::to_string(line);
     throw InputError(col.empty() ? where + ": " + msg : where + ":" + sanitize(col) + ": " + msg);
   };
-  if (text.empty()) throw InputError(fname + ": empty file");
-  if (text.size() >= 2 && ((text[0] == '\xFF' && text[1] == '\xFE') || (text[0] == '\xFE' && text[1] == '\xFF')))
-    throw InputError(fname + ": the file is UTF-16 text, not a UTF-8 CSV; convert it to UTF-8");
-  if (text.size() >= 3 && std::memcmp(p, "\xEF\xBB\xBF", 3) == 0) p += 3;
-  // Old Mac files end lines with CR alone; everything else ends them with LF (CR stripped).
-  const char eol = (std::memchr(p, '\n', end - p) == nullptr && std::memchr(p, '\r', end - p)) ? '\r' : '\n';
-
-  Header h;
-  bool have_header = false;
-  long line_no = 0;
-  double tscale = 1, gscale = 1, ascale = 1, prev_t = -std::numeric_limits<double>::infinity();
-  Eigen::Vector3d last_accel = Eigen::Vector3d::Zero(), prev_mag = Eigen::Vector3d::Zero();
-  bool have_accel = false, have_mag = false;
-  long dropped = 0, held = 0, data_rows = 0, outside = 0;
-  std::vector<detail::Reading> accel_readings;
-  GyroUnits gyro_units = GyroUnits::RadPerSec;
-  AccelUnits accel_units = AccelUnits::MetersPerSec2;
   double v[kSlots] = {};
-  const auto line_int = [](long l) { return static_cast<int>(std::min<long>(l, 2147483647L)); };
-
-  while (p < end) {
-    const char* nl = static_cast<const char*>(std::memchr(p, eol, end - p));
-    const char* lend = nl ? nl : end;
-    const char* lbeg = p;
-    p = nl ? nl + 1 : end;
+  // The buffers are sized from the first row, so fault them in step by step as they fill.
+  FillAhead<std::vector<ImuSample>> imu_ahead;
+  FillAhead<std::vector<MagSample>> mag_ahead;
+  FillAhead<std::vector<TruthSample>> truth_ahead;
+  FillAhead<std::vector<detail::Reading>> accel_ahead;
+  const char* p = b;
+  while (p < e) {
+    const std::string_view line = next_line(p, e, eol);
+    const char *lbeg = line.data(), *lend = lbeg + line.size();
     ++line_no;
-    while (lend > lbeg && (lend[-1] == '\r' || lend[-1] == ' ' || lend[-1] == '\t')) --lend;
-    if (const char* bad = find_control(lbeg, lend))
-      fail(line_no, "", "the file is not a text CSV (control byte " + hex_byte(*bad) + " on this line)");
-    // Blank, whitespace-only and comma-only lines carry nothing.
-    const char* q = lbeg;
-    while (q < lend && (*q == ' ' || *q == '\t' || *q == ',')) ++q;
-    if (q == lend) continue;
-
-    if (!have_header) {
-      h = resolve_header(std::string_view(lbeg, lend - lbeg), line_no, name, opt);
-      have_header = true;
-      const auto gu = opt.gyro_units ? opt.gyro_units : header_units(h, kGx, name, line_no, &gyro_units_in);
-      const auto au = opt.accel_units ? opt.accel_units : header_units(h, kAx, name, line_no, &accel_units_in);
-      gyro_units = gu.value_or(GyroUnits::RadPerSec);
-      accel_units = au.value_or(AccelUnits::MetersPerSec2);
-      gscale = gyro_units == GyroUnits::DegPerSec ? kDegToRad : 1.0;
-      ascale = (accel_units == AccelUnits::G ? kG : 1.0) * (opt.accel_sign == AccelSign::Gravity ? -1.0 : 1.0);
-      tscale = opt.time_units == TimeUnits::Milliseconds ? 1e-3 : opt.time_units == TimeUnits::Microseconds ? 1e-6 : 1.0;
-      if (opt.time_units == TimeUnits::Seconds && header_time_not_seconds(h.names[h.col_of_slot[kT]]))
-        log.warnings.push_back(fname + ": the time column " + quote(h.names[h.col_of_slot[kT]]) +
-                               " does not look like seconds; pass --time-units if it is not");
-      log.has_moving_column = h.col_of_slot[kMoving] >= 0;
-      continue;
-    }
-
-    // Cells: only those of mapped columns are parsed; `present` has one bit per slot.
+    if (const char* bad = find_control(lbeg, lend)) fail(line_no, "", not_text_message(*bad));
+    // Cells: only those of mapped columns are parsed; `present` has one bit per slot. Blank,
+    // whitespace-only and comma-only lines carry nothing and end with present == 0.
     unsigned present = 0;
     size_t col = 0;
     for (const char* c = lbeg;; ++col) {
-      const char* ce = c;
-      while (ce < lend && *ce != ',') ++ce;
+      const char* ce = static_cast<const char*>(std::memchr(c, ',', lend - c));
+      if (!ce) ce = lend;
       const int slot = col < h.slot_of_col.size() ? h.slot_of_col[col] : -1;
       if (slot >= 0) {
         std::string_view cell = unquote(trim(std::string_view(c, ce - c)));
         if (!cell.empty()) {
-          const char* b = cell.data();
-          const char* e = b + cell.size();
-          if (*b == '+' && e - b > 1 && b[1] != '-' && b[1] != '+') ++b;
+          const char* cb = cell.data();
+          const char* ceb = cb + cell.size();
+          if (*cb == '+' && ceb - cb > 1 && cb[1] != '-' && cb[1] != '+') ++cb;
           double x = 0;
-          const auto r = fast_float::from_chars(b, e, x);
-          if (r.ec != std::errc() || r.ptr != e) fail(line_no, h.names[col], "not a number: " + quote(cell));
+          const auto r = fast_float::from_chars(cb, ceb, x);
+          if (r.ec != std::errc() || r.ptr != ceb) fail(line_no, h.names[col], "not a number: " + quote(cell));
           if (!std::isfinite(x)) fail(line_no, h.names[col], "not a finite number: " + quote(cell));
           // No sensor or clock reads 1e30; the bound also keeps unit scaling from overflowing to inf.
           if (std::abs(x) > 1e30) fail(line_no, h.names[col], "too large to be a reading: " + quote(cell));
@@ -333,12 +332,11 @@ Log parse_log(std::string_view text, const std::string& name, const LogOptions& 
       c = ce + 1;
     }
     if ((present & (kGyroBits | kAccelBits | kMagBits | kQuatBits)) == 0) continue;
-    if (++data_rows == 1) {  // growing big vectors costs more than the parse: size from the first row
-      const size_t rows = static_cast<size_t>(end - lbeg) / std::max<size_t>(p - lbeg, 40) + 16;
-      reserve_huge(log.imu, rows);
-      reserve_huge(log.mag, rows);
-      reserve_huge(accel_readings, rows);
-      if (h.col_of_slot[kQw] >= 0) reserve_huge(log.truth, rows);
+    if (++out.data_rows == 1) {  // growing big vectors costs more than the parse: size from the first row
+      const size_t rows = static_cast<size_t>(reserve_end - lbeg) / std::max<size_t>(p - lbeg, 40) + 16;
+      reserve_huge(out.imu, rows);
+      reserve_huge(out.mag, rows);
+      if (h.col_of_slot[kQw] >= 0 && h.slot_of_col[h.col_of_slot[kQw]] == kQw) reserve_huge(out.truth, rows);
     }
     const auto col_name = [&](int slot) -> const std::string& { return h.names[h.col_of_slot[slot]]; };
     for (const unsigned group : {kGyroBits, kAccelBits, kMagBits, kQuatBits}) {
@@ -348,12 +346,14 @@ Log parse_log(std::string_view text, const std::string& name, const LogOptions& 
       fail(line_no, col_name(s), "empty cell in a partly filled group (" + group_names(group) + ")");
     }
     if (!(present & (1u << kT))) fail(line_no, col_name(kT), "empty time in a row with samples");
-    const double t = v[kT] * tscale;
-    if (t < prev_t)
-      fail(line_no, col_name(kT), "time goes backwards (" + fmt_num(v[kT]) + " after " + fmt_num(prev_t / tscale) + ")");
-    prev_t = t;
+    const double t = v[kT] * sc.t;
+    if (t < out.last_t)
+      fail(line_no, col_name(kT), "time goes backwards (" + fmt_num(v[kT]) + " after " + fmt_num(out.last_t / sc.t) + ")");
+    if (!out.any_data) out.first_t = t;
+    out.any_data = true;
+    out.last_t = t;
     const bool keep = t >= opt.from && t <= opt.to;
-    outside += !keep;
+    out.outside += !keep;
     const int li = line_int(line_no);
     bool moving = true;
     if (present & (1u << kMoving)) {
@@ -361,103 +361,186 @@ Log parse_log(std::string_view text, const std::string& name, const LogOptions& 
       moving = v[kMoving] == 1;
     }
     if (present & kAccelBits) {
-      last_accel = apply_map(opt.accel_axes, Eigen::Vector3d(v[kAx], v[kAy], v[kAz]) * ascale);
-      have_accel = true;
-      if (keep) accel_readings.push_back({last_accel, li});
+      out.last_accel = apply_map(opt.accel_axes, Eigen::Vector3d(v[kAx], v[kAy], v[kAz]) * sc.accel);
+      out.have_accel = true;
+      if (keep && !(present & kGyroBits)) out.store_readings();
+      if (keep && !out.readings_are_imu) out.accel_readings.push_back({out.last_accel, li}), accel_ahead(out.accel_readings);
     }
+    // A gyro row that reuses an earlier reading (or waits for one) breaks the one-to-one match.
+    if (keep && (present & kGyroBits) && !(present & kAccelBits) && (out.have_accel || !first_part)) out.store_readings();
     if ((present & kGyroBits) && keep) {
-      if (!have_accel) ++dropped;
-      else log.imu.push_back({t, apply_map(opt.gyro_axes, Eigen::Vector3d(v[kGx], v[kGy], v[kGz]) * gscale), last_accel, li});
+      const Eigen::Vector3d g = apply_map(opt.gyro_axes, Eigen::Vector3d(v[kGx], v[kGy], v[kGz]) * sc.gyro);
+      if (out.have_accel) out.imu.push_back({t, g, out.last_accel, li}), imu_ahead(out.imu);
+      else if (first_part) ++out.dropped;
+      else out.imu.push_back({t, g, Eigen::Vector3d::Zero(), li}), ++out.imu_waiting_for_accel, imu_ahead(out.imu);
     }
     if (present & kMagBits) {
       const Eigen::Vector3d m(v[kMx], v[kMy], v[kMz]);
-      const bool repeat = have_mag && m == prev_mag;
-      prev_mag = m;
-      have_mag = true;
-      if (keep && repeat) ++held;
-      else if (keep) log.mag.push_back({t, apply_map(opt.mag_axes, m), li});
+      const bool repeat = out.have_mag && m == out.last_mag;
+      if (!out.have_mag) out.first_mag = m, out.first_mag_kept = keep;
+      out.last_mag = m;
+      out.have_mag = true;
+      if (keep && repeat) ++out.held;
+      else if (keep) out.mag.push_back({t, apply_map(opt.mag_axes, m), li}), mag_ahead(out.mag);
     }
     if (present & kQuatBits) {
       const Eigen::Vector4d qv(v[kQw], v[kQx], v[kQy], v[kQz]);
       const double n = qv.norm();
       if (!(n > 0) || !std::isfinite(n)) fail(line_no, col_name(kQw), "ground-truth quaternion has zero norm");
       const double k = std::abs(n - 1) > 1e-12 ? 1 / n : 1;  // unit already: keep the bits (round trip)
-      if (keep) log.truth.push_back({t, Eigen::Quaterniond(qv[0] * k, qv[1] * k, qv[2] * k, qv[3] * k), moving, li});
+      if (keep) out.truth.push_back({t, Eigen::Quaterniond(qv[0] * k, qv[1] * k, qv[2] * k, qv[3] * k), moving, li}), truth_ahead(out.truth);
     }
   }
+  out.last_line = line_no;
+}
 
-  if (!have_header) throw InputError(fname + ": no header row (the file has only blank lines)");
-  if (data_rows == 0) throw InputError(fname + ": no data rows after the header");
-  log.data_rows = line_int(data_rows);
-  log.held_mag_rows = line_int(held);
-  if (held > 0)
-    log.warnings.push_back(fname + ": " + std::to_string(held) +
+template <class Sample> void append_shifted(std::vector<Sample>& dst, const std::vector<Sample>& src, size_t from, long lines) {
+  reserve_huge(dst, dst.size() + src.size() - from);
+  populate_for_writing(dst.data() + dst.size(), (src.size() - from) * sizeof(Sample));
+  for (size_t i = from; i < src.size(); ++i) {
+    dst.push_back(src[i]);
+    dst.back().line = line_int(dst.back().line + lines);
+  }
+}
+
+// Appends a later part to `a` as if its rows had been parsed after a's. False where its first
+// row goes back in time: the serial parse then gives the message.
+bool merge_parts(Part& a, Part& b) {
+  if (b.any_data && a.any_data && b.first_t < a.last_t) return false;
+  const long lines = a.last_line;  // b counted its lines from 0
+  size_t skip_imu = 0;
+  if (a.have_accel) {
+    for (size_t i = 0; i < b.imu_waiting_for_accel; ++i) b.imu[i].accel = a.last_accel;
+  } else {
+    skip_imu = b.imu_waiting_for_accel;
+    a.dropped += static_cast<long>(b.imu_waiting_for_accel);
+  }
+  size_t skip_mag = 0;
+  if (a.have_mag && b.have_mag && b.first_mag == a.last_mag && b.first_mag_kept) {
+    skip_mag = 1;  // the logger held a's last value into b's first row
+    ++a.held;
+  }
+  if (!a.readings_are_imu || !b.readings_are_imu) {  // before a.imu takes b's samples
+    a.store_readings();
+    b.store_readings();
+    append_shifted(a.accel_readings, b.accel_readings, 0, lines);
+  }
+  append_shifted(a.imu, b.imu, skip_imu, lines);
+  append_shifted(a.mag, b.mag, skip_mag, lines);
+  append_shifted(a.truth, b.truth, 0, lines);
+  a.last_line += b.last_line;
+  a.data_rows += b.data_rows;
+  a.dropped += b.dropped;
+  a.held += b.held;
+  a.outside += b.outside;
+  if (b.any_data) a.first_t = a.any_data ? a.first_t : b.first_t, a.last_t = b.last_t, a.any_data = true;
+  if (b.have_accel) a.last_accel = b.last_accel, a.have_accel = true;
+  if (b.have_mag) {
+    if (!a.have_mag) a.first_mag = b.first_mag, a.first_mag_kept = b.first_mag_kept;
+    a.last_mag = b.last_mag;
+    a.have_mag = true;
+  }
+  return true;
+}
+
+}  // namespace
+
+Log read_log(const std::string& path, const LogOptions& opt) {
+  const InputFile file(path);
+  return parse_log(file.text(), path, opt);
+}
+
+Log parse_log(std::string_view text, const std::string& name, const LogOptions& opt) {
+  return detail::parse_log_in_parts(text, name, opt, detail::kParseInPartsBytes);
+}
+
+Log detail::parse_log_in_parts(std::string_view text, const std::string& name, const LogOptions& opt,
+                               size_t min_bytes_to_split) {
+  validate_options(opt);
+  const std::string fname = sanitize(name, 4096);  // for messages: one line whatever the path
+  Log log;
+  log.path = name;
+  const char* p = text.data();
+  const char* const end = p + text.size();
+  if (text.empty()) throw InputError(fname + ": empty file");
+  if (text.size() >= 2 && ((text[0] == '\xFF' && text[1] == '\xFE') || (text[0] == '\xFE' && text[1] == '\xFF')))
+    throw InputError(fname + ": the file is UTF-16 text, not a UTF-8 CSV; convert it to UTF-8");
+  if (text.size() >= 3 && std::memcmp(p, "\xEF\xBB\xBF", 3) == 0) p += 3;
+  // Old Mac files end lines with CR alone; everything else ends them with LF (CR stripped).
+  const char eol = (std::memchr(p, '\n', end - p) == nullptr && std::memchr(p, '\r', end - p)) ? '\r' : '\n';
+
+  // The header: the first line that carries anything.
+  long line_no = 0;
+  std::string_view header_line;
+  while (p < end && header_line.empty()) {
+    const std::string_view line = next_line(p, end, eol);
+    const char *lbeg = line.data(), *lend = lbeg + line.size();
+    ++line_no;
+    if (const char* bad = find_control(lbeg, lend))
+      throw InputError(fname + ":" + std::to_string(line_no) + ": " + not_text_message(*bad));
+    const char* q = lbeg;
+    while (q < lend && (*q == ' ' || *q == '\t' || *q == ',')) ++q;
+    if (q != lend) header_line = std::string_view(lbeg, lend - lbeg);
+  }
+  if (header_line.empty()) throw InputError(fname + ": no header row (the file has only blank lines)");
+  Header h = resolve_header(header_line, line_no, name, opt);
+  const auto gu = opt.gyro_units ? opt.gyro_units : header_units(h, kGx, name, line_no, &gyro_units_in);
+  const auto au = opt.accel_units ? opt.accel_units : header_units(h, kAx, name, line_no, &accel_units_in);
+  const GyroUnits gyro_units = gu.value_or(GyroUnits::RadPerSec);
+  const AccelUnits accel_units = au.value_or(AccelUnits::MetersPerSec2);
+  Scales sc;
+  sc.gyro = gyro_units == GyroUnits::DegPerSec ? kDegToRad : 1.0;
+  sc.accel = (accel_units == AccelUnits::G ? kG : 1.0) * (opt.accel_sign == AccelSign::Gravity ? -1.0 : 1.0);
+  sc.t = opt.time_units == TimeUnits::Milliseconds ? 1e-3 : opt.time_units == TimeUnits::Microseconds ? 1e-6 : 1.0;
+  if (opt.time_units == TimeUnits::Seconds && header_time_not_seconds(h.names[h.col_of_slot[kT]]))
+    log.warnings.push_back(fname + ": the time column " + quote(h.names[h.col_of_slot[kT]]) +
+                           " does not look like seconds; pass --time-units if it is not");
+  if (!opt.read_ground_truth) {  // the columns stay checked in the header, their cells unread
+    for (int s = kQw; s < kSlots; ++s)
+      if (h.col_of_slot[s] >= 0) h.slot_of_col[h.col_of_slot[s]] = -1;
+    h.last_col = 0;
+    for (int s = 0; s < kQw; ++s) h.last_col = std::max(h.last_col, static_cast<size_t>(h.col_of_slot[s]));
+  }
+  log.has_moving_column = opt.read_ground_truth && h.col_of_slot[kMoving] >= 0;
+
+  // Long logs: two parts on two threads, split at a line break, merged (docs/performance.md).
+  // Any error in them is reported by the serial parse, so every message is the serial one.
+  Part part;
+  const char* split = end - p >= static_cast<std::ptrdiff_t>(min_bytes_to_split) && min_bytes_to_split > 0
+                          ? static_cast<const char*>(std::memchr(p + (end - p) / 2, eol, end - (p + (end - p) / 2)))
+                          : nullptr;
+  bool merged = false;
+  if (split) {
+    Part later;
+    try {
+      run_in_parallel([&] { parse_rows(p, split + 1, end, eol, line_no, h, sc, opt, fname, true, part); },
+                      [&] { parse_rows(split + 1, end, end, eol, 0, h, sc, opt, fname, false, later); });
+      merged = merge_parts(part, later);
+    } catch (const InputError&) {
+    }
+    if (!merged) part = Part{};
+  }
+  if (!merged) parse_rows(p, end, end, eol, line_no, h, sc, opt, fname, true, part);
+
+  if (part.data_rows == 0) throw InputError(fname + ": no data rows after the header");
+  log.imu = std::move(part.imu);
+  log.mag = std::move(part.mag);
+  log.truth = std::move(part.truth);
+  log.data_rows = line_int(part.data_rows);
+  log.held_mag_rows = line_int(part.held);
+  if (part.held > 0)
+    log.warnings.push_back(fname + ": " + std::to_string(part.held) +
                            " magnetometer rows repeat the previous value (held by the logger) and are not new samples");
-  if (dropped > 0)
-    log.warnings.push_back(fname + ": " + std::to_string(dropped) +
+  if (part.dropped > 0)
+    log.warnings.push_back(fname + ": " + std::to_string(part.dropped) +
                            " gyro rows before the first accelerometer reading were dropped");
 
-  detail::CheckContext ctx{fname, gyro_units, accel_units, {}, opt.allow_saturation, outside > 0};
+  detail::CheckContext ctx{fname, gyro_units, accel_units, {}, opt.allow_saturation, part.outside > 0};
   const AxisMap* maps[3] = {&opt.gyro_axes, &opt.accel_axes, &opt.mag_axes};
   for (int g = 0; g < 3; ++g)
     for (int i = 0; i < 3; ++i) ctx.columns[3 * g + i] = h.names[h.col_of_slot[kGx + 3 * g + maps[g]->source[i]]];
-  detail::check_log(log, accel_readings, ctx);
+  detail::check_log(log, part.readings_are_imu ? nullptr : &part.accel_readings, ctx);
   return log;
-}
-
-namespace {
-void put(std::string& out, double x) {
-  char b[32];
-  const auto r = std::to_chars(b, b + sizeof b, x);  // shortest form that reads back exactly
-  out += ',';
-  out.append(b, r.ptr);
-}
-}  // namespace
-
-std::string format_log_csv(const Log& log) {
-  const bool moving = log.has_moving_column, gt = moving || !log.truth.empty();
-  std::string out = "t,gx,gy,gz,ax,ay,az,mx,my,mz";
-  if (gt) out += ",gt_qw,gt_qx,gt_qy,gt_qz";
-  if (moving) out += ",moving";
-  out += '\n';
-  out.reserve(out.size() + log.imu.size() * 140 + log.mag.size() * 60 + log.truth.size() * 60);
-  size_t i = 0, j = 0, k = 0;
-  constexpr double inf = std::numeric_limits<double>::infinity();
-  // Merge the three time-ordered streams; a row takes at most one sample of each at its time.
-  while (i < log.imu.size() || j < log.mag.size() || k < log.truth.size()) {
-    const double ti = i < log.imu.size() ? log.imu[i].t : inf;
-    const double tj = j < log.mag.size() ? log.mag[j].t : inf;
-    const double tk = k < log.truth.size() ? log.truth[k].t : inf;
-    const double t = std::min({ti, tj, tk});
-    // !(x > t) rather than x == t, so that a NaN time cannot stall the merge.
-    const bool use_i = i < log.imu.size() && !(ti > t), use_j = j < log.mag.size() && !(tj > t),
-               use_k = k < log.truth.size() && !(tk > t);
-    char b[32];
-    out.append(b, std::to_chars(b, b + sizeof b, t).ptr);
-    if (use_i) {
-      for (int a = 0; a < 3; ++a) put(out, log.imu[i].gyro[a]);
-      for (int a = 0; a < 3; ++a) put(out, log.imu[i].accel[a]);
-      ++i;
-    } else {
-      out += ",,,,,,";
-    }
-    if (use_j) {
-      for (int a = 0; a < 3; ++a) put(out, log.mag[j].mag[a]);
-      ++j;
-    } else {
-      out += ",,,";
-    }
-    if (use_k) {
-      const auto& q = log.truth[k].q_b2t;
-      for (double c : {q.w(), q.x(), q.y(), q.z()}) put(out, c);
-      if (moving) out += log.truth[k].moving ? ",1" : ",0";
-      ++k;
-    } else if (gt) {
-      out += moving ? ",,,,," : ",,,,";
-    }
-    out += '\n';
-  }
-  return out;
 }
 
 }  // namespace ironcal::app

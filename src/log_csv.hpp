@@ -39,6 +39,9 @@ struct LogOptions {
   double to = std::numeric_limits<double>::infinity();
   /// Report a saturated sensor axis as a warning instead of an error (--allow-saturation).
   bool allow_saturation = false;
+  /// false: the gt_q* and moving columns are checked in the header but their cells are not read
+  /// (log.truth stays empty), for commands that do not use them (calibrate without ground truth).
+  bool read_ground_truth = true;
 };
 
 /// "-y,x,z" -> source {1,0,2}, sign {-1,1,1}. InputError naming `flag` on a bad spec.
@@ -61,6 +64,12 @@ Log parse_log(std::string_view text, const std::string& name, const LogOptions& 
 std::string format_log_csv(const Log& log);
 
 namespace detail {
+/// Above this much text after the header, parse_log parses two halves on two threads.
+constexpr size_t kParseInPartsBytes = size_t(8) << 20;
+/// parse_log with the split threshold as a parameter (0: never split), for the tests that the
+/// split changes nothing.
+Log parse_log_in_parts(std::string_view text, const std::string& name, const LogOptions& opt,
+                       size_t min_bytes_to_split);
 /// One accelerometer reading as logged (the IMU samples may repeat it when accel is slower).
 struct Reading {
   Eigen::Vector3d v;
@@ -78,7 +87,8 @@ struct CheckContext {
 /// Throws InputError naming the flag for options that no flag parser would produce.
 void validate_options(const LogOptions& opt);
 /// Throws InputError on too few samples, implausible units or a saturated axis; adds warnings.
-void check_log(Log& log, const std::vector<Reading>& accel_readings, const CheckContext& ctx);
+/// `accel_readings` null: the readings are the IMU samples' accel, one each.
+void check_log(Log& log, const std::vector<Reading>* accel_readings, const CheckContext& ctx);
 }  // namespace detail
 
 }  // namespace ironcal::app

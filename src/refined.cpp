@@ -104,7 +104,7 @@ void accumulate_part(Pass& pass, PartSums& out, const Samples& samples, size_t f
 /// the chain alone over the first part's samples (half the cost of the full step), so the split
 /// sits at 2/3 when chained. The split depends only on the sample count, so the result does not
 /// depend on the threads: with one core the parts run one after the other.
-constexpr size_t kParallelSamples = 200000;
+constexpr size_t kParallelSamples = 20000;
 
 /// One streaming pass: residuals of every observation, normal equations of the accepted ones.
 /// The buffers of `pass` are reused, so repeated passes allocate nothing.
@@ -241,10 +241,14 @@ void add_priors(const Problem& pb, const Estimate& est, RefineNormalEquations<do
   }
 }
 
+/// A Gauss–Newton step whose predicted decrease is below this (χ²) ends the iterations: it is
+/// under 0.1 σ (iterate). The coarse phases only bring the start near, so they stop at 1 σ.
+constexpr double kStopDecrease = 1e-2, kCoarseStopDecrease = 1.0;
+
 /// Gauss–Newton from `est` until the cost stops falling; `pass` keeps the last linearisation.
 /// `first_gate` > 0: the first pass re-gates the samples with the current σ² (accumulate).
 void iterate(const Problem& pb, const Samples& samples, bool gated, Estimate& est, Pass& pass,
-             double first_gate = 0) {
+             double first_gate, double stop_decrease) {
   double prev_cost = INFINITY;
   RefineVector<double> p_prev = est.p, step = RefineVector<double>::Zero();
   for (int it = 0; it < pb.opt.max_iterations; ++it, ++est.iterations) {
@@ -267,7 +271,7 @@ void iterate(const Problem& pb, const Samples& samples, bool gated, Estimate& es
     // The step's predicted cost decrease −δ·Jᵀr (χ² units) is its squared length in σ: below
     // 1e-2 it is under 0.1 σ, and since each step here shrinks the next ~1000× (measured on the
     // 1 M-sample benchmark: 310, then 6e-4, then 1e-8) one more pass would move p by ~1e-4 σ.
-    if (-step.dot(pass.ne.Jtr) < 1e-2) break;
+    if (-step.dot(pass.ne.Jtr) < stop_decrease) break;
   }
 }
 
@@ -288,10 +292,10 @@ double update_gate(const Problem& pb, const Samples& samples, const Pass& pass, 
 
 /// Ungated iterations (stage 0), then gated ones until the accepted set stops changing.
 void solve_stages(const Problem& pb, const Samples& samples, int first_stage, int max_stages, Estimate& est,
-                  Pass& pass, double first_gate = 0) {
+                  Pass& pass, double first_gate = 0, double stop_decrease = kStopDecrease) {
   const int stages = pb.opt.gate_chi2 > 0 ? max_stages : 1;
   for (int stage = first_stage; stage < stages; ++stage) {
-    iterate(pb, samples, stage > 0, est, pass, stage == first_stage ? first_gate : 0);
+    iterate(pb, samples, stage > 0, est, pass, stage == first_stage ? first_gate : 0, stop_decrease);
     if (stage + 1 == stages) break;
     // A few samples at the gate's edge flip side each time: 1 in 10⁴ of the weight is "no change".
     if (update_gate(pb, samples, pass, est) <= 1e-4 && stage > 0) break;
@@ -327,17 +331,32 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) est.p.head<14>() = ekf.x;
   }
   const Problem pb{log, opt, f.m0, al.gyro_bias_sigma.cwiseMax(kBiasInstability).cwiseMin(kBiasPriorMaxSigma)};
-  est.rejected.assign(start.size(), 0);
   Pass pass;
   double downweighted_s = 0;
   {
-    const Samples first{start, attitude_weights(start, opt.weight_by_attitude, &downweighted_s)};
+    // A long log's first two stages (ungated, then one gate) only bring the start near and σ²
+    // down: on the 1 M-sample benchmark they took 14 of the coarse phase's 23 passes, so they
+    // run on every 4th coarse sample.
+    std::vector<Observation> coarser;
+    if (stride > 1) {
+      coarser.reserve(coarse.size() / 4 + 1);
+      for (size_t i = 0; i < coarse.size(); i += 4) coarser.push_back(coarse[i]);
+    }
+    const Samples first{stride > 1 ? coarser : obs,
+                        attitude_weights(stride > 1 ? coarser : obs, opt.weight_by_attitude, &downweighted_s)};
+    est.rejected.assign(first.obs.size(), 0);
     accumulate(pass, first, est.p, f.m0, 1.0, nullptr);
     est.sigma2 = robust_axis_variance(pass.r2);
+    solve_stages(pb, first, 0, stride > 1 ? 2 : 3, est, pass, 0, stride > 1 ? kCoarseStopDecrease : kStopDecrease);
+    if (stride > 1) est.sigma2 = robust_axis_variance(pass.r2);  // of the gated stage, for the next gate
+  }
+  if (stride > 1) {
     // The coarse phase gates until the gate settles (its passes are cheap), so that the full
     // data start from a settled σ² and gate: on the 1 M-sample benchmark σ² fell 26× and then 8×
     // between stages, and each unsettled stage cost the full data two more passes.
-    solve_stages(pb, first, 0, stride > 1 ? 8 : 3, est, pass);
+    est.rejected.assign(coarse.size(), 0);
+    const Samples mid{coarse, attitude_weights(coarse, opt.weight_by_attitude, &downweighted_s)};
+    solve_stages(pb, mid, opt.gate_chi2 > 0 ? 1 : 0, 8, est, pass, opt.gate_chi2, kCoarseStopDecrease);
   }
   if (stride > 1) {
     std::vector<Observation>().swap(coarse);
