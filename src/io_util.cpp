@@ -89,23 +89,6 @@ InputFile::~InputFile() {
   if (mapped_) ::munmap(const_cast<char*>(mapped_), size_);
 }
 
-void prefer_huge_pages(const void* data, size_t bytes, bool populate) {
-#ifdef MADV_HUGEPAGE
-  constexpr uintptr_t kHuge = uintptr_t(2) << 20;
-  if (bytes < 4 * kHuge) return;
-  const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
-  const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kHuge - 1);
-  if (end <= begin) return;
-  madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);  // advice only
-  // Linux ≥ 5.14: fault the whole range in with one call (144 MB: 76 ms against 181 ms page by
-  // page on this VM; docs/performance.md). Contents are unchanged; older kernels refuse it.
-  constexpr int kPopulateWrite = 23;  // MADV_POPULATE_WRITE
-  if (populate) madvise(reinterpret_cast<void*>(begin), end - begin, kPopulateWrite);
-#else
-  (void)data, (void)bytes, (void)populate;
-#endif
-}
-
 void populate_for_writing(const void* data, size_t bytes) {
 #ifdef MADV_HUGEPAGE
   constexpr uintptr_t kPage = 4096;
@@ -116,6 +99,21 @@ void populate_for_writing(const void* data, size_t bytes) {
   madvise(reinterpret_cast<void*>(begin), end - begin, kPopulateWrite);  // refused on old kernels
 #else
   (void)data, (void)bytes;
+#endif
+}
+
+void prefer_huge_pages(const void* data, size_t bytes, bool populate) {
+#ifdef MADV_HUGEPAGE
+  constexpr uintptr_t kHuge = uintptr_t(2) << 20;
+  if (bytes < 4 * kHuge) return;
+  const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
+  const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kHuge - 1);
+  if (end <= begin) return;
+  madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);  // advice only
+  // One call instead of a fault per page (144 MB: 76 ms against 181 ms on this VM).
+  if (populate) populate_for_writing(data, bytes);
+#else
+  (void)data, (void)bytes, (void)populate;
 #endif
 }
 

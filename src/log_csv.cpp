@@ -238,11 +238,11 @@ Eigen::Vector3d apply_map(const AxisMap& m, const Eigen::Vector3d& raw) {
   return {m.sign[0] * raw[m.source[0]], m.sign[1] * raw[m.source[1]], m.sign[2] * raw[m.source[2]]};
 }
 
-// One part of the data rows, parsed alone. The first part's state is exact; a later part starts
-// without the rows before it, so it keeps what the merge needs to give the serial result.
 struct Scales {
   double t = 1, gyro = 1, accel = 1;
 };
+// One part of the data rows, parsed alone. The first part's state is exact; a later part starts
+// without the rows before it, so it keeps what the merge needs to give the serial result.
 struct Part {
   std::vector<ImuSample> imu;
   std::vector<MagSample> mag;
@@ -282,8 +282,8 @@ std::string not_text_message(char bad) {
 
 int line_int(long l) { return static_cast<int>(std::min<long>(l, 2147483647L)); }
 
-// Parses the data rows in [b, e); lines are counted from `first_line` + 1 (0 for a later part). `reserve_end` bounds
-// the text the part's buffers are sized for (the whole file for the first part).
+// Parses the data rows in [b, e); lines are counted from `first_line` + 1 (0 for a later part).
+// `reserve_end` bounds the text the part's buffers are sized for (the whole file for the first).
 void parse_rows(const char* b, const char* e, const char* reserve_end, char eol, long first_line,
                 const Header& h, const Scales& sc, const LogOptions& opt, const std::string& fname,
                 bool first_part, Part& out) {
@@ -403,7 +403,8 @@ template <class Sample> void append_shifted(std::vector<Sample>& dst, const std:
   }
 }
 
-// Appends a later part to `a` as if its rows had been parsed after a's. False where its first
+// Appends the later part to `a` as if its rows had been parsed after a's; `a` is then the
+// result, so only what the result needs is merged (there are two parts). False where b's first
 // row goes back in time: the serial parse then gives the message.
 bool merge_parts(Part& a, Part& b) {
   if (b.any_data && a.any_data && b.first_t < a.last_t) return false;
@@ -428,18 +429,10 @@ bool merge_parts(Part& a, Part& b) {
   append_shifted(a.imu, b.imu, skip_imu, lines);
   append_shifted(a.mag, b.mag, skip_mag, lines);
   append_shifted(a.truth, b.truth, 0, lines);
-  a.last_line += b.last_line;
   a.data_rows += b.data_rows;
   a.dropped += b.dropped;
   a.held += b.held;
   a.outside += b.outside;
-  if (b.any_data) a.first_t = a.any_data ? a.first_t : b.first_t, a.last_t = b.last_t, a.any_data = true;
-  if (b.have_accel) a.last_accel = b.last_accel, a.have_accel = true;
-  if (b.have_mag) {
-    if (!a.have_mag) a.first_mag = b.first_mag, a.first_mag_kept = b.first_mag_kept;
-    a.last_mag = b.last_mag;
-    a.have_mag = true;
-  }
   return true;
 }
 

@@ -69,6 +69,14 @@ std::vector<float> attitude_weights(const std::vector<Observation>& obs, bool by
   return w;
 }
 
+/// obs[0], obs[k], obs[2k], ...: the samples of a coarse phase.
+std::vector<Observation> every_kth(const std::vector<Observation>& obs, size_t k) {
+  std::vector<Observation> out;
+  out.reserve(obs.size() / k + 1);
+  for (size_t i = 0; i < obs.size(); i += k) out.push_back(obs[i]);
+  return out;
+}
+
 /// The sums of one part of a pass.
 struct PartSums {
   RefineNormalEquations<double> ne;
@@ -309,11 +317,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
                               std::vector<std::string>& warnings) {
   // A long log: solve on every stride-th sample first, then finish on all samples.
   const size_t stride = obs.size() > 2 * kCoarseSamples ? obs.size() / kCoarseSamples : 1;
-  std::vector<Observation> coarse;
-  if (stride > 1) {
-    coarse.reserve(obs.size() / stride + 1);
-    for (size_t i = 0; i < obs.size(); i += stride) coarse.push_back(obs[i]);
-  }
+  std::vector<Observation> coarse = stride > 1 ? every_kth(obs, stride) : std::vector<Observation>();
   const std::vector<Observation>& start = stride > 1 ? coarse : obs;
 
   FilterSetup f = filter_setup(start, CalibrateOptions{}, gi);  // the closed form, not the guesses, starts it
@@ -337,14 +341,10 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     // A long log's first two stages (ungated, then one gate) only bring the start near and σ²
     // down: on the 1 M-sample benchmark they took 14 of the coarse phase's 23 passes, so they
     // run on every 4th coarse sample.
-    std::vector<Observation> coarser;
-    if (stride > 1) {
-      coarser.reserve(coarse.size() / 4 + 1);
-      for (size_t i = 0; i < coarse.size(); i += 4) coarser.push_back(coarse[i]);
-    }
-    const Samples first{stride > 1 ? coarser : obs,
-                        attitude_weights(stride > 1 ? coarser : obs, opt.weight_by_attitude, &downweighted_s)};
-    est.rejected.assign(first.obs.size(), 0);
+    const std::vector<Observation> coarser = stride > 1 ? every_kth(coarse, 4) : std::vector<Observation>();
+    const std::vector<Observation>& first_obs = stride > 1 ? coarser : obs;
+    const Samples first{first_obs, attitude_weights(first_obs, opt.weight_by_attitude, &downweighted_s)};
+    est.rejected.assign(first_obs.size(), 0);
     accumulate(pass, first, est.p, f.m0, 1.0, nullptr);
     est.sigma2 = robust_axis_variance(pass.r2);
     solve_stages(pb, first, 0, stride > 1 ? 2 : 3, est, pass, 0, stride > 1 ? kCoarseStopDecrease : kStopDecrease);
@@ -355,10 +355,10 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     // data start from a settled σ² and gate: on the 1 M-sample benchmark σ² fell 26× and then 8×
     // between stages, and each unsettled stage cost the full data two more passes.
     est.rejected.assign(coarse.size(), 0);
-    const Samples mid{coarse, attitude_weights(coarse, opt.weight_by_attitude, &downweighted_s)};
-    solve_stages(pb, mid, opt.gate_chi2 > 0 ? 1 : 0, 8, est, pass, opt.gate_chi2, kCoarseStopDecrease);
-  }
-  if (stride > 1) {
+    {
+      const Samples mid{coarse, attitude_weights(coarse, opt.weight_by_attitude, &downweighted_s)};
+      solve_stages(pb, mid, opt.gate_chi2 > 0 ? 1 : 0, 8, est, pass, opt.gate_chi2, kCoarseStopDecrease);
+    }
     std::vector<Observation>().swap(coarse);
     est.rejected.assign(obs.size(), 0);
     // Gated from the first full pass on, with the coarse phase's σ².
