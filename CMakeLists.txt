@@ -19,7 +19,8 @@ target_include_directories(ironcal_core INTERFACE ${CMAKE_SOURCE_DIR}/include)
 target_link_libraries(ironcal_core INTERFACE Eigen3::Eigen)
 
 # Application layer: I/O, pipeline, simulator, evaluation.
-file(GLOB IRONCAL_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
+# src/ and its folders by concern (pipeline/, sim/, io/).
+file(GLOB_RECURSE IRONCAL_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
 add_library(ironcal_app STATIC ${IRONCAL_APP_SOURCES})
 target_include_directories(ironcal_app PUBLIC ${CMAKE_SOURCE_DIR}/src /usr/include)
 find_package(Threads REQUIRED)
