@@ -81,12 +81,17 @@ void add_calibrate(CLI::App& app, Runner& run) {
     double inclination = NAN, heading0 = NAN, horizontal_field = NAN;
     bool no_gyro_bias = false, no_split = false;
     double gate = 16.27;
-    bool weight_by_time = false;
+    bool weight_by_time = false, accept_poor = false;
+    double max_predicted_error = CalibrateOptions{}.max_predicted_error_deg;
     LogFlags flags;
   };
   auto a = std::make_shared<Args>();
   cmd->add_option("log", a->log, "log CSV")->required();
   cmd->add_option("-o,--output", a->out, "calibration JSON to write ('-' for stdout)")->required();
+  cmd->add_option("--max-predicted-error", a->max_predicted_error,
+                  "refuse (exit 3) a calibration whose predicted heading error (1σ) at 30° tilt exceeds this, deg")
+      ->capture_default_str();
+  cmd->add_flag("--accept-poor", a->accept_poor, "write such a calibration anyway, marked \"quality\": \"poor\"");
   cmd->add_option("--method", a->method, "refined (default) | ekf14 | kf12 | sphere | ellipsoid")->capture_default_str();
   cmd->add_option("--inclination", a->inclination, "guess of the inclination, deg (kf12 trusts it)");
   cmd->add_option("--heading0", a->heading0, "guess of the initial heading, deg (kf12 trusts it)");
@@ -118,6 +123,9 @@ void add_calibrate(CLI::App& app, Runner& run) {
       opt.gate_chi2 = a->gate;
       opt.weight_by_attitude = !a->weight_by_time;
       opt.split_on_change = !a->no_split;
+      if (!(a->max_predicted_error > 0)) throw InputError("--max-predicted-error: must be positive");
+      opt.max_predicted_error_deg = a->max_predicted_error;
+      opt.accept_poor = a->accept_poor;
       opt.attitude.forward_body = parse_forward(a->forward);
       // --from/--to select magnetometer samples; the attitude is integrated from the log's start.
       opt.from = a->flags.from;

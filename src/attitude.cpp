@@ -54,6 +54,9 @@ Alignment align_on_static_start(const Log& log, const AttitudeOptions& opt) {
   al.gyro_bias_sigma = ((gyro_sq / n - al.gyro_bias.cwiseAbs2()).cwiseMax(0.0) / n).cwiseSqrt();
   al.mean_specific_force = accel_sum / al.static_samples;
   al.q0 = align<double>(al.mean_specific_force, 0.0, opt.forward_body);
+  al.rest_from = al.t_start;
+  al.rest_to = al.t_static_end;
+  al.static_start = al.bias_from_rest = true;
   return al;
 }
 
@@ -65,61 +68,127 @@ std::vector<Observation> integrate_observations(const Log& log, const Alignment&
   return out;
 }
 
+namespace {
+
+/// The quasi-static samples whose specific force is taken for gravity when a chain has no rest.
+
+/// One chain of the integration (see integrate_observations_into).
+struct ChainRun {
+  const Log& log;
+  const AttitudeOptions& opt;
+  const Eigen::Vector3d& gyro_bias;
+  std::vector<std::string>* warnings;
+  const EmitOptions& emit;
+  std::vector<Observation>& out;
+  size_t in_window = 0;  // samples of the window met so far, for the stride
+
+  /// Integrates `c` from q_start; with `relative`, also returns the correction C that makes the
+  /// tilt at the anchor gravity's (q = C·q_rel, G = C·(G_rel − G_rel(t_anchor))).
+  void run(const AttitudeChain& c, int index, const Eigen::Quaterniond& q_start, bool relative) {
+    const size_t first_out = out.size();
+    size_t i = std::lower_bound(log.imu.begin(), log.imu.end(), c.t_from, [](const ImuSample& s, double t) { return s.t < t; }) -
+               log.imu.begin();
+    if (i >= log.imu.size() || log.imu[i].t > c.t_to) return;
+    StrapdownState<double> sd = strapdown_start<double>(log.imu[i].t, q_start, gyro_bias, log.imu[i].gyro);
+    size_t m = std::lower_bound(log.mag.begin(), log.mag.end(), c.t_from, [](const MagSample& s, double t) { return s.t < t; }) -
+               log.mag.begin();
+    Eigen::Quaterniond q_prev = sd.q_b2t, q_anchor = sd.q_b2t;
+    Eigen::Matrix3d g_prev = sd.bias_sensitivity, g_anchor = Eigen::Matrix3d::Zero();
+    bool anchor_seen = c.t_anchor <= sd.t;
+    Eigen::Vector3d gravity_sum = Eigen::Vector3d::Zero();
+    auto add_gravity = [&](const ImuSample& s) {
+      if (relative && !c.anchored_at_rest && quasi_static(s, gyro_bias, opt)) gravity_sum += sd.q_b2t * s.accel;
+    };
+    add_gravity(log.imu[i]);
+    double t_prev = sd.t;
+    auto emit_until = [&](double t_now) {
+      while (m < log.mag.size() && log.mag[m].t <= t_now) {
+        const double t_mag = log.mag[m].t;
+        if (t_mag < emit.from || t_mag > emit.to || in_window++ % emit.stride != 0) {
+          ++m;
+          continue;
+        }
+        const double span = t_now - t_prev;
+        const double a = span > 0 ? (t_mag - t_prev) / span : 1.0;
+        Observation o;
+        o.t = t_mag;
+        o.m_raw = log.mag[m].mag;
+        o.q_b2t = interpolate(q_prev, sd.q_b2t, a);
+        o.bias_sensitivity = (1 - a) * g_prev + a * sd.bias_sensitivity;
+        o.line = log.mag[m].line;
+        o.chain = index;
+        out.push_back(o);
+        ++m;
+      }
+    };
+    emit_until(sd.t);
+    for (++i; i < log.imu.size() && log.imu[i].t <= c.t_to; ++i) {
+      const ImuSample& s = log.imu[i];
+      if (s.t - sd.t > opt.max_gap_s) {
+        if (warnings) {
+          char msg[256];
+          std::snprintf(msg, sizeof msg,
+                        "%s:%d: gap of %.3f s in the IMU stream at t = %.3f s (more than %.2f s cannot be "
+                        "integrated): samples after it are not used",
+                        log.path.c_str(), s.line, s.t - sd.t, sd.t, opt.max_gap_s);
+          warnings->push_back(msg);
+        }
+        break;
+      }
+      q_prev = sd.q_b2t;
+      g_prev = sd.bias_sensitivity;
+      t_prev = sd.t;
+      strapdown_step<double>(sd, s.t, s.gyro);
+      if (!anchor_seen && sd.t >= c.t_anchor) {
+        anchor_seen = true;
+        q_anchor = sd.q_b2t;
+        g_anchor = sd.bias_sensitivity;
+      }
+      add_gravity(s);
+      emit_until(sd.t);
+    }
+    if (!relative) return;
+    // The tilt at the anchor: the rest's specific force, or the chain's averaged gravity.
+    Eigen::Quaterniond C;
+    if (c.anchored_at_rest)
+      C = align<double>(c.rest_specific_force, 0.0, opt.forward_body) * q_anchor.conjugate();
+    else
+      C = align<double>(gravity_sum.squaredNorm() > 0 ? gravity_sum : Eigen::Vector3d::UnitZ(), 0.0, opt.forward_body);
+    const Eigen::Matrix3d Cm = C.toRotationMatrix();
+    for (size_t k = first_out; k < out.size(); ++k) {
+      out[k].q_b2t = (C * out[k].q_b2t).normalized();
+      out[k].bias_sensitivity = Cm * (out[k].bias_sensitivity - g_anchor);
+    }
+  }
+};
+
+}  // namespace
+
 void integrate_observations_into(std::vector<Observation>& out, const Log& log, const Alignment& al,
                                  const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
                                  std::vector<std::string>* warnings, const EmitOptions& emit) {
   out.clear();  // keeps the capacity: re-integrations reuse the buffer
   reserve_huge(out, log.mag.size() / std::max<size_t>(emit.stride, 1) + 1, true);
-  size_t i = 0;
-  while (i < log.imu.size() && log.imu[i].t < al.t_start) ++i;
-  if (i >= log.imu.size()) return;
-  StrapdownState<double> sd = strapdown_start<double>(log.imu[i].t, al.q0, gyro_bias, log.imu[i].gyro);
-  size_t m = 0;
-  while (m < log.mag.size() && log.mag[m].t < al.t_start) ++m;
-  size_t in_window = 0;
-  // Each magnetometer time is bracketed by two IMU samples: interpolate between them.
-  Eigen::Quaterniond q_prev = sd.q_b2t;
-  Eigen::Matrix3d g_prev = sd.bias_sensitivity;
-  double t_prev = sd.t;
-  auto emit_until = [&](double t_now) {
-    while (m < log.mag.size() && log.mag[m].t <= t_now) {
-      const double t_mag = log.mag[m].t;
-      if (t_mag < emit.from || t_mag > emit.to || in_window++ % emit.stride != 0) {
-        ++m;
-        continue;
-      }
-      const double span = t_now - t_prev;
-      const double a = span > 0 ? (log.mag[m].t - t_prev) / span : 1.0;
-      Observation o;
-      o.t = log.mag[m].t;
-      o.m_raw = log.mag[m].mag;
-      o.q_b2t = interpolate(q_prev, sd.q_b2t, a);
-      o.bias_sensitivity = (1 - a) * g_prev + a * sd.bias_sensitivity;
-      o.line = log.mag[m].line;
-      out.push_back(o);
-      ++m;
-    }
-  };
-  emit_until(sd.t);
-  for (++i; i < log.imu.size(); ++i) {
-    const ImuSample& s = log.imu[i];
-    if (s.t - sd.t > opt.max_gap_s) {
-      if (warnings) {
-        char msg[256];
-        std::snprintf(msg, sizeof msg,
-                      "%s:%d: gap of %.3f s in the IMU stream at t = %.3f s (more than %.2f s cannot be "
-                      "integrated): samples after it are not used",
-                      log.path.c_str(), s.line, s.t - sd.t, sd.t, opt.max_gap_s);
-        warnings->push_back(msg);
-      }
-      break;
-    }
-    q_prev = sd.q_b2t;
-    g_prev = sd.bias_sensitivity;
-    t_prev = sd.t;
-    strapdown_step<double>(sd, s.t, s.gyro);
-    emit_until(sd.t);
+  ChainRun run{log, opt, gyro_bias, warnings, emit, out};
+  if (al.chains.empty()) {  // the paper's case: one chain from the static start
+    AttitudeChain c;
+    c.t_from = c.t_anchor = al.t_start;
+    run.run(c, 0, al.q0, false);
+    return;
   }
+  for (size_t k = 0; k < al.chains.size(); ++k) {
+    const AttitudeChain& c = al.chains[k];
+    // A rest at the chain's start aligns it directly, as the paper does.
+    if (c.anchored_at_rest && c.t_anchor <= c.t_from)
+      run.run(c, static_cast<int>(k), align<double>(c.rest_specific_force, 0.0, opt.forward_body), false);
+    else
+      run.run(c, static_cast<int>(k), Eigen::Quaterniond::Identity(), true);
+  }
+}
+
+bool quasi_static(const ImuSample& s, const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt) {
+  return std::abs(s.accel.norm() - opt.gravity) < opt.quasi_static_accel &&
+         (s.gyro - gyro_bias).squaredNorm() < opt.quasi_static_rate * opt.quasi_static_rate;
 }
 
 std::vector<Observation> ground_truth_observations(const Log& log, bool moving_only) {

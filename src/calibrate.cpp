@@ -6,6 +6,8 @@
 #include "ironcal/refine.hpp"
 #include "calibrate_internal.hpp"
 #include "motion.hpp"
+#include "pipeline/chains.hpp"
+#include "pipeline/gyro_gravity.hpp"
 #include "report.hpp"
 
 #include <algorithm>
@@ -125,10 +127,18 @@ using namespace detail;
 
 namespace {
 
-GlobalInitResult<double> global_init(const std::string& path, const std::vector<Observation>& obs) {
+GlobalInitResult<double> global_init(const std::string& path, const std::vector<Observation>& obs,
+                                     const CalibrateOptions& opt) {
   GlobalInitAccumulator<double> acc;
   for (const Observation& o : obs) acc.add(o.q_b2t.toRotationMatrix(), o.m_raw);
-  const GlobalInitResult<double> gi = solve_global_init(acc, 1.0);
+  GlobalInitResult<double> gi = solve_global_init(acc, 1.0);
+  // ±S fit equally; the closed form keeps the axes' handedness. A mirrored magnetometer map
+  // breaks that rule, and the sign of an inclination guess decides instead (docs/logs.md).
+  if (gi.ok && opt.inclination_deg && std::abs(*opt.inclination_deg) > 5 && gi.tan_incl * *opt.inclination_deg < 0) {
+    gi.S = -gi.S;
+    gi.tan_incl = -gi.tan_incl;
+    gi.heading0 = wrap_pi(gi.heading0 + M_PI);
+  }
   if (!gi.ok) {
     const std::string missing = describe_missing_motion(obs);
     throw DegenerateData(path + ": " + (missing.empty() ? "the magnetometer readings do not follow the rotation the gyros "
@@ -171,7 +181,9 @@ void split_on_change(const Log& log, const Alignment& al, std::vector<Observatio
       std::vector<Eigen::Quaterniond> again;
       reserve_huge(again, obs.size(), true);
       BiasCorrectionChain<double> chain(*whole.gyro_bias - al.gyro_bias);
-      for (const Observation& o : obs) {
+      for (size_t i = 0; i < obs.size(); ++i) {
+        const Observation& o = obs[i];
+        if (i > 0 && o.chain != obs[i - 1].chain) chain = BiasCorrectionChain<double>(chain.db);
         chain.next(o.q_b2t, o.bias_sensitivity);
         again.push_back(chain.q);
       }
@@ -215,38 +227,60 @@ void split_on_change(const Log& log, const Alignment& al, std::vector<Observatio
   r.segment_used = TimeRange{opt.from, opt.to, static_cast<int>(obs.size())};
   try {
     require_calibration_motion(path, obs);
-    gi = global_init(path, obs);
+    gi = global_init(path, obs, opt);
   } catch (const DegenerateData& e) {
     throw DegenerateData(std::string(e.what()) + " (in " + used + ", the segment with the most rotation between changes of the distortion at " +
                          times_of(d.changes) + "; --no-split uses the whole log)");
   }
 }
 
-/// Judges the calibration by what its information matrix promises: the heading error (1σ) that
-/// the covariance of S predicts at tilts 0/30/60°. Beyond kRefuseDeg the heading is not
-/// determined at all (exit 3); beyond kMarginalDeg it succeeds with a warning that says what to
-/// add. The prediction includes the residuals' correlation inflation and can overstate the error
-/// several times on a short segment (docs/logs.md), hence a refusal only where it means nothing.
-constexpr double kMarginalDeg = 2, kRefuseDeg = 90;
+/// Judges the calibration by the heading error (1σ) its covariance predicts at tilts 0/30/60°,
+/// and names what limits it: the motion (what the information matrix leaves undetermined) or the
+/// fit (residuals above the magnetometer's noise at rest: the field, a magnet, an axis map). Beyond
+/// kMarginalDeg a warning; beyond opt.max_predicted_error_deg at 30° a refusal (exit 3) unless
+/// opt.accept_poor.
+constexpr double kMarginalDeg = 2;
+/// Residuals up to this many times the noise at rest count as fitting (real sensors: 1–3×).
+constexpr double kFitsNoiseRatio = 3;
 
-void judge_precision(const CalibrationResult& r, std::vector<std::string>& warnings) {
+void judge_precision(CalibrationResult& r, const CalibrateOptions& opt, std::vector<std::string>& warnings) {
   const HeadingPrediction p = predict_heading_error(r);
   if (!p.available) return;
   int t = 0;
   for (int i = 1; i < 3; ++i) t = p.rms_deg[i] > p.rms_deg[t] ? i : t;
   if (!(p.rms_deg[t] > kMarginalDeg)) return;  // NaN counts as beyond
+  const double ratio = r.residual_rms / r.noise_at_rest;  // NaN without a rest
+  // The prediction scales with the residual: with residuals at the noise it would be this.
+  const double if_fitting = std::isfinite(ratio) && ratio > 1 ? p.rms_deg[t] / ratio : p.rms_deg[t];
+  const bool fit_limits = std::isfinite(ratio) && ratio > kFitsNoiseRatio && !(if_fitting > kMarginalDeg);
+  r.limited_by = fit_limits ? "fit" : "motion";
   const bool tilt_matters = p.rms_deg[2] > 1.5 * p.rms_deg[0];
-  const std::string advice = tilt_matters ? "tilt about 30° and turn one more full turn"
-                                          : "turn one full turn level, then tilt about 30° and turn again";
-  char msg[400];
-  std::snprintf(msg, sizeof msg,
-                "the motion determines the calibration poorly: predicted heading error (1σ) %.2f / %.2f / %.2f° "
-                "at tilt 0/30/60°, weakest: %s (information condition %.1e): %s",
-                p.rms_deg[0], p.rms_deg[1], p.rms_deg[2],
-                r.weakest_parameters.empty() ? "?" : r.weakest_parameters.c_str(), r.information_condition, advice.c_str());
-  if (!(p.rms_deg[t] <= kRefuseDeg))
-    throw DegenerateData(r.log_path + ": " + msg + " (if the device did turn, check that the magnetometer columns follow it)");
-  warnings.push_back(std::string("marginal: ") + msg);
+  char cause[480];
+  if (fit_limits)
+    std::snprintf(cause, sizeof cause,
+                  "the data do not fit the model: the residual %.3g is %.1f× the magnetometer's noise at rest (%.3g), and "
+                  "with residuals at the noise the motion would give %.2f°: the field is not the same everywhere the device "
+                  "went (iron nearby; calibrate away from it, turning in place), or a magnet or battery moved, or the "
+                  "magnetometer is not read at the gyro's times",
+                  r.residual_rms, ratio, r.noise_at_rest, if_fitting);
+  else
+    std::snprintf(cause, sizeof cause, "the motion leaves %s undetermined (information condition %.1e): %s%s",
+                  r.weakest_parameters.empty() ? "part of the calibration" : r.weakest_parameters.c_str(),
+                  r.information_condition,
+                  tilt_matters ? "tilt about 30° and turn one more full turn" : "turn one full turn level, then tilt about 30° and turn again",
+                  std::isfinite(ratio) ? "" : " (no rest in the log to tell the sensor's noise from a misfit)");
+  char msg[640];
+  std::snprintf(msg, sizeof msg, "predicted heading error (1σ) %.2f / %.2f / %.2f° at tilt 0/30/60°: %s",
+                p.rms_deg[0], p.rms_deg[1], p.rms_deg[2], cause);
+  if (p.rms_deg[1] <= opt.max_predicted_error_deg) {
+    warnings.push_back(std::string("marginal: ") + msg);
+    return;
+  }
+  char limit[160];
+  std::snprintf(limit, sizeof limit, "beyond the %.1f° limit at 30° tilt (--max-predicted-error)", opt.max_predicted_error_deg);
+  if (!opt.accept_poor) throw DegenerateData(r.log_path + ": no trustworthy calibration: " + msg + "; " + limit + "; --accept-poor writes it anyway");
+  r.poor = true;
+  warnings.push_back(std::string("poor (written because of --accept-poor): ") + msg + "; " + limit);
 }
 
 }  // namespace
@@ -259,13 +293,18 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   const bool use_truth = opt.attitude_source == AttitudeSource::GroundTruth;
   if (use_truth && log.truth.size() < 2) throw InputError(log.path + ": --attitude ground-truth needs the gt_qw, gt_qx, gt_qy, gt_qz columns");
   Alignment al;
-  if (!use_truth) al = align_on_static_start(log, opt.attitude);
+  if (!use_truth) {
+    require_gyro_follows_gravity(log, opt.attitude);
+    al = plan_attitude(log, opt.attitude, &warnings);
+  }
   std::vector<Observation> obs = use_truth ? ground_truth_observations(log)
                                            : integrate_observations(log, al, al.gyro_bias, opt.attitude, &warnings);
   keep_time_window(obs, opt.from, opt.to);
-  require_calibration_motion(log.path, obs);
+  const int main = main_chain(obs);
+  require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs);
   if (!use_truth) require_magnetometer_follows(log, al, obs);
-  GlobalInitResult<double> gi = global_init(log.path, obs);
+  GlobalInitResult<double> gi = global_init(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs, opt);
+  align_chain_headings(obs, gi, main);
   CalibrationResult seg;
   std::optional<CalibrationResult> whole;
   if (opt.split_on_change) split_on_change(log, al, obs, opt, gi, seg, warnings, whole);
@@ -280,6 +319,11 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
     if (use_truth) refined_opt.estimate_gyro_bias = false;  // no gyro in the loop
     r = run_refined(log, al, obs, refined_opt, gi, warnings);
   } else {
+    if (chain_count(obs) > 1) {  // the paper's filters follow one continuous attitude
+      obs = chain_subset(obs, main);
+      warnings.push_back(std::string(to_string(opt.method)) + ": uses the longest attitude piece only (" +
+                         std::to_string(obs.size()) + " samples); the default method uses them all");
+    }
     const FilterSetup f = filter_setup(obs, opt, gi);
     if (opt.method == Method::Kf12) {
       r = run_kf12(obs, f);
@@ -293,12 +337,13 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   }
   r.method = opt.method;
   r.log_path = log.path;
-  r.static_period_s = al.t_static_end - al.t_start;
+  r.static_period_s = al.static_start ? al.t_static_end - al.t_start : 0.0;
   r.change_detection_ran = seg.change_detection_ran;
   r.distortion = seg.distortion;
   r.segment_used = seg.segment_used;
   fill_soft_hard(r);
-  judge_precision(r, warnings);
+  if (!use_truth) r.noise_at_rest = magnetometer_noise_at_rest(log, al);
+  judge_precision(r, opt, warnings);
   r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
   return r;
 }

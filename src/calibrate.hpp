@@ -40,6 +40,11 @@ struct CalibrateOptions {
   /// most 3 samples, since they share one spot of the field and one attitude error (refined.cpp);
   /// false: every sample counts in full (--weight-by-time).
   bool weight_by_attitude = true;
+  /// A calibration whose predicted heading error (1σ) at 30° tilt exceeds this is refused (exit 3)
+  /// with the diagnosis, unless accept_poor: then it is delivered marked "poor" (--max-predicted-error,
+  /// --accept-poor; docs/accuracy.md).
+  double max_predicted_error_deg = 5;
+  bool accept_poor = false;
   /// ekf14/kf12 tuning; NaN = derived from the data (docs/derivation.md).
   double measurement_sigma = std::numeric_limits<double>::quiet_NaN();
 };
@@ -75,6 +80,11 @@ struct CalibrationResult {
   /// number (correlation-normalised), for diagnoses of marginal motion.
   std::string weakest_parameters;
   double information_condition = 0;
+  /// The magnetometer's noise per axis at rest (log units; NaN without a rest), and what limits
+  /// the accuracy: "motion" (the information matrix), "fit" (residuals above the noise), or "".
+  double noise_at_rest = std::numeric_limits<double>::quiet_NaN();
+  std::string limited_by;
+  bool poor = false;  ///< delivered beyond max_predicted_error_deg because accept_poor
   std::vector<std::string> warnings;
   std::string log_path;
 };

@@ -4,6 +4,7 @@
 #include "ironcal/conventions.hpp"
 
 #include <nlohmann/json.hpp>
+#include <cmath>
 
 namespace ironcal::app {
 
@@ -66,6 +67,9 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
     d["information_condition"] = r.information_condition;
   }
   d["static_period_s"] = r.static_period_s;
+  if (std::isfinite(r.noise_at_rest)) d["magnetometer_noise_at_rest"] = r.noise_at_rest;
+  if (!r.limited_by.empty()) d["limited_by"] = r.limited_by;
+  d["quality"] = r.poor ? "poor" : "ok";
   if (r.method == Method::Refined) d["downweighted_s"] = r.downweighted_s;
   d["iterations"] = r.iterations;
   d["warnings"] = r.warnings;

@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <array>
 #include <string>
 #include <vector>
 
@@ -29,6 +30,17 @@ struct TruthSample {
   int line = 0;
 };
 
+/// body[i] = sign[i] * raw[source[i]]
+struct AxisMap {
+  std::array<int, 3> source{0, 1, 2};
+  std::array<double, 3> sign{1, 1, 1};
+};
+
+/// A closed time range (s).
+struct TimeSpan {
+  double from = 0, to = 0;
+};
+
 struct Log {
   std::string path;
   std::vector<ImuSample> imu;
@@ -37,6 +49,10 @@ struct Log {
   bool has_moving_column = false;
   int data_rows = 0;            ///< rows after the header that carried any data
   int held_mag_rows = 0;        ///< repeated magnetometer values dropped (held by the logger)
+  /// Runs of gyro samples pinned at a saturated axis's extreme: the rotation there is unknown,
+  /// so the attitude chains are cut across them (attitude_plan.cpp).
+  std::vector<TimeSpan> gyro_saturated;
+  AxisMap gyro_axes;  ///< the map the reader applied to the gyro (--gyro-axes)
   std::vector<std::string> warnings;  ///< one line each, for stderr and the diagnostics
 };
 

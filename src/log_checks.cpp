@@ -222,9 +222,28 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
     const std::string msg = f + ":" + std::to_string(line(best_start)) + ":" + ctx.columns[axis] + ": saturated: " +
                             std::to_string(best) + " consecutive samples at " + num(vmax) + " " + units[g] +
                             ", this axis's extreme (median " + num(med) + "); the sensor's range was exceeded";
+    if (g == 0) {  // the attitude chains are cut across every pinned sample of the axis
+      for (size_t k = 0; k < n; ++k) {
+        if (val(k) != vmax) continue;
+        const double t0 = k > 0 ? log.imu[k - 1].t : log.imu[k].t, t1 = k + 1 < n ? log.imu[k + 1].t : log.imu[k].t;
+        if (!log.gyro_saturated.empty() && t0 <= log.gyro_saturated.back().to) log.gyro_saturated.back().to = t1;
+        else log.gyro_saturated.push_back({t0, t1});
+      }
+      log.warnings.push_back(msg + ": the attitude is cut there and taken up again from gravity");
+      continue;
+    }
     if (!ctx.allow_saturation) throw InputError(msg + " (--allow-saturation loads it anyway)");
     log.warnings.push_back(msg);
   }
+  // Spans of the three gyro axes in time order, overlapping ones merged.
+  std::vector<TimeSpan>& spans = log.gyro_saturated;
+  std::sort(spans.begin(), spans.end(), [](const TimeSpan& a, const TimeSpan& b) { return a.from < b.from; });
+  size_t kept = 0;
+  for (size_t k = 0; k < spans.size(); ++k) {
+    if (kept > 0 && spans[k].from <= spans[kept - 1].to) spans[kept - 1].to = std::max(spans[kept - 1].to, spans[k].to);
+    else spans[kept++] = spans[k];
+  }
+  spans.resize(kept);
 }
 
 }  // namespace detail

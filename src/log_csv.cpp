@@ -453,6 +453,7 @@ Log detail::parse_log_in_parts(std::string_view text, const std::string& name, c
   const std::string fname = sanitize(name, 4096);  // for messages: one line whatever the path
   Log log;
   log.path = name;
+  log.gyro_axes = opt.gyro_axes;
   const char* p = text.data();
   const char* const end = p + text.size();
   if (text.empty()) throw InputError(fname + ": empty file");

@@ -21,12 +21,6 @@ enum class TimeUnits { Seconds, Milliseconds, Microseconds };
 /// Gravity: the log reads -g on the up axis at rest, so the reader negates the accelerometer.
 enum class AccelSign { SpecificForce, Gravity };
 
-/// body[i] = sign[i] * raw[source[i]]
-struct AxisMap {
-  std::array<int, 3> source{0, 1, 2};
-  std::array<double, 3> sign{1, 1, 1};
-};
-
 struct LogOptions {
   std::optional<GyroUnits> gyro_units;    ///< unset: from the header text ("(deg/s)"), else rad/s
   std::optional<AccelUnits> accel_units;  ///< unset: from the header text ("(g)"), else m/s²

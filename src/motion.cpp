@@ -15,6 +15,7 @@ MotionSummary summarize_motion(const std::vector<Observation>& obs) {
   if (obs.empty()) return m;
   const Eigen::Vector3d up0 = obs.front().q_b2t.conjugate() * Eigen::Vector3d::UnitZ();
   for (size_t i = 1; i < obs.size(); ++i) {
+    if (obs[i].chain != obs[i - 1].chain) continue;  // the heading jumps between attitude chains
     const Eigen::Quaterniond dq = obs[i].q_b2t * obs[i - 1].q_b2t.conjugate();  // nav-frame increment
     const double dyaw = std::abs(quat_log<double>(dq).z());
     const Eigen::Vector3d up = obs[i].q_b2t.conjugate() * Eigen::Vector3d::UnitZ();
@@ -71,10 +72,14 @@ void require_magnetometer_follows(const Log& log, const Alignment& al, const std
   constexpr double kMinSpreadToNoise = 5;
   // Noise at rest from the steps between consecutive readings, robustly (a step in the static
   // period, a magnet moved, or a slow drift do not count); a step has twice a reading's variance.
-  auto first = std::lower_bound(log.mag.begin(), log.mag.end(), al.t_start,
-                                [](const MagSample& s, double t) { return s.t < t; });
+  // Without a rest, all steps: the motion overstates the noise, but a turning magnetometer's
+  // steps stay far below its spread (BROAD-like logs: ~50×).
+  const bool rest = al.rest_to > al.rest_from;
+  auto first = rest ? std::lower_bound(log.mag.begin(), log.mag.end(), al.rest_from,
+                                       [](const MagSample& s, double t) { return s.t < t; })
+                    : log.mag.begin();
   std::vector<double> steps;
-  for (auto it = first; it + 1 != log.mag.end() && (it + 1)->t <= al.t_static_end; ++it)
+  for (auto it = first; it != log.mag.end() && it + 1 != log.mag.end() && (!rest || (it + 1)->t <= al.rest_to); ++it)
     steps.push_back((it[1].mag - it[0].mag).squaredNorm());
   if (steps.size() < 10 || obs.size() < 10) return;
   const double noise = std::sqrt(3 * robust_axis_variance(std::move(steps)) / 2);
@@ -91,6 +96,17 @@ void require_magnetometer_follows(const Log& log, const Alignment& al, const std
                 "the mx, my, mz columns and their axis map",
                 log.path.c_str(), spread, spread / noise, noise);
   throw DegenerateData(msg);
+}
+
+double magnetometer_noise_at_rest(const Log& log, const Alignment& al) {
+  if (!(al.rest_to > al.rest_from)) return NAN;
+  auto first = std::lower_bound(log.mag.begin(), log.mag.end(), al.rest_from,
+                                [](const MagSample& s, double t) { return s.t < t; });
+  std::vector<double> steps;
+  for (auto it = first; it != log.mag.end() && it + 1 != log.mag.end() && (it + 1)->t <= al.rest_to; ++it)
+    steps.push_back((it[1].mag - it[0].mag).squaredNorm());
+  if (steps.size() < 10) return NAN;
+  return std::sqrt(robust_axis_variance(std::move(steps)) / 2);  // a step has twice a reading's variance
 }
 
 double robust_axis_variance(std::vector<double> squared_norms) {

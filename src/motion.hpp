@@ -27,6 +27,10 @@ void require_calibration_motion(const std::string& path, const std::vector<Obser
 /// wrong columns. Runs before anything that would read that noise as changes of the distortion.
 void require_magnetometer_follows(const Log& log, const Alignment& al, const std::vector<Observation>& obs);
 
+/// The magnetometer's noise per axis (log units) from the steps between consecutive readings in
+/// the alignment's rest; NaN without a rest of 10 readings.
+double magnetometer_noise_at_rest(const Log& log, const Alignment& al);
+
 /// Per-axis variance of zero-mean 3-vectors from the median of their squared norms (|r|²/σ² is
 /// χ²(3), median 2.366), so outliers do not count; 1 when empty, never below 1e-30.
 double robust_axis_variance(std::vector<double> squared_norms);

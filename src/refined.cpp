@@ -20,13 +20,22 @@ namespace {
 // in-run bias instability of a consumer MEMS gyro (~20°/h) nor looser than kBiasPriorMaxSigma.
 constexpr double kBiasInstability = 1e-4;  // rad/s
 constexpr double kBiasPriorMaxSigma = 0.005;  // rad/s
+// Without a rest the bias comes from the gyro–gravity fit, whose own σ ignores the linear
+// accelerations and timing jitter of hand-held motion; up to a cheap MEMS gyro's ~3°/s.
+constexpr double kFittedBiasMinSigma = 0.002, kFittedBiasMaxSigma = 0.05;  // rad/s
 
 // Logs longer than this are first solved on every k-th sample (the coarse phase), then
 // finished on all of them from that start: the full-data iterations are few.
 constexpr size_t kCoarseSamples = 50000;
 
 struct Pass {
-  RefineNormalEquations<double> ne;
+  /// The normal equations of p: the reference chain's, with every other chain's heading
+  /// eliminated (Schur complement, `reduce`), and the priors.
+  NormalEquations<double, kRefSize> ne;
+  std::vector<RefineNormalEquations<double>> chain_ne;  // per chain, its own heading in slot 12
+  /// Back-substitution of the eliminated headings: δψ_c = −(g_c + h_c·δp)/H_c (0 when H_c = 0).
+  std::vector<RefineVector<double>> elim_h;
+  std::vector<double> elim_g, elim_H;
   std::vector<double> r2;  // |r|² per observation
   std::vector<Eigen::Vector3d> r;  // residual per observation
   double sum_sq_used = 0;
@@ -38,7 +47,18 @@ struct Pass {
 struct Samples {
   const std::vector<Observation>& obs;
   std::vector<float> weight;
+  int chains = 1;  // attitude chains (Observation::chain), each with its own heading
+  int ref = 0;     // the chain whose heading is p's (the one with the most samples)
 };
+
+/// The chain count and the reference chain of `obs`.
+std::pair<int, int> chains_of(const std::vector<Observation>& obs) {
+  int chains = 1;
+  for (const Observation& o : obs) chains = std::max(chains, o.chain + 1);
+  std::vector<long> count(chains, 0);
+  for (const Observation& o : obs) ++count[o.chain];
+  return {chains, static_cast<int>(std::max_element(count.begin(), count.end()) - count.begin())};
+}
 
 /// Consecutive samples within 0.6° of attitude of each other (a rest, a slow turn) share the
 /// error that dominates a real log: the field's inhomogeneity at that spot and the attitude
@@ -79,20 +99,32 @@ std::vector<Observation> every_kth(const std::vector<Observation>& obs, size_t k
 
 /// The sums of one part of a pass.
 struct PartSums {
-  RefineNormalEquations<double> ne;
+  std::vector<RefineNormalEquations<double>> ne;  // per attitude chain
   double sum_sq_used = 0;
   long used = 0;
 };
 
-/// Samples [from, to) of a pass; `chain` holds the re-expressed attitude up to `from`.
+/// Steps the bias chain to observation i; a new attitude chain starts it afresh.
+void chain_to(BiasCorrectionChain<double>& chain, int& chain_index, const Observation& o) {
+  if (o.chain != chain_index) {
+    chain = BiasCorrectionChain<double>(chain.db);
+    chain_index = o.chain;
+  }
+  chain.next(o.q_b2t, o.bias_sensitivity);
+}
+
+/// Samples [from, to) of a pass; `chain` holds the re-expressed attitude up to `from`, of the
+/// attitude chain `chain_index` (−1: none yet).
 void accumulate_part(Pass& pass, PartSums& out, const Samples& samples, size_t from, size_t to,
-                     const RefineModel<double>& model, bool chained, BiasCorrectionChain<double> chain, double w,
-                     std::vector<char>* rejected, double regate) {
+                     const std::vector<RefineModel<double>>& models, bool chained, BiasCorrectionChain<double> chain,
+                     int chain_index, double w, std::vector<char>* rejected, double regate) {
+  out.ne.assign(samples.chains, RefineNormalEquations<double>());
   for (size_t i = from; i < to; ++i) {
     const Observation& o = samples.obs[i];
+    const RefineModel<double>& model = models[o.chain];
     RefineLinearization<double> lin;
     if (chained) {
-      chain.next(o.q_b2t, o.bias_sensitivity);
+      chain_to(chain, chain_index, o);
       lin = refine_linearize<double>(model, chain.R, chain.G, o.m_raw);
     } else {
       lin = refine_linearize<double>(model, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw);
@@ -102,10 +134,48 @@ void accumulate_part(Pass& pass, PartSums& out, const Samples& samples, size_t f
     pass.r[i] = lin.r;
     if (regate > 0) (*rejected)[i] = r2 * w > regate;
     if (rejected && (*rejected)[i]) continue;
-    out.ne.add(lin, w * samples.weight[i]);
+    out.ne[o.chain].add(lin, w * samples.weight[i]);
     out.sum_sq_used += r2;
     ++out.used;
   }
+}
+
+/// The reference chain's normal equations plus every other chain's with its heading eliminated:
+/// ψ_c couples only to the shared parameters, so the Schur complement of its one diagonal entry
+/// leaves the normal equations of p exact (docs/derivation.md, "attitude chains").
+void reduce(Pass& pass, int ref) {
+  const int chains = static_cast<int>(pass.chain_ne.size());
+  RefineMatrix<double> H = pass.chain_ne[ref].information();
+  RefineVector<double> g = pass.chain_ne[ref].Jtr;
+  double cost = pass.chain_ne[ref].cost;
+  pass.elim_h.assign(chains, RefineVector<double>::Zero());
+  pass.elim_g.assign(chains, 0.0);
+  pass.elim_H.assign(chains, 0.0);
+  for (int c = 0; c < chains; ++c) {
+    if (c == ref) continue;
+    RefineMatrix<double> Hc = pass.chain_ne[c].information();
+    RefineVector<double> h = Hc.col(kRefHeading0);
+    const double hcc = h(kRefHeading0), gc = pass.chain_ne[c].Jtr(kRefHeading0);
+    h(kRefHeading0) = 0;
+    Hc.row(kRefHeading0).setZero();
+    Hc.col(kRefHeading0).setZero();
+    RefineVector<double> gs = pass.chain_ne[c].Jtr;
+    gs(kRefHeading0) = 0;
+    H += Hc;
+    g += gs;
+    if (hcc > 0) {
+      H -= h * h.transpose() / hcc;
+      g -= h * (gc / hcc);
+      pass.elim_h[c] = h;
+      pass.elim_g[c] = gc;
+      pass.elim_H[c] = hcc;
+    }
+    cost += pass.chain_ne[c].cost;
+  }
+  pass.ne = NormalEquations<double, kRefSize>();
+  pass.ne.JtJ = H;
+  pass.ne.Jtr = g;
+  pass.ne.cost = cost;
 }
 
 /// Above this many samples a pass runs as two parts on two threads. The second part first runs
@@ -117,8 +187,8 @@ constexpr size_t kParallelSamples = 20000;
 /// One streaming pass: residuals of every observation, normal equations of the accepted ones.
 /// The buffers of `pass` are reused, so repeated passes allocate nothing.
 /// With `regate` > 0 the pass also gates: a sample is rejected when |r|²/σ² exceeds it.
-void accumulate(Pass& pass, const Samples& samples, const RefineVector<double>& p, double m0,
-                double sigma2, std::vector<char>* rejected, double regate = 0) {
+void accumulate(Pass& pass, const Samples& samples, const RefineVector<double>& p, const std::vector<double>& psi,
+                double m0, double sigma2, std::vector<char>* rejected, double regate = 0) {
   const std::vector<Observation>& obs = samples.obs;
   reserve_huge(pass.r2, obs.size(), true);
   reserve_huge(pass.r, obs.size(), true);
@@ -130,7 +200,12 @@ void accumulate(Pass& pass, const Samples& samples, const RefineVector<double>& 
   // the attitude, and the model is linearised at δb = 0 on the chained attitude.
   RefineVector<double> p_lin = p;
   p_lin.tail<3>().setZero();
-  const RefineModel<double> model(p_lin, m0);
+  std::vector<RefineModel<double>> models;
+  for (int c = 0; c < samples.chains; ++c) {
+    RefineVector<double> p_c = p_lin;
+    if (c != samples.ref) p_c(kRefHeading0) = psi[c];
+    models.emplace_back(p_c, m0);
+  }
   const bool chained = p.tail<3>().squaredNorm() > 0;
   const BiasCorrectionChain<double> chain(p.tail<3>());
   const size_t n = obs.size();
@@ -138,14 +213,17 @@ void accumulate(Pass& pass, const Samples& samples, const RefineVector<double>& 
   PartSums first, second;
   auto run_second = [&] {
     BiasCorrectionChain<double> at_split = chain;
+    int index = -1;
     if (chained)
-      for (size_t i = 0; i < split; ++i) at_split.next(obs[i].q_b2t, obs[i].bias_sensitivity);
-    accumulate_part(pass, second, samples, split, n, model, chained, at_split, w, rejected, regate);
+      for (size_t i = 0; i < split; ++i) chain_to(at_split, index, obs[i]);
+    accumulate_part(pass, second, samples, split, n, models, chained, at_split, index, w, rejected, regate);
   };
-  run_in_parallel([&] { accumulate_part(pass, first, samples, 0, split, model, chained, chain, w, rejected, regate); },
+  run_in_parallel([&] { accumulate_part(pass, first, samples, 0, split, models, chained, chain, -1, w, rejected, regate); },
                   split < n ? std::function<void()>(run_second) : std::function<void()>());
-  pass.ne = first.ne;
-  pass.ne.merge(second.ne);
+  pass.chain_ne = first.ne;
+  if (split < n)
+    for (int c = 0; c < samples.chains; ++c) pass.chain_ne[c].merge(second.ne[c]);
+  reduce(pass, samples.ref);
   pass.sum_sq_used = first.sum_sq_used + second.sum_sq_used;
   pass.used = first.used + second.used;
 }
@@ -232,12 +310,13 @@ struct Problem {
 /// The Gauss–Newton state. p's last three entries are the bias change since the integration.
 struct Estimate {
   RefineVector<double> p = RefineVector<double>::Zero();
+  std::vector<double> psi;  // heading of each attitude chain; the reference chain's is p's
   double sigma2 = 1;
   std::vector<char> rejected;
   int iterations = 0;
 };
 
-void add_priors(const Problem& pb, const Estimate& est, RefineNormalEquations<double>& ne) {
+void add_priors(const Problem& pb, const Estimate& est, NormalEquations<double, kRefSize>& ne) {
   const CalibrateOptions& opt = pb.opt;
   for (int i = 0; i < 3; ++i)
     ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), opt.estimate_gyro_bias ? pb.bias_sigma(i) : 1e-9);
@@ -259,12 +338,14 @@ void iterate(const Problem& pb, const Samples& samples, bool gated, Estimate& es
              double first_gate, double stop_decrease) {
   double prev_cost = INFINITY;
   RefineVector<double> p_prev = est.p, step = RefineVector<double>::Zero();
+  std::vector<double> psi_prev = est.psi, psi_step(est.psi.size(), 0.0);
   for (int it = 0; it < pb.opt.max_iterations; ++it, ++est.iterations) {
-    accumulate(pass, samples, est.p, pb.m0, est.sigma2, gated ? &est.rejected : nullptr, it == 0 ? first_gate : 0);
+    accumulate(pass, samples, est.p, est.psi, pb.m0, est.sigma2, gated ? &est.rejected : nullptr, it == 0 ? first_gate : 0);
     add_priors(pb, est, pass.ne);
     if (pass.ne.cost > prev_cost * (1 + 1e-12) && it > 0) {  // overshoot: halve the last step
       step *= 0.5;
       est.p = p_prev + step;
+      for (size_t c = 0; c < est.psi.size(); ++c) est.psi[c] = psi_prev[c] + (psi_step[c] *= 0.5);
       if (step.cwiseAbs().maxCoeff() < 1e-15) break;
       continue;
     }
@@ -274,12 +355,21 @@ void iterate(const Problem& pb, const Samples& samples, bool gated, Estimate& es
     if (!solve_normal_step<double, kRefSize>(pass.ne, 0.0, step))
       throw DegenerateData(pb.log.path + ": " + describe_unobservable(pass.ne.information()) + ": " +
                            "turn one full turn level, tilt about 30° and turn once more");
+    // The eliminated headings' step, and their share of the predicted decrease.
+    double decrease_psi = 0;
+    for (size_t c = 0; c < est.psi.size(); ++c) {
+      const double H = pass.elim_H[c];
+      psi_step[c] = H > 0 ? -(pass.elim_g[c] + pass.elim_h[c].dot(step)) / H : 0.0;
+      decrease_psi += H > 0 ? pass.elim_g[c] * pass.elim_g[c] / H : 0.0;
+    }
     p_prev = est.p;
+    psi_prev = est.psi;
     est.p += step;
+    for (size_t c = 0; c < est.psi.size(); ++c) est.psi[c] += psi_step[c];
     // The step's predicted cost decrease −δ·Jᵀr (χ² units) is its squared length in σ: below
     // 1e-2 it is under 0.1 σ, and since each step here shrinks the next ~1000× (measured on the
     // 1 M-sample benchmark: 310, then 6e-4, then 1e-8) one more pass would move p by ~1e-4 σ.
-    if (-step.dot(pass.ne.Jtr) < stop_decrease) break;
+    if (-step.dot(pass.ne.Jtr) + decrease_psi < stop_decrease) break;
   }
 }
 
@@ -334,7 +424,13 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     const double rms_gi = model_residual_rms(start, S_gi, gi.heading0, std::atan(gi.tan_incl), f.m0);
     if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) est.p.head<14>() = ekf.x;
   }
-  const Problem pb{log, opt, f.m0, al.gyro_bias_sigma.cwiseMax(kBiasInstability).cwiseMin(kBiasPriorMaxSigma)};
+  // Chains start in the reference chain's frame (calibrate.cpp aligns them), so at its heading.
+  const auto [chains, ref] = chains_of(obs);
+  est.psi.assign(chains, est.p(kRefHeading0));
+  const Eigen::Vector3d bias_sigma = al.bias_from_rest
+                                         ? al.gyro_bias_sigma.cwiseMax(kBiasInstability).cwiseMin(kBiasPriorMaxSigma)
+                                         : al.gyro_bias_sigma.cwiseMax(kFittedBiasMinSigma).cwiseMin(kFittedBiasMaxSigma);
+  const Problem pb{log, opt, f.m0, bias_sigma};
   Pass pass;
   double downweighted_s = 0;
   {
@@ -343,9 +439,9 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     // run on every 4th coarse sample.
     const std::vector<Observation> coarser = stride > 1 ? every_kth(coarse, 4) : std::vector<Observation>();
     const std::vector<Observation>& first_obs = stride > 1 ? coarser : obs;
-    const Samples first{first_obs, attitude_weights(first_obs, opt.weight_by_attitude, &downweighted_s)};
+    const Samples first{first_obs, attitude_weights(first_obs, opt.weight_by_attitude, &downweighted_s), chains, ref};
     est.rejected.assign(first_obs.size(), 0);
-    accumulate(pass, first, est.p, f.m0, 1.0, nullptr);
+    accumulate(pass, first, est.p, est.psi, f.m0, 1.0, nullptr);
     est.sigma2 = robust_axis_variance(pass.r2);
     solve_stages(pb, first, 0, stride > 1 ? 2 : 3, est, pass, 0, stride > 1 ? kCoarseStopDecrease : kStopDecrease);
     if (stride > 1) est.sigma2 = robust_axis_variance(pass.r2);  // of the gated stage, for the next gate
@@ -356,13 +452,13 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     // between stages, and each unsettled stage cost the full data two more passes.
     est.rejected.assign(coarse.size(), 0);
     {
-      const Samples mid{coarse, attitude_weights(coarse, opt.weight_by_attitude, &downweighted_s)};
+      const Samples mid{coarse, attitude_weights(coarse, opt.weight_by_attitude, &downweighted_s), chains, ref};
       solve_stages(pb, mid, opt.gate_chi2 > 0 ? 1 : 0, 8, est, pass, opt.gate_chi2, kCoarseStopDecrease);
     }
     std::vector<Observation>().swap(coarse);
     est.rejected.assign(obs.size(), 0);
     // Gated from the first full pass on, with the coarse phase's σ².
-    const Samples all{obs, attitude_weights(obs, opt.weight_by_attitude, &downweighted_s)};
+    const Samples all{obs, attitude_weights(obs, opt.weight_by_attitude, &downweighted_s), chains, ref};
     solve_stages(pb, all, opt.gate_chi2 > 0 ? 1 : 0, 3, est, pass, opt.gate_chi2);
   }
   const std::vector<char>& rejected = est.rejected;
@@ -397,8 +493,10 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     r.gyro_bias_sigma = cov.bottomRightCorner<3, 3>().diagonal().cwiseSqrt();
   }
   r.residual_rms = std::sqrt(pass.sum_sq_used / std::max(1.0, 3.0 * used));
-  r.samples_used = used;
-  r.samples_rejected = static_cast<long>(obs.size()) - used;
+  r.samples_used = static_cast<long>(obs.size()) - r.samples_rejected;
+  // From the gate's last decision, which the ranges and the count at rest below also read (the
+  // last pass may have been weighted with the one before: they differ by < 1e-4 of the weight).
+  r.samples_rejected = static_cast<long>(std::count(rejected.begin(), rejected.end(), char(1)));
   r.rejected_ranges = ranges_of(obs, rejected);
   r.iterations = iterations;
   r.downweighted_s = downweighted_s;

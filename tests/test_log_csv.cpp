@@ -144,8 +144,7 @@ INSTANTIATE_TEST_SUITE_P(
                       BadCase{"too_few_imu.csv", "too_few_imu.csv: ", "only 6 IMU samples"},
                       BadCase{"too_few_mag.csv", "too_few_mag.csv: ", "only 4 distinct magnetometer samples"},
                       BadCase{"gyro_in_deg.csv", "gyro_in_deg.csv: ", "pass --gyro-units deg/s"},
-                      BadCase{"accel_in_g.csv", "accel_in_g.csv: ", "pass --accel-units g"},
-                      BadCase{"saturated_gyro.csv", "saturated_gyro.csv:12:gz: ", "saturated: 6 consecutive"}),
+                      BadCase{"accel_in_g.csv", "accel_in_g.csv: ", "pass --accel-units g"}),
     [](const auto& test) {
       std::string n = test.param.file;
       n = n.substr(0, n.find('.')) + std::to_string(test.index);
@@ -186,6 +185,17 @@ TEST(LogCsvErrors, HeaderProblems) {
   EXPECT_THAT(error_of("t,gx,gy,gz,ax,ay,az,mx,my,mz\n"), HasSubstr("log.csv: no data rows"));
   EXPECT_THAT(error_of("\n\nt;gx;gy;gz;ax;ay;az;mx;my;mz\n0;1;2;3;4;5;6;7;8;9\n"), HasSubstr("log.csv:3: the header has no commas"));
   EXPECT_THAT(error_of("Time (s),timestamp,gx,gy,gz,ax,ay,az,mx,my,mz\n"), HasSubstr("both match t"));
+}
+
+// A saturated gyro is not refused: the attitude chains are cut across its pinned samples.
+TEST(LogCsvErrors, SaturatedGyroIsASpanNotAnError) {
+  const Log log = read_log(std::string(IRONCAL_SOURCE_DIR) + "/tests/data/saturated_gyro.csv", {});
+  ASSERT_EQ(log.gyro_saturated.size(), 1u);
+  EXPECT_DOUBLE_EQ(log.gyro_saturated[0].from, 0.09);  // the neighbours bound the unknown rotation
+  EXPECT_DOUBLE_EQ(log.gyro_saturated[0].to, 0.16);
+  ASSERT_EQ(log.warnings.size(), 1u);
+  EXPECT_THAT(log.warnings[0], HasSubstr("saturated_gyro.csv:12:gz: saturated: 6 consecutive"));
+  EXPECT_THAT(log.warnings[0], HasSubstr("the attitude is cut there"));
 }
 
 TEST(LogCsvErrors, SaturationNeedsARunAtAFarExtreme) {
@@ -466,18 +476,15 @@ TEST(LogCsvRealFiles, Hmc5883lFullSphereGyroSaturates) {
   opt.gyro_units = GyroUnits::DegPerSec;
   opt.accel_units = AccelUnits::G;
   opt.accel_sign = AccelSign::Gravity;
-  try {
-    read_log(path, opt);
-    FAIL() << "the MPU6050 gyro x pinned at 250.137 deg/s is not reported";
-  } catch (const InputError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("hmc5883l_full_sphere.csv:11540:gx: saturated: 9 consecutive"));
-  }
-  opt.allow_saturation = true;
+  // The MPU6050 gyro x pinned at 250.137 deg/s: a warning and one span to cut the attitude at.
   const Log log = read_log(path, opt);
   EXPECT_EQ(log.imu.size(), 10528u);
   EXPECT_EQ(log.mag.size(), 7951u);
   EXPECT_EQ(log.held_mag_rows, 239);
-  EXPECT_EQ(log.warnings.size(), 2u);
+  ASSERT_EQ(log.warnings.size(), 2u);
+  EXPECT_THAT(log.warnings[1], HasSubstr("hmc5883l_full_sphere.csv:11540:gx: saturated: 9 consecutive"));
+  ASSERT_EQ(log.gyro_saturated.size(), 1u);
+  EXPECT_NEAR(log.gyro_saturated[0].from, 65.4, 0.2);
 }
 
 TEST(LogCsvRealFiles, XioFusionHeaderAndHeldMagnetometer) {

@@ -130,10 +130,10 @@ template <typename Scalar> void strapdown_step(StrapdownState<Scalar>& s, Scalar
 /// first sample takes Exp(−G⁰₀·Δb)·R⁰₀, which is exact for a static start.
 template <typename Scalar> struct BiasCorrectionChain {
   Vec3<Scalar> db;
-  Quat<Scalar> q;    ///< corrected attitude of the last sample
-  Mat3<Scalar> R, G;  ///< its rotation matrix and corrected bias sensitivity
-  Quat<Scalar> q0_prev;
-  Mat3<Scalar> G0_prev;
+  Quat<Scalar> q = Quat<Scalar>::Identity();  ///< corrected attitude of the last sample
+  Mat3<Scalar> R = Mat3<Scalar>::Identity(), G = Mat3<Scalar>::Zero();  ///< its rotation and bias sensitivity
+  Quat<Scalar> q0_prev = Quat<Scalar>::Identity();
+  Mat3<Scalar> G0_prev = Mat3<Scalar>::Zero();
   bool started = false;
 
   explicit BiasCorrectionChain(const Vec3<Scalar>& bias_change) : db(bias_change) {}
