@@ -5,6 +5,8 @@
 #include "io_util.hpp"
 #include "ironcal/distortion.hpp"
 #include "log_flags.hpp"
+#include "report.hpp"
+#include "sim/quality.hpp"
 
 #include <nlohmann/json.hpp>
 #include <cstdio>
@@ -15,7 +17,7 @@ namespace ironcal::cli {
 using namespace ironcal::app;
 
 void add_compare(CLI::App& app, Runner& run) {
-  auto* cmd = app.add_subcommand("compare", "run every method on one log and compare their heading errors");
+  auto* cmd = app.add_subcommand("compare", "run every method on one log and compare their heading errors and, from the log alone, their quality");
   struct Args {
     std::string log, truth;
     bool json = false;
@@ -34,36 +36,52 @@ void add_compare(CLI::App& app, Runner& run) {
       const Log log = read_log(a->log, a->flags.options());
       std::optional<SimTruth> truth;
       if (!a->truth.empty()) truth = truth_from_json(read_file(a->truth), a->truth);
+      const bool log_truth = !truth && log.truth.size() >= 2;  // the log's gt_q* columns
       nlohmann::json out = nlohmann::json::object();
-      std::string table = truth ? "method      tilt0 max/std     tilt30 max/std    tilt60 max/std   (deg)\n"
-                                : "method      RMS      p95      max     (deg, against the log's ground truth)\n";
-      auto add_row = [&](const std::string& name, const Eigen::Matrix<double, 3, 4>& S) {
+      std::string table = truth       ? "method       tilt0 max/std   tilt30 max/std   tilt60 max/std"
+                          : log_truth ? "method         RMS      p95      max"
+                                      : "method    ";
+      table += quality_header() + "   (|m| spread in %, the rest deg; true error against " +
+               (truth ? "--truth" : log_truth ? "the log's ground truth" : "nothing: no ground truth") + ")\n";
+      std::vector<std::pair<std::string, LogQuality>> rows;
+      auto add_row = [&](const std::string& name, const Eigen::Matrix<double, 3, 4>& S, const HeadingPrediction& pred) {
         char line[200];
         if (truth) {
           const HeadingTest t = heading_test(S, *truth);
-          std::snprintf(line, sizeof line, "%-10s %7.3f/%-7.3f  %7.3f/%-7.3f  %7.3f/%-7.3f\n", name.c_str(), t.tilts[0].max_abs_deg,
+          std::snprintf(line, sizeof line, "%-10s %7.3f/%-7.3f  %7.3f/%-7.3f  %7.3f/%-7.3f", name.c_str(), t.tilts[0].max_abs_deg,
                         t.tilts[0].std_deg, t.tilts[1].max_abs_deg, t.tilts[1].std_deg, t.tilts[2].max_abs_deg, t.tilts[2].std_deg);
           for (const TiltResult& r : t.tilts)
             out[name][std::to_string(static_cast<int>(r.tilt_deg))] = {{"max_deg", r.max_abs_deg}, {"std_deg", r.std_deg}, {"rms_deg", r.rms_deg}};
-        } else {
+        } else if (log_truth) {
           const GroundTruthEvaluation g = evaluate_against_ground_truth(S, log);
-          std::snprintf(line, sizeof line, "%-10s %7.3f  %7.3f  %7.3f\n", name.c_str(), g.rms_deg, g.p95_deg, g.max_deg);
+          std::snprintf(line, sizeof line, "%-10s %7.3f  %7.3f  %7.3f", name.c_str(), g.rms_deg, g.p95_deg, g.max_deg);
           out[name] = {{"rms_deg", g.rms_deg}, {"p95_deg", g.p95_deg}, {"max_deg", g.max_deg}, {"samples", g.samples}};
+        } else {
+          std::snprintf(line, sizeof line, "%-10s", name.c_str());
         }
-        table += line;
+        const LogQuality q = evaluate_log_quality(S, log);
+        out[name]["quality"] = quality_json(q, pred);
+        table += line + format_quality(q, pred) + "\n";
+        rows.emplace_back(name, q);
       };
-      add_row("none", identity_calibration<double>());
+      add_row("none", identity_calibration<double>(), HeadingPrediction{});
       for (Method m : {Method::Refined, Method::Ekf14, Method::Kf12, Method::Ellipsoid, Method::Sphere}) {
         CalibrateOptions opt;
         opt.method = m;
         if (!std::isnan(a->inclination)) opt.inclination_deg = a->inclination;
         if (!std::isnan(a->heading0)) opt.heading0_deg = a->heading0;
         try {
-          add_row(to_string(m), calibrate(log, opt).S);
+          const CalibrationResult r = calibrate(log, opt);
+          add_row(to_string(m), r.S, predict_heading_error(r));
         } catch (const DegenerateData& e) {  // one method's failure is a row, not the end
           table += std::string(to_string(m)) + "  cannot calibrate: " + e.what() + "\n";
           out[to_string(m)] = {{"error", e.what()}};
         }
+      }
+      const Verdict v = favoured_method(rows);
+      if (v.index >= 0) {
+        table += "favoured: " + rows[v.index].first + " (" + v.reason + ")\n";
+        out["favoured"] = {{"method", rows[v.index].first}, {"reason", v.reason}};
       }
       std::cout << (a->json ? out.dump(2) + "\n" : table);
     };

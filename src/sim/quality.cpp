@@ -1,0 +1,164 @@
+#include "sim/quality.hpp"
+
+#include "ironcal/distortion.hpp"
+#include "ironcal/strapdown.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <optional>
+
+namespace ironcal::app {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Index of the IMU sample nearest in time to t (imu sorted by time, not empty).
+size_t nearest_imu(const std::vector<ImuSample>& imu, double t) {
+  const auto it = std::lower_bound(imu.begin(), imu.end(), t, [](const ImuSample& s, double v) { return s.t < v; });
+  if (it == imu.begin()) return 0;
+  if (it == imu.end()) return imu.size() - 1;
+  return (it->t - t < t - std::prev(it)->t) ? it - imu.begin() : it - imu.begin() - 1;
+}
+
+bool quasi_static(const ImuSample& s, const QualityParams& p) {
+  return std::abs(s.accel.norm() - p.gravity) < p.accel_tolerance && s.gyro.norm() < p.gyro_static;
+}
+
+struct Moments {
+  long n = 0;
+  double sum = 0, sum_sq = 0;
+  void add(double v) { ++n, sum += v, sum_sq += v * v; }
+  double mean() const { return n ? sum / n : kNaN; }
+  double std() const { return n ? std::sqrt(std::max(0.0, sum_sq / n - mean() * mean())) : kNaN; }
+  double rms() const { return n ? std::sqrt(sum_sq / n) : kNaN; }
+};
+
+// Attitude with the accelerometer's tilt whose heading puts the calibrated field due north.
+Eigen::Quaterniond field_north_attitude(const Eigen::Vector3d& accel, const Eigen::Vector3d& m_cal) {
+  const Eigen::Quaterniond level = align<double>(accel, 0.0);
+  return heading_quat(-azimuth<double>(level * m_cal)) * level;
+}
+
+// Gyro-integrated attitude from IMU sample j0 to j1, or nothing when a gap exceeds the limit.
+std::optional<Eigen::Quaterniond> integrate(const std::vector<ImuSample>& imu, size_t j0, size_t j1,
+                                            const Eigen::Quaterniond& q0, double max_gap) {
+  StrapdownState<double> s = strapdown_start<double>(imu[j0].t, q0, Eigen::Vector3d::Zero(), imu[j0].gyro);
+  for (size_t j = j0 + 1; j <= j1; ++j) {
+    if (imu[j].t - imu[j - 1].t > max_gap) return std::nullopt;
+    strapdown_step<double>(s, imu[j].t, imu[j].gyro);
+  }
+  return s.q_b2t;
+}
+
+// Heading inconsistency of one window (rad): start attitude from the accelerometer and the
+// calibrated field (field due north), turned by the gyros to the end, its tilt replaced by the
+// accelerometer's there (smallest rotation); the error is the azimuth of the calibrated field
+// in that predicted attitude. NaN when the window does not qualify.
+double window_error(const Eigen::Matrix<double, 3, 4>& S, const Log& log, size_t i, size_t k, const QualityParams& p) {
+  const size_t j0 = nearest_imu(log.imu, log.mag[i].t), j1 = nearest_imu(log.imu, log.mag[k].t);
+  if (j1 <= j0 || !quasi_static(log.imu[j0], p) || !quasi_static(log.imu[j1], p)) return kNaN;
+  const Eigen::Quaterniond q0 = field_north_attitude(log.imu[j0].accel, compensate<double>(S, log.mag[i].mag));
+  const std::optional<Eigen::Quaterniond> q1 = integrate(log.imu, j0, j1, q0, p.max_imu_gap_s);
+  if (!q1 || quat_log<double>(q0.conjugate() * *q1).norm() < p.min_turn) return kNaN;
+  const Eigen::Vector3d up = *q1 * log.imu[j1].accel.normalized();
+  const Eigen::Quaterniond q1_level = Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ()) * *q1;
+  return wrap_pi(azimuth<double>(q1_level * compensate<double>(S, log.mag[k].mag)));
+}
+
+Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p) {
+  Moments e;
+  if (log.imu.size() < 2) return e;
+  double next_start = -std::numeric_limits<double>::infinity();
+  size_t k = 0;
+  for (size_t i = 0; i < log.mag.size(); ++i) {
+    if (log.mag[i].t < next_start) continue;
+    while (k < log.mag.size() && log.mag[k].t < log.mag[i].t + p.window_s) ++k;
+    if (k == log.mag.size()) break;
+    if (log.mag[k].t - log.mag[i].t > p.window_s + p.max_imu_gap_s) continue;  // magnetometer gap
+    const double err = window_error(S, log, i, k, p);
+    if (std::isnan(err)) continue;
+    e.add(err);
+    next_start = log.mag[i].t + p.window_step_s;
+  }
+  return e;
+}
+
+}  // namespace
+
+LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p) {
+  Moments field, dip;
+  for (const MagSample& m : log.mag) {
+    const Eigen::Vector3d cal = compensate<double>(S, m.mag);
+    field.add(cal.norm());
+    if (log.imu.empty()) continue;
+    const ImuSample& s = log.imu[nearest_imu(log.imu, m.t)];
+    if (!quasi_static(s, p) || cal.norm() == 0) continue;
+    dip.add(std::asin(std::clamp(-cal.normalized().dot(s.accel.normalized()), -1.0, 1.0)));  // up = specific force
+  }
+  const Moments heading = heading_errors(S, log, p);
+  LogQuality q;
+  q.samples = field.n;
+  q.field_mean = field.mean();
+  q.field_spread = field.std() / field.mean();
+  q.dip_samples = dip.n;
+  q.dip_mean = dip.mean();
+  q.dip_std = dip.std();
+  q.heading_windows = heading.n;
+  q.heading_rms = heading.rms();
+  return q;
+}
+
+Verdict favoured_method(const std::vector<std::pair<std::string, LogQuality>>& rows) {
+  const bool by_heading = std::any_of(rows.begin(), rows.end(), [](const auto& r) { return r.second.heading_windows > 0; });
+  auto score = [by_heading](const LogQuality& q) {
+    const double v = by_heading ? q.heading_rms : q.field_spread;
+    return std::isnan(v) ? std::numeric_limits<double>::infinity() : v;
+  };
+  Verdict v;
+  for (size_t i = 0; i < rows.size(); ++i)
+    if (v.index < 0 || score(rows[i].second) < score(rows[v.index].second)) v.index = static_cast<int>(i);
+  if (v.index < 0) return v;
+  const LogQuality& q = rows[v.index].second;
+  char line[256];
+  if (by_heading)
+    std::snprintf(line, sizeof line, "lowest heading inconsistency with the gyros (%.2f° RMS over %ld windows); |m| spread %.2f%%",
+                  rad2deg(q.heading_rms), q.heading_windows, 100 * q.field_spread);
+  else
+    std::snprintf(line, sizeof line, "lowest |m| spread (%.2f%%; no window to check the heading against the gyros)",
+                  100 * q.field_spread);
+  v.reason = line;
+  return v;
+}
+
+}  // namespace ironcal::app
+
+namespace ironcal::app {
+
+std::string quality_header() { return "  |m|sprd%  dipstd  hdg-gyro  windows  predicted 0/30/60"; }
+
+std::string format_quality(const LogQuality& q, const HeadingPrediction& pred) {
+  char line[200];
+  std::snprintf(line, sizeof line, "  %8.3f  %6.3f  %8.3f  %7ld  ", 100 * q.field_spread, rad2deg(q.dip_std),
+                rad2deg(q.heading_rms), q.heading_windows);
+  std::string out = line;
+  if (!pred.available) return out + "n/a";
+  std::snprintf(line, sizeof line, "%.3f/%.3f/%.3f", pred.rms_deg[0], pred.rms_deg[1], pred.rms_deg[2]);
+  return out + line;
+}
+
+nlohmann::json quality_json(const LogQuality& q, const HeadingPrediction& pred) {
+  auto num = [](double v) { return std::isnan(v) ? nlohmann::json() : nlohmann::json(v); };
+  nlohmann::json j = {{"field_spread_pct", num(100 * q.field_spread)}, {"field_mean", num(q.field_mean)},
+                      {"dip_mean_deg", num(rad2deg(q.dip_mean))}, {"dip_std_deg", num(rad2deg(q.dip_std))},
+                      {"dip_samples", q.dip_samples}, {"heading_gyro_rms_deg", num(rad2deg(q.heading_rms))},
+                      {"heading_windows", q.heading_windows}};
+  j["predicted_heading_error_deg"] = nullptr;
+  if (pred.available)
+    for (int t = 0; t < 3; ++t) j["predicted_heading_error_deg"][std::to_string(static_cast<int>(pred.tilt_deg[t]))] = pred.rms_deg[t];
+  return j;
+}
+
+}  // namespace ironcal::app
