@@ -80,7 +80,7 @@ void add_compare(CLI::App& app, Runner& run) {
       }
       const Verdict v = favoured_method(rows);
       if (v.index >= 0) {
-        table += "favoured: " + rows[v.index].first + " (" + v.reason + ")\n";
+        table += "favoured: " + rows[v.index].first + ": " + v.reason + "\n";
         out["favoured"] = {{"method", rows[v.index].first}, {"reason", v.reason}};
       }
       std::cout << (a->json ? out.dump(2) + "\n" : table);

@@ -111,25 +111,54 @@ LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log&
   return q;
 }
 
-Verdict favoured_method(const std::vector<std::pair<std::string, LogQuality>>& rows) {
-  const bool by_heading = std::any_of(rows.begin(), rows.end(), [](const auto& r) { return r.second.heading_windows > 0; });
-  auto score = [by_heading](const LogQuality& q) {
-    const double v = by_heading ? q.heading_rms : q.field_spread;
-    return std::isnan(v) ? std::numeric_limits<double>::infinity() : v;
-  };
+namespace {
+
+double finite_or_inf(double v) { return std::isnan(v) ? std::numeric_limits<double>::infinity() : v; }
+
+// Index of the lowest score and of the runner-up (−1 when there is none).
+std::pair<int, int> best_two(const std::vector<std::pair<std::string, LogQuality>>& rows, double LogQuality::*field) {
+  int best = -1, next = -1;
+  for (int i = 0; i < static_cast<int>(rows.size()); ++i) {
+    const double v = finite_or_inf(rows[i].second.*field);
+    if (best < 0 || v < finite_or_inf(rows[best].second.*field)) next = best, best = i;
+    else if (next < 0 || v < finite_or_inf(rows[next].second.*field)) next = i;
+  }
+  return {best, next};
+}
+
+}  // namespace
+
+Verdict favoured_method(const std::vector<std::pair<std::string, LogQuality>>& rows, double trusted_heading) {
   Verdict v;
-  for (size_t i = 0; i < rows.size(); ++i)
-    if (v.index < 0 || score(rows[i].second) < score(rows[v.index].second)) v.index = static_cast<int>(i);
-  if (v.index < 0) return v;
-  const LogQuality& q = rows[v.index].second;
-  char line[256];
-  if (by_heading)
-    std::snprintf(line, sizeof line, "lowest heading inconsistency with the gyros (%.2f° RMS over %ld windows); |m| spread %.2f%%",
-                  rad2deg(q.heading_rms), q.heading_windows, 100 * q.field_spread);
-  else
-    std::snprintf(line, sizeof line, "lowest |m| spread (%.2f%%; no window to check the heading against the gyros)",
-                  100 * q.field_spread);
+  if (rows.empty()) return v;
+  const auto [hb, hn] = best_two(rows, &LogQuality::heading_rms);
+  char line[400];
+  if (rows[hb].second.heading_rms < trusted_heading) {
+    v.index = hb;
+    std::snprintf(line, sizeof line, "lowest heading inconsistency with the gyros, %.2f° RMS over %ld windows", rad2deg(rows[hb].second.heading_rms),
+                  rows[hb].second.heading_windows);
+    v.reason = line;
+    if (hn >= 0) {
+      std::snprintf(line, sizeof line, " (next: %s %.2f°)", rows[hn].first.c_str(), rad2deg(rows[hn].second.heading_rms));
+      v.reason += line;
+    }
+    std::snprintf(line, sizeof line, "; |m| spread %.2f%%", 100 * rows[hb].second.field_spread);
+    v.reason += line;
+    return v;
+  }
+  const auto [fb, fn] = best_two(rows, &LogQuality::field_spread);
+  v.index = fb;
+  std::snprintf(line, sizeof line, "lowest |m| spread, %.2f%%", 100 * rows[fb].second.field_spread);
   v.reason = line;
+  if (fn >= 0) {
+    std::snprintf(line, sizeof line, " (next: %s %.2f%%)", rows[fn].first.c_str(), 100 * rows[fn].second.field_spread);
+    v.reason += line;
+  }
+  if (std::isnan(rows[hb].second.heading_rms))
+    return v.reason += "; no window to check the heading against the gyros", v;
+  std::snprintf(line, sizeof line, "; the heading check is not used: no method follows the gyros within %.0f° (best %.2f°): "
+                "check --gyro-axes and --mag-axes", rad2deg(trusted_heading), rad2deg(rows[hb].second.heading_rms));
+  v.reason += line;
   return v;
 }
 

@@ -38,14 +38,15 @@ struct LogQuality {
 /// The three measures of S on `log` (NaN where no sample or window qualifies).
 LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p = {});
 
-/// Which method the evidence favours: the lowest heading inconsistency (the lowest |m| spread
-/// when no method has a heading window). Returns the method's index and a sentence naming the
-/// numbers; index −1 when `rows` is empty.
+/// Which method the evidence favours: the lowest heading inconsistency with the gyros, as long as
+/// the best of them is under `trusted_heading` (rad); otherwise (gyro and magnetometer axes that do
+/// not agree, or no window) the lowest |m| spread, with a hint. `index` is −1 when `rows` is empty;
+/// `reason` names the numbers.
 struct Verdict {
   int index = -1;
   std::string reason;
 };
-Verdict favoured_method(const std::vector<std::pair<std::string, LogQuality>>& rows);
+Verdict favoured_method(const std::vector<std::pair<std::string, LogQuality>>& rows, double trusted_heading = 0.2618);
 
 /// The quality cells of one row of `compare` (header: quality_header()), degrees and %.
 std::string quality_header();
