@@ -1,0 +1,160 @@
+// Quality of a calibration from the log alone (src/sim/quality.hpp) and `compare` without
+// ground truth: in memory on simulations, through the CLI, and on a real log of ../shared/data.
+#include "sim/quality.hpp"
+#include "simulate.hpp"
+
+#include "ironcal/distortion.hpp"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+using namespace ironcal;
+using namespace ironcal::app;
+
+namespace {
+
+const char* const kMethods[] = {"none", "refined", "ekf14", "kf12", "ellipsoid", "sphere"};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// The CSV at `from` without the gt_q* columns (simulate writes them last).
+void drop_ground_truth(const fs::path& from, const fs::path& to) {
+  std::ifstream in(from);
+  std::ofstream out(to);
+  std::string line;
+  while (std::getline(in, line)) {
+    size_t pos = 0;
+    for (int commas = 0; commas < 10 && pos != std::string::npos; ++commas) pos = line.find(',', pos + 1);
+    out << line.substr(0, pos) << "\n";
+  }
+}
+
+class CompareCli : public ::testing::Test {
+ protected:
+  fs::path dir;
+  void SetUp() override {
+    dir = fs::temp_directory_path() / ("ironcal_quality_" + std::to_string(::getpid()) + "_" +
+                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir);
+  }
+  void TearDown() override { fs::remove_all(dir); }
+  int run(const std::string& args, std::string* out) {
+    const std::string o = (dir / "stdout").string();
+    const int raw = std::system((std::string(IRONCAL_CLI) + " " + args + " >" + o + " 2>" + (dir / "stderr").string() + " </dev/null").c_str());
+    *out = slurp(o);
+    return WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  }
+  std::string p(const std::string& name) { return (dir / name).string(); }
+};
+
+}  // namespace
+
+TEST(LogQuality, TrueCalibrationScoresFarBetterThanIdentity) {
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    SimConfig cfg;
+    cfg.seed = seed;
+    SimTruth truth;
+    const Log log = simulate(cfg, &truth);
+    const LogQuality good = evaluate_log_quality(truth.S, log), raw = evaluate_log_quality(identity_calibration<double>(), log);
+    EXPECT_GT(good.heading_windows, 50) << seed;
+    EXPECT_LT(good.field_spread, 0.01) << seed;  // |m| constant to noise
+    EXPECT_GT(raw.field_spread, 10 * good.field_spread) << seed;
+    EXPECT_LT(rad2deg(good.heading_rms), 1.5) << seed;  // the gyro bias (±0.01 rad/s over 2 s) dominates
+    EXPECT_GT(raw.heading_rms, 5 * good.heading_rms) << seed;
+    EXPECT_LT(rad2deg(good.dip_std), 0.5) << seed;
+    EXPECT_NEAR(rad2deg(good.dip_mean), cfg.inclination_deg, 0.5) << seed;
+  }
+}
+
+TEST(LogQuality, HeadingAgreesWithPerfectGyros) {
+  SimConfig cfg;
+  cfg.gyro_bias_max = cfg.gyro_noise = cfg.mag_noise = cfg.accel_noise = 0;
+  SimTruth truth;
+  const Log log = simulate(cfg, &truth);
+  const LogQuality q = evaluate_log_quality(truth.S, log);
+  EXPECT_LT(rad2deg(q.heading_rms), 0.05);  // only the integration's discretisation is left
+  EXPECT_LT(rad2deg(q.dip_std), 0.01);
+  EXPECT_LT(q.field_spread, 1e-6);
+}
+
+TEST(LogQuality, FavouredMethodFollowsTheRule) {
+  LogQuality a, b;
+  a.heading_rms = deg2rad(2.0), a.field_spread = 0.02, a.heading_windows = 10;
+  b.heading_rms = deg2rad(3.0), b.field_spread = 0.01, b.heading_windows = 10;
+  const Verdict by_heading = favoured_method({{"a", a}, {"b", b}});
+  EXPECT_EQ(by_heading.index, 0);
+  EXPECT_NE(by_heading.reason.find("2.00°"), std::string::npos) << by_heading.reason;
+  a.heading_rms = deg2rad(40.0), b.heading_rms = deg2rad(30.0);  // no method follows the gyros
+  const Verdict by_field = favoured_method({{"a", a}, {"b", b}});
+  EXPECT_EQ(by_field.index, 1);
+  EXPECT_NE(by_field.reason.find("--gyro-axes"), std::string::npos) << by_field.reason;
+  EXPECT_EQ(favoured_method({}).index, -1);
+}
+
+TEST_F(CompareCli, WithoutGroundTruthEveryMethodHasQualityColumns) {
+  std::string out;
+  ASSERT_EQ(run("simulate --seed 2 -o " + p("sim.csv"), &out), 0);
+  drop_ground_truth(p("sim.csv"), p("log.csv"));
+  ASSERT_EQ(slurp(p("log.csv")).rfind("t,gx,gy,gz,ax,ay,az,mx,my,mz\n", 0), 0u);
+  ASSERT_EQ(run("compare " + p("log.csv"), &out), 0) << out;
+  for (const char* m : kMethods) {
+    const size_t row = out.find(std::string("\n") + m + " ");
+    ASSERT_NE(row, std::string::npos) << m << "\n" << out;
+    EXPECT_EQ(out.find("cannot calibrate", row), std::string::npos) << out;
+  }
+  EXPECT_NE(out.find("|m|sprd%"), std::string::npos) << out;
+  EXPECT_NE(out.find("favoured: refined"), std::string::npos) << out;
+  ASSERT_EQ(run("compare " + p("log.csv") + " --json", &out), 0);
+  const nlohmann::json j = nlohmann::json::parse(out);
+  for (const char* m : kMethods) {
+    ASSERT_TRUE(j[m].contains("quality")) << m;
+    EXPECT_GT(j[m]["quality"]["heading_windows"].get<long>(), 50) << m;
+  }
+  EXPECT_LT(j["refined"]["quality"]["heading_gyro_rms_deg"].get<double>(), 1.5);
+  EXPECT_GT(j["none"]["quality"]["heading_gyro_rms_deg"].get<double>(), 5.0);
+  EXPECT_TRUE(j["none"]["quality"]["predicted_heading_error_deg"].is_null());
+  EXPECT_LT(j["refined"]["quality"]["predicted_heading_error_deg"]["60"].get<double>(), 0.5);
+  EXPECT_EQ(j["favoured"]["method"], "refined");
+}
+
+TEST_F(CompareCli, WithGroundTruthKeepsTheTrueErrorAndAddsQuality) {
+  std::string out;
+  ASSERT_EQ(run("simulate --seed 2 -o " + p("sim.csv") + " --truth " + p("truth.json"), &out), 0);
+  ASSERT_EQ(run("compare " + p("sim.csv") + " --json", &out), 0) << out;
+  nlohmann::json j = nlohmann::json::parse(out);
+  EXPECT_LT(j["refined"]["rms_deg"].get<double>(), 1.0);
+  EXPECT_TRUE(j["refined"].contains("quality"));
+  ASSERT_EQ(run("compare " + p("sim.csv") + " --truth " + p("truth.json") + " --json", &out), 0) << out;
+  j = nlohmann::json::parse(out);
+  EXPECT_LT(j["refined"]["60"]["max_deg"].get<double>(), 0.5);
+  EXPECT_LT(j["refined"]["quality"]["field_spread_pct"].get<double>(), 1.0);
+}
+
+TEST_F(CompareCli, RealHmc5883lLogRanksTheFits) {
+  const std::string log = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/messy/hmc5883l_full_sphere.csv";
+  if (!fs::exists(log)) GTEST_SKIP() << "real log not available: " << log;
+  std::string out;
+  const std::string flags = " --gyro-units deg/s --accel-units g --accel-sign gravity --allow-saturation --json";
+  ASSERT_EQ(run("compare " + log + flags + " --gyro-axes -x,-y,z", &out), 0) << out;
+  const nlohmann::json j = nlohmann::json::parse(out);
+  const double none = j["none"]["quality"]["field_spread_pct"], fit = j["ellipsoid"]["quality"]["field_spread_pct"];
+  EXPECT_LT(fit, none / 5) << out;
+  EXPECT_LT(j["ellipsoid"]["quality"]["heading_gyro_rms_deg"].get<double>(),
+            j["none"]["quality"]["heading_gyro_rms_deg"].get<double>() / 1.5) << out;
+  EXPECT_EQ(j["favoured"]["method"], "ellipsoid") << out;
+}
