@@ -32,7 +32,7 @@ struct Moments {
   double sum = 0, sum_sq = 0;
   void add(double v) { ++n, sum += v, sum_sq += v * v; }
   double mean() const { return n ? sum / n : kNaN; }
-  double std() const { return n ? std::sqrt(std::max(0.0, sum_sq / n - mean() * mean())) : kNaN; }
+  double sd() const { return n ? std::sqrt(std::max(0.0, sum_sq / n - mean() * mean())) : kNaN; }
   double rms() const { return n ? std::sqrt(sum_sq / n) : kNaN; }
 };
 
@@ -102,10 +102,10 @@ LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log&
   LogQuality q;
   q.samples = field.n;
   q.field_mean = field.mean();
-  q.field_spread = field.std() / field.mean();
+  q.field_spread = field.sd() / field.mean();
   q.dip_samples = dip.n;
   q.dip_mean = dip.mean();
-  q.dip_std = dip.std();
+  q.dip_std = dip.sd();
   q.heading_windows = heading.n;
   q.heading_rms = heading.rms();
   return q;
