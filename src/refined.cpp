@@ -140,6 +140,20 @@ void accumulate_part(Pass& pass, PartSums& out, const Samples& samples, size_t f
   }
 }
 
+/// The refinement's models of one pass, one per attitude chain (its own heading).
+std::vector<RefineModel<double>> chain_models(const Samples& samples, const RefineVector<double>& p,
+                                              const std::vector<double>& psi, double m0) {
+  RefineVector<double> p_lin = p;
+  p_lin.tail<3>().setZero();
+  std::vector<RefineModel<double>> models;
+  for (int c = 0; c < samples.chains; ++c) {
+    RefineVector<double> p_c = p_lin;
+    if (c != samples.ref) p_c(kRefHeading0) = psi[c];
+    models.emplace_back(p_c, m0);
+  }
+  return models;
+}
+
 /// The reference chain's normal equations plus every other chain's with its heading eliminated:
 /// ψ_c couples only to the shared parameters, so the Schur complement of its one diagonal entry
 /// leaves the normal equations of p exact (docs/derivation.md, "attitude chains").
@@ -198,14 +212,7 @@ void accumulate(Pass& pass, const Samples& samples, const RefineVector<double>& 
   const double w = 1.0 / sigma2;
   // p's last three entries are the bias change since the integration: the chain applies it to
   // the attitude, and the model is linearised at δb = 0 on the chained attitude.
-  RefineVector<double> p_lin = p;
-  p_lin.tail<3>().setZero();
-  std::vector<RefineModel<double>> models;
-  for (int c = 0; c < samples.chains; ++c) {
-    RefineVector<double> p_c = p_lin;
-    if (c != samples.ref) p_c(kRefHeading0) = psi[c];
-    models.emplace_back(p_c, m0);
-  }
+  const std::vector<RefineModel<double>> models = chain_models(samples, p, psi, m0);
   const bool chained = p.tail<3>().squaredNorm() > 0;
   const BiasCorrectionChain<double> chain(p.tail<3>());
   const size_t n = obs.size();
@@ -473,6 +480,9 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
     throw DegenerateData(log.path + ": " + describe_unobservable(info));
+  // Batch-means inflation of the covariance (correlation_inflation). A cluster-robust sandwich
+  // over 25 time blocks was tried instead and predicted 3–4× too small an error on BROAD 01 and 32
+  // (docs/accuracy.md §3).
   const RefineMatrix<double> cov =
       correlation_inflation(pass.r, rejected) * ldlt.solve(RefineMatrix<double>::Identity());
 

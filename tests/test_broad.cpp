@@ -5,6 +5,8 @@
 #include "evaluate.hpp"
 #include "ironcal/distortion.hpp"
 #include "log_csv.hpp"
+#include "report.hpp"
+#include "simulate.hpp"
 
 #include <gtest/gtest.h>
 #include <filesystem>
@@ -67,4 +69,46 @@ TEST(Broad, Trial32WithoutTheMagnetInjectedDistortion) {
   const GroundTruthEvaluation ours = evaluate_against_ground_truth(refined.S, distorted_window);
   std::printf("trial 32, %.1f–%.1f s: heading RMS factory %.3f°, refined %.3f°\n", from, to, factory.rms_deg, ours.rms_deg);
   EXPECT_LT(ours.rms_deg, 1.05 * factory.rms_deg);  // measured 0.89×
+}
+
+namespace {
+
+/// The paper's rotation-table test of S against the factory calibration: the injected distortion
+/// plays the truth, in the lab's field (horizontal ≈ 14.6 µT, inclination ≈ 70°, data README).
+HeadingTest against_factory(const Eigen::Matrix<double, 3, 4>& S) {
+  SimTruth t;
+  t.k = Eigen::AngleAxisd(deg2rad(4.0), Eigen::Vector3d(0.3, -0.5, 0.8).normalized()).toRotationMatrix() *
+        (Eigen::Matrix3d() << 1.10, 0.04, -0.03, 0.04, 0.92, 0.05, -0.03, 0.05, 1.06).finished();
+  t.b = Eigen::Vector3d(25.0, -18.0, 12.0);
+  t.config.horizontal_field = 14.6;
+  t.config.inclination_deg = 70;
+  return heading_test(S, t);
+}
+
+void expect_covered(const CalibrationResult& r, const char* name) {
+  const HeadingTest t = against_factory(r.S);
+  const HeadingPrediction p = predict_heading_error(r);
+  ASSERT_TRUE(p.available);
+  for (int i = 0; i < 3; ++i) {
+    std::printf("%s tilt %2.0f°: RMS difference from the factory calibration %.2f°, predicted 1σ %.2f°\n", name,
+                t.tilts[i].tilt_deg, t.tilts[i].rms_deg, p.rms_deg[i]);
+    // The acceptance of issue 13: a delivered calibration within 2σ + 1° of the reference.
+    EXPECT_LT(t.tilts[i].rms_deg, 2 * p.rms_deg[i] + 1) << name << " tilt " << t.tilts[i].tilt_deg;
+  }
+}
+
+}  // namespace
+
+TEST(Broad, PredictedErrorCoversTheDifferenceFromTheFactoryCalibration) {
+  if (!std::filesystem::exists(kBroad01) || !std::filesystem::exists(kBroad32))
+    GTEST_SKIP() << "BROAD data not found at " << kBroad;
+  Log trial01 = read_log(kBroad01, LogOptions{});
+  inject_distortion(trial01);
+  expect_covered(calibrate(trial01, CalibrateOptions{}), "BROAD 01");
+  Log trial32 = read_log(kBroad32, LogOptions{});
+  inject_distortion(trial32);
+  CalibrateOptions after_magnet;
+  after_magnet.from = 98.5;
+  after_magnet.to = 166.7;
+  expect_covered(calibrate(trial32, after_magnet), "BROAD 32 after the magnet");
 }

@@ -230,8 +230,13 @@ TEST_F(Cli, MagnetMidLogIsFoundAndLeftOut) {
   EXPECT_LT(ours, 3);  // 33–76 s lacks most of the level turn: see Segments.* for the accuracy
 
   // --no-split: the old blend, no detection in the diagnostics.
-  ASSERT_EQ(run("calibrate " + p("log.csv") + " --no-split -o " + p("blend.json")).status, 0);
+  const CmdResult refused = run("calibrate " + p("log.csv") + " --no-split -o " + p("blend.json"));
+  EXPECT_EQ(refused.status, 3) << refused.err;  // a blend of two hard irons: no trustworthy calibration
+  EXPECT_NE(refused.err.find("the data do not fit the model"), std::string::npos) << refused.err;
+  EXPECT_FALSE(std::filesystem::exists(p("blend.json")));
+  ASSERT_EQ(run("calibrate " + p("log.csv") + " --no-split --accept-poor -o " + p("blend.json")).status, 0);
   const nlohmann::json b = nlohmann::json::parse(slurp(dir / "blend.json"))["diagnostics"];
+  EXPECT_EQ(b["quality"], "poor");
   EXPECT_FALSE(b.contains("distortion_changes"));
   EXPECT_FALSE(b.contains("segment_used"));
   const CmdResult evb = run("evaluate " + p("blend.json") + " --truth " + p("truth.json") + " --json");

@@ -2,6 +2,7 @@
 // the normal procedure gives no false change, and BROAD trial 32's real magnet (skips without
 // ../shared/data).
 #include "calibrate.hpp"
+#include "io_util.hpp"
 #include "evaluate.hpp"
 #include "ironcal/distortion.hpp"
 #include "log_csv.hpp"
@@ -62,10 +63,21 @@ TEST(Segments, SimulatedMagnetIsFoundAndLeftOut) {
                 static_cast<int>(seed), r.distortion.changes[0], r.distortion.changes[1], ours, ref);
     EXPECT_LT(ours, 1.2 * ref + 0.05);
 
-    // Blending both distortions is what the detection avoids.
+    // Blending both distortions is what the detection avoids: refused as a misfit, not a motion
+    // problem, unless accepted as poor.
     CalibrateOptions blend;
     blend.split_on_change = false;
-    EXPECT_GT(heading_test(calibrate(log, blend).S, truth).worst_max_abs_deg(), 3 * ours + 1);
+    try {
+      calibrate(log, blend);
+      ADD_FAILURE() << "a blend of two hard irons was delivered";
+    } catch (const DegenerateData& e) {
+      EXPECT_NE(std::string(e.what()).find("the data do not fit the model"), std::string::npos) << e.what();
+    }
+    blend.accept_poor = true;
+    const CalibrationResult poor = calibrate(log, blend);
+    EXPECT_TRUE(poor.poor);
+    EXPECT_EQ(poor.limited_by, "fit");
+    EXPECT_GT(heading_test(poor.S, truth).worst_max_abs_deg(), 3 * ours + 1);
   }
 }
 
@@ -127,6 +139,7 @@ TEST(Segments, WindowGivenIsKeptButWarned) {
   const Log log = simulate(magnet_config(1), nullptr);
   CalibrateOptions opt;
   opt.from = 5;
+  opt.accept_poor = true;  // the blend the user's window asks for
   const CalibrationResult r = calibrate(log, opt);
   EXPECT_EQ(r.distortion.changes.size(), 2u);
   EXPECT_FALSE(r.segment_used);  // the user's window wins
@@ -164,6 +177,7 @@ TEST(Segments, Broad32MagnetAttachedAndRemoved) {
   const Log part = read_log(kBroad32, window);
   CalibrateOptions blend;
   blend.split_on_change = false;
+  blend.accept_poor = true;
   const double ours = evaluate_against_ground_truth(r.S, part).rms_deg;
   const double blended = evaluate_against_ground_truth(calibrate(log, blend).S, part).rms_deg;
   std::printf("BROAD 32: changes at %.1f, %.1f s; heading RMS on %.1f–%.1f s %.3f° (blended %.3f°)\n",
