@@ -53,7 +53,7 @@ fuzz: setup
 	@# compile (so an edit during a compile is caught next time); $(JOBS) compilers at a time.
 	@for f in fuzz/fuzz_log_csv fuzz/fuzz_calibration_json src/log_csv src/log_csv_write src/log_checks src/io_util \
 	          src/calibration_json src/calibrate src/refined src/attitude src/motion src/fits src/segments \
-	          src/report src/evaluate; do \
+	          src/report src/evaluate src/pipeline/attitude_plan src/pipeline/gyro_gravity src/pipeline/chains; do \
 	  o=build-fuzz/obj/$$(basename $$f).o; \
 	  if [ ! -f $$o ] || [ $$f.cpp -nt $$o ] || [ -n "$$(find src include -name '*.hpp' -newer $$o)" ]; then \
 	    echo "touch $$o.start && clang++ $(FUZZ_FLAGS) -c $$f.cpp -o $$o && touch -r $$o.start $$o && rm $$o.start"; fi; \
@@ -63,7 +63,8 @@ fuzz: setup
 	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_calibration_json.o build-fuzz/obj/calibration_json.o \
 	  build-fuzz/obj/io_util.o build-fuzz/obj/calibrate.o build-fuzz/obj/refined.o build-fuzz/obj/attitude.o \
 	  build-fuzz/obj/motion.o build-fuzz/obj/fits.o build-fuzz/obj/segments.o build-fuzz/obj/report.o \
-	  build-fuzz/obj/evaluate.o -o build-fuzz/fuzz_calibration_json
+	  build-fuzz/obj/evaluate.o build-fuzz/obj/attitude_plan.o build-fuzz/obj/gyro_gravity.o build-fuzz/obj/chains.o \
+	  -o build-fuzz/fuzz_calibration_json
 	@status=0; for t in log:fuzz_log_csv cal:fuzz_calibration_json; do \
 	  c=$${t%%:*}; bin=$${t#*:}; rm -rf build-fuzz/corpus/$$c build-fuzz/artifacts/$$c; \
 	  mkdir -p build-fuzz/corpus/$$c build-fuzz/artifacts/$$c; cp fuzz/corpus/$$c/* build-fuzz/corpus/$$c/; \

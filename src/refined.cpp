@@ -503,10 +503,11 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     r.gyro_bias_sigma = cov.bottomRightCorner<3, 3>().diagonal().cwiseSqrt();
   }
   r.residual_rms = std::sqrt(pass.sum_sq_used / std::max(1.0, 3.0 * used));
-  r.samples_used = static_cast<long>(obs.size()) - r.samples_rejected;
+
   // From the gate's last decision, which the ranges and the count at rest below also read (the
   // last pass may have been weighted with the one before: they differ by < 1e-4 of the weight).
   r.samples_rejected = static_cast<long>(std::count(rejected.begin(), rejected.end(), char(1)));
+  r.samples_used = static_cast<long>(obs.size()) - r.samples_rejected;
   r.rejected_ranges = ranges_of(obs, rejected);
   r.iterations = iterations;
   r.downweighted_s = downweighted_s;

@@ -112,3 +112,27 @@ TEST(Broad, PredictedErrorCoversTheDifferenceFromTheFactoryCalibration) {
   after_magnet.to = 166.7;
   expect_covered(calibrate(trial32, after_magnet), "BROAD 32 after the magnet");
 }
+
+// The rotating trials with their static start cut away, as read: no rest before the first turn.
+TEST(Broad, StaticStartCutAwayStaysCloseToTheFactoryCalibration) {
+  if (!std::filesystem::exists(kBroad01) || !std::filesystem::exists(kBroad32))
+    GTEST_SKIP() << "BROAD data not found at " << kBroad;
+  struct Cut {
+    const std::string& path;
+    double from, to;
+  };
+  for (const Cut& c : {Cut{kBroad01, 37, 1e300}, Cut{kBroad32, 100, 166.7}}) {
+    LogOptions window;
+    window.from = c.from;
+    window.to = c.to;
+    const Log clean = read_log(c.path, window);
+    Log distorted = clean;
+    inject_distortion(distorted);
+    const CalibrationResult r = calibrate(distorted, CalibrateOptions{});
+    const double factory = evaluate_against_ground_truth(identity_calibration<double>(), clean).rms_deg;
+    const double ours = evaluate_against_ground_truth(r.S, distorted).rms_deg;
+    std::printf("%s from %.0f s: heading RMS factory %.3f°, refined %.3f° (%.2f×), static start %.1f s\n",
+                c.path.substr(c.path.rfind('/') + 1, 2).c_str(), c.from, factory, ours, ours / factory, r.static_period_s);
+    EXPECT_LT(ours, 1.15 * factory);
+  }
+}

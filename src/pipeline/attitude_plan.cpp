@@ -114,12 +114,14 @@ std::vector<AttitudeChain> cut_chains(const Log& log, const AttitudeOptions& opt
   return chains;
 }
 
-/// Where chain `c` takes its tilt: its longest rest, else gravity over its quasi-static samples.
-void anchor_chain(AttitudeChain& c, const Log& log, const std::vector<Rest>& rests, const Eigen::Vector3d& bias,
-                  const AttitudeOptions& opt) {
+/// Where chain `c` takes its tilt: the static start when it holds it (the paper's alignment), else
+/// its longest rest, else gravity over its quasi-static samples.
+void anchor_chain(AttitudeChain& c, const Log& log, const std::vector<Rest>& rests, bool static_start,
+                  const Eigen::Vector3d& bias, const AttitudeOptions& opt) {
   const Rest* best = nullptr;
   for (const Rest& r : rests)
     if (r.t_first >= c.t_from && r.t_last <= c.t_to && (!best || r.duration() > best->duration())) best = &r;
+  if (static_start && rests.front().t_first >= c.t_from && rests.front().t_last <= c.t_to) best = &rests.front();
   if (best) {
     const RestMeans m = rest_means(log, *best, opt);
     c.anchored_at_rest = true;
@@ -183,7 +185,7 @@ Alignment plan_attitude(const Log& log, const AttitudeOptions& opt, std::vector<
   if (!al.static_start && bias_rest && warnings)
     warnings->push_back(log.path + ": no rest at the start: the gyro bias and the tilt come from the rest at " +
                         fmt_s("%.1f–%.1f s", bias_rest->t_first, bias_rest->t_last));
-  for (AttitudeChain& c : al.chains) anchor_chain(c, log, rests, al.gyro_bias, opt);
+  for (AttitudeChain& c : al.chains) anchor_chain(c, log, rests, al.static_start, al.gyro_bias, opt);
   if (al.chains.size() > 1 && warnings) {
     std::string cuts;
     for (size_t k = 0; k + 1 < al.chains.size(); ++k) cuts += (k ? "; " : "") + al.chains[k].ends;
