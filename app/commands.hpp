@@ -14,5 +14,7 @@ void add_apply(CLI::App& app, Runner& run);
 void add_evaluate(CLI::App& app, Runner& run);
 void add_compare(CLI::App& app, Runner& run);
 void add_reproduce(CLI::App& app, Runner& run);
+void add_info(CLI::App& app, Runner& run);
+void add_convert(CLI::App& app, Runner& run);
 
 }  // namespace ironcal::cli

@@ -15,6 +15,8 @@ int main(int argc, char** argv) {
   ironcal::cli::add_evaluate(app, run);
   ironcal::cli::add_compare(app, run);
   ironcal::cli::add_reproduce(app, run);
+  ironcal::cli::add_info(app, run);
+  ironcal::cli::add_convert(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -82,6 +82,8 @@ double gravity_disagreement(const Log& log, const std::vector<std::pair<size_t, 
                             const GyroAxes& axes, const Eigen::Vector3d& bias, int* informative) {
   // Only windows where gravity moved in the body, by the accelerometer or by this map's gyro,
   // say anything: a turn about the vertical leaves it still whatever the map.
+  // The RMS, not the median: a wrong sign may leave most windows nearly right (those turning
+  // about the correct axes) and a few far off (HMC5883L full_sphere: median 8.6°, RMS 30.8°).
   const double min_move = std::cos(deg2rad(3.0));
   double sum = 0;
   int n = 0;
@@ -97,7 +99,8 @@ double gravity_disagreement(const Log& log, const std::vector<std::pair<size_t, 
 }
 
 bool AxisCheck::disagrees() const {
-  // Hand-held windows agree within ~5°; a wrong sign leaves tens of degrees.
+  // Hand-held windows agree within ~5° RMS (fast motion: up to ~17°, BROAD 32); a wrong sign
+  // leaves tens of degrees, and the right map does 2.5× better.
   return windows >= 3 && !best.identity() && given_deg > 10 && given_deg > 2.5 * best_deg;
 }
 

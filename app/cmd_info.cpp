@@ -1,0 +1,53 @@
+// `ironcal info LOG` (what the log holds, what calibrate will use) and `ironcal convert LOG -o CSV`
+// (the log CSV of the contract, from any log the reader takes).
+#include "commands.hpp"
+#include "io_util.hpp"
+#include "log_csv.hpp"
+#include "log_flags.hpp"
+#include "pipeline/log_info.hpp"
+
+#include <iostream>
+
+namespace ironcal::cli {
+
+using namespace ironcal::app;
+
+void add_info(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("info", "what a log holds: streams, rates, gaps, saturation, rests, and what calibrate will use");
+  struct Args {
+    std::string log;
+    bool json = false;
+    LogFlags flags;
+  };
+  auto a = std::make_shared<Args>();
+  cmd->add_option("log", a->log, "log")->required();
+  cmd->add_flag("--json", a->json, "print JSON instead of text");
+  a->flags.add_to(cmd);
+  cmd->callback([&run, a] {
+    run = [a] {
+      const LogInfo info = describe_log(read_log(a->log, a->flags.options()), AttitudeOptions{});
+      std::cout << (a->json ? log_info_json(info) : format_log_info(info));
+    };
+  });
+}
+
+void add_convert(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("convert", "write the log CSV of the contract (SI units, specific force, body axes)");
+  struct Args {
+    std::string log, out;
+    LogFlags flags;
+  };
+  auto a = std::make_shared<Args>();
+  cmd->add_option("log", a->log, "log")->required();
+  cmd->add_option("-o,--output", a->out, "log CSV to write ('-' for stdout)")->required();
+  a->flags.add_to(cmd);
+  cmd->callback([&run, a] {
+    run = [a] {
+      const Log log = read_log(a->log, a->flags.options());
+      write_file_atomic(a->out, format_log_csv(log), {a->log});
+      for (const std::string& w : log.warnings) std::cerr << "ironcal: warning: " << w << "\n";
+    };
+  });
+}
+
+}  // namespace ironcal::cli

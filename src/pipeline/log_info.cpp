@@ -1,0 +1,113 @@
+#include "pipeline/log_info.hpp"
+
+#include "io_util.hpp"
+#include "ironcal/conventions.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cstdio>
+#include <sstream>
+
+namespace ironcal::app {
+namespace {
+
+template <typename Sample>
+StreamInfo stream_of(const std::string& name, const std::string& units, const std::vector<Sample>& samples) {
+  StreamInfo s;
+  s.name = name;
+  s.units = units;
+  s.samples = static_cast<long>(samples.size());
+  if (samples.empty()) return s;
+  s.from = samples.front().t;
+  s.to = samples.back().t;
+  for (size_t i = 1; i < samples.size(); ++i) s.max_gap_s = std::max(s.max_gap_s, samples[i].t - samples[i - 1].t);
+  s.rate_hz = s.to > s.from ? static_cast<double>(samples.size() - 1) / (s.to - s.from) : 0.0;
+  return s;
+}
+
+std::string f(const char* format, double a, double b = 0, double c = 0) {
+  char buf[160];
+  std::snprintf(buf, sizeof buf, format, a, b, c);
+  return buf;
+}
+
+}  // namespace
+
+LogInfo describe_log(const Log& log, const AttitudeOptions& opt) {
+  LogInfo info;
+  info.path = log.path;
+  info.streams.push_back(stream_of("imu (gyro + accelerometer)", "rad/s, m/s² specific force", log.imu));
+  info.streams.push_back(stream_of("magnetometer", "log units", log.mag));
+  if (!log.truth.empty()) info.streams.push_back(stream_of("ground truth (gt_q*)", "body→navigation quaternion", log.truth));
+  info.gyro_saturated = log.gyro_saturated;
+  info.warnings = log.warnings;
+  try {
+    info.axes = check_gyro_axes(log, opt);
+    info.plan = plan_attitude(log, opt, &info.warnings);
+  } catch (const DegenerateData& e) {
+    info.refusal = e.what();
+  }
+  return info;
+}
+
+std::string format_log_info(const LogInfo& info) {
+  std::ostringstream o;
+  o << "log: " << info.path << "\n";
+  for (const StreamInfo& s : info.streams)
+    o << "  " << s.name << ": " << s.samples << " samples"
+      << f(", %.3f–%.3f s, %.1f Hz", s.from, s.to, s.rate_hz) << f(", longest gap %.3f s", s.max_gap_s) << " (" << s.units
+      << ")\n";
+  for (const TimeSpan& t : info.gyro_saturated) o << f("  gyro saturated: %.3f–%.3f s\n", t.from, t.to);
+  if (info.axes.windows > 0)
+    o << f("  gyro against gravity: %.1f° RMS over %.0f windows in which gravity moves", info.axes.given_deg, info.axes.windows)
+      << (info.axes.disagrees() ? " — the axes disagree: --gyro-axes=" + to_string(info.axes.best) + f(" agrees within %.1f°", info.axes.best_deg)
+                                : std::string(" (agrees)"))
+      << "\n";
+  if (!info.refusal.empty()) {
+    o << "calibrate will stop: " << info.refusal << "\n";
+  } else {
+    const Alignment& al = info.plan;
+    o << "calibrate will use:\n";
+    if (al.static_start) o << f("  a static start of %.1f s (gyro bias and tilt from it)\n", al.t_static_end - al.t_start);
+    else if (al.bias_from_rest) o << f("  no static start; gyro bias from the rest at %.1f–%.1f s\n", al.rest_from, al.rest_to);
+    else o << "  no rest of 1 s: gyro bias from the gyro–gravity fit\n";
+    o << f("  gyro bias [%.5f %.5f %.5f] rad/s\n", al.gyro_bias.x(), al.gyro_bias.y(), al.gyro_bias.z());
+    for (size_t k = 0; k < al.chains.size(); ++k) {
+      const AttitudeChain& c = al.chains[k];
+      o << f("  attitude piece %.0f: %.3f–%.3f s", static_cast<double>(k + 1), c.t_from, c.t_to)
+        << (c.anchored_at_rest ? f(", tilt from the rest at %.1f s", c.t_anchor) : f(", tilt from gravity averaged (anchor %.1f s)", c.t_anchor))
+        << (c.ends.empty() ? std::string() : ", ends: " + c.ends) << "\n";
+    }
+  }
+  for (const std::string& w : info.warnings) o << "warning: " << w << "\n";
+  return o.str();
+}
+
+std::string log_info_json(const LogInfo& info) {
+  nlohmann::json j;
+  j["log"] = info.path;
+  for (const StreamInfo& s : info.streams)
+    j["streams"].push_back({{"name", s.name}, {"units", s.units}, {"samples", s.samples}, {"from_s", s.from}, {"to_s", s.to},
+                            {"rate_hz", s.rate_hz}, {"max_gap_s", s.max_gap_s}});
+  j["gyro_saturated"] = nlohmann::json::array();
+  for (const TimeSpan& t : info.gyro_saturated) j["gyro_saturated"].push_back({{"from_s", t.from}, {"to_s", t.to}});
+  j["gyro_axes"] = {{"windows", info.axes.windows}, {"disagreement_deg", info.axes.given_deg},
+                    {"disagrees", info.axes.disagrees()}, {"best", to_string(info.axes.best)}, {"best_deg", info.axes.best_deg}};
+  if (!info.refusal.empty()) {
+    j["refusal"] = info.refusal;
+  } else {
+    const Alignment& al = info.plan;
+    j["static_start_s"] = al.static_start ? al.t_static_end - al.t_start : 0.0;
+    j["bias_source"] = al.static_start ? "static start" : al.bias_from_rest ? "rest" : "gyro-gravity fit";
+    j["gyro_bias_rad_s"] = {al.gyro_bias.x(), al.gyro_bias.y(), al.gyro_bias.z()};
+    j["attitude_pieces"] = nlohmann::json::array();
+    for (const AttitudeChain& c : al.chains)
+      j["attitude_pieces"].push_back({{"from_s", c.t_from}, {"to_s", c.t_to}, {"anchor_s", c.t_anchor},
+                                      {"anchored_at_rest", c.anchored_at_rest}, {"ends", c.ends}});
+  }
+  j["warnings"] = info.warnings;
+  return j.dump(2) + "\n";
+}
+
+}  // namespace ironcal::app
