@@ -1,0 +1,79 @@
+// Message level of the PX4 ULog format (PX4-Autopilot docs/en/dev_log/ulog_file_format.md):
+// header, definitions and data sections split into formats, subscriptions and the payloads of
+// their 'D' messages (views into the file, not copies). Bad input throws InputError
+// "NAME:OFFSET: what is wrong" with the byte offset of the message at fault.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace ironcal::app::ulog {
+
+enum class Basic { Int8, UInt8, Int16, UInt16, Int32, UInt32, Int64, UInt64, Float, Double, Bool, Char, Nested };
+
+struct Field {
+  std::string type;  ///< as written: "float", "uint64_t", or another format's name
+  Basic basic = Basic::Nested;
+  size_t count = 1;  ///< array length (1 for a scalar)
+  bool is_array = false;
+  std::string name;
+};
+
+struct Format {
+  std::string name;
+  std::vector<Field> fields;
+  size_t offset = 0;  ///< of its 'F' message, for messages
+};
+
+/// Where a top-level field of a subscribed message sits in its payload.
+struct FieldRef {
+  Basic basic = Basic::Nested;
+  size_t offset = 0, count = 1;
+};
+
+struct DataMessage {
+  std::string_view payload;  ///< after msg_id; may lack the trailing _padding
+  size_t offset = 0;         ///< of the 'D' message in the file
+};
+
+struct Subscription {
+  std::string name;
+  int multi_id = 0;
+  uint16_t msg_id = 0;
+  size_t size = 0, min_size = 0;  ///< with and without the trailing _padding fields
+  std::map<std::string, FieldRef> fields;  ///< top-level fields except _padding
+  std::vector<DataMessage> data;
+  size_t offset = 0;  ///< of its 'A' message
+};
+
+struct Dropout {
+  double t = 0;  ///< s, the last data timestamp before it
+  double duration = 0;  ///< s
+  size_t offset = 0;
+};
+
+struct File {
+  int version = 0;
+  uint64_t start_us = 0;
+  std::map<std::string, Format> formats;
+  std::vector<Subscription> subscriptions;  ///< in the order of their 'A' messages
+  std::map<std::string, double> parameters;  ///< initial values ('P' in the definitions)
+  std::map<std::string, double> default_parameters;  ///< 'Q'
+  std::map<std::string, std::string> info;  ///< 'I' values, strings or numbers as text
+  std::vector<Dropout> dropouts;
+  std::vector<size_t> appended_offsets;  ///< non-zero offsets of the flag-bits message
+  size_t logged_strings = 0, sync_messages = 0, unknown_messages = 0, parameter_changes = 0;
+  std::vector<std::string> warnings;
+};
+
+/// Parses the whole file. `name` is used in messages.
+File read(std::string_view bytes, const std::string& name);
+
+/// Little-endian value of a basic type at payload[offset + index*size]; caller checked bounds.
+double value_at(std::string_view payload, const FieldRef& f, size_t index);
+
+}  // namespace ironcal::app::ulog
