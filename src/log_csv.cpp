@@ -3,6 +3,7 @@
 // samples are in log_checks.cpp, the writer in log_csv_write.cpp.
 #include "log_csv.hpp"
 
+#include "io/ulog.hpp"
 #include "io_util.hpp"
 
 #include <fast_float/fast_float.h>
@@ -440,6 +441,7 @@ bool merge_parts(Part& a, Part& b) {
 
 Log read_log(const std::string& path, const LogOptions& opt) {
   const InputFile file(path);
+  if (is_ulog(file.text())) return parse_ulog(file.text(), path, opt);  // recognised by content
   return parse_log(file.text(), path, opt);
 }
 

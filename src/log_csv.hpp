@@ -36,6 +36,8 @@ struct LogOptions {
   /// false: the gt_q* and moving columns are checked in the header but their cells are not read
   /// (log.truth stays empty), for commands that do not use them (calibrate without ground truth).
   bool read_ground_truth = true;
+  /// ULog: the sensor_mag instance (multi_id) to read; -1: the one with the most samples.
+  int mag_instance = -1;
 };
 
 /// "-y,x,z" -> source {1,0,2}, sign {-1,1,1}. InputError naming `flag` on a bad spec.
@@ -47,7 +49,7 @@ AccelUnits parse_accel_units(const std::string& s);  ///< m/s2 | g (--accel-unit
 TimeUnits parse_time_units(const std::string& s);    ///< s | ms | us (--time-units)
 AccelSign parse_accel_sign(const std::string& s);    ///< specific-force | gravity (--accel-sign)
 
-/// Reads the file (read_file of io_util.hpp) and parses it.
+/// Reads the file and parses it: a PX4 ULog (by its magic, io/ulog.hpp) or a log CSV.
 Log read_log(const std::string& path, const LogOptions& opt);
 /// Parses log CSV text; `name` is the file name used in messages and Log::path.
 Log parse_log(std::string_view text, const std::string& name, const LogOptions& opt);

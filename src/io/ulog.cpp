@@ -1,0 +1,256 @@
+// From ULog topics to the Log of log.hpp. Frames and units, checked in PX4-Autopilot (see
+// docs/logs.md "PX4 ULog"): sensor_combined's gyro_rad (rad/s) and accelerometer_m_s2 (m/s²)
+// are in the FRD body frame (msg/SensorCombined.msg); at rest on a level vehicle the
+// accelerometer reads (0, 0, -g) (commander/calibration_routines.cpp, detect_orientation:
+// ORIENTATION_RIGHTSIDE_UP is "[ 0, 0, -g ]"; sample.ulg reads a median z of -9.8 on the ground).
+// Up is -z in FRD, so that is +g on the up axis: specific force as ironcal means it, no flip.
+// sensor_mag's x, y, z are gauss in the FRD board frame (msg/SensorMag.msg).
+#include "io/ulog.hpp"
+
+#include "io/ulog_reader.hpp"
+#include "io_util.hpp"
+
+#include <algorithm>
+#include <climits>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+
+namespace ironcal::app {
+
+namespace {
+
+constexpr int32_t kRelativeTimestampInvalid = 2147483647;  // msg/SensorCombined.msg
+
+std::string fmt(double x, const char* f = "%.3g") {
+  char b[32];
+  std::snprintf(b, sizeof b, f, x);
+  return b;
+}
+int line_of(size_t offset) { return static_cast<int>(std::min<size_t>(offset, INT_MAX)); }
+
+Eigen::Vector3d apply_map(const AxisMap& m, const Eigen::Vector3d& raw) {
+  return {m.sign[0] * raw[m.source[0]], m.sign[1] * raw[m.source[1]], m.sign[2] * raw[m.source[2]]};
+}
+
+// A top-level field of the expected basic type and length, or nullptr when `optional`.
+const ulog::FieldRef* field(const ulog::Subscription& s, const std::string& name, ulog::Basic type, size_t count,
+                            const std::string& fname, bool optional = false) {
+  const auto it = s.fields.find(name);
+  if (it == s.fields.end() || it->second.basic != type || it->second.count != count) {
+    if (optional && it == s.fields.end()) return nullptr;
+    throw InputError(fname + ":" + std::to_string(s.offset) + ": " + s.name + " has no field " + name + " of " +
+                     (count == 1 ? "a single value" : std::to_string(count) + " values") + " of the expected type");
+  }
+  return &it->second;
+}
+
+Eigen::Vector3d vec3(std::string_view p, const ulog::FieldRef& f) {
+  return {ulog::value_at(p, f, 0), ulog::value_at(p, f, 1), ulog::value_at(p, f, 2)};
+}
+
+// The instance of `topic` with the most samples (or the one asked for); nullptr if none.
+const ulog::Subscription* pick(const ulog::File& f, const std::string& topic, int instance, const std::string& fname) {
+  const ulog::Subscription* best = nullptr;
+  std::string have;
+  for (const auto& s : f.subscriptions) {
+    if (s.name != topic) continue;
+    have += (have.empty() ? "" : ", ") + std::to_string(s.multi_id);
+    if (instance >= 0 ? s.multi_id == instance : (!best || s.data.size() > best->data.size())) best = &s;
+  }
+  if (instance >= 0 && !best && !have.empty())
+    throw InputError(fname + ": --mag " + std::to_string(instance) + ": " + topic + " has instance(s) " + have + " only");
+  return best;
+}
+
+std::string instances_of(const ulog::File& f, const std::string& topic) {
+  std::string out;
+  for (const auto& s : f.subscriptions)
+    if (s.name == topic)
+      out += (out.empty() ? "" : ", ") + std::to_string(s.multi_id) + " (" + std::to_string(s.data.size()) + " samples)";
+  return out;
+}
+
+double rate_hz(size_t n, double t0, double t1) { return n > 1 && t1 > t0 ? double(n - 1) / (t1 - t0) : 0; }
+
+struct ImuRead {
+  std::vector<detail::Reading> readings;  // valid accelerometer readings
+  bool readings_are_imu = true;
+};
+
+ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions& opt, Log& log) {
+  const ulog::Subscription* s = pick(f, "sensor_combined", -1, fname);
+  if (!s || s->data.empty()) throw InputError(fname + ": no sensor_combined data: the log has no IMU stream to read");
+  using ulog::Basic;
+  const auto* ts = field(*s, "timestamp", Basic::UInt64, 1, fname);
+  const auto* gyro = field(*s, "gyro_rad", Basic::Float, 3, fname);
+  const auto* acc = field(*s, "accelerometer_m_s2", Basic::Float, 3, fname);
+  const auto* rel = field(*s, "accelerometer_timestamp_relative", Basic::Int32, 1, fname, true);
+  ImuRead out;
+  bool have_accel = false;
+  Eigen::Vector3d accel = Eigen::Vector3d::Zero();
+  size_t invalid = 0, before_accel = 0, nonfinite = 0;
+  double last_t = -INFINITY, rel_max = 0;
+  const double sign = opt.accel_sign == AccelSign::Gravity ? -1.0 : 1.0;
+  for (const auto& d : s->data) {
+    const double t = ulog::value_at(d.payload, *ts, 0) * 1e-6;
+    if (t < last_t)
+      throw InputError(fname + ":" + std::to_string(d.offset) + ": sensor_combined timestamp goes backwards (" +
+                       fmt(t, "%.6f") + " s after " + fmt(last_t, "%.6f") + " s)");
+    last_t = t;
+    const Eigen::Vector3d g = vec3(d.payload, *gyro), a = vec3(d.payload, *acc);
+    const double r = rel ? ulog::value_at(d.payload, *rel, 0) : 0;
+    const bool accel_valid = r != kRelativeTimestampInvalid && a.allFinite();
+    if (!g.allFinite()) { ++nonfinite; continue; }
+    if (accel_valid) {
+      accel = apply_map(opt.accel_axes, a) * sign;
+      have_accel = true;
+      rel_max = std::max(rel_max, std::abs(r));
+    } else {
+      ++invalid;
+    }
+    if (!have_accel) { ++before_accel; continue; }
+    if (t < opt.from || t > opt.to) continue;
+    // The accelerometer is paired with the gyro of its message (it is at t + rel, µs apart).
+    if (!accel_valid && out.readings_are_imu) {
+      out.readings_are_imu = false;
+      for (const auto& p : log.imu) out.readings.push_back({p.accel, p.line});
+    }
+    if (accel_valid && !out.readings_are_imu) out.readings.push_back({accel, line_of(d.offset)});
+    log.imu.push_back({t, apply_map(opt.gyro_axes, g), accel, line_of(d.offset)});
+  }
+  std::string w = fname + ": IMU: sensor_combined instance " + std::to_string(s->multi_id) + ", " +
+                  std::to_string(log.imu.size()) + " samples, " +
+                  fmt(rate_hz(log.imu.size(), log.imu.empty() ? 0 : log.imu.front().t, log.imu.empty() ? 0 : log.imu.back().t)) +
+                  " Hz (gyro_rad, accelerometer_m_s2";
+  w += rel ? " at up to " + fmt(rel_max * 1e-3) + " ms from the gyro)" : ")";
+  log.warnings.push_back(w);
+  if (invalid)
+    log.warnings.push_back(fname + ": " + std::to_string(invalid) +
+                           " sensor_combined messages mark the accelerometer invalid; the previous reading is used");
+  if (before_accel)
+    log.warnings.push_back(fname + ": " + std::to_string(before_accel) + " IMU samples before the first valid accelerometer reading were dropped");
+  if (nonfinite) log.warnings.push_back(fname + ": " + std::to_string(nonfinite) + " sensor_combined messages with a non-finite gyro were dropped");
+  return out;
+}
+
+// Appends kept samples, dropping repeats (a value held by the logger is not a new sample).
+void add_mag(Log& log, const LogOptions& opt, double t, const Eigen::Vector3d& m, size_t offset, Eigen::Vector3d& last,
+             bool& have_last) {
+  const bool repeat = have_last && m == last;
+  last = m;
+  have_last = true;
+  if (t < opt.from || t > opt.to) return;
+  if (repeat) ++log.held_mag_rows;
+  else log.mag.push_back({t, apply_map(opt.mag_axes, m), line_of(offset)});
+}
+
+// Returns the check_log column names of the magnetometer axes, and a description for messages.
+std::string read_mag(const ulog::File& f, const std::string& fname, const LogOptions& opt, Log& log,
+                     std::array<std::string, 3>& columns) {
+  using ulog::Basic;
+  Eigen::Vector3d last;
+  bool have_last = false;
+  if (const ulog::Subscription* s = pick(f, "sensor_mag", opt.mag_instance, fname)) {
+    const auto* ts = field(*s, "timestamp", Basic::UInt64, 1, fname);
+    const auto* sample = field(*s, "timestamp_sample", Basic::UInt64, 1, fname, true);
+    const ulog::FieldRef* xyz[3] = {field(*s, "x", Basic::Float, 1, fname), field(*s, "y", Basic::Float, 1, fname),
+                                    field(*s, "z", Basic::Float, 1, fname)};
+    const auto* dev = field(*s, "device_id", Basic::UInt32, 1, fname, true);
+    double last_t = -INFINITY;
+    for (const auto& d : s->data) {
+      const double t = ulog::value_at(d.payload, sample ? *sample : *ts, 0) * 1e-6;
+      if (t < last_t)
+        throw InputError(fname + ":" + std::to_string(d.offset) + ": sensor_mag time goes backwards (" + fmt(t, "%.6f") +
+                         " s after " + fmt(last_t, "%.6f") + " s)");
+      last_t = t;
+      const Eigen::Vector3d m(ulog::value_at(d.payload, *xyz[0], 0), ulog::value_at(d.payload, *xyz[1], 0),
+                              ulog::value_at(d.payload, *xyz[2], 0));
+      if (m.allFinite()) add_mag(log, opt, t, m, d.offset, last, have_last);
+    }
+    const std::string inst = "sensor_mag instance " + std::to_string(s->multi_id);
+    for (int i = 0; i < 3; ++i) columns[i] = std::string("sensor_mag.") + "xyz"[i];
+    char id[32] = "";
+    if (dev && !s->data.empty()) std::snprintf(id, sizeof id, ", device_id 0x%X", unsigned(ulog::value_at(s->data[0].payload, *dev, 0)));
+    log.warnings.push_back(fname + ": magnetometer: " + inst + id + " (x, y, z in gauss, " +
+                           (sample ? "timestamp_sample" : "timestamp") + "), " + std::to_string(log.mag.size()) +
+                           " samples; instances in the log: " + instances_of(f, "sensor_mag"));
+    return inst;
+  }
+  const ulog::Subscription* s = pick(f, "sensor_combined", -1, fname);
+  const auto* mag = s ? field(*s, "magnetometer_ga", Basic::Float, 3, fname, true) : nullptr;
+  if (!mag) throw InputError(fname + ": no magnetometer stream: neither sensor_mag nor sensor_combined.magnetometer_ga is logged");
+  const auto* ts = field(*s, "timestamp", Basic::UInt64, 1, fname);
+  const auto* rel = field(*s, "magnetometer_timestamp_relative", Basic::Int32, 1, fname, true);
+  for (const auto& d : s->data) {
+    const double r = rel ? ulog::value_at(d.payload, *rel, 0) : 0;
+    const Eigen::Vector3d m = vec3(d.payload, *mag);
+    if (r == kRelativeTimestampInvalid || !m.allFinite()) continue;
+    add_mag(log, opt, (ulog::value_at(d.payload, *ts, 0) + r) * 1e-6, m, d.offset, last, have_last);
+  }
+  for (int i = 0; i < 3; ++i) columns[i] = "sensor_combined.magnetometer_ga[" + std::to_string(i) + "]";
+  log.warnings.push_back(fname + ": magnetometer: sensor_combined.magnetometer_ga (this log has no sensor_mag), " +
+                         std::to_string(log.mag.size()) + " distinct samples (" + std::to_string(log.held_mag_rows) +
+                         " repeats of a held value dropped); it is already calibrated by the firmware (its CAL_MAG* "
+                         "offsets and scales applied), so a calibration from it applies to that field, not the raw one");
+  return "sensor_combined.magnetometer_ga";
+}
+
+void warn_dropouts(const ulog::File& f, const std::string& fname, Log& log) {
+  if (f.dropouts.empty()) return;
+  double total = 0;
+  std::string list;
+  for (size_t i = 0; i < f.dropouts.size(); ++i) {
+    total += f.dropouts[i].duration;
+    if (i < 5) list += (i ? ", " : "") + fmt(f.dropouts[i].duration * 1e3, "%.0f") + " ms at " + fmt(f.dropouts[i].t, "%.3f") + " s";
+  }
+  log.warnings.push_back(fname + ": " + std::to_string(f.dropouts.size()) + " logging dropout(s), " + fmt(total, "%.3f") +
+                         " s in all (messages lost): " + list + (f.dropouts.size() > 5 ? ", ..." : ""));
+}
+
+void check_mag_rate(const ulog::File& f, const std::string& fname, const Log& log, const std::string& source) {
+  if (log.mag.size() < 2) return;  // check_log reports too few samples
+  const double hz = rate_hz(log.mag.size(), log.mag.front().t, log.mag.back().t);
+  if (hz >= kMinMagRateHz) return;
+  const auto p = f.parameters.find("SDLOG_PROFILE");
+  const std::string now = p != f.parameters.end() ? " (this log: SDLOG_PROFILE = " + fmt(p->second, "%.0f") + ")" : "";
+  throw DegenerateData(fname + ": the magnetometer (" + source + ") is logged at " + fmt(hz) + " Hz (" +
+                       std::to_string(log.mag.size()) + " samples over " + fmt(log.mag.back().t - log.mag.front().t) +
+                       " s), too slow to follow a turn (" + fmt(kMinMagRateHz) + " Hz needed). PX4 logs sensor_mag at 1 Hz "
+                       "by default: set the SDLOG_PROFILE bit 6 (sensor comparison, 10 Hz) or, where the firmware has "
+                       "it, bit 11 (high rate sensors, 100 Hz)" + now + ", reboot and record again");
+}
+
+}  // namespace
+
+bool is_ulog(std::string_view bytes) { return bytes.size() >= 7 && std::memcmp(bytes.data(), "ULog\x01\x12\x35", 7) == 0; }
+
+Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions& opt) {
+  detail::validate_options(opt);
+  std::string fname;  // one line whatever the path
+  for (char c : name) fname += (static_cast<unsigned char>(c) < 0x20) ? '?' : c;
+  const ulog::File f = ulog::read(bytes, fname);
+  Log log;
+  log.path = name;
+  log.gyro_axes = opt.gyro_axes;
+  log.warnings = f.warnings;
+  if (f.version > 1) log.warnings.push_back(fname + ": ULog version " + std::to_string(f.version) + " (this reader knows 1); read anyway");
+  ImuRead imu = read_imu(f, fname, opt, log);
+  std::array<std::string, 3> mag_cols;
+  const std::string source = read_mag(f, fname, opt, log, mag_cols);
+  warn_dropouts(f, fname, log);
+  log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));
+  check_mag_rate(f, fname, log, source);
+
+  detail::CheckContext ctx{fname, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2, {}, opt.allow_saturation,
+                           std::isfinite(opt.from) || std::isfinite(opt.to)};
+  for (int i = 0; i < 3; ++i) {
+    ctx.columns[i] = "sensor_combined.gyro_rad[" + std::to_string(opt.gyro_axes.source[i]) + "]";
+    ctx.columns[3 + i] = "sensor_combined.accelerometer_m_s2[" + std::to_string(opt.accel_axes.source[i]) + "]";
+    ctx.columns[6 + i] = mag_cols[opt.mag_axes.source[i]];
+  }
+  detail::check_log(log, imu.readings_are_imu ? nullptr : &imu.readings, ctx);
+  return log;
+}
+
+}  // namespace ironcal::app
