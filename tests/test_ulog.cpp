@@ -1,0 +1,376 @@
+// PX4 ULog reader: a synthetic log written here (exact values, every truncation, flag bits,
+// appended data, inconsistent messages) and pyulog's sample logs from ../shared (skipped when absent).
+#include "io/ulog.hpp"
+#include "io/ulog_reader.hpp"
+#include "io_util.hpp"
+#include "log_csv.hpp"
+
+#include <gtest/gtest.h>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+using namespace ironcal::app;
+
+namespace {
+
+const std::string kUlogDir = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/ulog/";
+
+// A minimal ULog writer (little-endian host, as the machines that run these tests).
+struct Writer {
+  std::string b;
+  std::vector<size_t> imu_offsets, mag_offsets;
+  template <class T> static void put(std::string& s, T v) {
+    char c[sizeof(T)];
+    std::memcpy(c, &v, sizeof v);
+    s.append(c, sizeof v);
+  }
+  void msg(char type, const std::string& body) {
+    put<uint16_t>(b, static_cast<uint16_t>(body.size()));
+    b.push_back(type);
+    b += body;
+  }
+  static std::string key(uint8_t prefix_len_byte_first, const std::string& k) {
+    return std::string(1, static_cast<char>(prefix_len_byte_first)) + k;
+  }
+};
+
+constexpr int kImu = 40, kMag = 12, kMag1 = 3, kInvalidAccelAt = 7, kDropoutAfter = 20;
+constexpr uint64_t kT0 = 5'000'000;  // µs
+
+float gyro_of(int k, int i) { return i == 0 ? 0.01f * k : i == 1 ? -0.02f * k : 0.005f; }
+float accel_of(int k, int i) { return i == 0 ? 0.1f : i == 1 ? -0.2f : -9.8f + 0.01f * k; }
+float mag_of(int k, int i) { return i == 0 ? 0.2f + 0.01f * k : i == 1 ? -0.1f * k : 0.4f - 0.003f * k * k; }
+
+// Header, flag bits, formats (a nested one, arrays, a mid and a trailing _padding), info,
+// parameters, subscriptions, data, strings, sync, dropout, an unknown message, a removal.
+Writer synthetic(uint8_t incompat0 = 0) {
+  Writer w;
+  w.b.append("ULog\x01\x12\x35", 7);
+  w.b.push_back(1);
+  Writer::put<uint64_t>(w.b, 123456);
+  std::string flags(40, '\0');
+  flags[8] = static_cast<char>(incompat0);
+  w.msg('B', flags);
+  w.msg('F', "err_t:uint32_t error_count;int16_t[2] pair;");
+  w.msg('F', "sensor_combined:uint64_t timestamp;float[3] gyro_rad;uint32_t gyro_integral_dt;"
+             "int32_t accelerometer_timestamp_relative;float[3] accelerometer_m_s2;"
+             "uint32_t accelerometer_integral_dt;uint8_t accelerometer_clipping;uint8_t[3] _padding0;");
+  w.msg('F', "sensor_mag:uint64_t timestamp;uint64_t timestamp_sample;uint32_t device_id;float x;float y;float z;"
+             "err_t extra;uint8_t[2] _padding0;bool is_external;char[3] tag;");
+  const std::string hw = "char[4] ver_hw";
+  w.msg('I', Writer::key(static_cast<uint8_t>(hw.size()), hw) + "TEST");
+  const auto param = [&](char type, const std::string& k, int32_t i, float f, bool is_float, bool with_default_byte) {
+    std::string body = with_default_byte ? std::string(1, '\x01') : "";
+    body += Writer::key(static_cast<uint8_t>(k.size()), k);
+    if (is_float) Writer::put<float>(body, f);
+    else Writer::put<int32_t>(body, i);
+    w.msg(type, body);
+  };
+  param('P', "int32_t SDLOG_PROFILE", 64, 0, false, false);
+  param('P', "float CAL_MAG0_XOFF", 0, 0.25f, true, false);
+  param('Q', "int32_t SDLOG_PROFILE", 1, 0, false, true);
+  const auto subscribe = [&](uint8_t multi, uint16_t id, const std::string& name) {
+    std::string body(1, static_cast<char>(multi));
+    Writer::put<uint16_t>(body, id);
+    w.msg('A', body + name);
+  };
+  subscribe(0, 0, "sensor_combined");
+  subscribe(0, 1, "sensor_mag");
+  subscribe(1, 2, "sensor_mag");
+  std::string log_msg(1, '6');
+  Writer::put<uint64_t>(log_msg, kT0);
+  w.msg('L', log_msg + "hello");
+  const auto imu = [&](int k) {
+    std::string body;
+    Writer::put<uint16_t>(body, 0);
+    Writer::put<uint64_t>(body, kT0 + uint64_t(k) * 10'000);
+    for (int i = 0; i < 3; ++i) Writer::put<float>(body, gyro_of(k, i));
+    Writer::put<uint32_t>(body, 10'000);
+    Writer::put<int32_t>(body, k == kInvalidAccelAt ? 2147483647 : 100);
+    for (int i = 0; i < 3; ++i) Writer::put<float>(body, accel_of(k, i));
+    Writer::put<uint32_t>(body, 10'000);
+    body.push_back('\0');  // trailing _padding0 left out, as PX4 does
+    w.imu_offsets.push_back(w.b.size());
+    w.msg('D', body);
+  };
+  const auto mag = [&](int k, uint16_t id) {
+    std::string body;
+    Writer::put<uint16_t>(body, id);
+    Writer::put<uint64_t>(body, kT0 + uint64_t(k) * 30'000);
+    Writer::put<uint64_t>(body, kT0 + uint64_t(k) * 30'000 - 500);
+    Writer::put<uint32_t>(body, 0x90022u + id);
+    for (int i = 0; i < 3; ++i) Writer::put<float>(body, mag_of(k, i) * (id == 1 ? 1.f : -1.f));
+    body += std::string(8 + 2, '\x7F');  // err_t and the mid _padding
+    body += std::string("\x01" "abc", 4);
+    if (id == 1) w.mag_offsets.push_back(w.b.size());
+    w.msg('D', body);
+  };
+  for (int k = 0, m = 0; k < kImu; ++k) {
+    imu(k);
+    if (k % 3 == 0 && m < kMag) {  // the magnetometer at the time of every third IMU sample
+      if (m < kMag1) mag(m, 2);
+      mag(m++, 1);
+    }
+    if (k == kDropoutAfter) {
+      std::string d;
+      Writer::put<uint16_t>(d, 30);
+      w.msg('O', d);
+      w.msg('S', std::string("\x2F\x73\x13\x20\x25\x0C\xBB\x12", 8));
+      w.msg('Z', "unknown type");
+    }
+    if (k == 10) {
+      std::string r;
+      Writer::put<uint16_t>(r, 2);
+      w.msg('R', r);
+      std::string tagged(1, '4');
+      Writer::put<uint16_t>(tagged, 7);
+      Writer::put<uint64_t>(tagged, kT0);
+      w.msg('C', tagged + "tagged");
+    }
+  }
+  return w;
+}
+
+bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+bool any_warning(const Log& log, const std::string& part) {
+  for (const auto& w : log.warnings)
+    if (contains(w, part)) return true;
+  return false;
+}
+
+}  // namespace
+
+TEST(Ulog, SyntheticLogParsesWithExactValues) {
+  const Writer w = synthetic();
+  ASSERT_TRUE(is_ulog(w.b));
+  EXPECT_FALSE(is_ulog("t,gx,gy,gz\n"));
+  const Log log = parse_ulog(w.b, "t.ulg", LogOptions{});
+  ASSERT_EQ(log.imu.size(), size_t(kImu));
+  for (int k = 0; k < kImu; ++k) {
+    const ImuSample& s = log.imu[k];
+    EXPECT_DOUBLE_EQ(s.t, double(kT0 + uint64_t(k) * 10'000) * 1e-6);
+    EXPECT_EQ(s.line, int(w.imu_offsets[k]));
+    const int a = k == kInvalidAccelAt ? k - 1 : k;  // invalid accelerometer: the previous reading
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_EQ(s.gyro[i], double(gyro_of(k, i)));
+      EXPECT_EQ(s.accel[i], double(accel_of(a, i)));
+    }
+  }
+  ASSERT_EQ(log.mag.size(), size_t(kMag));  // instance 0 has the most samples
+  for (int k = 0; k < kMag; ++k) {
+    EXPECT_DOUBLE_EQ(log.mag[k].t, double(kT0 + uint64_t(k) * 30'000 - 500) * 1e-6);  // timestamp_sample
+    EXPECT_EQ(log.mag[k].line, int(w.mag_offsets[k]));
+    for (int i = 0; i < 3; ++i) EXPECT_EQ(log.mag[k].mag[i], double(mag_of(k, i)));
+  }
+  EXPECT_TRUE(any_warning(log, "sensor_mag instance 0, device_id 0x90023"));
+  EXPECT_TRUE(any_warning(log, "instances in the log: 0 (12 samples), 1 (3 samples)"));
+  EXPECT_TRUE(any_warning(log, "1 logging dropout(s), 0.030 s in all (messages lost): 30 ms at 5.200 s"));
+  EXPECT_TRUE(any_warning(log, "1 sensor_combined messages mark the accelerometer invalid"));
+}
+
+TEST(Ulog, SyntheticLogMessagesAndLayout) {
+  const Writer w = synthetic();
+  const ulog::File f = ulog::read(w.b, "t.ulg");
+  EXPECT_EQ(f.version, 1);
+  EXPECT_EQ(f.start_us, 123456u);
+  EXPECT_EQ(f.parameters.at("SDLOG_PROFILE"), 64);
+  EXPECT_EQ(f.parameters.at("CAL_MAG0_XOFF"), 0.25);
+  EXPECT_EQ(f.default_parameters.at("SDLOG_PROFILE"), 1);
+  EXPECT_EQ(f.info.at("ver_hw"), "TEST");
+  EXPECT_EQ(f.logged_strings, 2u);
+  EXPECT_EQ(f.sync_messages, 1u);
+  EXPECT_EQ(f.unknown_messages, 1u);
+  ASSERT_EQ(f.subscriptions.size(), 3u);
+  const ulog::Subscription& imu = f.subscriptions[0];
+  EXPECT_EQ(imu.size, 8u + 12 + 4 + 4 + 12 + 4 + 1 + 3);
+  EXPECT_EQ(imu.min_size, imu.size - 3);  // the trailing _padding0 may be left out
+  EXPECT_EQ(imu.fields.count("_padding0"), 0u);
+  EXPECT_EQ(imu.fields.at("accelerometer_m_s2").offset, 28u);
+  const ulog::Subscription& mag = f.subscriptions[1];
+  EXPECT_EQ(mag.size, 8u + 8 + 4 + 12 + 8 + 2 + 1 + 3);  // err_t nested: 4 + 2·2
+  EXPECT_EQ(mag.fields.at("is_external").offset, 8u + 8 + 4 + 12 + 8 + 2);
+  EXPECT_EQ(f.subscriptions[2].data.size(), size_t(kMag1));
+}
+
+TEST(Ulog, EveryTruncationIsAnErrorWithOffsetOrDiscardsTheCutMessage) {
+  const Writer w = synthetic();
+  // Message starts, to know which message each cut falls in.
+  std::vector<size_t> starts;
+  for (size_t p = 16; p < w.b.size(); p += 3 + (uint8_t(w.b[p]) | uint8_t(w.b[p + 1]) << 8)) starts.push_back(p);
+  for (size_t n = 0; n < w.b.size(); ++n) {
+    const std::string_view cut(w.b.data(), n);
+    if (n < 16) {
+      try {
+        ulog::read(cut, "t.ulg");
+        ADD_FAILURE() << "no error at " << n;
+      } catch (const InputError& e) {
+        EXPECT_TRUE(contains(e.what(), "t.ulg:" + std::to_string(n < 7 ? 0 : n) + ": ")) << e.what();
+      }
+      continue;
+    }
+    // The spec: a log that ends inside a message is read up to it, the cut message discarded.
+    const ulog::File f = ulog::read(cut, "t.ulg");
+    const auto last = std::upper_bound(starts.begin(), starts.end(), n) - 1;
+    const bool at_boundary = *last == n || n == 16;
+    if (n > 16 && !at_boundary) {
+      ASSERT_FALSE(f.warnings.empty()) << n;
+      EXPECT_TRUE(contains(f.warnings.back(), "t.ulg:" + std::to_string(*last) + ": a message cut off by the end of the file"))
+          << f.warnings.back();
+    } else {
+      EXPECT_TRUE(f.warnings.empty()) << n;
+    }
+    size_t complete_imu = 0;
+    for (size_t off : w.imu_offsets) complete_imu += off < *last || (at_boundary && off < n);
+    const size_t got = f.subscriptions.empty() ? 0 : f.subscriptions[0].data.size();
+    EXPECT_EQ(got, complete_imu) << n;
+    try {  // the whole reader: a clean message or a Log, never a crash
+      parse_ulog(cut, "t.ulg", LogOptions{});
+    } catch (const InputError& e) {
+      EXPECT_EQ(std::string(e.what()).rfind("t.ulg", 0), 0u) << e.what();
+    }
+  }
+}
+
+TEST(Ulog, UnknownIncompatibleFlagBitIsRefused) {
+  for (const uint8_t bits : {uint8_t(0x02), uint8_t(0x80)}) {
+    try {
+      parse_ulog(synthetic(bits).b, "t.ulg", LogOptions{});
+      ADD_FAILURE() << "accepted incompat_flags[0] = " << int(bits);
+    } catch (const InputError& e) {
+      EXPECT_TRUE(contains(e.what(), "t.ulg:16: unknown incompatible flag bits")) << e.what();
+    }
+  }
+  Writer w = synthetic();
+  w.b[16 + 3 + 8 + 5] = 1;  // incompat_flags[5]
+  EXPECT_THROW(ulog::read(w.b, "t.ulg"), InputError);
+}
+
+TEST(Ulog, AppendedDataAfterACutMessageIsRead) {
+  Writer w = synthetic(1);
+  const size_t before = w.b.size();
+  const size_t last = w.imu_offsets.back();
+  const std::string extra = w.b.substr(last, 3 + (uint8_t(w.b[last]) | uint8_t(w.b[last + 1]) << 8));  // the last IMU message
+  w.b += extra.substr(0, 10);                                   // a message cut in the middle
+  const uint64_t appended = w.b.size();
+  std::memcpy(&w.b[16 + 3 + 16], &appended, 8);
+  std::string again = extra;
+  const uint64_t t = kT0 + uint64_t(kImu) * 10'000;
+  std::memcpy(&again[3 + 2], &t, 8);  // a later timestamp
+  w.b += again;
+  const ulog::File f = ulog::read(w.b, "t.ulg");
+  ASSERT_EQ(f.appended_offsets, std::vector<size_t>{size_t(appended)});
+  EXPECT_EQ(f.subscriptions[0].data.size(), size_t(kImu) + 1);
+  EXPECT_TRUE(contains(f.warnings.back(), "t.ulg:" + std::to_string(before) + ": a message cut off by the appended data at " +
+                                              std::to_string(appended)))
+      << f.warnings.back();
+  const uint64_t beyond = w.b.size() + 1;
+  std::memcpy(&w.b[16 + 3 + 16], &beyond, 8);
+  EXPECT_THROW(ulog::read(w.b, "t.ulg"), InputError);
+}
+
+TEST(Ulog, InconsistentMessagesNameTheirOffset) {
+  const auto expect_error = [](const std::string& bytes, const std::string& part) {
+    try {
+      ulog::read(bytes, "t.ulg");
+      ADD_FAILURE() << "no error for " << part;
+    } catch (const InputError& e) {
+      EXPECT_TRUE(contains(e.what(), part)) << e.what();
+    }
+  };
+  Writer w = synthetic();
+  std::string bad_id = w.b;
+  bad_id[w.imu_offsets[3] + 3] = 9;  // msg_id 9: never subscribed
+  expect_error(bad_id, "t.ulg:" + std::to_string(w.imu_offsets[3]) + ": 'D' message for msg_id 9");
+  Writer short_data = synthetic();
+  short_data.msg('D', std::string("\0\0\1\2", 4));
+  expect_error(short_data.b, "'D' message of sensor_combined with 2 bytes; its format needs 45-48");
+  Writer nested = synthetic();
+  nested.msg('F', "bad_t:missing_t inner;");
+  std::string sub("\0\x05\0", 3);
+  nested.msg('A', sub + "bad_t");
+  expect_error(nested.b, "type \"missing_t\" is neither basic nor defined");
+}
+
+TEST(Ulog, ReadLogRecognisesUlogByContentAndMagInstance) {
+  const std::string path = ::testing::TempDir() + "ironcal_synthetic.csv";  // the name does not matter
+  {
+    std::ofstream out(path, std::ios::binary);
+    out << synthetic().b;
+  }
+  EXPECT_EQ(read_log(path, LogOptions{}).imu.size(), size_t(kImu));
+  LogOptions second;
+  second.mag_instance = 1;
+  try {
+    read_log(path, second);
+    ADD_FAILURE() << "instance 1 has too few samples";
+  } catch (const InputError& e) {
+    EXPECT_TRUE(contains(e.what(), "only 3 distinct magnetometer samples")) << e.what();
+  }
+  second.mag_instance = 4;
+  EXPECT_THROW(read_log(path, second), InputError);
+  std::filesystem::remove(path);
+}
+
+// --- pyulog's sample logs (BSD-3-Clause), from ../shared/data/ulog ---
+
+#define ULOG_SAMPLE(var, file)                                                              \
+  const std::string var = kUlogDir + file;                                                  \
+  if (!std::filesystem::exists(var)) GTEST_SKIP() << "PX4 sample log not found at " << var
+
+TEST(UlogReal, OldLogUsesCalibratedMagnetometerGa) {
+  ULOG_SAMPLE(path, "sample.ulg");
+  const Log log = read_log(path, LogOptions{});
+  EXPECT_GT(log.imu.size(), 16000u);
+  EXPECT_LT(log.imu.size(), 18000u);
+  const double imu_hz = (log.imu.size() - 1) / (log.imu.back().t - log.imu.front().t);
+  EXPECT_NEAR(imu_hz, 248, 5);
+  EXPECT_GT(log.mag.size(), 5000u);
+  EXPECT_TRUE(any_warning(log, "sensor_combined.magnetometer_ga (this log has no sensor_mag)"));
+  EXPECT_TRUE(any_warning(log, "already calibrated by the firmware"));
+  EXPECT_TRUE(any_warning(log, "4 logging dropout(s)"));
+  // At rest on the ground the accelerometer reads about -g on z (FRD): specific force, up = -z.
+  EXPECT_LT(log.imu.front().accel.z(), -9.0);
+}
+
+TEST(UlogReal, SmallLogRefusesTheOneHertzMagnetometer) {
+  ULOG_SAMPLE(path, "sample_log_small.ulg");
+  try {
+    read_log(path, LogOptions{});
+    ADD_FAILURE() << "a 1 Hz magnetometer was accepted";
+  } catch (const DegenerateData& e) {
+    EXPECT_TRUE(contains(e.what(), "sensor_mag instance 0")) << e.what();
+    EXPECT_TRUE(contains(e.what(), "SDLOG_PROFILE")) << e.what();
+  }
+  const InputFile file(path);
+  const ulog::File f = ulog::read(file.text(), path);
+  int mag_instances = 0;
+  for (const auto& s : f.subscriptions) mag_instances += s.name == "sensor_mag" && !s.data.empty();
+  EXPECT_EQ(mag_instances, 2);
+}
+
+TEST(UlogReal, TaggedLogWithDefaultParameters) {
+  ULOG_SAMPLE(path, "sample_logging_tagged_and_default_params.ulg");
+  const InputFile file(path);
+  const ulog::File f = ulog::read(file.text(), path);
+  EXPECT_GT(f.default_parameters.size(), 10u);
+  EXPECT_GT(f.logged_strings, 0u);
+  size_t mag = 0;
+  for (const auto& s : f.subscriptions)
+    if (s.name == "sensor_mag") {
+      EXPECT_TRUE(s.fields.count("timestamp_sample"));
+      mag += s.data.size();
+    }
+  EXPECT_GT(mag, 10u);
+  EXPECT_THROW(read_log(path, LogOptions{}), DegenerateData);  // 1 Hz as well
+}
+
+TEST(UlogReal, AppendedLogParses) {
+  ULOG_SAMPLE(path, "sample_appended_multiple.ulg");
+  const Log log = read_log(path, LogOptions{});
+  EXPECT_TRUE(any_warning(log, "data appended at offset(s) "));
+  EXPECT_GT(log.imu.size(), 2000u);
+  const double imu_hz = (log.imu.size() - 1) / (log.imu.back().t - log.imu.front().t);
+  EXPECT_NEAR(imu_hz, 247, 10);
+  EXPECT_GT(log.mag.size(), 100u);
+}
