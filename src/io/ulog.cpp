@@ -134,11 +134,17 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
   return out;
 }
 
-// Appends kept samples, dropping repeats (a value held by the logger is not a new sample).
-void add_mag(Log& log, const LogOptions& opt, double t, const Eigen::Vector3d& m, size_t offset, Eigen::Vector3d& last,
+// Appends kept samples. `last` set: drop repeats of it (sensor_combined holds the last
+// magnetometer value between its updates; each sensor_mag message is a sample, repeats included).
+void add_mag(Log& log, const LogOptions& opt, double t, const Eigen::Vector3d& m, size_t offset, Eigen::Vector3d* last,
              bool& have_last) {
-  const bool repeat = have_last && m == last;
-  last = m;
+  if (!last) {
+    if (t >= opt.from && t <= opt.to) log.mag.push_back({t, apply_map(opt.mag_axes, m), line_of(offset)});
+    return;
+  }
+  Eigen::Vector3d& held = *last;
+  const bool repeat = have_last && m == held;
+  held = m;
   have_last = true;
   if (t < opt.from || t > opt.to) return;
   if (repeat) ++log.held_mag_rows;
@@ -166,7 +172,7 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
       last_t = t;
       const Eigen::Vector3d m(ulog::value_at(d.payload, *xyz[0], 0), ulog::value_at(d.payload, *xyz[1], 0),
                               ulog::value_at(d.payload, *xyz[2], 0));
-      if (m.allFinite()) add_mag(log, opt, t, m, d.offset, last, have_last);
+      if (m.allFinite()) add_mag(log, opt, t, m, d.offset, nullptr, have_last);
     }
     const std::string inst = "sensor_mag instance " + std::to_string(s->multi_id);
     for (int i = 0; i < 3; ++i) columns[i] = std::string("sensor_mag.") + "xyz"[i];
@@ -186,7 +192,7 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     const double r = rel ? ulog::value_at(d.payload, *rel, 0) : 0;
     const Eigen::Vector3d m = vec3(d.payload, *mag);
     if (r == kRelativeTimestampInvalid || !m.allFinite()) continue;
-    add_mag(log, opt, (ulog::value_at(d.payload, *ts, 0) + r) * 1e-6, m, d.offset, last, have_last);
+    add_mag(log, opt, (ulog::value_at(d.payload, *ts, 0) + r) * 1e-6, m, d.offset, &last, have_last);
   }
   for (int i = 0; i < 3; ++i) columns[i] = "sensor_combined.magnetometer_ga[" + std::to_string(i) + "]";
   log.warnings.push_back(fname + ": magnetometer: sensor_combined.magnetometer_ga (this log has no sensor_mag), " +
@@ -239,6 +245,11 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   std::array<std::string, 3> mag_cols;
   const std::string source = read_mag(f, fname, opt, log, mag_cols);
   warn_dropouts(f, fname, log);
+  const auto rot = f.parameters.find("SENS_BOARD_ROT");
+  if (source.rfind("sensor_mag", 0) == 0 && rot != f.parameters.end() && rot->second != 0)
+    log.warnings.push_back(fname + ": SENS_BOARD_ROT = " + fmt(rot->second, "%.0f") + ": sensor_mag is in the board frame, "
+                           "sensor_combined in the body frame (PX4 msg/SensorMag.msg, SensorCombined.msg); map the "
+                           "magnetometer with --mag-axes to the IMU's axes");
   log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));
   check_mag_rate(f, fname, log, source);
 
