@@ -13,6 +13,7 @@ struct LogFlags {
   std::string columns, gyro_axes, accel_axes, mag_axes;
   double from = -1e300, to = 1e300;
   bool allow_saturation = false;
+  int mag_instance = -1;
 
   void add_to(CLI::App* cmd) {
     cmd->add_option("--gyro-units", gyro_units, "rad/s|deg/s (default: from the header, else rad/s)");
@@ -27,6 +28,8 @@ struct LogFlags {
     cmd->add_option("--from", from, "use samples from this time on (s)");
     cmd->add_option("--to", to, "use samples up to this time (s)");
     cmd->add_flag("--allow-saturation", allow_saturation, "warn about saturated sensor runs instead of refusing the log");
+    cmd->add_option("--mag", mag_instance, "PX4 ULog: the sensor_mag instance (multi_id) to read (default: most samples)")
+        ->check(CLI::NonNegativeNumber);
   }
 
   app::LogOptions options() const {
@@ -42,6 +45,7 @@ struct LogFlags {
     o.from = from;
     o.to = to;
     o.allow_saturation = allow_saturation;
+    o.mag_instance = mag_instance;
     return o;
   }
 };

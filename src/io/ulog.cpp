@@ -76,6 +76,7 @@ double rate_hz(size_t n, double t0, double t1) { return n > 1 && t1 > t0 ? doubl
 struct ImuRead {
   std::vector<detail::Reading> readings;  // valid accelerometer readings
   bool readings_are_imu = true;
+  size_t outside = 0;  // samples left out by --from/--to
 };
 
 ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions& opt, Log& log) {
@@ -110,7 +111,7 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
       ++invalid;
     }
     if (!have_accel) { ++before_accel; continue; }
-    if (t < opt.from || t > opt.to) continue;
+    if (t < opt.from || t > opt.to) { ++out.outside; continue; }
     // The accelerometer is paired with the gyro of its message (it is at t + rel, µs apart).
     if (!accel_valid && out.readings_are_imu) {
       out.readings_are_imu = false;
@@ -253,8 +254,7 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));
   check_mag_rate(f, fname, log, source);
 
-  detail::CheckContext ctx{fname, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2, {}, opt.allow_saturation,
-                           std::isfinite(opt.from) || std::isfinite(opt.to)};
+  detail::CheckContext ctx{fname, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2, {}, opt.allow_saturation, imu.outside > 0};
   for (int i = 0; i < 3; ++i) {
     ctx.columns[i] = "sensor_combined.gyro_rad[" + std::to_string(opt.gyro_axes.source[i]) + "]";
     ctx.columns[3 + i] = "sensor_combined.accelerometer_m_s2[" + std::to_string(opt.accel_axes.source[i]) + "]";
