@@ -156,7 +156,7 @@ void add_mag(Log& log, const LogOptions& opt, double t, const Eigen::Vector3d& m
 std::string read_mag(const ulog::File& f, const std::string& fname, const LogOptions& opt, Log& log,
                      std::array<std::string, 3>& columns) {
   using ulog::Basic;
-  Eigen::Vector3d last;
+  Eigen::Vector3d last = Eigen::Vector3d::Zero();
   bool have_last = false;
   if (const ulog::Subscription* s = pick(f, "sensor_mag", opt.mag_instance, fname)) {
     const auto* ts = field(*s, "timestamp", Basic::UInt64, 1, fname);
