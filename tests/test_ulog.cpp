@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sys/wait.h>
 
 using namespace ironcal::app;
 
@@ -373,4 +374,18 @@ TEST(UlogReal, AppendedLogParses) {
   const double imu_hz = (log.imu.size() - 1) / (log.imu.back().t - log.imu.front().t);
   EXPECT_NEAR(imu_hz, 247, 10);
   EXPECT_GT(log.mag.size(), 100u);
+}
+
+TEST(UlogReal, CalibrateOnTheOldLogIsADiagnosisNotACrash) {
+  ULOG_SAMPLE(path, "sample.ulg");
+  const std::string out = ::testing::TempDir() + "ironcal_ulog_cal.json", err = ::testing::TempDir() + "ironcal_ulog.err";
+  const std::string cmd = std::string(IRONCAL_CLI) + " calibrate " + path + " -o " + out + " 2>" + err + " >/dev/null";
+  const int raw = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(raw));
+  EXPECT_EQ(WEXITSTATUS(raw), 3);
+  std::ifstream in(err);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_TRUE(contains(text, "cannot calibrate: " + path + ": too little of a turn")) << text;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  std::filesystem::remove(err);
 }
