@@ -244,3 +244,39 @@ TEST_F(Cli, MagnetMidLogIsFoundAndLeftOut) {
   EXPECT_NE(run("calibrate --help").out.find("--no-split"), std::string::npos);
   EXPECT_EQ(run("simulate --magnet 30,15,0,0,0.1 -o " + p("x.csv")).status, 2);
 }
+
+TEST_F(Cli, InfoSaysWhatCalibrateWillUse) {
+  ASSERT_EQ(run("simulate --seed 2 -o " + p("log.csv")).status, 0);
+  const CmdResult text = run("info " + p("log.csv"));
+  ASSERT_EQ(text.status, 0) << text.err;
+  EXPECT_NE(text.out.find("a static start of"), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("attitude piece 1:"), std::string::npos) << text.out;
+  const CmdResult js = run("info " + p("log.csv") + " --json");
+  ASSERT_EQ(js.status, 0) << js.err;
+  const nlohmann::json j = nlohmann::json::parse(js.out);
+  EXPECT_EQ(j["bias_source"], "static start");
+  EXPECT_EQ(j["attitude_pieces"].size(), 1u);
+  EXPECT_NEAR(j["streams"][0]["rate_hz"].get<double>(), 100, 1);
+  EXPECT_FALSE(j["gyro_axes"]["disagrees"].get<bool>());
+  // The gyro x flipped: info names the map, as calibrate's refusal does.
+  const CmdResult flipped = run("info " + p("log.csv") + " --gyro-axes=-x,y,z");
+  ASSERT_EQ(flipped.status, 0) << flipped.err;
+  EXPECT_NE(flipped.out.find("the axes disagree: --gyro-axes=x,y,z"), std::string::npos) << flipped.out;
+  EXPECT_EQ(run("info " + p("missing.csv")).status, 2);
+}
+
+TEST_F(Cli, ConvertWritesTheContractCsv) {
+  ASSERT_EQ(run("simulate --seed 2 -o " + p("log.csv")).status, 0);
+  // Degrees per second and a foreign time header in, the contract's rad/s and `t` out.
+  std::string text = slurp(dir / "log.csv");
+  std::ofstream(p("foreign.csv")) << "time" << text.substr(text.find(','));
+  const CmdResult conv = run("convert " + p("foreign.csv") + " --columns t=time -o " + p("out.csv"));
+  ASSERT_EQ(conv.status, 0) << conv.err;
+  const std::string out = slurp(dir / "out.csv");
+  EXPECT_EQ(out.rfind("t,gx,gy,gz,ax,ay,az,mx,my,mz", 0), 0u) << out.substr(0, 80);
+  const CmdResult a = run("calibrate " + p("log.csv") + " -o " + p("a.json"));
+  const CmdResult b = run("calibrate " + p("out.csv") + " -o " + p("b.json"));
+  ASSERT_EQ(b.status, 0) << b.err;
+  EXPECT_EQ(nlohmann::json::parse(slurp(dir / "a.json"))["S"], nlohmann::json::parse(slurp(dir / "b.json"))["S"]);
+  EXPECT_EQ(run("convert " + p("log.csv") + " -o " + p("log.csv")).status, 2);  // never overwrites its input
+}

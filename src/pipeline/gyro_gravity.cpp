@@ -123,15 +123,19 @@ AxisCheck check_gyro_axes(const Log& log, const AttitudeOptions& opt) {
   return c;
 }
 
+GyroAxes gyro_axes_flag(const Log& log, const GyroAxes& found) {
+  GyroAxes flag;
+  for (int i = 0; i < 3; ++i) {
+    flag.source[i] = log.gyro_axes.source[found.source[i]];
+    flag.sign[i] = found.sign[i] * (log.gyro_axes.sign[found.source[i]] < 0 ? -1 : 1);
+  }
+  return flag;
+}
+
 void require_gyro_follows_gravity(const Log& log, const AttitudeOptions& opt) {
   const AxisCheck c = check_gyro_axes(log, opt);
   if (!c.disagrees()) return;
-  // The flag to pass is the found map composed with the one the reader applied.
-  GyroAxes flag;
-  for (int i = 0; i < 3; ++i) {
-    flag.source[i] = log.gyro_axes.source[c.best.source[i]];
-    flag.sign[i] = c.best.sign[i] * (log.gyro_axes.sign[c.best.source[i]] < 0 ? -1 : 1);
-  }
+  const GyroAxes flag = gyro_axes_flag(log, c.best);
   char msg[512];
   std::snprintf(msg, sizeof msg,
                 "%s: the gyro's axes disagree with the accelerometer's: over %d half-second windows in which gravity moves, the gyro carries "

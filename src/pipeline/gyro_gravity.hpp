@@ -55,6 +55,9 @@ struct AxisCheck {
 /// Scores the axes as read and, when they disagree, all 48 signed permutations.
 AxisCheck check_gyro_axes(const Log& log, const AttitudeOptions& opt);
 
+/// The --gyro-axes to pass: `found` (relative to the axes as read) composed with the log's map.
+GyroAxes gyro_axes_flag(const Log& log, const GyroAxes& found);
+
 /// Throws DegenerateData (exit 3) when the gyro's axes clearly disagree with the accelerometer's,
 /// naming the --gyro-axes that makes them agree.
 void require_gyro_follows_gravity(const Log& log, const AttitudeOptions& opt);

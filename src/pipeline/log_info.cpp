@@ -44,6 +44,7 @@ LogInfo describe_log(const Log& log, const AttitudeOptions& opt) {
   info.warnings = log.warnings;
   try {
     info.axes = check_gyro_axes(log, opt);
+    info.axes_flag = gyro_axes_flag(log, info.axes.best);
     info.plan = plan_attitude(log, opt, &info.warnings);
   } catch (const DegenerateData& e) {
     info.refusal = e.what();
@@ -61,7 +62,7 @@ std::string format_log_info(const LogInfo& info) {
   for (const TimeSpan& t : info.gyro_saturated) o << f("  gyro saturated: %.3f–%.3f s\n", t.from, t.to);
   if (info.axes.windows > 0)
     o << f("  gyro against gravity: %.1f° RMS over %.0f windows in which gravity moves", info.axes.given_deg, info.axes.windows)
-      << (info.axes.disagrees() ? " — the axes disagree: --gyro-axes=" + to_string(info.axes.best) + f(" agrees within %.1f°", info.axes.best_deg)
+      << (info.axes.disagrees() ? " — the axes disagree: --gyro-axes=" + to_string(info.axes_flag) + f(" agrees within %.1f°", info.axes.best_deg)
                                 : std::string(" (agrees)"))
       << "\n";
   if (!info.refusal.empty()) {
@@ -93,7 +94,7 @@ std::string log_info_json(const LogInfo& info) {
   j["gyro_saturated"] = nlohmann::json::array();
   for (const TimeSpan& t : info.gyro_saturated) j["gyro_saturated"].push_back({{"from_s", t.from}, {"to_s", t.to}});
   j["gyro_axes"] = {{"windows", info.axes.windows}, {"disagreement_deg", info.axes.given_deg},
-                    {"disagrees", info.axes.disagrees()}, {"best", to_string(info.axes.best)}, {"best_deg", info.axes.best_deg}};
+                    {"disagrees", info.axes.disagrees()}, {"best", to_string(info.axes_flag)}, {"best_deg", info.axes.best_deg}};
   if (!info.refusal.empty()) {
     j["refusal"] = info.refusal;
   } else {

@@ -28,6 +28,7 @@ struct LogInfo {
   std::vector<std::string> warnings;   ///< the reader's and the plan's
   std::string refusal;                 ///< why calibrate would stop before the fit (exit 3), else empty
   AxisCheck axes;
+  GyroAxes axes_flag;  ///< the --gyro-axes that makes them agree, composed with the map given
 };
 
 LogInfo describe_log(const Log& log, const AttitudeOptions& opt);
