@@ -95,9 +95,13 @@ struct ChainRun {
     Eigen::Quaterniond q_prev = sd.q_b2t, q_anchor = sd.q_b2t;
     Eigen::Matrix3d g_prev = sd.bias_sensitivity, g_anchor = Eigen::Matrix3d::Zero();
     bool anchor_seen = c.t_anchor <= sd.t;
-    Eigen::Vector3d gravity_sum = Eigen::Vector3d::Zero();
+    // Without a quasi-static sample, every sample: linear accelerations average out over a chain.
+    Eigen::Vector3d gravity_sum = Eigen::Vector3d::Zero(), specific_force_sum = Eigen::Vector3d::Zero();
     auto add_gravity = [&](const ImuSample& s) {
-      if (relative && !c.anchored_at_rest && quasi_static(s, gyro_bias, opt)) gravity_sum += sd.q_b2t * s.accel;
+      if (!relative || c.anchored_at_rest) return;
+      const Eigen::Vector3d f = sd.q_b2t * s.accel;
+      specific_force_sum += f;
+      if (quasi_static(s, gyro_bias, opt)) gravity_sum += f;
     };
     add_gravity(log.imu[i]);
     double t_prev = sd.t;
@@ -153,7 +157,9 @@ struct ChainRun {
     if (c.anchored_at_rest)
       C = align<double>(c.rest_specific_force, 0.0, opt.forward_body) * q_anchor.conjugate();
     else
-      C = align<double>(gravity_sum.squaredNorm() > 0 ? gravity_sum : Eigen::Vector3d::UnitZ(), 0.0, opt.forward_body);
+      C = align<double>(gravity_sum.squaredNorm() > 0 ? gravity_sum
+                        : specific_force_sum.squaredNorm() > 0 ? specific_force_sum : Eigen::Vector3d::UnitZ(),
+                        0.0, opt.forward_body);
     const Eigen::Matrix3d Cm = C.toRotationMatrix();
     for (size_t k = first_out; k < out.size(); ++k) {
       out[k].q_b2t = (C * out[k].q_b2t).normalized();
