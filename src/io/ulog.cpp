@@ -249,8 +249,8 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   const auto rot = f.parameters.find("SENS_BOARD_ROT");
   if (source.rfind("sensor_mag", 0) == 0 && rot != f.parameters.end() && rot->second != 0)
     log.warnings.push_back(fname + ": SENS_BOARD_ROT = " + fmt(rot->second, "%.0f") + ": sensor_mag is in the board frame, "
-                           "sensor_combined in the body frame (PX4 msg/SensorMag.msg, SensorCombined.msg); map the "
-                           "magnetometer with --mag-axes to the IMU's axes");
+                           "sensor_combined in the body frame (PX4 msg/SensorMag.msg, SensorCombined.msg): S takes the "
+                           "rotation between them in, so apply it to sensor_mag as logged");
   log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));
   check_mag_rate(f, fname, log, source);
 
