@@ -3,6 +3,7 @@
 // samples are in log_checks.cpp, the writer in log_csv_write.cpp.
 #include "log_csv.hpp"
 
+#include "io/dataflash.hpp"
 #include "io/ulog.hpp"
 #include "io_util.hpp"
 
@@ -442,6 +443,7 @@ bool merge_parts(Part& a, Part& b) {
 Log read_log(const std::string& path, const LogOptions& opt) {
   const InputFile file(path);
   if (is_ulog(file.text())) return parse_ulog(file.text(), path, opt);  // recognised by content
+  if (is_dataflash(file.text())) return parse_dataflash(file.text(), path, opt);
   return parse_log(file.text(), path, opt);
 }
 

@@ -49,7 +49,8 @@ AccelUnits parse_accel_units(const std::string& s);  ///< m/s2 | g (--accel-unit
 TimeUnits parse_time_units(const std::string& s);    ///< s | ms | us (--time-units)
 AccelSign parse_accel_sign(const std::string& s);    ///< specific-force | gravity (--accel-sign)
 
-/// Reads the file and parses it: a PX4 ULog (by its magic, io/ulog.hpp) or a log CSV.
+/// Reads the file and parses it: a PX4 ULog (by its magic, io/ulog.hpp), an ArduPilot DataFlash log
+/// (0xA3 0x95 + FMT, io/dataflash.hpp) or a log CSV.
 Log read_log(const std::string& path, const LogOptions& opt);
 /// Parses log CSV text; `name` is the file name used in messages and Log::path.
 Log parse_log(std::string_view text, const std::string& name, const LogOptions& opt);

@@ -1,0 +1,317 @@
+// From DataFlash messages to the Log of log.hpp. Frames and units, checked in ArduPilot (see
+// docs/logs.md "ArduPilot DataFlash"): IMU GyrX..Z (rad/s) and AccX..Z (m/s²) are in the FRD body
+// frame; at rest level the accelerometer reads (0, 0, -g): the simulator builds it so,
+// accel_body = dcm.transposed() * (accel_earth + Vector3f(0, 0, -GRAVITY_MSS)) (libraries/SITL
+// SIM_*.cpp update()), and AP_InertialSensor_HIL starts with _accel = (0, 0, -GRAVITY_MSS); the
+// sample logs read a median AccZ of -9.85 and -9.64 m/s². Up is -z, so that is +g on the up axis:
+// specific force as ironcal means it, no flip. MAG MagX..Z is compass.get_field(), milligauss,
+// AFTER AP_Compass_Backend::correct_field: mag += offsets (COMPASS_OFS_*), the motor offset
+// (COMPASS_MOT_* times throttle or current) and the DIA/ODI matrix; this reader takes the offsets
+// off again (the field the sensor gave is what S applies to).
+#include "io/dataflash.hpp"
+
+#include "io/dataflash_reader.hpp"
+#include "io/ulog.hpp"  // kMinMagRateHz
+#include "io_util.hpp"
+
+#include <algorithm>
+#include <climits>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+
+namespace ironcal::app {
+
+namespace {
+
+namespace df = dataflash;
+
+std::string fmt(double x, const char* f = "%.3g") {
+  char b[32];
+  std::snprintf(b, sizeof b, f, x);
+  return b;
+}
+int line_of(size_t offset) { return static_cast<int>(std::min<size_t>(offset, INT_MAX)); }
+double rate_hz(size_t n, double t0, double t1) { return n > 1 && t1 > t0 ? double(n - 1) / (t1 - t0) : 0; }
+
+Eigen::Vector3d apply_map(const AxisMap& m, const Eigen::Vector3d& raw) {
+  return {m.sign[0] * raw[m.source[0]], m.sign[1] * raw[m.source[1]], m.sign[2] * raw[m.source[2]]};
+}
+
+// One sensor's messages: IMU, IMU2, .. (old layout) or one value of the instance column I.
+struct Stream {
+  const df::Format* fmt = nullptr;
+  int instance = 0;  // 0-based: IMU = 0, IMU2 = 1, or the value of I
+  std::string label;
+  std::vector<const df::Message*> msgs;
+};
+
+std::vector<Stream> streams(const df::File& f, const std::string& base) {
+  std::vector<Stream> out;
+  for (int k = 0; k < 9; ++k) {
+    const df::Format* fmt = df::find(f, k ? base + std::to_string(k + 1) : base);
+    const auto it = fmt ? f.messages.find(fmt->type) : f.messages.end();
+    if (it == f.messages.end()) continue;
+    const df::Column* inst = df::column(*fmt, "I");
+    for (const auto& m : it->second) {
+      const int i = inst ? static_cast<int>(df::value(m, *inst)) : k;
+      auto s = std::find_if(out.begin(), out.end(), [&](const Stream& x) { return x.fmt == fmt && x.instance == i; });
+      if (s == out.end()) {
+        out.push_back({fmt, i, inst ? fmt->name + " I=" + std::to_string(i) : fmt->name, {}});
+        s = out.end() - 1;
+      }
+      s->msgs.push_back(&m);
+    }
+  }
+  return out;
+}
+
+std::string list(const std::vector<Stream>& ss) {
+  std::string out;
+  for (const auto& s : ss) out += (out.empty() ? "" : ", ") + s.label + " (" + std::to_string(s.msgs.size()) + ")";
+  return out;
+}
+
+const df::Column& need(const df::Format& fmt, const std::string& col, const std::string& fname) {
+  const df::Column* c = df::column(fmt, col);
+  if (!c) throw InputError(fname + ":" + std::to_string(fmt.offset) + ": " + fmt.name + " has no column " + col);
+  return *c;
+}
+
+// TimeUS (µs) or, in old logs, TimeMS (ms).
+struct Clock {
+  const df::Column* col;
+  double scale;
+};
+Clock clock_of(const df::Format& fmt, const std::string& fname) {
+  if (const df::Column* c = df::column(fmt, "TimeUS")) return {c, 1e-6};
+  if (const df::Column* c = df::column(fmt, "TimeMS")) return {c, 1e-3};
+  throw InputError(fname + ":" + std::to_string(fmt.offset) + ": " + fmt.name + " has neither TimeUS nor TimeMS");
+}
+
+Eigen::Vector3d vec3(const df::Message& m, const df::Column* const c[3]) {
+  return {df::value(m, *c[0]), df::value(m, *c[1]), df::value(m, *c[2])};
+}
+
+std::array<const df::Column*, 3> xyz(const df::Format& fmt, const std::string& stem, const std::string& fname,
+                                     bool optional = false) {
+  std::array<const df::Column*, 3> c{};
+  for (int i = 0; i < 3; ++i) {
+    const std::string n = stem + "XYZ"[i];
+    c[i] = optional ? df::column(fmt, n) : &need(fmt, n, fname);
+  }
+  return c[0] && c[1] && c[2] ? c : std::array<const df::Column*, 3>{};
+}
+
+size_t read_imu(const df::File& f, const std::string& fname, const LogOptions& opt, Log& log) {
+  const auto ss = streams(f, "IMU");
+  const auto best = std::max_element(ss.begin(), ss.end(), [](auto& a, auto& b) { return a.msgs.size() < b.msgs.size(); });
+  if (best == ss.end() || best->msgs.empty()) throw InputError(fname + ": no IMU messages: the log has no IMU stream to read");
+  const df::Format& fm = *best->fmt;
+  const Clock clk = clock_of(fm, fname);
+  const auto gyr = xyz(fm, "Gyr", fname), acc = xyz(fm, "Acc", fname);
+  const double sign = opt.accel_sign == AccelSign::Gravity ? -1.0 : 1.0;
+  double last_t = -INFINITY;
+  size_t outside = 0, nonfinite = 0;
+  for (const df::Message* m : best->msgs) {
+    const double t = df::value(*m, *clk.col) * clk.scale;
+    if (t < last_t)
+      throw InputError(fname + ":" + std::to_string(m->offset) + ": " + fm.name + " time goes backwards (" +
+                       fmt(t, "%.6f") + " s after " + fmt(last_t, "%.6f") + " s)");
+    last_t = t;
+    const Eigen::Vector3d g = vec3(*m, gyr.data()), a = vec3(*m, acc.data());
+    if (!g.allFinite() || !a.allFinite()) { ++nonfinite; continue; }
+    if (t < opt.from || t > opt.to) { ++outside; continue; }
+    log.imu.push_back({t, apply_map(opt.gyro_axes, g), apply_map(opt.accel_axes, a) * sign, line_of(m->offset)});
+  }
+  const double t0 = log.imu.empty() ? 0 : log.imu.front().t, t1 = log.imu.empty() ? 0 : log.imu.back().t;
+  log.warnings.push_back(fname + ": IMU: " + best->label + ", " + std::to_string(log.imu.size()) + " samples, " +
+                         fmt(rate_hz(log.imu.size(), t0, t1)) + " Hz (GyrX..Z rad/s, AccX..Z m/s², " +
+                         (clk.scale == 1e-3 ? "TimeMS" : "TimeUS") + "); streams in the log: " + list(ss));
+  if (nonfinite) log.warnings.push_back(fname + ": " + std::to_string(nonfinite) + " IMU messages with a non-finite value were dropped");
+  return outside;
+}
+
+double param(const df::File& f, const std::string& n, double dflt) {
+  const auto it = f.parameters.find(n);
+  return it == f.parameters.end() ? dflt : it->second;
+}
+
+// What correct_field did besides offsets and motor offsets: the DIA/ODI matrix and SCALE.
+// Returns the parameters that are not the identity ("" when all are).
+std::string soft_iron_params(const df::File& f, const std::string& sfx) {
+  std::string out;
+  const std::string d[3] = {"COMPASS_DIA" + sfx + "_X", "COMPASS_DIA" + sfx + "_Y", "COMPASS_DIA" + sfx + "_Z"};
+  const bool dia_zero = param(f, d[0], 0) == 0 && param(f, d[1], 0) == 0 && param(f, d[2], 0) == 0;  // read as 1
+  for (const auto& n : d)
+    if (!dia_zero && param(f, n, 1) != 1) out += " " + n + "=" + fmt(param(f, n, 1), "%.6g");
+  for (const char* a : {"_X", "_Y", "_Z"}) {
+    const std::string n = "COMPASS_ODI" + sfx + a;
+    if (param(f, n, 0) != 0) out += " " + n + "=" + fmt(param(f, n, 0), "%.6g");
+  }
+  const double s = param(f, "COMPASS_SCALE" + sfx, 0);
+  if (s != 0 && s != 1) out += " COMPASS_SCALE" + sfx + "=" + fmt(s, "%.6g");
+  return out;
+}
+
+struct Unapply {
+  std::array<const df::Column*, 3> ofs{}, mot{};
+  std::array<double, 3> ofs_param{};  // COMPASS_OFS*_X..Z where logged
+  std::array<bool, 3> have_param{};
+  bool enabled = true;
+  double ofs_min[3] = {INFINITY, INFINITY, INFINITY}, ofs_max[3] = {-INFINITY, -INFINITY, -INFINITY};
+  double mot_max = 0;
+  size_t param_used = 0;
+};
+
+// The offset correct_field added on one axis: the logged one (int16, cut toward zero), or the
+// parameter's exact value where it rounds to the logged one.
+double offset_of(Unapply& u, const df::Message& m, int i) {
+  if (!u.ofs[0]) return u.have_param[i] ? u.ofs_param[i] : 0;
+  const double logged = df::value(m, *u.ofs[i]);
+  if (u.have_param[i] && std::trunc(u.ofs_param[i]) == logged) { ++u.param_used; return u.ofs_param[i]; }
+  return logged;
+}
+
+Eigen::Vector3d raw_field(Unapply& u, const df::Message& m, const Eigen::Vector3d& logged) {
+  if (!u.enabled) return logged;
+  Eigen::Vector3d raw = logged;
+  for (int i = 0; i < 3; ++i) {
+    const double o = offset_of(u, m, i), mo = u.mot[0] ? df::value(m, *u.mot[i]) : 0;
+    u.ofs_min[i] = std::min(u.ofs_min[i], o);
+    u.ofs_max[i] = std::max(u.ofs_max[i], o);
+    u.mot_max = std::max(u.mot_max, std::abs(mo));
+    raw[i] -= o + mo;
+  }
+  return raw;
+}
+
+std::string describe(const Unapply& u, const std::string& sfx) {
+  std::string r;
+  for (int i = 0; i < 3; ++i)
+    r += (i ? ", " : "") + (u.ofs_min[i] == u.ofs_max[i] ? fmt(u.ofs_min[i], "%.6g") : fmt(u.ofs_min[i], "%.6g") + ".." + fmt(u.ofs_max[i], "%.6g"));
+  std::string src = u.ofs[0] ? "the logged OfsX..Z" : "COMPASS_OFS" + sfx + "_X..Z (the message logs no offsets)";
+  if (u.ofs[0] && u.param_used) src += " (COMPASS_OFS" + sfx + "_* where it rounds to them)";
+  std::string w = "un-applied the firmware's offsets (" + src + ": " + r + " mG)";
+  w += u.mot[0] ? " and motor compensation (the logged " + u.mot[0]->name.substr(0, u.mot[0]->name.size() - 1) +
+                      "X..Z, up to " + fmt(u.mot_max, "%.6g") + " mG)"
+                : "";
+  return w + ": raw = logged - offsets" + (u.mot[0] ? " - motor offsets" : "") + " (AP_Compass_Backend::correct_field)";
+}
+
+Unapply plan_unapply(const df::File& f, const df::Format& fm, const std::string& sfx, const std::string& fname, Log& log) {
+  Unapply u;
+  u.ofs = xyz(fm, "Ofs", fname, true);
+  u.mot = xyz(fm, "MOfs", fname, true);
+  if (!u.mot[0]) u.mot = xyz(fm, "MO", fname, true);
+  for (int i = 0; i < 3; ++i) {
+    const auto it = f.parameters.find("COMPASS_OFS" + sfx + "_" + "XYZ"[i]);
+    u.have_param[i] = it != f.parameters.end();
+    if (u.have_param[i]) u.ofs_param[i] = it->second;
+  }
+  const std::string soft = soft_iron_params(f, sfx);
+  if (!soft.empty()) {
+    u.enabled = false;  // the offsets sit inside the matrix; its order changed across versions
+    log.warnings.push_back(fname + ": MAG: the firmware also applied" + soft + "; this reader does not un-apply those, "
+                           "so nothing is un-applied and a calibration from this log applies to the firmware-corrected field");
+  }
+  const double motct = param(f, "COMPASS_MOTCT", 0);
+  bool mot_param = false;
+  for (const char* a : {"_X", "_Y", "_Z"}) mot_param |= param(f, "COMPASS_MOT" + sfx + a, 0) != 0;
+  if (u.enabled && !u.mot[0] && motct != 0 && mot_param)
+    log.warnings.push_back(fname + ": MAG: COMPASS_MOTCT = " + fmt(motct, "%.0f") + " with non-zero COMPASS_MOT" + sfx +
+                           "_*, but the message logs no motor offsets: the motor compensation is NOT un-applied");
+  return u;
+}
+
+// Returns the check_log column names of the magnetometer axes.
+std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname, const LogOptions& opt, Log& log) {
+  const auto ss = streams(f, "MAG");
+  const Stream* s = nullptr;
+  for (const auto& x : ss)
+    if (opt.mag_instance >= 0 ? x.instance == opt.mag_instance : (!s || x.msgs.size() > s->msgs.size())) s = &x;
+  if (opt.mag_instance >= 0 && !s && !ss.empty())
+    throw InputError(fname + ": --mag " + std::to_string(opt.mag_instance) + ": the MAG streams are " + list(ss));
+  if (!s || s->msgs.empty()) throw InputError(fname + ": no MAG messages: the log has no magnetometer stream to read");
+  const df::Format& fm = *s->fmt;
+  const Clock clk = clock_of(fm, fname);
+  const auto mag = xyz(fm, "Mag", fname);
+  const df::Column* health = df::column(fm, "Health");
+  const std::string sfx = s->instance ? std::to_string(s->instance + 1) : "";
+  Unapply u = plan_unapply(f, fm, sfx, fname, log);
+  size_t zero = 0, unhealthy = 0;
+  double last_t = -INFINITY;
+  for (const df::Message* m : s->msgs) {
+    const double t = df::value(*m, *clk.col) * clk.scale;
+    if (t < last_t)
+      throw InputError(fname + ":" + std::to_string(m->offset) + ": " + fm.name + " time goes backwards (" +
+                       fmt(t, "%.6f") + " s after " + fmt(last_t, "%.6f") + " s)");
+    last_t = t;
+    const Eigen::Vector3d logged = vec3(*m, mag.data());
+    if (health && df::value(*m, *health) == 0) { ++unhealthy; continue; }
+    if (logged.isZero(0)) { ++zero; continue; }  // int16 (0, 0, 0): the compass gave nothing
+    if (t < opt.from || t > opt.to) continue;
+    log.mag.push_back({t, apply_map(opt.mag_axes, raw_field(u, *m, logged)), line_of(m->offset)});
+  }
+  if (zero == s->msgs.size())
+    throw DegenerateData(fname + ": every one of the " + std::to_string(zero) + " " + s->label +
+                         " messages reads (0, 0, 0) mG: the compass gave no data in this log (COMPASS_USE" + sfx + " = " +
+                         fmt(param(f, "COMPASS_USE" + sfx, NAN), "%.0f") + "); record again with the compass working");
+  const double t0 = log.mag.empty() ? 0 : log.mag.front().t, t1 = log.mag.empty() ? 0 : log.mag.back().t;
+  log.warnings.push_back(fname + ": magnetometer: " + s->label + " (MagX..Z in milligauss), " + std::to_string(log.mag.size()) +
+                         " samples, " + fmt(rate_hz(log.mag.size(), t0, t1)) + " Hz; streams in the log: " + list(ss));
+  if (u.enabled) log.warnings.push_back(fname + ": MAG: " + describe(u, sfx));
+  if (zero) log.warnings.push_back(fname + ": " + std::to_string(zero) + " MAG messages reading (0, 0, 0) were dropped (no compass data)");
+  if (unhealthy) log.warnings.push_back(fname + ": " + std::to_string(unhealthy) + " MAG messages marked unhealthy (Health = 0) were dropped");
+  for (const auto& [n, v] : f.parameter_changes)
+    if (n.rfind("COMPASS_", 0) == 0)
+      log.warnings.push_back(fname + ": PARM " + n + " changes during the log (to " + fmt(v, "%.6g") + "); the first value is used");
+  std::array<std::string, 3> cols;
+  for (int i = 0; i < 3; ++i) cols[i] = fm.name + "." + mag[i]->name;
+  return cols;
+}
+
+void check_mag_rate(const std::string& fname, const Log& log) {
+  if (log.mag.size() < 2) return;  // check_log reports too few samples
+  const double hz = rate_hz(log.mag.size(), log.mag.front().t, log.mag.back().t);
+  if (hz >= kMinMagRateHz) return;
+  throw DegenerateData(fname + ": the magnetometer (MAG) is logged at " + fmt(hz) + " Hz (" + std::to_string(log.mag.size()) +
+                       " samples over " + fmt(log.mag.back().t - log.mag.front().t) + " s), too slow to follow a turn (" +
+                       fmt(kMinMagRateHz) + " Hz needed)");
+}
+
+}  // namespace
+
+bool is_dataflash(std::string_view b) {
+  return b.size() >= 3 && static_cast<unsigned char>(b[0]) == df::kHead1 && static_cast<unsigned char>(b[1]) == df::kHead2 &&
+         static_cast<uint8_t>(b[2]) == df::kFmtType;
+}
+
+Log parse_dataflash(std::string_view bytes, const std::string& name, const LogOptions& opt) {
+  detail::validate_options(opt);
+  std::string fname;  // one line whatever the path
+  for (char c : name) fname += (static_cast<unsigned char>(c) < 0x20) ? '?' : c;
+  const df::File f = df::read(bytes, fname);
+  Log log;
+  log.path = name;
+  log.gyro_axes = opt.gyro_axes;
+  log.warnings = f.warnings;
+  for (const auto& t : f.texts)
+    if (t.find("Copter") != std::string::npos || t.find("Plane") != std::string::npos || t.find("Rover") != std::string::npos)
+      log.warnings.push_back(fname + ": firmware: " + t);
+  const size_t outside = read_imu(f, fname, opt, log);
+  const std::array<std::string, 3> mag_cols = read_mag(f, fname, opt, log);
+  log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));
+  check_mag_rate(fname, log);
+
+  detail::CheckContext ctx{fname, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2, {}, opt.allow_saturation, outside > 0};
+  for (int i = 0; i < 3; ++i) {
+    ctx.columns[i] = std::string("IMU.Gyr") + "XYZ"[opt.gyro_axes.source[i]];
+    ctx.columns[3 + i] = std::string("IMU.Acc") + "XYZ"[opt.accel_axes.source[i]];
+    ctx.columns[6 + i] = mag_cols[opt.mag_axes.source[i]];
+  }
+  detail::check_log(log, nullptr, ctx);
+  return log;
+}
+
+}  // namespace ironcal::app
