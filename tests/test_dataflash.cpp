@@ -1,0 +1,277 @@
+// ArduPilot DataFlash reader: a synthetic log written here (exact values, the un-applied offsets,
+// every truncation, bad formats) and the ArduCopter logs from ../shared (skipped when absent).
+#include "io/dataflash.hpp"
+#include "io/dataflash_reader.hpp"
+#include "io_util.hpp"
+#include "log_csv.hpp"
+
+#include <gtest/gtest.h>
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+using namespace ironcal::app;
+
+namespace {
+
+const std::string kDfDir = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/dataflash/";
+
+// A minimal DataFlash writer (little-endian host, as the machines that run these tests).
+struct Writer {
+  std::string b;
+  std::vector<size_t> starts;  // offset of every message
+  template <class T> void put(T v) {
+    char c[sizeof(T)];
+    std::memcpy(c, &v, sizeof v);
+    b.append(c, sizeof v);
+  }
+  void text(const std::string& s, size_t n) {
+    std::string t = s;
+    t.resize(n, '\0');
+    b += t;
+  }
+  void head(uint8_t type) {
+    starts.push_back(b.size());
+    b += "\xA3\x95";
+    b.push_back(static_cast<char>(type));
+  }
+  void fmt(uint8_t type, uint8_t len, const std::string& name, const std::string& format, const std::string& cols) {
+    head(128);
+    put<uint8_t>(type);
+    put<uint8_t>(len);
+    text(name, 4);
+    text(format, 16);
+    text(cols, 64);
+  }
+  void parm(const std::string& n, float v) {
+    head(129);
+    text(n, 16);
+    put<float>(v);
+  }
+};
+
+constexpr int kImu = 200, kMag = 40;  // 4 s at 50 Hz and 10 Hz
+constexpr int16_t kOfs[3] = {12, -34, 56};  // as logged: COMPASS_OFS_X = 12.5 cut toward zero
+constexpr float kOfsParam[3] = {12.5f, -34.f, 56.f};
+
+Eigen::Vector3d gyro_at(int k) { return {0.1 * std::sin(0.1 * k), -0.2 + 0.01 * (k % 7), 0.3 * std::cos(0.05 * k)}; }
+Eigen::Vector3d accel_at(int k) { return {0.1 + 0.01 * (k % 5), 0.2 - 0.02 * (k % 3), -9.8 + 0.05 * std::sin(0.2 * k)}; }
+std::array<int16_t, 3> logged_mag(int j) {
+  return {static_cast<int16_t>(200 + std::lround(100 * std::sin(0.3 * j))), static_cast<int16_t>(-100 + std::lround(100 * std::cos(0.3 * j))),
+          static_cast<int16_t>(400 + j)};
+}
+std::array<int16_t, 3> motor_ofs(int j) { return {static_cast<int16_t>(j % 3), 2, -3}; }
+
+// FMT (of FMT itself), PARM, IMU (TimeMS), MAG with OfsX.. and MOfsX.., in time order.
+Writer synthetic(bool with_dia = false) {
+  Writer w;
+  w.fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+  w.fmt(129, 23, "PARM", "Nf", "Name,Value");
+  w.fmt(131, 31, "IMU", "Iffffff", "TimeMS,GyrX,GyrY,GyrZ,AccX,AccY,AccZ");
+  w.fmt(132, 25, "MAG", "Ihhhhhhhhh", "TimeMS,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOfsX,MOfsY,MOfsZ");
+  w.parm("COMPASS_OFS_X", kOfsParam[0]);
+  w.parm("COMPASS_OFS_Y", kOfsParam[1]);
+  w.parm("COMPASS_OFS_Z", kOfsParam[2]);
+  if (with_dia) w.parm("COMPASS_DIA_X", 1.05f);
+  for (int k = 0; k < kImu; ++k) {
+    w.head(131);
+    w.put<uint32_t>(1000 + 20 * k);
+    const Eigen::Vector3d g = gyro_at(k), a = accel_at(k);
+    for (int i = 0; i < 3; ++i) w.put<float>(static_cast<float>(g[i]));
+    for (int i = 0; i < 3; ++i) w.put<float>(static_cast<float>(a[i]));
+    if (k % 5 == 4) {
+      const int j = k / 5;
+      w.head(132);
+      w.put<uint32_t>(1000 + 20 * k + 3);
+      for (int16_t v : logged_mag(j)) w.put<int16_t>(v);
+      for (int16_t v : kOfs) w.put<int16_t>(v);
+      for (int16_t v : motor_ofs(j)) w.put<int16_t>(v);
+    }
+  }
+  return w;
+}
+
+bool any_warning(const Log& log, const std::string& part) {
+  return std::any_of(log.warnings.begin(), log.warnings.end(), [&](const std::string& w) { return w.find(part) != std::string::npos; });
+}
+
+std::string input_error(const std::string& bytes) {
+  try {
+    parse_dataflash(bytes, "bad.bin", LogOptions{});
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "(no InputError)";
+}
+
+}  // namespace
+
+TEST(DataFlash, RecognisedByContent) {
+  const Writer w = synthetic();
+  EXPECT_TRUE(is_dataflash(w.b));
+  EXPECT_FALSE(is_dataflash("t,gx,gy,gz\n"));
+  EXPECT_FALSE(is_dataflash(std::string("\xA3\x95\x81", 3)));  // a header, but not of an FMT
+  const std::string path = testing::TempDir() + "ironcal_df_synthetic.bin";
+  std::ofstream(path, std::ios::binary) << w.b;
+  const Log log = read_log(path, LogOptions{});
+  EXPECT_EQ(log.imu.size(), size_t(kImu));
+  EXPECT_EQ(log.mag.size(), size_t(kMag));
+  std::filesystem::remove(path);
+}
+
+TEST(DataFlash, SyntheticExactValuesAndUnappliedOffsets) {
+  const Writer w = synthetic();
+  const Log log = parse_dataflash(w.b, "synthetic.bin", LogOptions{});
+  ASSERT_EQ(log.imu.size(), size_t(kImu));
+  ASSERT_EQ(log.mag.size(), size_t(kMag));
+  for (int k = 0; k < kImu; ++k) {
+    EXPECT_DOUBLE_EQ(log.imu[k].t, (1000 + 20 * k) * 1e-3);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_EQ(log.imu[k].gyro[i], double(static_cast<float>(gyro_at(k)[i])));
+      // FRD, (0, 0, -g) at rest: already specific force, no flip.
+      EXPECT_EQ(log.imu[k].accel[i], double(static_cast<float>(accel_at(k)[i])));
+    }
+  }
+  for (int j = 0; j < kMag; ++j) {
+    EXPECT_DOUBLE_EQ(log.mag[j].t, (1000 + 20 * (5 * j + 4) + 3) * 1e-3);
+    for (int i = 0; i < 3; ++i)  // raw = logged - offsets (the parameter's 12.5, not the logged 12) - motor offsets
+      EXPECT_DOUBLE_EQ(log.mag[j].mag[i], logged_mag(j)[i] - double(kOfsParam[i]) - motor_ofs(j)[i]) << j << "," << i;
+    EXPECT_EQ(log.mag[j].line, static_cast<int>(w.starts[4 + 3 + 5 * j + 4 + j + 1]));
+  }
+  EXPECT_TRUE(any_warning(log, "un-applied the firmware's offsets")) << log.warnings.front();
+  EXPECT_TRUE(any_warning(log, "motor compensation"));
+}
+
+TEST(DataFlash, SoftIronParametersLeaveTheFieldAsLoggedWithAWarning) {
+  const Writer w = synthetic(true);
+  const Log log = parse_dataflash(w.b, "synthetic.bin", LogOptions{});
+  ASSERT_EQ(log.mag.size(), size_t(kMag));
+  EXPECT_EQ(log.mag[0].mag[0], logged_mag(0)[0]);
+  EXPECT_TRUE(any_warning(log, "COMPASS_DIA_X=1.05"));
+  EXPECT_FALSE(any_warning(log, "un-applied the firmware's offsets"));
+}
+
+TEST(DataFlash, EveryTruncationIsAnErrorOrDropsTheCutMessage) {
+  const Writer w = synthetic();
+  for (size_t cut = 0; cut < w.b.size(); ++cut) {
+    const std::string part = w.b.substr(0, cut);
+    const bool boundary = std::binary_search(w.starts.begin(), w.starts.end(), cut);
+    try {
+      const Log log = parse_dataflash(part, "cut.bin", LogOptions{});
+      EXPECT_EQ(any_warning(log, "cut off by the end of the file"), !boundary) << cut;
+      EXPECT_LE(log.imu.size(), size_t(kImu));
+    } catch (const InputError& e) {
+      const std::string m = e.what();
+      EXPECT_EQ(m.rfind("cut.bin", 0), 0u) << m;
+      EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+    } catch (const DegenerateData& e) {
+      ADD_FAILURE() << cut << ": " << e.what();
+    }
+  }
+  const std::string cut = w.b.substr(0, w.b.size() - 7);  // into the last message, a MAG
+  const Log log = parse_dataflash(cut, "cut.bin", LogOptions{});
+  EXPECT_EQ(log.imu.size(), size_t(kImu));
+  EXPECT_EQ(log.mag.size(), size_t(kMag - 1));
+  EXPECT_TRUE(any_warning(log, "cut.bin:" + std::to_string(w.starts.back()) + ": a MAG message cut off")) << log.warnings.front();
+}
+
+TEST(DataFlash, UnknownFormatCharacterIsRefusedNamingIt) {
+  Writer w = synthetic();
+  const size_t at = w.b.size();
+  w.fmt(140, 3 + 4 + 4, "XYZ", "Ix", "TimeMS,Foo");
+  const std::string m = input_error(w.b);
+  EXPECT_NE(m.find("bad.bin:" + std::to_string(at) + ":"), std::string::npos) << m;
+  EXPECT_NE(m.find("unknown format character 'x'"), std::string::npos) << m;
+}
+
+TEST(DataFlash, InconsistentMessagesNameTheirOffset) {
+  {  // FMT length that disagrees with its format
+    Writer w = synthetic();
+    const size_t at = w.b.size();
+    w.fmt(141, 30, "BAD", "If", "TimeMS,V");
+    const std::string m = input_error(w.b);
+    EXPECT_NE(m.find("bad.bin:" + std::to_string(at) + ": FMT of BAD (type 141) gives length 30"), std::string::npos) << m;
+  }
+  {  // a broken header in the middle
+    Writer w = synthetic();
+    const size_t at = w.starts[50];
+    w.b[at] = 'x';
+    const std::string m = input_error(w.b);
+    EXPECT_NE(m.find("bad.bin:" + std::to_string(at) + ": no message header"), std::string::npos) << m;
+  }
+  {  // a type with no FMT
+    Writer w = synthetic();
+    w.head(200);
+    w.put<uint32_t>(0);
+    const std::string m = input_error(w.b);
+    EXPECT_NE(m.find("type 200 has no FMT"), std::string::npos) << m;
+  }
+  {  // column names that do not match the format
+    Writer w = synthetic();
+    w.fmt(142, 3 + 8, "TWO", "If", "TimeMS");
+    EXPECT_NE(input_error(w.b).find("2 format characters but 1 column names"), std::string::npos);
+  }
+}
+
+TEST(DataFlash, FormatCharacterSizesAndScaling) {
+  namespace df = dataflash;
+  const std::pair<char, size_t> sizes[] = {{'a', 64}, {'b', 1}, {'B', 1}, {'h', 2}, {'H', 2}, {'i', 4}, {'I', 4},
+                                           {'f', 4},  {'d', 8}, {'n', 4}, {'N', 16}, {'Z', 64}, {'c', 2}, {'C', 2},
+                                           {'e', 4},  {'E', 4}, {'L', 4}, {'M', 1}, {'q', 8}, {'Q', 8}};
+  for (const auto& [c, n] : sizes) EXPECT_EQ(df::char_size(c), n) << c;
+  EXPECT_EQ(df::char_size('x'), 0u);
+  Writer w;
+  w.fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+  w.fmt(150, 3 + 2 + 2 + 4 + 4 + 4 + 1 + 8, "SCL", "cCeELbq", "A,B,C,D,E,F,G");
+  w.head(150);
+  w.put<int16_t>(-1234);
+  w.put<uint16_t>(65000);
+  w.put<int32_t>(-123456);
+  w.put<uint32_t>(4000000000u);
+  w.put<int32_t>(-351332423);
+  w.put<int8_t>(-5);
+  w.put<int64_t>(-(int64_t(1) << 40));
+  const df::File f = df::read(w.b, "s.bin");
+  const df::Format* fm = df::find(f, "SCL");
+  ASSERT_NE(fm, nullptr);
+  const df::Message& m = f.messages.at(150).at(0);
+  const double want[] = {-12.34, 650.00, -1234.56, 40000000.00, -35.1332423, -5, -1099511627776.0};
+  for (size_t i = 0; i < fm->columns.size(); ++i) EXPECT_NEAR(df::value(m, fm->columns[i]), want[i], 1e-9 * std::abs(want[i])) << i;
+}
+
+#define DF_LOG(var, file)                                                        \
+  const std::string var = kDfDir + file;                                         \
+  if (!std::filesystem::exists(var)) GTEST_SKIP() << "DataFlash log not found at " << var
+
+TEST(DataFlash, ArduCopter2015Log) {
+  DF_LOG(path, "arducopter_2015_7.bin");
+  const Log log = read_log(path, LogOptions{});
+  // 2121 IMU and 426 MAG messages over about 62 s (TimeMS).
+  EXPECT_EQ(log.imu.size(), 2121u);
+  EXPECT_EQ(log.mag.size(), 426u);
+  const double imu_hz = (log.imu.size() - 1) / (log.imu.back().t - log.imu.front().t);
+  const double mag_hz = (log.mag.size() - 1) / (log.mag.back().t - log.mag.front().t);
+  EXPECT_GT(imu_hz, 25);
+  EXPECT_LT(imu_hz, 60);
+  EXPECT_GT(mag_hz, 5);
+  EXPECT_LT(mag_hz, 12);
+  std::vector<double> az;
+  for (const auto& s : log.imu) az.push_back(s.accel.z());
+  std::nth_element(az.begin(), az.begin() + az.size() / 2, az.end());
+  EXPECT_LT(az[az.size() / 2], -9.0);  // on the ground: (0, 0, -g) in FRD
+  EXPECT_GT(az[az.size() / 2], -10.5);
+  EXPECT_NEAR(log.mag.front().mag.norm(), 790, 60);  // mG; the logged offsets are all 0
+  EXPECT_TRUE(any_warning(log, "APM:Copter V3.3-dev"));
+}
+
+TEST(DataFlash, ArduCopter2014LogHasNoCompassData) {
+  DF_LOG(path, "arducopter_2014_2.bin");
+  try {
+    read_log(path, LogOptions{});
+    ADD_FAILURE() << "expected DegenerateData";
+  } catch (const DegenerateData& e) {
+    EXPECT_NE(std::string(e.what()).find("every one of the 704 MAG messages reads (0, 0, 0)"), std::string::npos) << e.what();
+  }
+}
