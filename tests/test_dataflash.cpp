@@ -275,3 +275,51 @@ TEST(DataFlash, ArduCopter2014LogHasNoCompassData) {
     EXPECT_NE(std::string(e.what()).find("every one of the 704 MAG messages reads (0, 0, 0)"), std::string::npos) << e.what();
   }
 }
+
+// Current layout: TimeUS, an instance column I, MAG with MOX.. and Health; two compasses.
+TEST(DataFlash, NewLayoutInstancesAndHealth) {
+  Writer w;
+  w.fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+  w.fmt(129, 23, "PARM", "Nf", "Name,Value");
+  w.fmt(131, 3 + 8 + 1 + 24, "IMU", "QBffffff", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ");
+  w.fmt(132, 3 + 8 + 1 + 18 + 1 + 4, "MAG", "QBhhhhhhhhhBI", "TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S");
+  w.parm("COMPASS_OFS2_X", 7.f);
+  for (int k = 0; k < kImu; ++k) {
+    for (uint8_t inst = 0; inst < 2; ++inst) {
+      w.head(131);
+      w.put<uint64_t>(2'000'000 + 20'000 * uint64_t(k));
+      w.put<uint8_t>(inst);
+      const Eigen::Vector3d g = gyro_at(k), a = accel_at(k);
+      for (int i = 0; i < 3; ++i) w.put<float>(static_cast<float>(g[i]));
+      for (int i = 0; i < 3; ++i) w.put<float>(static_cast<float>(a[i]));
+    }
+    if (k % 5 != 4) continue;
+    const int j = k / 5;
+    for (uint8_t inst = 0; inst < (j < 20 ? 1 : 2); ++inst) {  // instance 1 from j = 20 on
+      w.head(132);
+      w.put<uint64_t>(2'000'000 + 20'000 * uint64_t(k) + 500);
+      w.put<uint8_t>(inst);
+      for (int16_t v : logged_mag(j)) w.put<int16_t>(v + 10 * inst);
+      for (int16_t v : {int16_t(inst ? 7 : 1), int16_t(2), int16_t(3)}) w.put<int16_t>(v);
+      for (int16_t v : {int16_t(4), int16_t(5), int16_t(6)}) w.put<int16_t>(v);
+      w.put<uint8_t>(j == 24 ? 0 : 1);  // one unhealthy message per instance
+      w.put<uint32_t>(0);
+    }
+  }
+  const Log log = parse_dataflash(w.b, "new.bin", LogOptions{});
+  EXPECT_EQ(log.imu.size(), size_t(kImu));
+  EXPECT_DOUBLE_EQ(log.imu[1].t, 2.02);
+  ASSERT_EQ(log.mag.size(), size_t(kMag - 1));  // instance 0, the unhealthy one dropped
+  EXPECT_DOUBLE_EQ(log.mag[0].mag[0], logged_mag(0)[0] - 1 - 4);
+  EXPECT_DOUBLE_EQ(log.mag[0].mag[2], logged_mag(0)[2] - 3 - 6);
+  EXPECT_TRUE(any_warning(log, "1 MAG messages marked unhealthy (Health = 0) were dropped"));
+  EXPECT_TRUE(any_warning(log, "MAG I=0 (40), MAG I=1 (20)"));
+  LogOptions second;
+  second.mag_instance = 1;
+  const Log log1 = parse_dataflash(w.b, "new.bin", second);
+  ASSERT_EQ(log1.mag.size(), size_t(kMag / 2 - 1));
+  EXPECT_DOUBLE_EQ(log1.mag[0].mag[0], logged_mag(20)[0] + 10 - 7 - 4);  // COMPASS_OFS2_X = 7 = logged
+  EXPECT_TRUE(any_warning(log1, "COMPASS_OFS2_*"));
+  second.mag_instance = 2;
+  EXPECT_THROW(parse_dataflash(w.b, "new.bin", second), InputError);
+}
