@@ -11,6 +11,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <sys/wait.h>
 
 using namespace ironcal::app;
 
@@ -322,4 +324,23 @@ TEST(DataFlash, NewLayoutInstancesAndHealth) {
   EXPECT_TRUE(any_warning(log1, "COMPASS_OFS2_*"));
   second.mag_instance = 2;
   EXPECT_THROW(parse_dataflash(w.b, "new.bin", second), InputError);
+}
+
+// The CLI on both ArduCopter logs: a diagnosis (exit 3) and no output file, never a crash.
+TEST(DataFlash, CalibrateOnTheArduCopterLogsIsADiagnosis) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"arducopter_2015_7.bin", ": no rotation (0\xC2\xB0 of turn"},
+      {"arducopter_2014_2.bin", ": every one of the 704 MAG messages reads (0, 0, 0) mG"}};
+  for (const auto& [file, want] : cases) {
+    DF_LOG(path, file);
+    const std::string out = ::testing::TempDir() + "ironcal_df_cal.json", err = ::testing::TempDir() + "ironcal_df.err";
+    const int raw = std::system((std::string(IRONCAL_CLI) + " calibrate " + path + " -o " + out + " 2>" + err + " >/dev/null").c_str());
+    ASSERT_TRUE(WIFEXITED(raw));
+    EXPECT_EQ(WEXITSTATUS(raw), 3) << file;
+    std::ifstream in(err);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_NE(text.find("cannot calibrate: " + path + want), std::string::npos) << text;
+    EXPECT_FALSE(std::filesystem::exists(out));
+    std::filesystem::remove(err);
+  }
 }
