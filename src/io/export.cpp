@@ -1,0 +1,257 @@
+#include "io/export.hpp"
+
+#include "io_util.hpp"
+
+#include <Eigen/Dense>
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+namespace ironcal::app {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string num(double v) {  // round-trips a float parameter
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.9g", v);
+  return buf;
+}
+
+std::string units_name(FieldUnits u) {
+  switch (u) {
+    case FieldUnits::MilliGauss: return "mGauss";
+    case FieldUnits::Gauss: return "gauss";
+    case FieldUnits::MicroTesla: return "uT";
+  }
+  return "?";
+}
+
+double per_gauss(FieldUnits u) {
+  switch (u) {
+    case FieldUnits::MilliGauss: return 1000;
+    case FieldUnits::Gauss: return 1;
+    case FieldUnits::MicroTesla: return 100;
+  }
+  return 1;
+}
+
+/// What a firmware with a symmetric matrix holds: P/det_scale and offsets in its unit.
+struct Symmetric {
+  Eigen::Matrix3d M;
+  Eigen::Vector3d b;  ///< hard iron, firmware units
+};
+
+Symmetric symmetric_part(const SymmetricSplit& s, double unit) {
+  return {s.P / s.det_scale, s.hard_iron * unit};
+}
+
+/// Where the rotation could go instead, if anywhere: only 45°/90° steps exist.
+std::string rotation_note(const SymmetricSplit& s, const char* orient_param) {
+  std::ostringstream o;
+  const Eigen::Vector3d& a = s.rotation_axis;
+  o << "residual rotation " << num(std::round(s.rotation_deg * 1000) / 1000) << " deg about [" << num(a.x()) << " "
+    << num(a.y()) << " " << num(a.z()) << "] is not representable: the firmware's soft-iron matrix is symmetric";
+  const double step = std::round(s.rotation_deg / 45.0) * 45.0;
+  Eigen::Index axis;
+  const bool principal = a.cwiseAbs().maxCoeff(&axis) > std::cos(5 * kPi / 180);
+  if (step > 0 && std::abs(s.rotation_deg - step) < 3 && principal)
+    o << "; it is within 3 deg of " << num(step) << " deg about " << (a(axis) < 0 ? "-" : "+") << char('x' + axis)
+      << ": check " << orient_param << " (it holds 45/90 deg steps)";
+  else
+    o << "; " << orient_param << " holds only 45/90 deg steps, none close to it";
+  return o.str();
+}
+
+void check_instance(const ExportOptions& opt) {
+  const int max = opt.format == ExportFormat::ArduPilot ? 2 : 3;  // COMPASS_OFS..OFS3; CAL_MAG0..3
+  if (opt.instance < 0 || opt.instance > max)
+    throw InputError("--instance " + std::to_string(opt.instance) + ": expected 0 to " + std::to_string(max));
+}
+
+std::string ap_name(const char* base, int instance, const char* axis) {
+  std::string n = std::string("COMPASS_") + base + (instance == 0 ? "" : std::to_string(instance + 1));
+  return axis[0] ? n + "_" + axis : n;
+}
+
+std::string px4_name(int instance, const char* what) {
+  return "CAL_MAG" + std::to_string(instance) + "_" + what;
+}
+
+/// Both firmwares store the same 9 numbers: 3 offsets, 3 diagonals, 3 off-diagonals (01, 02, 12).
+ParamMap ardupilot_params(const Symmetric& s, int i) {
+  return {{ap_name("OFS", i, "X"), -s.b.x()},      {ap_name("OFS", i, "Y"), -s.b.y()},
+          {ap_name("OFS", i, "Z"), -s.b.z()},      {ap_name("DIA", i, "X"), s.M(0, 0)},
+          {ap_name("DIA", i, "Y"), s.M(1, 1)},     {ap_name("DIA", i, "Z"), s.M(2, 2)},
+          {ap_name("ODI", i, "X"), s.M(0, 1)},     {ap_name("ODI", i, "Y"), s.M(0, 2)},
+          {ap_name("ODI", i, "Z"), s.M(1, 2)},     {ap_name("SCALE", i, ""), 1.0}};
+}
+
+ParamMap px4_params(const Symmetric& s, int i) {
+  return {{px4_name(i, "XOFF"), s.b.x()},     {px4_name(i, "YOFF"), s.b.y()},     {px4_name(i, "ZOFF"), s.b.z()},
+          {px4_name(i, "XSCALE"), s.M(0, 0)}, {px4_name(i, "YSCALE"), s.M(1, 1)}, {px4_name(i, "ZSCALE"), s.M(2, 2)},
+          {px4_name(i, "XODIAG"), s.M(0, 1)}, {px4_name(i, "YODIAG"), s.M(0, 2)}, {px4_name(i, "ZODIAG"), s.M(1, 2)}};
+}
+
+std::string header_lines(const char* c, const SymmetricSplit& s, const ExportOptions& opt, FieldUnits fw) {
+  std::ostringstream o;
+  o << c << " ironcal export of " << opt.source << "\n"
+    << c << " soft-iron matrix scaled to determinant 1 (divided by " << num(s.det_scale)
+    << "), so the corrected field keeps the raw magnitude; offsets in " << units_name(fw) << " (raw log in "
+    << units_name(opt.raw_units) << ")\n";
+  return o.str();
+}
+
+double px4_value(const ParamMap& p, int i, const char* what) { return p.at(px4_name(i, what)); }
+
+}  // namespace
+
+ExportFormat parse_export_format(const std::string& s) {
+  if (s == "ardupilot") return ExportFormat::ArduPilot;
+  if (s == "px4") return ExportFormat::Px4;
+  if (s == "qgc") return ExportFormat::Qgc;
+  if (s == "c-header") return ExportFormat::CHeader;
+  throw InputError("--format: expected ardupilot, px4, qgc or c-header, got \"" + s + "\"");
+}
+
+FieldUnits parse_field_units(const std::string& s) {
+  if (s == "mGauss") return FieldUnits::MilliGauss;
+  if (s == "gauss") return FieldUnits::Gauss;
+  if (s == "uT") return FieldUnits::MicroTesla;
+  throw InputError("--field-units: expected mGauss, gauss or uT, got \"" + s + "\"");
+}
+
+FieldUnits native_units(ExportFormat f) {
+  return f == ExportFormat::ArduPilot ? FieldUnits::MilliGauss : FieldUnits::Gauss;
+}
+
+double unit_factor(FieldUnits from, FieldUnits to) { return per_gauss(to) / per_gauss(from); }
+
+SymmetricSplit split_symmetric(const Eigen::Matrix<double, 3, 4>& S) {
+  const Eigen::Matrix3d kinv = S.rightCols<3>();
+  const double det = kinv.determinant();
+  if (!(std::abs(det) > 1e-12 * std::pow(kinv.norm(), 3)))
+    throw InputError("S: its 3x3 part is singular, so it has no firmware form");
+  if (det < 0) throw InputError("S: its 3x3 part has a negative determinant (an axis is flipped): map the axes first");
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(kinv, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  SymmetricSplit s;
+  s.R = svd.matrixU() * svd.matrixV().transpose();
+  s.P = svd.matrixV() * svd.singularValues().asDiagonal() * svd.matrixV().transpose();
+  s.hard_iron = -kinv.partialPivLu().solve(S.col(0));
+  s.det_scale = std::cbrt(det);
+  const Eigen::AngleAxisd aa(s.R);
+  s.rotation_deg = aa.angle() * 180 / kPi;
+  if (aa.angle() > 1e-12) s.rotation_axis = aa.axis();
+  return s;
+}
+
+namespace {
+
+ExportResult ardupilot_text(const SymmetricSplit& s, const ExportOptions& opt) {
+  const double u = unit_factor(opt.raw_units, FieldUnits::MilliGauss);
+  const Symmetric sym = symmetric_part(s, u);
+  ExportResult r;
+  const std::string note = rotation_note(s, "COMPASS_ORIENT");
+  std::string text = header_lines("#", s, opt, FieldUnits::MilliGauss) +
+                     "# order of AP_Compass_Backend::correct_field: offsets added, SCALE, then the matrix\n";
+  if (s.rotation_deg > 0.01) {
+    text += "# warning: " + note + "\n";
+    r.warnings.push_back(note);
+  }
+  if (sym.b.cwiseAbs().maxCoeff() > 1800)  // AP_COMPASS_OFFSETS_MAX_DEFAULT (COMPASS_OFFS_MAX)
+    r.warnings.push_back("an offset exceeds 1800 mGauss, the default COMPASS_OFFS_MAX: arming checks will refuse it");
+  for (const auto& [name, value] : ardupilot_params(sym, opt.instance)) text += name + "," + num(value) + "\n";
+  r.text = text;
+  return r;
+}
+
+void px4_range_warnings(const Symmetric& sym, ExportResult& r) {
+  for (int k = 0; k < 3; ++k)
+    if (!(sym.M(k, k) >= 0.1 && sym.M(k, k) <= 3.0))  // CAL_MAGn_*SCALE min/max, sensors/module.yaml
+      r.warnings.push_back(std::string("CAL_MAG ") + char('X' + k) + "SCALE " + num(sym.M(k, k)) +
+                           " is outside PX4's range 0.1 to 3.0");
+}
+
+ExportResult px4_text(const SymmetricSplit& s, const ExportOptions& opt, bool qgc) {
+  const Symmetric sym = symmetric_part(s, unit_factor(opt.raw_units, FieldUnits::Gauss));
+  ExportResult r;
+  const std::string note = rotation_note(s, "CAL_MAGn_ROT");
+  if (s.rotation_deg > 0.01) r.warnings.push_back(note);
+  px4_range_warnings(sym, r);
+  std::ostringstream o;
+  if (qgc)  // QGroundControl ParameterManager::writeParametersToStream layout
+    o << "# Onboard parameters for Vehicle 1\n#\n";
+  o << header_lines("#", s, opt, FieldUnits::Gauss);
+  o << "# order of calibration::Magnetometer::Correct: rotation * (scale * (raw - offset))\n";
+  o << "# CAL_MAG" << opt.instance << "_ID must already hold this magnetometer's device id\n";
+  if (s.rotation_deg > 0.01) o << "# warning: " << note << "\n";
+  if (qgc) o << "#\n# Vehicle-Id Component-Id Name Value Type\n";
+  for (const auto& [name, value] : px4_params(sym, opt.instance)) {
+    if (qgc)
+      o << "1\t1\t" << name << "\t" << num(value) << "\t9\n";  // 9 = MAV_PARAM_TYPE_REAL32
+    else
+      o << "param set " << name << " " << num(value) << "\n";
+  }
+  r.text = o.str();
+  return r;
+}
+
+std::string c_float(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.9ef", v);
+  return buf;
+}
+
+ExportResult c_header_text(const Eigen::Matrix<double, 3, 4>& S, const ExportOptions& opt) {
+  std::ostringstream o;
+  o << "/* ironcal export of " << opt.source << ".\n"
+    << " * m_body = S[:,0] + S[:,1:4] * m_raw (ironcal eq. 2), in the raw log's units ("
+    << units_name(opt.raw_units) << "). The full S: no symmetric-matrix limitation. */\n"
+    << "#ifndef IRONCAL_CALIBRATION_H\n#define IRONCAL_CALIBRATION_H\n\n"
+    << "static const float ironcal_S[3][4] = {\n";
+  for (int i = 0; i < 3; ++i) {
+    o << "    {";
+    for (int j = 0; j < 4; ++j) o << c_float(S(i, j)) << (j < 3 ? ", " : "");
+    o << "}" << (i < 2 ? "," : "") << "\n";
+  }
+  o << "};\n\n"
+    << "static inline void ironcal_apply(const float raw[3], float out[3]) {\n"
+    << "    for (int i = 0; i < 3; ++i)\n"
+    << "        out[i] = ironcal_S[i][0] + ironcal_S[i][1] * raw[0] + ironcal_S[i][2] * raw[1] + ironcal_S[i][3] * raw[2];\n"
+    << "}\n\n#endif /* IRONCAL_CALIBRATION_H */\n";
+  return {o.str(), {}};
+}
+
+}  // namespace
+
+ExportResult export_calibration(const Eigen::Matrix<double, 3, 4>& S, const ExportOptions& opt) {
+  if (opt.format == ExportFormat::CHeader) return c_header_text(S, opt);
+  check_instance(opt);
+  const SymmetricSplit s = split_symmetric(S);
+  if (opt.format == ExportFormat::ArduPilot) return ardupilot_text(s, opt);
+  return px4_text(s, opt, opt.format == ExportFormat::Qgc);
+}
+
+Eigen::Vector3d ardupilot_apply(const ParamMap& p, int i, const Eigen::Vector3d& raw) {
+  const Eigen::Vector3d ofs(p.at(ap_name("OFS", i, "X")), p.at(ap_name("OFS", i, "Y")), p.at(ap_name("OFS", i, "Z")));
+  const auto d = [&](const char* a) { return p.at(ap_name("DIA", i, a)); };
+  const auto o = [&](const char* a) { return p.at(ap_name("ODI", i, a)); };
+  Eigen::Matrix3d mat;
+  mat << d("X"), o("X"), o("Y"), o("X"), d("Y"), o("Z"), o("Y"), o("Z"), d("Z");
+  Eigen::Vector3d mag = raw + ofs;
+  const auto scale = p.find(ap_name("SCALE", i, ""));
+  if (scale != p.end() && scale->second > 0) mag *= scale->second;  // 0 means "no scaling"
+  return mat * mag;
+}
+
+Eigen::Vector3d px4_apply(const ParamMap& p, int i, const Eigen::Vector3d& raw) {
+  const Eigen::Vector3d off(px4_value(p, i, "XOFF"), px4_value(p, i, "YOFF"), px4_value(p, i, "ZOFF"));
+  const double xo = px4_value(p, i, "XODIAG"), yo = px4_value(p, i, "YODIAG"), zo = px4_value(p, i, "ZODIAG");
+  Eigen::Matrix3d scale;
+  scale << px4_value(p, i, "XSCALE"), xo, yo, xo, px4_value(p, i, "YSCALE"), zo, yo, zo, px4_value(p, i, "ZSCALE");
+  return scale * (raw - off);
+}
+
+}  // namespace ironcal::app

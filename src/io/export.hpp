@@ -1,0 +1,63 @@
+// Parameter exports of a calibration S (DESIGN.md eq. 2) for flight firmware (docs/export.md):
+// ArduPilot .param, PX4 nsh `param set` script, QGroundControl .params, and a C header.
+// Each *_apply function is the firmware's own correction formula on the exported values; the
+// tests use them to check an export against compensate(S, m).
+#pragma once
+
+#include <Eigen/Core>
+
+#include <map>
+#include <string>
+#include <vector>
+
+namespace ironcal::app {
+
+enum class ExportFormat { ArduPilot, Px4, Qgc, CHeader };
+enum class FieldUnits { MilliGauss, Gauss, MicroTesla };
+
+/// Parses "ardupilot|px4|qgc|c-header" / "mGauss|gauss|uT"; throws InputError naming the flag.
+ExportFormat parse_export_format(const std::string& s);
+FieldUnits parse_field_units(const std::string& s);
+/// The firmware's own unit: mGauss for ArduPilot (COMPASS_OFS_*), gauss for PX4 (sensor_mag).
+FieldUnits native_units(ExportFormat f);
+/// Multiplier from `from` to `to` (1 gauss = 1000 mGauss = 100 µT).
+double unit_factor(FieldUnits from, FieldUnits to);
+
+/// k⁻¹ = R·P (right polar decomposition): P symmetric positive definite, R a rotation.
+/// Firmware with a symmetric soft-iron matrix can hold P only: its output is Rᵀ·(ironcal's).
+struct SymmetricSplit {
+  Eigen::Matrix3d P, R;
+  Eigen::Vector3d hard_iron;   ///< b = -k·S[:,0], raw units
+  double det_scale = 1;        ///< cbrt(det k⁻¹): P/det_scale has determinant 1
+  double rotation_deg = 0;     ///< angle of R
+  Eigen::Vector3d rotation_axis = Eigen::Vector3d::UnitZ();
+};
+/// Throws InputError when k⁻¹ is singular or has a negative determinant (an axis flipped).
+SymmetricSplit split_symmetric(const Eigen::Matrix<double, 3, 4>& S);
+
+struct ExportOptions {
+  ExportFormat format = ExportFormat::ArduPilot;
+  FieldUnits raw_units = FieldUnits::MilliGauss;  ///< units of the log S was estimated from
+  int instance = 0;                               ///< PX4 CAL_MAGn; ArduPilot 0,1,2 → COMPASS_OFS, OFS2, OFS3
+  std::string source = "calibration";             ///< named in the header comment
+};
+
+struct ExportResult {
+  std::string text;
+  std::vector<std::string> warnings;  ///< residual rotation, values out of the firmware's range
+};
+
+/// The file text for `opt.format`. Throws InputError for a bad --instance or S.
+ExportResult export_calibration(const Eigen::Matrix<double, 3, 4>& S, const ExportOptions& opt);
+
+/// Name → value of an exported parameter file (ArduPilot .param, PX4 script or QGC .params).
+using ParamMap = std::map<std::string, double>;
+
+/// ArduPilot AP_Compass_Backend::correct_field (motor compensation off): mag += OFS;
+/// mag *= SCALE (when set); mag = [DIA_X ODI_X ODI_Y; ODI_X DIA_Y ODI_Z; ODI_Y ODI_Z DIA_Z]·mag.
+Eigen::Vector3d ardupilot_apply(const ParamMap& p, int instance, const Eigen::Vector3d& raw);
+/// PX4 calibration::Magnetometer::Correct (rotation none, no power compensation):
+/// scale·(raw − OFF), scale = [XSCALE XODIAG YODIAG; XODIAG YSCALE ZODIAG; YODIAG ZODIAG ZSCALE].
+Eigen::Vector3d px4_apply(const ParamMap& p, int instance, const Eigen::Vector3d& raw);
+
+}  // namespace ironcal::app
