@@ -1,0 +1,304 @@
+// `ironcal export`: each format is parsed back and THE FIRMWARE'S formula (src/io/export.hpp,
+// from AP_Compass_Backend::correct_field and PX4 calibration::Magnetometer::Correct) is applied
+// to raw samples, then compared with ironcal's compensate(S, m) up to the documented
+// normalisation (determinant 1) and, for symmetric-matrix firmware, the residual rotation.
+#include "io/export.hpp"
+#include "io_util.hpp"
+#include "ironcal/distortion.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <regex>
+#include <sstream>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+using namespace ironcal;
+using namespace ironcal::app;
+using SMat = Eigen::Matrix<double, 3, 4>;
+
+namespace {
+
+constexpr double kPiT = 3.14159265358979323846;
+
+Eigen::Matrix3d symmetric_soft_iron() {
+  Eigen::Matrix3d P;
+  P << 1.10, 0.05, -0.03, 0.05, 0.93, 0.02, -0.03, 0.02, 1.04;
+  return 0.8 * P;  // S also rescales to the horizontal field: det ≠ 1
+}
+const Eigen::Vector3d kHardIron(0.12, -0.08, 0.21);  // gauss
+// k⁻¹ = R0·P0 with R0 a 4° rotation: the rotated case with a known residual rotation.
+const Eigen::Matrix3d kR0 = Eigen::AngleAxisd(4 * kPiT / 180, Eigen::Vector3d(0.3, -0.2, 1).normalized()).toRotationMatrix();
+
+SMat make_S(const Eigen::Matrix3d& kinv) {
+  SMat S;
+  S.col(0) = -kinv * kHardIron;
+  S.rightCols<3>() = kinv;
+  return S;
+}
+SMat symmetric_S() { return make_S(symmetric_soft_iron()); }
+SMat rotated_S() { return make_S(kR0 * symmetric_soft_iron()); }
+
+/// Raw readings (gauss) of random body fields of 0.5 gauss under the distortion of S.
+std::vector<Eigen::Vector3d> raw_samples(const SMat& S) {
+  const Eigen::Matrix3d k = S.rightCols<3>().inverse();
+  std::mt19937 rng(7);
+  std::normal_distribution<double> n;
+  std::vector<Eigen::Vector3d> out;
+  for (int i = 0; i < 50; ++i) out.push_back(k * (0.5 * Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized()) + kHardIron);
+  return out;
+}
+
+bool comment(const std::string& line) { return line.empty() || line[0] == '#'; }
+
+ParamMap parse_ardupilot(const std::string& text) {  // Mission Planner NAME,VALUE
+  ParamMap p;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    if (comment(line)) continue;
+    const size_t comma = line.find(',');
+    EXPECT_NE(comma, std::string::npos) << line;
+    p[line.substr(0, comma)] = std::stod(line.substr(comma + 1));
+  }
+  return p;
+}
+
+ParamMap parse_px4_script(const std::string& text) {  // nsh: param set NAME VALUE
+  ParamMap p;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    if (comment(line)) continue;
+    std::istringstream l(line);
+    std::string param, set, name;
+    double v;
+    l >> param >> set >> name >> v;
+    EXPECT_TRUE(param == "param" && set == "set" && l) << line;
+    p[name] = v;
+  }
+  return p;
+}
+
+ParamMap parse_qgc(const std::string& text) {  // vehicle \t component \t name \t value \t type
+  ParamMap p;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    if (comment(line)) continue;
+    std::vector<std::string> f;
+    std::istringstream l(line);
+    for (std::string cell; std::getline(l, cell, '\t');) f.push_back(cell);
+    EXPECT_EQ(f.size(), 5u) << line;
+    if (f.size() != 5) continue;
+    EXPECT_EQ(f[0], "1");
+    EXPECT_EQ(f[1], "1");
+    EXPECT_EQ(f[4], "9");  // MAV_PARAM_TYPE_REAL32
+    p[f[2]] = std::stod(f[3]);
+  }
+  return p;
+}
+
+SMat parse_c_header(const std::string& text) {
+  const size_t at = text.find("static const float ironcal_S[3][4] = {");
+  EXPECT_NE(at, std::string::npos);
+  const std::string body = text.substr(at, text.find("};", at) - at);
+  const std::regex number(R"([-+]?[0-9]\.[0-9]+e[-+][0-9]+f)");
+  std::vector<double> v;
+  for (auto it = std::sregex_iterator(body.begin(), body.end(), number); it != std::sregex_iterator(); ++it)
+    v.push_back(std::stod(it->str()));
+  EXPECT_EQ(v.size(), 12u);
+  SMat S = SMat::Zero();
+  for (size_t i = 0; i < v.size() && i < 12; ++i) S(i / 4, i % 4) = v[i];
+  return S;
+}
+
+/// The header's ironcal_apply, transcribed.
+Eigen::Vector3d c_header_apply(const SMat& S, const Eigen::Vector3d& raw) {
+  return S.col(0) + S.rightCols<3>() * raw;
+}
+
+void expect_close(const Eigen::Vector3d& got, const Eigen::Vector3d& want, double rel) {
+  EXPECT_LE((got - want).norm(), rel * want.norm()) << "got " << got.transpose() << " want " << want.transpose();
+}
+
+ExportResult run_export(const SMat& S, ExportFormat f, FieldUnits units, int instance = 0) {
+  ExportOptions opt;
+  opt.format = f;
+  opt.raw_units = units;
+  opt.instance = instance;
+  return export_calibration(S, opt);
+}
+
+}  // namespace
+
+TEST(ExportSplit, PolarDecompositionRecoversRotationAndHardIron) {
+  const SymmetricSplit s = split_symmetric(rotated_S());
+  EXPECT_NEAR(s.rotation_deg, 4.0, 1e-9);
+  EXPECT_LE((s.R - kR0).norm(), 1e-12);
+  EXPECT_LE((s.P - symmetric_soft_iron()).norm(), 1e-12);
+  EXPECT_LE((s.hard_iron - kHardIron).norm(), 1e-12);
+  EXPECT_NEAR((s.P / s.det_scale).determinant(), 1.0, 1e-12);
+  EXPECT_LT(split_symmetric(symmetric_S()).rotation_deg, 1e-6);
+}
+
+TEST(ExportSplit, RefusesFlippedOrSingularMatrix) {
+  SMat S = symmetric_S();
+  S.col(1) *= -1;
+  EXPECT_THROW(split_symmetric(S), InputError);
+  S.col(1).setZero();
+  EXPECT_THROW(split_symmetric(S), InputError);
+}
+
+// ArduPilot: AP_Compass_Backend::correct_field. Log in gauss, parameters in mGauss.
+TEST(ExportArduPilot, SymmetricExactThroughFirmwareFormula) {
+  const SMat S = symmetric_S();
+  const ExportResult r = run_export(S, ExportFormat::ArduPilot, FieldUnits::Gauss);
+  EXPECT_TRUE(r.warnings.empty());
+  EXPECT_EQ(r.text.find("residual rotation"), std::string::npos);
+  const ParamMap p = parse_ardupilot(r.text);
+  EXPECT_EQ(p.size(), 10u);
+  EXPECT_EQ(p.at("COMPASS_SCALE"), 1.0);
+  const double c = split_symmetric(S).det_scale;
+  for (const Eigen::Vector3d& m : raw_samples(S))
+    expect_close(ardupilot_apply(p, 0, 1000 * m), 1000 * compensate(S, m) / c, 1e-6);
+}
+
+TEST(ExportArduPilot, RotatedDiffersByTheReportedRotation) {
+  const SMat S = rotated_S();
+  const ExportResult r = run_export(S, ExportFormat::ArduPilot, FieldUnits::Gauss, 1);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_NE(r.warnings[0].find("residual rotation 4 deg"), std::string::npos) << r.warnings[0];
+  EXPECT_NE(r.text.find("# warning: residual rotation 4 deg"), std::string::npos);
+  const ParamMap p = parse_ardupilot(r.text);
+  EXPECT_TRUE(p.count("COMPASS_OFS2_X") && p.count("COMPASS_DIA2_Z") && p.count("COMPASS_ODI2_Y") && p.count("COMPASS_SCALE2"));
+  const SymmetricSplit s = split_symmetric(S);
+  double max_angle = 0;
+  for (const Eigen::Vector3d& m : raw_samples(S)) {
+    const Eigen::Vector3d fw = ardupilot_apply(p, 1, 1000 * m), ic = 1000 * compensate(S, m) / s.det_scale;
+    expect_close(s.R * fw, ic, 1e-6);  // the difference is exactly the residual rotation
+    max_angle = std::max(max_angle, std::acos(std::min(1.0, fw.dot(ic) / (fw.norm() * ic.norm()))) * 180 / kPiT);
+  }
+  EXPECT_GT(max_angle, 1.0);  // the residual is real, not lost in the tolerance
+  EXPECT_LE(max_angle, 4.0 + 1e-6);
+}
+
+// PX4: calibration::Magnetometer::Correct, gauss.
+TEST(ExportPx4, ScriptSymmetricExactAndRotatedByResidual) {
+  for (const SMat& S : {symmetric_S(), rotated_S()}) {
+    const ExportResult r = run_export(S, ExportFormat::Px4, FieldUnits::Gauss, 2);
+    const ParamMap p = parse_px4_script(r.text);
+    EXPECT_EQ(p.size(), 9u);
+    EXPECT_TRUE(p.count("CAL_MAG2_XOFF") && p.count("CAL_MAG2_ZSCALE") && p.count("CAL_MAG2_YODIAG"));
+    const SymmetricSplit s = split_symmetric(S);
+    for (const Eigen::Vector3d& m : raw_samples(S))
+      expect_close(s.R * px4_apply(p, 2, m), compensate(S, m) / s.det_scale, 1e-6);
+  }
+}
+
+TEST(ExportQgc, TabSeparatedRowsThroughPx4Formula) {
+  const SMat S = symmetric_S();
+  const ExportResult r = run_export(S, ExportFormat::Qgc, FieldUnits::MilliGauss);
+  EXPECT_NE(r.text.find("# Vehicle-Id Component-Id Name Value Type\n"), std::string::npos);
+  const ParamMap p = parse_qgc(r.text);
+  EXPECT_EQ(p.size(), 9u);
+  const double c = split_symmetric(S).det_scale;
+  for (const Eigen::Vector3d& m : raw_samples(S))  // log in mGauss, PX4 in gauss
+    expect_close(px4_apply(p, 0, m), compensate(S, Eigen::Vector3d(1000 * m)) / 1000 / c, 1e-6);
+}
+
+TEST(ExportCHeader, FullMatrixExactEvenWhenRotated) {
+  const SMat S = rotated_S();
+  const ExportResult r = run_export(S, ExportFormat::CHeader, FieldUnits::Gauss);
+  EXPECT_TRUE(r.warnings.empty());
+  EXPECT_NE(r.text.find("static inline void ironcal_apply(const float raw[3], float out[3])"), std::string::npos);
+  const SMat parsed = parse_c_header(r.text);
+  for (const Eigen::Vector3d& m : raw_samples(S)) expect_close(c_header_apply(parsed, m), compensate(S, m), 1e-6);
+}
+
+TEST(ExportOptions, BadInstanceAndNames) {
+  EXPECT_THROW(run_export(symmetric_S(), ExportFormat::ArduPilot, FieldUnits::MilliGauss, 3), InputError);
+  EXPECT_THROW(run_export(symmetric_S(), ExportFormat::Px4, FieldUnits::Gauss, 4), InputError);
+  EXPECT_THROW(parse_export_format("betaflight"), InputError);
+  EXPECT_THROW(parse_field_units("tesla"), InputError);
+  EXPECT_EQ(unit_factor(FieldUnits::MicroTesla, FieldUnits::MilliGauss), 10.0);
+}
+
+// ---- CLI ----
+namespace {
+
+struct Out {
+  int status;
+  std::string out, err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+class ExportCli : public ::testing::Test {
+ protected:
+  fs::path dir;
+  void SetUp() override {
+    dir = fs::temp_directory_path() / ("ironcal_export_" + std::to_string(::getpid()) + "_" +
+                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir);
+    const SMat S = rotated_S();
+    std::ofstream cal(dir / "cal.json");
+    cal << "{\"format\": \"ironcal.calibration.v1\", \"method\": \"test\", \"S\": [";
+    for (int i = 0; i < 3; ++i) {
+      cal << (i ? "," : "") << "[";
+      for (int j = 0; j < 4; ++j) cal << (j ? "," : "") << S(i, j);
+    }
+    cal << "]]}\n";
+  }
+  void TearDown() override { fs::remove_all(dir); }
+  Out run(const std::string& args) {
+    const std::string o = (dir / "stdout").string(), e = (dir / "stderr").string();
+    const int raw = std::system((std::string(IRONCAL_CLI) + " " + args + " >" + o + " 2>" + e + " </dev/null").c_str());
+    return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, slurp(o), slurp(e)};
+  }
+  std::string p(const std::string& n) { return (dir / n).string(); }
+};
+
+}  // namespace
+
+TEST_F(ExportCli, WritesFileAtomicallyAndWarnsOfRotation) {
+  const Out r = run("export " + p("cal.json") + " --format ardupilot --field-units gauss -o " + p("out.param"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: residual rotation 4 deg"), std::string::npos) << r.err;
+  const ParamMap pm = parse_ardupilot(slurp(dir / "out.param"));
+  EXPECT_EQ(pm.size(), 10u);
+  for (const auto& e : fs::directory_iterator(dir))  // no temporary left beside the output
+    EXPECT_TRUE(e.path().filename() == "cal.json" || e.path().filename() == "out.param" ||
+                e.path().filename() == "stdout" || e.path().filename() == "stderr") << e.path();
+}
+
+TEST_F(ExportCli, StdoutByDefault) {
+  const Out r = run("export " + p("cal.json") + " --format c-header");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("ironcal_S[3][4]"), std::string::npos);
+}
+
+TEST_F(ExportCli, UnknownFormatExit2AndOutputUntouched) {
+  { std::ofstream(dir / "out.param") << "old\n"; }
+  const Out r = run("export " + p("cal.json") + " --format betaflight -o " + p("out.param"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--format"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_EQ(slurp(dir / "out.param"), "old\n");
+}
+
+TEST_F(ExportCli, UnreadableCalibrationExit2) {
+  const Out r = run("export " + p("missing.json") + " --format px4 -o " + p("out.txt"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("missing.json"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "out.txt"));
+}
