@@ -16,5 +16,6 @@ void add_compare(CLI::App& app, Runner& run);
 void add_reproduce(CLI::App& app, Runner& run);
 void add_info(CLI::App& app, Runner& run);
 void add_convert(CLI::App& app, Runner& run);
+void add_export(CLI::App& app, Runner& run);
 
 }  // namespace ironcal::cli

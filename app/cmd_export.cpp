@@ -1,0 +1,43 @@
+// `ironcal export CAL --format ardupilot|px4|qgc|c-header [-o FILE]`: firmware parameters from a
+// calibration (docs/export.md). The library (src/io/export.hpp) does the work.
+#include "calibration_json.hpp"
+#include "commands.hpp"
+#include "io/export.hpp"
+#include "io_util.hpp"
+
+#include <iostream>
+
+namespace ironcal::cli {
+
+using namespace ironcal::app;
+
+void add_export(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("export", "write firmware parameters (ArduPilot, PX4, QGroundControl, C header) from a calibration");
+  struct Args {
+    std::string cal, out = "-", format, units;
+    int instance = 0;
+  };
+  auto a = std::make_shared<Args>();
+  cmd->add_option("calibration", a->cal, "calibration JSON")->required();
+  cmd->add_option("--format", a->format, "ardupilot|px4|qgc|c-header")->required();
+  cmd->add_option("-o,--output", a->out, "file to write ('-' for stdout)")->capture_default_str();
+  cmd->add_option("--instance", a->instance, "magnetometer index: PX4 CAL_MAGn (0-3); ArduPilot 0-2 = COMPASS_OFS, OFS2, OFS3")
+      ->capture_default_str();
+  cmd->add_option("--field-units", a->units, "units of the log the calibration came from: mGauss|gauss|uT "
+                                             "(default: the firmware's, mGauss for ardupilot, gauss for px4/qgc)");
+  cmd->callback([&run, a] {
+    run = [a] {
+      ExportOptions opt;
+      opt.format = parse_export_format(a->format);
+      opt.raw_units = a->units.empty() ? native_units(opt.format) : parse_field_units(a->units);
+      opt.instance = a->instance;
+      const CalibrationFile cal = read_calibration(a->cal);
+      opt.source = a->cal + " (method " + cal.method + ")";
+      const ExportResult r = export_calibration(cal.S, opt);
+      write_file_atomic(a->out, r.text, {a->cal});
+      for (const std::string& w : r.warnings) std::cerr << "ironcal: warning: " << w << "\n";
+    };
+  });
+}
+
+}  // namespace ironcal::cli
