@@ -153,7 +153,7 @@ ExportResult ardupilot_text(const SymmetricSplit& s, const ExportOptions& opt) {
   const double u = unit_factor(opt.raw_units, FieldUnits::MilliGauss);
   const Symmetric sym = symmetric_part(s, u);
   ExportResult r;
-  const std::string note = rotation_note(s, "COMPASS_ORIENT");
+  const std::string note = rotation_note(s, "COMPASS_ORIENT") + " (its 100 = Custom could hold any rotation; ironcal does not fill it)";
   std::string text = header_lines("#", s, opt, FieldUnits::MilliGauss) +
                      "# order of AP_Compass_Backend::correct_field: offsets added, SCALE, then the matrix\n";
   if (s.rotation_deg > 0.01) {
