@@ -242,7 +242,8 @@ Eigen::Vector3d ardupilot_apply(const ParamMap& p, int i, const Eigen::Vector3d&
   mat << d("X"), o("X"), o("Y"), o("X"), d("Y"), o("Z"), o("Y"), o("Z"), d("Z");
   Eigen::Vector3d mag = raw + ofs;
   const auto scale = p.find(ap_name("SCALE", i, ""));
-  if (scale != p.end() && scale->second > 0) mag *= scale->second;  // 0 means "no scaling"
+  // Compass::have_scale_factor: only within COMPASS_MIN/MAX_SCALE_FACTOR (1/1.5..1.5; older 0.85..1.4).
+  if (scale != p.end() && scale->second >= 1 / 1.5 && scale->second <= 1.5) mag *= scale->second;
   return mat * mag;
 }
 
