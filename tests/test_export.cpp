@@ -252,12 +252,14 @@ class ExportCli : public ::testing::Test {
     fs::create_directories(dir);
     const SMat S = rotated_S();
     std::ofstream cal(dir / "cal.json");
+    cal.precision(17);
     cal << "{\"format\": \"ironcal.calibration.v1\", \"method\": \"test\", \"S\": [";
     for (int i = 0; i < 3; ++i) {
       cal << (i ? "," : "") << "[";
       for (int j = 0; j < 4; ++j) cal << (j ? "," : "") << S(i, j);
+      cal << "]";
     }
-    cal << "]]}\n";
+    cal << "]}\n";
   }
   void TearDown() override { fs::remove_all(dir); }
   Out run(const std::string& args) {
