@@ -304,3 +304,11 @@ TEST_F(ExportCli, UnreadableCalibrationExit2) {
   EXPECT_NE(r.err.find("missing.json"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "out.txt"));
 }
+
+TEST(ExportArduPilot, NamesANearby90DegreeStep) {
+  const Eigen::Matrix3d Rz = Eigen::AngleAxisd(91 * kPiT / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const ExportResult r = run_export(make_S(Rz * symmetric_soft_iron()), ExportFormat::ArduPilot, FieldUnits::MilliGauss);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_NE(r.warnings[0].find("residual rotation 91 deg"), std::string::npos) << r.warnings[0];
+  EXPECT_NE(r.warnings[0].find("within 3 deg of 90 deg about +z: check COMPASS_ORIENT"), std::string::npos) << r.warnings[0];
+}
