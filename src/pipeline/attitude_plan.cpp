@@ -34,7 +34,10 @@ std::vector<Rest> find_rests(const Log& log, const AttitudeOptions& opt) {
   for (size_t i = 0; i < log.imu.size();) {
     StaticDetectorState<double> st;
     size_t j = i;
-    while (j < log.imu.size() && static_detector_step(st, opt.static_detector, log.imu[j].t, log.imu[j].gyro, log.imu[j].accel)) ++j;
+    // A rest ends at an IMU gap: what happened in the gap is unknown.
+    while (j < log.imu.size() && (j == i || log.imu[j].t - log.imu[j - 1].t <= opt.max_gap_s) &&
+           static_detector_step(st, opt.static_detector, log.imu[j].t, log.imu[j].gyro, log.imu[j].accel))
+      ++j;
     const bool slow = st.count > 0 && (st.gyro_sum / st.count).norm() < kMaxRestRate;
     if (static_duration(st) >= opt.static_detector.min_duration && slow) out.push_back({i, j, st.t_first, st.t_last});
     i = std::max(j, i + 1);
