@@ -24,14 +24,16 @@ void add_export(CLI::App& app, Runner& run) {
   cmd->add_option("--instance", a->instance, "magnetometer index: PX4 CAL_MAGn (0-3); ArduPilot 0-2 = COMPASS_OFS, OFS2, OFS3")
       ->capture_default_str();
   cmd->add_option("--field-units", a->units, "units of the log the calibration came from: mGauss|gauss|uT "
-                                             "(default: the firmware's, mGauss for ardupilot, gauss for px4/qgc)");
+                                             "(default: the calibration's field_units, else the firmware's: mGauss for ardupilot, gauss for px4/qgc)");
   cmd->callback([&run, a] {
     run = [a] {
       ExportOptions opt;
       opt.format = parse_export_format(a->format);
-      opt.raw_units = a->units.empty() ? native_units(opt.format) : parse_field_units(a->units);
-      opt.instance = a->instance;
       const CalibrationFile cal = read_calibration(a->cal);
+      // The flag, else the unit the calibration's log gave, else the firmware's own.
+      const std::string units = !a->units.empty() ? a->units : cal.field_units != "log" ? cal.field_units : "";
+      opt.raw_units = units.empty() ? native_units(opt.format) : parse_field_units(units);
+      opt.instance = a->instance;
       opt.source = a->cal + " (method " + cal.method + ")";
       const ExportResult r = export_calibration(cal.S, opt);
       write_file_atomic(a->out, r.text, {a->cal});

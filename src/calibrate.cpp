@@ -285,9 +285,22 @@ void judge_precision(CalibrationResult& r, const CalibrateOptions& opt, std::vec
 
 }  // namespace
 
-CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
-  if (opt_in.method == Method::Sphere || opt_in.method == Method::Ellipsoid)
-    return run_attitude_free_fit(log, opt_in.method, opt_in);
+namespace {
+CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOptions& opt_in);
+}  // namespace
+
+CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt) {
+  CalibrationResult r = opt.method == Method::Sphere || opt.method == Method::Ellipsoid
+                            ? run_attitude_free_fit(log, opt.method, opt)
+                            : calibrate_attitude_based(log, opt);
+  r.field_units = log.field_units;
+  r.source = log.source;
+  return r;
+}
+
+namespace {
+
+CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOptions& opt_in) {
   CalibrateOptions opt = opt_in;  // a detected change narrows from/to
   std::vector<std::string> warnings = log.warnings;
   const bool use_truth = opt.attitude_source == AttitudeSource::GroundTruth;
@@ -347,5 +360,7 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
   return r;
 }
+
+}  // namespace
 
 }  // namespace ironcal::app

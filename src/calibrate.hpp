@@ -84,6 +84,7 @@ struct CalibrationResult {
   /// the accuracy: "motion" (the information matrix), "fit" (residuals above the noise), or "".
   double noise_at_rest = std::numeric_limits<double>::quiet_NaN();
   std::string limited_by;
+  std::string field_units = "log", source;  ///< of the log (Log::field_units, Log::source)
   bool poor = false;  ///< delivered beyond max_predicted_error_deg because accept_poor
   std::vector<std::string> warnings;
   std::string log_path;

@@ -75,6 +75,8 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
   d["warnings"] = r.warnings;
   j["diagnostics"] = d;
   j["log"] = r.log_path;
+  j["field_units"] = r.field_units;
+  if (!r.source.empty()) j["source"] = r.source;
   const json extra = json::parse(extra_json_object);
   for (auto it = extra.begin(); it != extra.end(); ++it) j[it.key()] = it.value();
   return j.dump(2) + "\n";
@@ -111,6 +113,10 @@ CalibrationFile calibration_from_json(const std::string& text, const std::string
   if (auto h = number("initial_heading_deg")) c.heading0 = deg2rad(*h);
   if (auto i = number("inclination_deg")) c.inclination = deg2rad(*i);
   c.horizontal_field = number("horizontal_field");
+  if (j.contains("field_units")) {
+    if (!j["field_units"].is_string()) throw InputError(name + ": field \"field_units\" is not a string");
+    c.field_units = j["field_units"].get<std::string>();
+  }
   return c;
 }
 

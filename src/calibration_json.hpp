@@ -14,6 +14,7 @@ struct CalibrationFile {
   Eigen::Matrix<double, 3, 4> S;
   std::optional<double> heading0, inclination;  ///< rad, where estimated
   std::optional<double> horizontal_field;
+  std::string field_units = "log";  ///< uT | gauss | mGauss | log (the log did not say)
 };
 
 /// Extra fields a caller may add (predicted accuracy, say), as a JSON object text.

@@ -53,6 +53,10 @@ struct Log {
   /// so the attitude chains are cut across them (attitude_plan.cpp).
   std::vector<TimeSpan> gyro_saturated;
   AxisMap gyro_axes;  ///< the map the reader applied to the gyro (--gyro-axes)
+  /// The magnetometer's unit (DESIGN "field_units": uT, gauss, mGauss, or log when the log does
+  /// not say) and where its samples came from (format, stream, instance).
+  std::string field_units = "log";
+  std::string source = "csv";
   std::vector<std::string> warnings;  ///< one line each, for stderr and the diagnostics
 };
 

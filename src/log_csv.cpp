@@ -10,6 +10,7 @@
 #include <fast_float/fast_float.h>
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -219,6 +220,16 @@ Header resolve_header(std::string_view line, long line_no, const std::string& na
   for (int s = 0; s < kSlots; ++s)
     if (h.col_of_slot[s] >= 0) h.last_col = std::max(h.last_col, static_cast<size_t>(h.col_of_slot[s]));
   return h;
+}
+
+/// The magnetometer's unit from its header text ("Magnetometer X (uT)", "mag_x [mGauss]"), or "log".
+std::string field_units_in_header(const std::string& header) {
+  std::string h;
+  for (char c : header) h += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  for (const char* u : {"(ut)", "[ut]", "(µt)", "[µt]", "_ut"}) if (h.find(u) != std::string::npos) return "uT";
+  for (const char* u : {"mgauss", "(mg)", "[mg]", "_mg"}) if (h.find(u) != std::string::npos) return "mGauss";
+  for (const char* u : {"gauss", "(ga)", "[ga]", "_ga"}) if (h.find(u) != std::string::npos) return "gauss";
+  return "log";
 }
 
 // Units written in the header of a group's columns (nullopt: none); columns that disagree are an error.
@@ -500,6 +511,7 @@ Log detail::parse_log_in_parts(std::string_view text, const std::string& name, c
     for (int s = 0; s < kQw; ++s) h.last_col = std::max(h.last_col, static_cast<size_t>(h.col_of_slot[s]));
   }
   log.has_moving_column = opt.read_ground_truth && h.col_of_slot[kMoving] >= 0;
+  log.field_units = field_units_in_header(h.names[h.col_of_slot[kMx]]);
 
   // Long logs: two parts on two threads, split at a line break, merged (docs/performance.md).
   // Any error in them is reported by the serial parse, so every message is the serial one.

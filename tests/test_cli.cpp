@@ -265,6 +265,26 @@ TEST_F(Cli, InfoSaysWhatCalibrateWillUse) {
   EXPECT_EQ(run("info " + p("missing.csv")).status, 2);
 }
 
+TEST_F(Cli, CalibrationSaysItsFieldUnitsAndExportUsesThem) {
+  ASSERT_EQ(run("simulate --seed 2 -o " + p("log.csv")).status, 0);
+  // The same log with a header that names the unit: the calibration carries it to the export.
+  std::string text = slurp(dir / "log.csv");
+  const size_t eol = text.find('\n');
+  std::ofstream(p("gauss.csv")) << "t,gx,gy,gz,ax,ay,az,mx (gauss),my (gauss),mz (gauss)" << text.substr(eol, text.size());
+  ASSERT_EQ(run("calibrate " + p("log.csv") + " -o " + p("a.json")).status, 0);
+  EXPECT_EQ(nlohmann::json::parse(slurp(dir / "a.json"))["field_units"], "log");
+  const CmdResult cal = run("calibrate " + p("gauss.csv") + " -o " + p("g.json") + " --columns mx=\"mx (gauss)\",my=\"my (gauss)\",mz=\"mz (gauss)\"");
+  ASSERT_EQ(cal.status, 0) << cal.err;
+  const nlohmann::json g = nlohmann::json::parse(slurp(dir / "g.json"));
+  EXPECT_EQ(g["field_units"], "gauss");
+  EXPECT_EQ(g["source"], "csv");
+  // gauss → ArduPilot's mGauss: offsets 1000× the gauss-valued hard iron, with no --field-units.
+  const CmdResult ex = run("export " + p("g.json") + " --format ardupilot -o " + p("g.param"));
+  ASSERT_EQ(ex.status, 0) << ex.err;
+  const CmdResult exg = run("export " + p("g.json") + " --format ardupilot --field-units gauss -o " + p("h.param"));
+  EXPECT_EQ(slurp(dir / "g.param"), slurp(dir / "h.param"));
+}
+
 TEST_F(Cli, ConvertWritesTheContractCsv) {
   ASSERT_EQ(run("simulate --seed 2 -o " + p("log.csv")).status, 0);
   // Degrees per second and a foreign time header in, the contract's rad/s and `t` out.

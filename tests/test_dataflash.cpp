@@ -126,6 +126,8 @@ TEST(DataFlash, RecognisedByContent) {
 TEST(DataFlash, SyntheticExactValuesAndUnappliedOffsets) {
   const Writer w = synthetic();
   const Log log = parse_dataflash(w.b, "synthetic.bin", LogOptions{});
+  EXPECT_EQ(log.field_units, "mGauss");
+  EXPECT_EQ(log.source.rfind("dataflash MAG", 0), 0u) << log.source;
   ASSERT_EQ(log.imu.size(), size_t(kImu));
   ASSERT_EQ(log.mag.size(), size_t(kMag));
   for (int k = 0; k < kImu; ++k) {

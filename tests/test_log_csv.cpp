@@ -304,6 +304,8 @@ TEST(LogCsvVariants, ForeignHeaderRecognised) {
   EXPECT_NEAR(log.imu[0].gyro.z(), -M_PI, 1e-15);
   EXPECT_NEAR(log.imu[0].accel.z(), 9.80665, 1e-15);
   EXPECT_NEAR(log.imu[0].accel.y(), 9.80665 / 2, 1e-15);
+  EXPECT_EQ(log.field_units, "uT");  // from "Magnetometer X (uT)"
+  EXPECT_EQ(parse(clean_csv()).field_units, "log");
 }
 
 // ---- conversions -----------------------------------------------------------------------------

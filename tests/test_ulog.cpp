@@ -147,6 +147,8 @@ TEST(Ulog, SyntheticLogParsesWithExactValues) {
   ASSERT_TRUE(is_ulog(w.b));
   EXPECT_FALSE(is_ulog("t,gx,gy,gz\n"));
   const Log log = parse_ulog(w.b, "t.ulg", LogOptions{});
+  EXPECT_EQ(log.field_units, "gauss");
+  EXPECT_EQ(log.source.rfind("ulog sensor_mag", 0), 0u) << log.source;
   ASSERT_EQ(log.imu.size(), size_t(kImu));
   for (int k = 0; k < kImu; ++k) {
     const ImuSample& s = log.imu[k];

@@ -257,6 +257,8 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
     throw DegenerateData(fname + ": every one of the " + std::to_string(zero) + " " + s->label +
                          " messages reads (0, 0, 0) mG: the compass gave no data in this log (COMPASS_USE" + sfx + " = " +
                          fmt(param(f, "COMPASS_USE" + sfx, NAN), "%.0f") + "); record again with the compass working");
+  log.field_units = "mGauss";  // MAG.MagX..Z: int16 milligauss
+  log.source = "dataflash " + s->label;
   const double t0 = log.mag.empty() ? 0 : log.mag.front().t, t1 = log.mag.empty() ? 0 : log.mag.back().t;
   log.warnings.push_back(fname + ": magnetometer: " + s->label + " (MagX..Z in milligauss), " + std::to_string(log.mag.size()) +
                          " samples, " + fmt(rate_hz(log.mag.size(), t0, t1)) + " Hz; streams in the log: " + list(ss));

@@ -245,6 +245,8 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   ImuRead imu = read_imu(f, fname, opt, log);
   std::array<std::string, 3> mag_cols;
   const std::string source = read_mag(f, fname, opt, log, mag_cols);
+  log.field_units = "gauss";  // msg/SensorMag.msg, and sensor_combined.magnetometer_ga
+  log.source = "ulog " + source;
   warn_dropouts(f, fname, log);
   const auto rot = f.parameters.find("SENS_BOARD_ROT");
   if (source.rfind("sensor_mag", 0) == 0 && rot != f.parameters.end() && rot->second != 0)
