@@ -58,6 +58,13 @@ struct Log {
   std::string field_units = "log";
   std::string source = "csv";
   std::vector<std::string> warnings;  ///< one line each, for stderr and the diagnostics
+
+  /// True inside one of the gyro_saturated spans: the rotation there is unknown.
+  bool gyro_saturated_at(double t) const {
+    for (const TimeSpan& s : gyro_saturated)
+      if (t >= s.from && t <= s.to) return true;
+    return false;
+  }
 };
 
 }  // namespace ironcal::app

@@ -67,22 +67,30 @@ void require_calibration_motion(const std::string& path, const std::vector<Obser
   if (!missing.empty()) throw DegenerateData(path + ": " + missing);
 }
 
+namespace {
+
+/// Per-axis noise (log units) from the steps between consecutive readings in [from, to],
+/// robustly (a step in the rest, a magnet moved, or a slow drift do not count); NaN under 10.
+double step_noise(const Log& log, double from, double to) {
+  auto first = std::lower_bound(log.mag.begin(), log.mag.end(), from, [](const MagSample& s, double t) { return s.t < t; });
+  std::vector<double> steps;
+  for (auto it = first; it != log.mag.end() && it + 1 != log.mag.end() && (it + 1)->t <= to; ++it)
+    steps.push_back((it[1].mag - it[0].mag).squaredNorm());
+  if (steps.size() < 10) return NAN;
+  return std::sqrt(robust_axis_variance(std::move(steps)) / 2);  // a step has twice a reading's variance
+}
+
+}  // namespace
+
 void require_magnetometer_follows(const Log& log, const Alignment& al, const std::vector<Observation>& obs) {
   // The spread of a rotating field is about its horizontal magnitude; real noise is ~1 % of it.
   constexpr double kMinSpreadToNoise = 5;
-  // Noise at rest from the steps between consecutive readings, robustly (a step in the static
-  // period, a magnet moved, or a slow drift do not count); a step has twice a reading's variance.
   // Without a rest, all steps: the motion overstates the noise, but a turning magnetometer's
   // steps stay far below its spread (BROAD-like logs: ~50×).
   const bool rest = al.rest_to > al.rest_from;
-  auto first = rest ? std::lower_bound(log.mag.begin(), log.mag.end(), al.rest_from,
-                                       [](const MagSample& s, double t) { return s.t < t; })
-                    : log.mag.begin();
-  std::vector<double> steps;
-  for (auto it = first; it != log.mag.end() && it + 1 != log.mag.end() && (!rest || (it + 1)->t <= al.rest_to); ++it)
-    steps.push_back((it[1].mag - it[0].mag).squaredNorm());
-  if (steps.size() < 10 || obs.size() < 10) return;
-  const double noise = std::sqrt(3 * robust_axis_variance(std::move(steps)) / 2);
+  const double axis_noise = rest ? step_noise(log, al.rest_from, al.rest_to) : step_noise(log, -INFINITY, INFINITY);
+  if (!std::isfinite(axis_noise) || obs.size() < 10) return;
+  const double noise = std::sqrt(3.0) * axis_noise;  // of the 3-vector
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   double sum_sq = 0;
   for (const Observation& o : obs) sum += o.m_raw, sum_sq += o.m_raw.squaredNorm();
@@ -99,14 +107,7 @@ void require_magnetometer_follows(const Log& log, const Alignment& al, const std
 }
 
 double magnetometer_noise_at_rest(const Log& log, const Alignment& al) {
-  if (!(al.rest_to > al.rest_from)) return NAN;
-  auto first = std::lower_bound(log.mag.begin(), log.mag.end(), al.rest_from,
-                                [](const MagSample& s, double t) { return s.t < t; });
-  std::vector<double> steps;
-  for (auto it = first; it != log.mag.end() && it + 1 != log.mag.end() && (it + 1)->t <= al.rest_to; ++it)
-    steps.push_back((it[1].mag - it[0].mag).squaredNorm());
-  if (steps.size() < 10) return NAN;
-  return std::sqrt(robust_axis_variance(std::move(steps)) / 2);  // a step has twice a reading's variance
+  return al.rest_to > al.rest_from ? step_noise(log, al.rest_from, al.rest_to) : NAN;
 }
 
 double robust_axis_variance(std::vector<double> squared_norms) {

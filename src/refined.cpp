@@ -5,6 +5,7 @@
 #include "calibrate_internal.hpp"
 #include "io_util.hpp"
 #include "motion.hpp"
+#include "pipeline/chains.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -50,15 +51,6 @@ struct Samples {
   int chains = 1;  // attitude chains (Observation::chain), each with its own heading
   int ref = 0;     // the chain whose heading is p's (the one with the most samples)
 };
-
-/// The chain count and the reference chain of `obs`.
-std::pair<int, int> chains_of(const std::vector<Observation>& obs) {
-  int chains = 1;
-  for (const Observation& o : obs) chains = std::max(chains, o.chain + 1);
-  std::vector<long> count(chains, 0);
-  for (const Observation& o : obs) ++count[o.chain];
-  return {chains, static_cast<int>(std::max_element(count.begin(), count.end()) - count.begin())};
-}
 
 /// Consecutive samples within 0.6° of attitude of each other (a rest, a slow turn) share the
 /// error that dominates a real log: the field's inhomogeneity at that spot and the attitude
@@ -432,7 +424,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) est.p.head<14>() = ekf.x;
   }
   // Chains start in the reference chain's frame (calibrate.cpp aligns them), so at its heading.
-  const auto [chains, ref] = chains_of(obs);
+  const int chains = chain_count(obs), ref = main_chain(obs);
   est.psi.assign(chains, est.p(kRefHeading0));
   const Eigen::Vector3d bias_sigma = al.bias_from_rest
                                          ? al.gyro_bias_sigma.cwiseMax(kBiasInstability).cwiseMin(kBiasPriorMaxSigma)

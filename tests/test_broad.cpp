@@ -136,3 +136,19 @@ TEST(Broad, StaticStartCutAwayStaysCloseToTheFactoryCalibration) {
     EXPECT_LT(ours, 1.15 * factory);
   }
 }
+
+// The excerpt shipped with the project (tests/data/README.md: BROAD trial 01, 25–95 s, every 4th
+// row, CC BY 4.0), so that a clone without ../shared runs a real log too.
+TEST(BroadExcerpt, InjectedDistortionStaysCloseToTheFactoryCalibration) {
+  const Log clean = read_log(std::string(IRONCAL_SOURCE_DIR) + "/tests/data/broad01_excerpt.csv", LogOptions{});
+  Log distorted = clean;
+  inject_distortion(distorted);
+  const CalibrationResult r = calibrate(distorted, CalibrateOptions{});
+  const double factory = evaluate_against_ground_truth(identity_calibration<double>(), clean).rms_deg;
+  const double ours = evaluate_against_ground_truth(r.S, distorted).rms_deg;
+  const double raw = evaluate_against_ground_truth(identity_calibration<double>(), distorted).rms_deg;
+  std::printf("BROAD 01 excerpt: heading RMS factory %.3f°, distorted %.3f°, refined %.3f° (%.3f×)\n", factory, raw, ours,
+              ours / factory);
+  EXPECT_GT(raw, 3 * factory);
+  EXPECT_LT(ours, 1.10 * factory);
+}

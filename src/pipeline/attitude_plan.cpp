@@ -69,12 +69,6 @@ RestMeans rest_means(const Log& log, const Rest& r, const AttitudeOptions& opt) 
   return m;
 }
 
-bool saturated_at(const Log& log, double t) {
-  for (const TimeSpan& s : log.gyro_saturated)
-    if (t >= s.from && t <= s.to) return true;
-  return false;
-}
-
 std::string fmt_s(const char* f, double a, double b = 0) {
   char buf[96];
   std::snprintf(buf, sizeof buf, f, a, b);
@@ -96,7 +90,7 @@ std::vector<AttitudeChain> cut_chains(const Log& log, const AttitudeOptions& opt
   AttitudeChain cur;
   for (size_t i = 0; i < log.imu.size(); ++i) {
     const double t = log.imu[i].t;
-    const bool bad = !log.gyro_saturated.empty() && saturated_at(log, t);
+    const bool bad = log.gyro_saturated_at(t);
     if (open && bad) {
       close(cur, log.imu[i - 1].t, fmt_s("the gyro saturates at %.2f s", t));
       open = false;

@@ -10,12 +10,6 @@
 namespace ironcal::app {
 namespace {
 
-bool in_saturated_span(const Log& log, double t) {
-  for (const TimeSpan& s : log.gyro_saturated)
-    if (t >= s.from && t <= s.to) return true;
-  return false;
-}
-
 /// The accelerometer's direction at IMU sample i, averaged with its neighbours against noise.
 Eigen::Vector3d gravity_direction(const Log& log, size_t i) {
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
@@ -68,7 +62,7 @@ std::vector<std::pair<size_t, size_t>> gravity_windows(const Log& log, const Att
     size_t e = b + 1;
     bool crosses = false;
     while (e + 1 < log.imu.size() && log.imu[e].t < log.imu[b].t + w.length_s) {
-      crosses |= log.imu[e].t - log.imu[e - 1].t > opt.max_gap_s || in_saturated_span(log, log.imu[e].t);
+      crosses |= log.imu[e].t - log.imu[e - 1].t > opt.max_gap_s || log.gyro_saturated_at(log.imu[e].t);
       ++e;
     }
     if (crosses || e + 1 >= log.imu.size() || !quasi_static(log.imu[e], no_bias, loose)) continue;
