@@ -1,5 +1,7 @@
 // End-to-end tests of the CLI: simulate → calibrate → evaluate → apply, exit statuses, messages,
 // and that a failed command leaves no output file.
+#include "cli_harness.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -18,35 +20,12 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct CmdResult {
-  int status;
-  std::string out, err;
-};
+using ironcal::test::CmdResult;
+using ironcal::test::slurp;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
-class Cli : public ::testing::Test {
- protected:
-  fs::path dir;
-  void SetUp() override {
-    dir = fs::temp_directory_path() / ("ironcal_cli_" + std::to_string(::getpid()) + "_" +
-                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir);
-  }
-  void TearDown() override { fs::remove_all(dir); }
-  CmdResult run(const std::string& args) {
-    const std::string out = (dir / "stdout").string(), err = (dir / "stderr").string();
-    const std::string cmd = std::string(IRONCAL_CLI) + " " + args + " >" + out + " 2>" + err + " </dev/null";
-    const int raw = std::system(cmd.c_str());
-    return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, slurp(out), slurp(err)};
-  }
-  std::string p(const std::string& name) { return (dir / name).string(); }
-};
+
+class Cli : public ironcal::test::CliTest {};
 
 }  // namespace
 

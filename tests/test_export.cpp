@@ -6,6 +6,8 @@
 #include "io_util.hpp"
 #include "ironcal/distortion.hpp"
 
+#include "cli_harness.hpp"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -231,25 +233,14 @@ TEST(ExportOptions, BadInstanceAndNames) {
 // ---- CLI ----
 namespace {
 
-struct Out {
-  int status;
-  std::string out, err;
-};
+using ironcal::test::slurp;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
-class ExportCli : public ::testing::Test {
+
+class ExportCli : public ironcal::test::CliTest {
  protected:
-  fs::path dir;
   void SetUp() override {
-    dir = fs::temp_directory_path() / ("ironcal_export_" + std::to_string(::getpid()) + "_" +
-                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir);
+    CliTest::SetUp();
     const SMat S = rotated_S();
     std::ofstream cal(dir / "cal.json");
     cal.precision(17);
@@ -261,19 +252,12 @@ class ExportCli : public ::testing::Test {
     }
     cal << "]}\n";
   }
-  void TearDown() override { fs::remove_all(dir); }
-  Out run(const std::string& args) {
-    const std::string o = (dir / "stdout").string(), e = (dir / "stderr").string();
-    const int raw = std::system((std::string(IRONCAL_CLI) + " " + args + " >" + o + " 2>" + e + " </dev/null").c_str());
-    return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, slurp(o), slurp(e)};
-  }
-  std::string p(const std::string& n) { return (dir / n).string(); }
 };
 
 }  // namespace
 
 TEST_F(ExportCli, WritesFileAtomicallyAndWarnsOfRotation) {
-  const Out r = run("export " + p("cal.json") + " --format ardupilot --field-units gauss -o " + p("out.param"));
+  const ironcal::test::CmdResult r = run("export " + p("cal.json") + " --format ardupilot --field-units gauss -o " + p("out.param"));
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.err.find("warning: residual rotation 4 deg"), std::string::npos) << r.err;
   const ParamMap pm = parse_ardupilot(slurp(dir / "out.param"));
@@ -284,14 +268,14 @@ TEST_F(ExportCli, WritesFileAtomicallyAndWarnsOfRotation) {
 }
 
 TEST_F(ExportCli, StdoutByDefault) {
-  const Out r = run("export " + p("cal.json") + " --format c-header");
+  const ironcal::test::CmdResult r = run("export " + p("cal.json") + " --format c-header");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("ironcal_S[3][4]"), std::string::npos);
 }
 
 TEST_F(ExportCli, UnknownFormatExit2AndOutputUntouched) {
   { std::ofstream(dir / "out.param") << "old\n"; }
-  const Out r = run("export " + p("cal.json") + " --format betaflight -o " + p("out.param"));
+  const ironcal::test::CmdResult r = run("export " + p("cal.json") + " --format betaflight -o " + p("out.param"));
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("--format"), std::string::npos) << r.err;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
@@ -299,7 +283,7 @@ TEST_F(ExportCli, UnknownFormatExit2AndOutputUntouched) {
 }
 
 TEST_F(ExportCli, UnreadableCalibrationExit2) {
-  const Out r = run("export " + p("missing.json") + " --format px4 -o " + p("out.txt"));
+  const ironcal::test::CmdResult r = run("export " + p("missing.json") + " --format px4 -o " + p("out.txt"));
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("missing.json"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "out.txt"));

@@ -5,6 +5,8 @@
 
 #include "ironcal/distortion.hpp"
 
+#include "cli_harness.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -23,14 +25,10 @@ using namespace ironcal::app;
 
 namespace {
 
+using ironcal::test::slurp;
+
 const char* const kMethods[] = {"none", "refined", "ekf14", "kf12", "ellipsoid", "sphere"};
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 // The CSV at `from` without the gt_q* columns (simulate writes them last).
 void drop_ground_truth(const fs::path& from, const fs::path& to) {
@@ -44,22 +42,13 @@ void drop_ground_truth(const fs::path& from, const fs::path& to) {
   }
 }
 
-class CompareCli : public ::testing::Test {
+class CompareCli : public ironcal::test::CliTest {
  protected:
-  fs::path dir;
-  void SetUp() override {
-    dir = fs::temp_directory_path() / ("ironcal_quality_" + std::to_string(::getpid()) + "_" +
-                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir);
-  }
-  void TearDown() override { fs::remove_all(dir); }
   int run(const std::string& args, std::string* out) {
-    const std::string o = (dir / "stdout").string();
-    const int raw = std::system((std::string(IRONCAL_CLI) + " " + args + " >" + o + " 2>" + (dir / "stderr").string() + " </dev/null").c_str());
-    *out = slurp(o);
-    return WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    const ironcal::test::CmdResult r = CliTest::run(args);
+    *out = r.out;
+    return r.status;
   }
-  std::string p(const std::string& name) { return (dir / name).string(); }
 };
 
 }  // namespace
