@@ -16,7 +16,7 @@ void add_export(CLI::App& app, Runner& run) {
   struct Args {
     std::string cal, out = "-", format, units;
     int instance = 0;
-    bool force = false;
+    bool force = false, no_custom_rotation = false;
   };
   auto a = std::make_shared<Args>();
   cmd->add_option("calibration", a->cal, "calibration JSON")->required();
@@ -26,6 +26,8 @@ void add_export(CLI::App& app, Runner& run) {
       ->capture_default_str();
   cmd->add_option("--field-units", a->units, "units of the log the calibration came from: mGauss|gauss|uT "
                                              "(default: the calibration's field_units, else the firmware's: mGauss for ardupilot, gauss for px4/qgc)");
+  cmd->add_flag("--no-custom-rotation", a->no_custom_rotation,
+                "ArduPilot: leave the magnetometer's rotation out of COMPASS_ORIENT (an internal compass, which ignores it)");
   cmd->add_flag("--force", a->force, "write values outside the firmware's documented ranges (default: exit 3)");
   cmd->callback([&run, a] {
     run = [a] {
@@ -38,6 +40,8 @@ void add_export(CLI::App& app, Runner& run) {
       opt.instance = a->instance;
       opt.source = a->cal + " (method " + cal.method + ")";
       opt.current_per_ampere = cal.current_per_ampere;
+      opt.ardupilot_custom_rotation = !a->no_custom_rotation;
+      opt.inclination = cal.inclination;
       const ExportResult r = export_calibration(cal.S, opt);
       if (!r.out_of_range.empty() && !a->force)
         throw DegenerateData(a->cal + ": " + r.out_of_range.front() + " (--force writes it anyway)");

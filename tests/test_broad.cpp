@@ -4,6 +4,7 @@
 #include "calibrate.hpp"
 #include "io/ardupilot_compass.hpp"
 #include "io/dataflash_write.hpp"
+#include "io/export.hpp"
 #include "io/ulog_write.hpp"
 #include "evaluate.hpp"
 #include "ironcal/distortion.hpp"
@@ -14,6 +15,7 @@
 #include <gtest/gtest.h>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <utility>
 
 using namespace ironcal;
@@ -77,6 +79,35 @@ TEST(Broad, Trial32WithoutTheMagnetInjectedDistortion) {
 }
 
 namespace {
+
+/// An export of `r` (S in `r.field_units`) as the affine map the firmware applies to the log's
+/// µT field: ArduPilot IRON·(C·raw + OFS) (ardupilot_orientation, ardupilot_correct_field);
+/// PX4 scale·(raw − OFF) (px4_apply). Heading needs no output unit.
+Eigen::Matrix<double, 3, 4> firmware_map_of_export(const CalibrationResult& r, ExportFormat f) {
+  ExportOptions eo;
+  eo.format = f;
+  eo.raw_units = parse_field_units(r.field_units);
+  const std::string text = export_calibration(r.S, eo).text;
+  const double per_ut = f == ExportFormat::ArduPilot ? 10.0 : 0.01;  // mGauss, gauss
+  auto affine = [&](auto apply) {
+    Eigen::Matrix<double, 3, 4> S;
+    S.col(0) = apply(Eigen::Vector3d::Zero());
+    for (int k = 0; k < 3; ++k) S.col(k + 1) = apply(Eigen::Vector3d::Unit(k) * per_ut) - S.col(0);
+    return S;
+  };
+  if (f == ExportFormat::ArduPilot) {
+    const ParamMap p = parse_ardupilot_param_file(text, "export.param");
+    const Eigen::Matrix3d C = ardupilot_orientation(p, 0);
+    return affine([&](const Eigen::Vector3d& raw) {
+      return ardupilot_correct_field(ardupilot_compass(p, 0), C * raw, Eigen::Vector3d::Zero());
+    });
+  }
+  ParamMap p;
+  std::istringstream lines(text);
+  for (std::string word, name; lines >> word;)
+    if (word == "set" && lines >> name) lines >> p[name];
+  return affine([&](const Eigen::Vector3d& raw) { return px4_apply(p, 0, raw); });
+}
 
 /// The paper's rotation-table test of S against the factory calibration: the injected distortion
 /// plays the truth, in the lab's field (horizontal ≈ 14.6 µT, inclination ≈ 70°, data README).
@@ -161,7 +192,9 @@ TEST(BroadExcerpt, InjectedDistortionStaysCloseToTheFactoryCalibration) {
 // The check on real motion: the excerpt with the injected distortion written as a PX4 ULog
 // (gauss) and as an ArduPilot DataFlash log (milligauss, MAG after a wrong prior calibration in
 // PARM, cut to int16 as the firmware does). `calibrate` with no flags reads each and stays as
-// close to the factory calibration as the CSV does; S is in each file's unit.
+// close to the factory calibration as the CSV does; S is in each file's unit. The ArduPilot export
+// through the firmware's formula (the rotation in COMPASS_ORIENT = 101) stays as close; PX4 holds
+// no rotation, so its export loses the injected 4°.
 TEST(BroadExcerpt, AsUlogAndAsDataflashWithAWrongPrior) {
   const Log clean = read_log(std::string(IRONCAL_SOURCE_DIR) + "/tests/data/broad01_excerpt.csv", LogOptions{});
   Log distorted = clean;
@@ -185,6 +218,12 @@ TEST(BroadExcerpt, AsUlogAndAsDataflashWithAWrongPrior) {
     std::printf("BROAD 01 excerpt as %s (%s): heading RMS %.3f° (%.3f× factory)\n", path.c_str(), r.field_units.c_str(), rms,
                 rms / factory);
     EXPECT_LT(rms, 1.10 * factory) << path;
+    const double ardupilot = evaluate_against_ground_truth(firmware_map_of_export(r, ExportFormat::ArduPilot), distorted).rms_deg;
+    const double px4 = evaluate_against_ground_truth(firmware_map_of_export(r, ExportFormat::Px4), distorted).rms_deg;
+    std::printf("  exported: ArduPilot %.3f° (%.3f×), PX4 %.3f° (%.3f×, no rotation)\n", ardupilot, ardupilot / factory, px4,
+                px4 / factory);
+    EXPECT_LT(ardupilot, 1.15 * factory) << path;
+    EXPECT_GT(px4, ardupilot + 1) << path;  // the left-out rotation is visible, as the export warns
     std::filesystem::remove(path);
   }
 }

@@ -130,6 +130,8 @@ TEST(Current, JsonAndFirmwareExportsCarryIt) {
   ParamMap p;
   for (const char* n : {"OFS_X", "OFS_Y", "OFS_Z", "DIA_X", "DIA_Y", "DIA_Z", "ODI_X", "ODI_Y", "ODI_Z", "MOT_X", "MOT_Y", "MOT_Z"})
     p[std::string("COMPASS_") + n] = value(ap, std::string("COMPASS_") + n, ',');
+  for (const char* n : {"COMPASS_ORIENT", "CUST_ROT1_ROLL", "CUST_ROT1_PITCH", "CUST_ROT1_YAW"}) p[n] = value(ap, n, ',');
+  EXPECT_EQ(p["COMPASS_ORIENT"], kArduPilotCustomRotation1);
   const SymmetricSplit split = split_symmetric(cal.S);
   const Eigen::Vector3d mot(p["COMPASS_MOT_X"], p["COMPASS_MOT_Y"], p["COMPASS_MOT_Z"]);
   const Eigen::Vector3d comp(value(px, "param set CAL_MAG0_XCOMP", ' '), value(px, "param set CAL_MAG0_YCOMP", ' '),
@@ -139,10 +141,12 @@ TEST(Current, JsonAndFirmwareExportsCarryIt) {
   for (size_t i : {size_t(50), size_t(3000)}) {
     const Eigen::Vector3d m = log.mag[i].mag;
     const double amps = current_at(log, log.mag[i].t);
-    // ironcal, without the rotation the firmwares cannot hold, normalised as exported.
+    // ironcal normalised as exported; PX4 without the rotation it cannot hold, ArduPilot with it
+    // in its custom orientation (rotate_field before correct_field).
     const Eigen::Vector3d want = split.P * (m - *cal.current_per_ampere * amps - split.hard_iron) / split.det_scale;
-    const Eigen::Vector3d ardupilot = ardupilot_correct_field(ardupilot_compass(p, 0), 1000 * m, mot * amps);
-    EXPECT_LT((ardupilot - 1000 * want).norm(), 1e-3 * (1000 * want).norm()) << i;
+    const Eigen::Vector3d ardupilot =
+        ardupilot_correct_field(ardupilot_compass(p, 0), ardupilot_orientation(p, 0) * (1000 * m), mot * amps);
+    EXPECT_LT((ardupilot - 1000 * split.R * want).norm(), 1e-3 * (1000 * want).norm()) << i;
     const Eigen::Vector3d px4 = split.P / split.det_scale * ((m + comp * amps / 1000) - off);
     EXPECT_LT((px4 - want).norm(), 1e-3 * want.norm()) << i;
   }

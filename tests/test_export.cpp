@@ -119,11 +119,12 @@ void expect_close(const Eigen::Vector3d& got, const Eigen::Vector3d& want, doubl
   EXPECT_LE((got - want).norm(), rel * want.norm()) << "got " << got.transpose() << " want " << want.transpose();
 }
 
-ExportResult run_export(const SMat& S, ExportFormat f, FieldUnits units, int instance = 0) {
+ExportResult run_export(const SMat& S, ExportFormat f, FieldUnits units, int instance = 0, bool custom_rotation = true) {
   ExportOptions opt;
   opt.format = f;
   opt.raw_units = units;
   opt.instance = instance;
+  opt.ardupilot_custom_rotation = custom_rotation;
   return export_calibration(S, opt);
 }
 
@@ -161,14 +162,47 @@ TEST(ExportArduPilot, SymmetricExactThroughFirmwareFormula) {
     expect_close(ardupilot_correct_field(ardupilot_compass(p, 0), 1000 * m, Eigen::Vector3d::Zero()), 1000 * compensate(S, m) / c, 1e-6);
 }
 
-TEST(ExportArduPilot, RotatedDiffersByTheReportedRotation) {
+// COMPASS_ORIENT2 = 101 holds the rotation: rotate_field's custom matrix, then correct_field,
+// reproduce ironcal's field exactly.
+TEST(ExportArduPilot, RotatedExactThroughTheCustomOrientation) {
   const SMat S = rotated_S();
   const ExportResult r = run_export(S, ExportFormat::ArduPilot, FieldUnits::Gauss, 1);
   ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_NE(r.warnings[0].find("COMPASS_ORIENT2 = 101 holds the magnetometer's 4 deg rotation"), std::string::npos) << r.warnings[0];
+  EXPECT_NE(r.warnings[0].find("external compass only (COMPASS_EXTERN2"), std::string::npos) << r.warnings[0];
+  const ParamMap p = parse_ardupilot(r.text);
+  EXPECT_EQ(p.at("COMPASS_ORIENT2"), kArduPilotCustomRotation1);
+  EXPECT_EQ(p.at("CUST_ROT_ENABLE"), 1);
+  const SymmetricSplit s = split_symmetric(S);
+  const Eigen::Matrix3d C = ardupilot_orientation(p, 1);
+  EXPECT_LT((C - s.R).norm(), 1e-7);
+  for (const Eigen::Vector3d& m : raw_samples(S))
+    expect_close(ardupilot_correct_field(ardupilot_compass(p, 1), C * (1000 * m), Eigen::Vector3d::Zero()),
+                 1000 * compensate(S, m) / s.det_scale, 1e-6);
+}
+
+// ArduPilot's Euler convention (Matrix3::from_euler, 321) and its inverse.
+TEST(ExportArduPilot, EulerMatrixIsYawPitchRollAndInverts) {
+  const double r = 0.1, p = -0.2, y = 2.5;
+  const Eigen::Matrix3d want = (Eigen::AngleAxisd(y, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(p, Eigen::Vector3d::UnitY()) *
+                                Eigen::AngleAxisd(r, Eigen::Vector3d::UnitX())).toRotationMatrix();
+  EXPECT_LT((ardupilot_euler_matrix(r, p, y) - want).norm(), 1e-12);
+  EXPECT_LT((ardupilot_euler_angles(want) - Eigen::Vector3d(r, p, y)).norm(), 1e-12);
+  EXPECT_THROW(ardupilot_orientation({{"COMPASS_ORIENT", 2}}, 0), InputError);  // a fixed step: not tabulated
+  EXPECT_EQ(ardupilot_orientation({}, 0), Eigen::Matrix3d::Identity());
+}
+
+// With --no-custom-rotation (an internal compass) the rotation is left out and reported.
+TEST(ExportArduPilot, WithoutCustomRotationDiffersByTheReportedRotation) {
+  const SMat S = rotated_S();
+  const ExportResult r = run_export(S, ExportFormat::ArduPilot, FieldUnits::Gauss, 1, false);
+  ASSERT_EQ(r.warnings.size(), 1u);
   EXPECT_NE(r.warnings[0].find("residual rotation 4 deg"), std::string::npos) << r.warnings[0];
+  EXPECT_NE(r.warnings[0].find("deg of heading error level"), std::string::npos) << r.warnings[0];
   EXPECT_NE(r.text.find("# warning: residual rotation 4 deg"), std::string::npos);
   const ParamMap p = parse_ardupilot(r.text);
   EXPECT_TRUE(p.count("COMPASS_OFS2_X") && p.count("COMPASS_DIA2_Z") && p.count("COMPASS_ODI2_Y") && p.count("COMPASS_SCALE2"));
+  EXPECT_FALSE(p.count("COMPASS_ORIENT2"));
   const SymmetricSplit s = split_symmetric(S);
   double max_angle = 0;
   for (const Eigen::Vector3d& m : raw_samples(S)) {
@@ -178,6 +212,14 @@ TEST(ExportArduPilot, RotatedDiffersByTheReportedRotation) {
   }
   EXPECT_GT(max_angle, 1.0);  // the residual is real, not lost in the tolerance
   EXPECT_LE(max_angle, 4.0 + 1e-6);
+}
+
+// The heading error reported for a left-out rotation: a pure yaw of 3° leaves exactly 3°.
+TEST(ExportSplit, HeadingErrorLeftByAYawIsTheYaw) {
+  const Eigen::Matrix3d yaw = Eigen::AngleAxisd(3 * kPiT / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  EXPECT_NEAR(heading_error_left_deg(yaw, 1.0), 3.0, 1e-9);
+  const Eigen::Matrix3d roll = Eigen::AngleAxisd(3 * kPiT / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  EXPECT_GT(heading_error_left_deg(roll, 1.2), 3.0);  // a tilt of the sensor moves the vertical field into the heading
 }
 
 // PX4: calibration::Magnetometer::Correct, gauss.
@@ -250,7 +292,12 @@ class ExportCli : public ironcal::test::CliTest {
 TEST_F(ExportCli, WritesFileAtomicallyAndWarnsOfRotation) {
   const ironcal::test::CmdResult r = run("export " + p("cal.json") + " --format ardupilot --field-units gauss -o " + p("out.param"));
   ASSERT_EQ(r.status, 0) << r.err;
-  EXPECT_NE(r.err.find("warning: residual rotation 4 deg"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("warning: COMPASS_ORIENT = 101 holds the magnetometer's 4 deg rotation"), std::string::npos) << r.err;
+  EXPECT_EQ(parse_ardupilot(slurp(dir / "out.param")).size(), 15u);  // + ORIENT, CUST_ROT_ENABLE, CUST_ROT1_*
+  const ironcal::test::CmdResult internal =
+      run("export " + p("cal.json") + " --format ardupilot --field-units gauss --no-custom-rotation -o " + p("out.param"));
+  ASSERT_EQ(internal.status, 0) << internal.err;
+  EXPECT_NE(internal.err.find("warning: residual rotation 4 deg"), std::string::npos) << internal.err;
   const ParamMap pm = parse_ardupilot(slurp(dir / "out.param"));
   EXPECT_EQ(pm.size(), 10u);
   for (const auto& e : fs::directory_iterator(dir))  // no temporary left beside the output
@@ -282,7 +329,7 @@ TEST_F(ExportCli, UnreadableCalibrationExit2) {
 
 TEST(ExportArduPilot, NamesANearby90DegreeStep) {
   const Eigen::Matrix3d Rz = Eigen::AngleAxisd(91 * kPiT / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  const ExportResult r = run_export(make_S(Rz * symmetric_soft_iron()), ExportFormat::ArduPilot, FieldUnits::MilliGauss);
+  const ExportResult r = run_export(make_S(Rz * symmetric_soft_iron()), ExportFormat::ArduPilot, FieldUnits::MilliGauss, 0, false);
   ASSERT_EQ(r.warnings.size(), 1u);
   EXPECT_NE(r.warnings[0].find("residual rotation 91 deg"), std::string::npos) << r.warnings[0];
   EXPECT_NE(r.warnings[0].find("within 3 deg of 90 deg about +z: check COMPASS_ORIENT"), std::string::npos) << r.warnings[0];

@@ -3,6 +3,7 @@
 #include "io_util.hpp"
 
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -114,6 +115,32 @@ Eigen::Vector3d ardupilot_uncorrect_field(const ArduPilotCompass& c, const Eigen
 
 bool has_soft_iron(const ArduPilotCompass& c) {
   return c.scale != 1 || !c.iron.isIdentity(0);
+}
+
+Eigen::Matrix3d ardupilot_euler_matrix(double roll, double pitch, double yaw) {
+  const double cr = std::cos(roll), sr = std::sin(roll), cp = std::cos(pitch), sp = std::sin(pitch);
+  const double cy = std::cos(yaw), sy = std::sin(yaw);
+  Eigen::Matrix3d m;
+  m << cp * cy, sr * sp * cy - cr * sy, cr * sp * cy + sr * sy,  //
+      cp * sy, sr * sp * sy + cr * cy, cr * sp * sy - sr * cy,   //
+      -sp, sr * cp, cr * cp;
+  return m;
+}
+
+Eigen::Vector3d ardupilot_euler_angles(const Eigen::Matrix3d& m) {
+  return {std::atan2(m(2, 1), m(2, 2)), -std::asin(std::clamp(m(2, 0), -1.0, 1.0)), std::atan2(m(1, 0), m(0, 0))};
+}
+
+Eigen::Matrix3d ardupilot_orientation(const ParamMap& p, int instance) {
+  const std::string name = ardupilot_compass_param("ORIENT", instance, "");
+  const double orient = get(p, name, 0);
+  if (orient == 0) return Eigen::Matrix3d::Identity();
+  if (orient != kArduPilotCustomRotation1 && orient != kArduPilotCustomRotation1 + 1)
+    throw InputError(name + " = " + std::to_string(orient) + ": only 0 and the custom rotations 101/102 are modelled");
+  const std::string slot = "CUST_ROT" + std::to_string(int(orient) - kArduPilotCustomRotation1 + 1) + "_";
+  const double to_rad = 3.14159265358979323846 / 180;
+  return ardupilot_euler_matrix(get(p, slot + "ROLL", 0) * to_rad, get(p, slot + "PITCH", 0) * to_rad,
+                                get(p, slot + "YAW", 0) * to_rad);
 }
 
 }  // namespace ironcal::app

@@ -63,4 +63,20 @@ Eigen::Vector3d ardupilot_uncorrect_field(const ArduPilotCompass& c, const Eigen
 /// True when the correction changes the field beyond offsets (iron or scale not identity).
 bool has_soft_iron(const ArduPilotCompass& c);
 
+/// COMPASS_ORIENT = ROTATION_CUSTOM_1 (libraries/AP_Math/rotations.h, ArduPilot 4.2 and later;
+/// 100 = ROTATION_CUSTOM_OLD before): the rotation CUST_ROT1_ROLL/PITCH/YAW hold.
+constexpr int kArduPilotCustomRotation1 = 101;
+
+/// ArduPilot's Matrix3::from_euler (libraries/AP_Math/matrix3.cpp), the matrix a custom
+/// rotation applies (AP_CustomRotations.cpp: v = m·v): Rz(yaw)·Ry(pitch)·Rx(roll), radians.
+Eigen::Matrix3d ardupilot_euler_matrix(double roll, double pitch, double yaw);
+/// Its inverse (roll, pitch, yaw in radians; pitch within ±π/2).
+Eigen::Vector3d ardupilot_euler_angles(const Eigen::Matrix3d& m);
+
+/// The rotation rotate_field applies to an external compass `instance` before correct_field
+/// (AP_Compass_Backend.cpp): identity for COMPASS_ORIENTn absent or 0, the CUST_ROTk_* matrix
+/// for 101/102 (degrees, euler 321, AP_CustomRotations_params.cpp). Throws InputError for the
+/// fixed 45/90° steps, which ironcal does not tabulate.
+Eigen::Matrix3d ardupilot_orientation(const ParamMap& p, int instance);
+
 }  // namespace ironcal::app

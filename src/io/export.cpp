@@ -48,12 +48,16 @@ Symmetric symmetric_part(const SymmetricSplit& s, double unit) {
   return {s.P / s.det_scale, s.hard_iron * unit};
 }
 
-/// Where the rotation could go instead, if anywhere: only 45°/90° steps exist.
-std::string rotation_note(const SymmetricSplit& s, const char* orient_param) {
+/// The rotation a symmetric matrix drops, the heading error it leaves, and the nearest fixed
+/// orientation step (both firmwares' enums hold 45°/90° steps only).
+std::string rotation_note(const SymmetricSplit& s, const ExportOptions& opt, const char* orient_param) {
   std::ostringstream o;
   const Eigen::Vector3d& a = s.rotation_axis;
+  const double inclination = opt.inclination.value_or(60 * kPi / 180);
   o << "residual rotation " << num(std::round(s.rotation_deg * 1000) / 1000) << " deg about [" << num(a.x()) << " "
-    << num(a.y()) << " " << num(a.z()) << "] is not representable: the firmware's soft-iron matrix is symmetric";
+    << num(a.y()) << " " << num(a.z()) << "] is left out (the firmware's soft-iron matrix is symmetric): it leaves up to "
+    << num(std::round(heading_error_left_deg(s.R, inclination) * 100) / 100) << " deg of heading error level (inclination "
+    << num(std::round(inclination * 180 / kPi * 10) / 10) << " deg)";
   const double step = std::round(s.rotation_deg / 45.0) * 45.0;
   Eigen::Index axis;
   const bool principal = a.cwiseAbs().maxCoeff(&axis) > std::cos(5 * kPi / 180);
@@ -142,26 +146,58 @@ SymmetricSplit split_symmetric(const Eigen::Matrix<double, 3, 4>& S) {
   return s;
 }
 
+double heading_error_left_deg(const Eigen::Matrix3d& R, double inclination) {
+  const Eigen::Vector3d field(std::cos(inclination), 0, std::sin(inclination));  // z vertical
+  double worst = 0;
+  for (int d = 0; d < 360; ++d) {
+    const Eigen::Matrix3d turn = Eigen::AngleAxisd(d * kPi / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    const Eigen::Vector3d seen = turn * (R.transpose() * (turn.transpose() * field));
+    worst = std::max(worst, std::abs(std::atan2(seen.y(), seen.x())));
+  }
+  return worst * 180 / kPi;
+}
+
 namespace {
 
+/// ArduPilot with COMPASS_ORIENTn = 101: rotate_field applies C before correct_field, so
+/// IRON·(C·raw + OFS) = k⁻¹(raw − b) with C = R, IRON = R·P·Rᵀ, OFS = −R·b (k⁻¹ = R·P).
 ExportResult ardupilot_text(const SymmetricSplit& s, const ExportOptions& opt) {
   const double u = unit_factor(opt.raw_units, FieldUnits::MilliGauss);
-  const Symmetric sym = symmetric_part(s, u);
+  const bool rotated = s.rotation_deg > 0.01, custom = rotated && opt.ardupilot_custom_rotation;
+  const Eigen::Matrix3d C = custom ? s.R : Eigen::Matrix3d::Identity();
+  Symmetric sym = symmetric_part(s, u);
+  sym.M = C * sym.M * C.transpose();
+  sym.b = C * sym.b;
   ExportResult r;
-  const std::string note = rotation_note(s, "COMPASS_ORIENT") + " (its 100 = Custom could hold any rotation; ironcal does not fill it)";
   std::string text = header_lines("#", s, opt, FieldUnits::MilliGauss) +
-                     "# order of AP_Compass_Backend::correct_field: offsets added, SCALE, then the matrix\n";
-  if (s.rotation_deg > 0.01) {
+                     "# order of AP_Compass_Backend: rotate_field (COMPASS_ORIENT), then correct_field: offsets added, SCALE, the matrix\n";
+  ParamMap params = ardupilot_params(sym, opt.instance);
+  const std::string orient = ardupilot_compass_param("ORIENT", opt.instance, "");
+  if (custom) {
+    const Eigen::Vector3d rpy = ardupilot_euler_angles(C) * (180 / kPi);
+    params[orient] = kArduPilotCustomRotation1;
+    params["CUST_ROT_ENABLE"] = 1;
+    params["CUST_ROT1_ROLL"] = rpy.x();
+    params["CUST_ROT1_PITCH"] = rpy.y();
+    params["CUST_ROT1_YAW"] = rpy.z();
+    const std::string note = orient + " = 101 holds the magnetometer's " + num(std::round(s.rotation_deg * 1000) / 1000) +
+                             " deg rotation to the IMU (CUST_ROT1_*, ArduPilot 4.2 or later): the firmware applies it to an "
+                             "external compass only (" + (opt.instance ? "COMPASS_EXTERN" + std::to_string(opt.instance + 1) : std::string("COMPASS_EXTERNAL")) +
+                             " = 1 or 2); for an internal compass export with --no-custom-rotation";
+    text += "# " + note + "\n# CUST_ROT1 replaces the orientation the log was recorded with, taken as 0 (None)\n";
+    r.warnings.push_back(note);
+  } else if (rotated) {
+    const std::string note = rotation_note(s, opt, "COMPASS_ORIENT") +
+                             (opt.ardupilot_custom_rotation ? "" : " (an external compass could hold it: drop --no-custom-rotation)");
     text += "# warning: " + note + "\n";
     r.warnings.push_back(note);
   }
   if (sym.b.cwiseAbs().maxCoeff() > 1800)  // AP_COMPASS_OFFSETS_MAX_DEFAULT (COMPASS_OFFS_MAX)
     r.out_of_range.push_back("an offset of " + num(sym.b.cwiseAbs().maxCoeff()) +
                              " mGauss exceeds 1800, the default COMPASS_OFFS_MAX: ArduPilot's arming check refuses it");
-  ParamMap params = ardupilot_params(sym, opt.instance);
   if (opt.current_per_ampere) {
-    // correct_field (ArduPilot ≥ 3.5) adds MOT·current after the matrix: MOT·I = −M·c·I.
-    const Eigen::Vector3d mot = -sym.M * (*opt.current_per_ampere * u);
+    // correct_field (ArduPilot ≥ 3.5) adds MOT·current after the matrix: MOT·I = −IRON·C·c·I.
+    const Eigen::Vector3d mot = -sym.M * (C * (*opt.current_per_ampere * u));
     const char* axes[3] = {"X", "Y", "Z"};
     for (int k = 0; k < 3; ++k) params[ardupilot_compass_param("MOT", opt.instance, axes[k])] = mot[k];
     params["COMPASS_MOTCT"] = 2;  // AP_COMPASS_MOT_COMP_CURRENT
@@ -182,7 +218,9 @@ void px4_range_check(const Symmetric& sym, ExportResult& r) {
 ExportResult px4_text(const SymmetricSplit& s, const ExportOptions& opt, bool qgc) {
   const Symmetric sym = symmetric_part(s, unit_factor(opt.raw_units, FieldUnits::Gauss));
   ExportResult r;
-  const std::string note = rotation_note(s, "CAL_MAGn_ROT");
+  // CAL_MAGn_ROT takes the Rotation enum only (src/lib/conversion/rotation.h: no custom entry;
+  // Magnetometer::ParametersUpdate resets values >= ROTATION_MAX), so R is left out.
+  const std::string note = rotation_note(s, opt, "CAL_MAGn_ROT");
   if (s.rotation_deg > 0.01) r.warnings.push_back(note);
   px4_range_check(sym, r);
   std::ostringstream o;

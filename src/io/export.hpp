@@ -38,6 +38,10 @@ struct SymmetricSplit {
 /// Throws InputError when k⁻¹ is singular or has a negative determinant (an axis flipped).
 SymmetricSplit split_symmetric(const Eigen::Matrix<double, 3, 4>& S);
 
+/// Largest heading error, degrees, over all headings of a level device, of a field seen
+/// through Rᵀ (what a firmware holding only P gives) at inclination `inclination` (rad).
+double heading_error_left_deg(const Eigen::Matrix3d& R, double inclination);
+
 struct ExportOptions {
   ExportFormat format = ExportFormat::ArduPilot;
   FieldUnits raw_units = FieldUnits::MilliGauss;  ///< units of the log S was estimated from
@@ -46,6 +50,11 @@ struct ExportOptions {
   /// c of b(t) = b + c·I(t) in raw units per A (the calibration's current_coupling), exported as
   /// ArduPilot COMPASS_MOT* with COMPASS_MOTCT = 2 and PX4 CAL_MAGn_*COMP with CAL_MAG_COMP_TYP = 2.
   std::optional<Eigen::Vector3d> current_per_ampere;
+  /// ArduPilot: hold the rotation of k⁻¹ in COMPASS_ORIENTn = 101 (CUST_ROT1_*), which the
+  /// firmware applies to external compasses only; false leaves it out (an internal compass).
+  bool ardupilot_custom_rotation = true;
+  /// Local inclination (rad) for the heading error a left-out rotation leaves; 60° when unknown.
+  std::optional<double> inclination;
 };
 
 struct ExportResult {
