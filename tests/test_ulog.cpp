@@ -333,6 +333,8 @@ TEST(UlogReal, OldLogUsesCalibratedMagnetometerGa) {
   EXPECT_GT(log.mag.size(), 5000u);
   EXPECT_TRUE(any_warning(log, "sensor_combined.magnetometer_ga (this log has no sensor_mag)"));
   EXPECT_TRUE(any_warning(log, "already calibrated by the firmware"));
+  // What was applied, from the log's parameters (CAL_MAG_PRIME's slot).
+  EXPECT_TRUE(any_warning(log, "CAL_MAG0_XOFF=0.0282473 CAL_MAG0_YOFF=-0.200208 CAL_MAG0_ZOFF=-0.136905 CAL_MAG0_XSCALE=1"));
   EXPECT_TRUE(any_warning(log, "4 logging dropout(s)"));
   // At rest on the ground the accelerometer reads about -g on z (FRD): specific force, up = -z.
   EXPECT_LT(log.imu.front().accel.z(), -9.0);

@@ -153,6 +153,27 @@ void add_mag(Log& log, const LogOptions& opt, double t, const Eigen::Vector3d& m
   else log.mag.push_back({t, apply_map(opt.mag_axes, m), line_of(offset)});
 }
 
+/// What the firmware applied to magnetometer_ga: the CAL_MAG_PRIME slot's (else slot 0's) offsets,
+/// scales and rotation as the log's parameters give them (PX4 sensors module of that era).
+std::string applied_mag_calibration(const ulog::File& f) {
+  const auto prime = f.parameters.find("CAL_MAG_PRIME");
+  int slot = 0;
+  for (int i = 0; i < 4 && prime != f.parameters.end(); ++i) {
+    const auto id = f.parameters.find("CAL_MAG" + std::to_string(i) + "_ID");
+    if (id != f.parameters.end() && id->second == prime->second && prime->second != 0) slot = i;
+  }
+  const std::string base = "CAL_MAG" + std::to_string(slot) + "_";
+  std::string r;
+  for (const char* name : {"XOFF", "YOFF", "ZOFF", "XSCALE", "YSCALE", "ZSCALE", "ROT"}) {
+    const auto it = f.parameters.find(base + name);
+    if (it == f.parameters.end()) continue;
+    char v[48];
+    std::snprintf(v, sizeof v, "%s%s=%.6g", r.empty() ? "" : " ", (base + name).c_str(), it->second);
+    r += v;
+  }
+  return r.empty() ? "the log has no CAL_MAG parameters" : r;
+}
+
 // Returns the check_log column names of the magnetometer axes, and a description for messages.
 std::string read_mag(const ulog::File& f, const std::string& fname, const LogOptions& opt, Log& log,
                      std::array<std::string, 3>& columns) {
@@ -199,8 +220,9 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
   for (int i = 0; i < 3; ++i) columns[i] = "sensor_combined.magnetometer_ga[" + std::to_string(i) + "]";
   log.warnings.push_back(fname + ": magnetometer: sensor_combined.magnetometer_ga (this log has no sensor_mag), " +
                          std::to_string(log.mag.size()) + " distinct samples (" + std::to_string(log.held_mag_rows) +
-                         " repeats of a held value dropped); it is already calibrated by the firmware (its CAL_MAG* "
-                         "offsets and scales applied), so a calibration from it applies to that field, not the raw one");
+                         " repeats of a held value dropped); it is already calibrated by the firmware (" +
+                         applied_mag_calibration(f) + "), so a calibration from it applies to that field, not the raw "
+                         "one: its export goes on top of these parameters, it does not replace them");
   return "sensor_combined.magnetometer_ga";
 }
 
