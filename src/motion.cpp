@@ -1,5 +1,7 @@
 #include "motion.hpp"
 
+#include "ironcal/refine_solver.hpp"
+
 #include "io_util.hpp"
 #include "ironcal/conventions.hpp"
 
@@ -111,10 +113,7 @@ double magnetometer_noise_at_rest(const Log& log, const Alignment& al) {
 }
 
 double robust_axis_variance(std::vector<double> squared_norms) {
-  constexpr double kChi2MedianDof3 = 2.365974;
-  if (squared_norms.empty()) return 1;
-  std::nth_element(squared_norms.begin(), squared_norms.begin() + squared_norms.size() / 2, squared_norms.end());
-  return std::max(squared_norms[squared_norms.size() / 2] / kChi2MedianDof3, 1e-30);
+  return ironcal::robust_axis_variance(Span<double>{squared_norms.data(), squared_norms.size()});
 }
 
 double model_residual_rms(const std::vector<Observation>& obs, const Eigen::Matrix<double, 3, 4>& S,

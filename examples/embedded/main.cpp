@@ -6,9 +6,13 @@
 // strapdown attitude and feeds every magnetometer sample to the 12-state KF (trusting the true
 // heading and inclination) and to the 14-state EKF (guesses 10° and 5° off, the paper's case 3).
 // Samples are generated on the fly from the sample index, so nothing is stored: memory is the
-// filter states on the stack. Exit status 1 if an estimate misses the truth it generated.
+// filter states on the stack. Then the default method, the batch refinement (refine_solver.hpp),
+// on every 4th sample kept in static arrays (~230 kB, most of it the bias sensitivities): the closed-form start and Gauss–Newton with
+// the gyro bias and the χ² gate, from no guess of the heading or the inclination.
+// Exit status 1 if an estimate misses the truth it generated.
 #include "ironcal/ekf14.hpp"
 #include "ironcal/kf12.hpp"
+#include "ironcal/refine_solver.hpp"
 #include "ironcal/strapdown.hpp"
 
 #include <cstdint>
@@ -130,6 +134,62 @@ float heading_test(const Truth& tr, const Mat34<float>& S) {
 
 float max_abs(const Mat34<float>& a) { return a.cwiseAbs().maxCoeff(); }
 
+// ---- The default method's buffers: static, sized at compile time --------------------------
+
+constexpr int kRefineStride = 4;
+constexpr int kRefineSamples = (kSamples + kRefineStride - 1) / kRefineStride;
+
+/// What the refinement needs of a sample (RefineWorkspace reads these members).
+struct RefineSampleF {
+  float t;
+  Quatf q_b2t;                   // strapdown attitude, from heading 0
+  Mat3<float> bias_sensitivity;  // G (strapdown.hpp)
+  Vec3f m_raw;
+  int chain;
+};
+
+RefineSampleF g_obs[kRefineSamples];
+Vec3f g_r[kRefineSamples];
+float g_r2[kRefineSamples], g_scratch[kRefineSamples], g_weight[kRefineSamples];
+char g_rejected[kRefineSamples];
+RefineChain<float> g_chain[1];
+
+struct RefineOutcome {
+  Mat34<float> S;
+  float heading0, inclination;
+  int iterations;
+  long rejected;
+  bool ok;
+};
+
+/// Closed-form start (refine.hpp) and the staged Gauss–Newton (refine_solver.hpp), as the app's
+/// run_refined does without its EKF pass and coarse phase.
+RefineOutcome run_refinement(int n, float m0, float bias_sigma) {
+  const Span<const RefineSampleF> obs{g_obs, std::size_t(n)};
+  GlobalInitAccumulator<float> acc;
+  for (const RefineSampleF& o : obs) acc.add(o.q_b2t.toRotationMatrix(), o.m_raw);
+  const GlobalInitResult<float> gi = solve_global_init(acc, 1.0f);
+  RefineParams<float> par;
+  RefinePriors<float> pr;
+  pr.bias_sigma = Vec3f::Constant(bias_sigma);
+  RefineWorkspace<float> ws{{g_r, std::size_t(n)}, {g_r2, std::size_t(n)}, {g_scratch, std::size_t(n)},
+                            {g_rejected, std::size_t(n)}, {g_weight, std::size_t(n)}, {g_chain, 1}, 0};
+  refine_attitude_weights(obs, Span<float>{g_weight, std::size_t(n)}, par, true);
+  RefineEstimate<float> est;
+  est.p.head<12>() = s_to_state<float>(m0 * gi.S);
+  est.p(kRefHeading0) = gi.heading0;
+  est.p(kRefTanIncl) = gi.tan_incl;
+  g_chain[0].psi = gi.heading0;
+  RefinePass<float> pass;
+  refine_accumulate(pass, ws, obs, est, m0, 1.0f, false, 0.0f, par);
+  est.sigma2 = refine_residual_variance(ws);
+  const RefineStatus status = refine_solve_stages(ws, obs, m0, pr, par, 0, 3, est, pass, 0.0f, par.stop_decrease);
+  long rejected = 0;
+  for (int i = 0; i < n; ++i) rejected += g_rejected[i];
+  return {s_from_state<float>(est.p), wrap_pi(est.p(kRefHeading0)), std::atan(est.p(kRefTanIncl)), est.iterations,
+          rejected, gi.ok && status == RefineStatus::Ok};
+}
+
 }  // namespace
 
 int main() {
@@ -179,6 +239,7 @@ int main() {
     if (i > 0) embedded_strapdown_update(sd, s.t, s.gyro), ++strapdown_updates;
     embedded_kf12_update(kf, kp, field_sd, sd.q_b2t, s.mag);
     embedded_ekf14_update(ekf, ep, sd.q_b2t, s.mag);
+    if (i % kRefineStride == 0) g_obs[i / kRefineStride] = {s.t, sd.q_b2t, sd.bias_sensitivity, s.mag, 0};
     if (i == kSamples - 1) attitude_error = (heading_quat(tr.heading0) * sd.q_b2t).angularDistance(s.q_true);
   }
 
@@ -214,9 +275,20 @@ int main() {
   const float uncalibrated = heading_test(tr, identity_calibration<float>());
   std::printf("uncalibrated heading test max error %.2f deg\n", double(uncalibrated));
 
+  // 4. The default method on every 4th sample, from no guess (the closed form starts it).
+  const RefineOutcome ref = run_refinement(kRefineSamples, tr.m0, 0.005f);
+  const float ref_head = heading_test(tr, ref.S);
+  std::printf("refine: %d samples, %d iterations, %ld rejected, max |S - S_true| %.2e, heading test max error %.3f deg, "
+              "heading0 %.3f deg, inclination %.3f deg; static buffers %zu bytes\n",
+              kRefineSamples, ref.iterations, ref.rejected, double(max_abs(ref.S - S_true)), double(ref_head),
+              double(rad2deg(ref.heading0)), double(rad2deg(ref.inclination)),
+              sizeof(g_obs) + sizeof(g_r) + sizeof(g_r2) + sizeof(g_scratch) + sizeof(g_weight) + sizeof(g_rejected) +
+                  sizeof(g_chain));
+
   // Limits about twice what this run gives (the 60° tilt is outside the procedure's 30°).
   const bool ok = ok_s && kf_head < 1.0f && ekf_head < 2.0f && std::abs(ekf_psi0 - rad2deg(tr.heading0)) < 1.0f &&
-                  std::abs(ekf_incl - rad2deg(tr.inclination)) < 1.0f;
+                  std::abs(ekf_incl - rad2deg(tr.inclination)) < 1.0f && ref.ok && ref_head < 1.0f &&
+                  std::abs(rad2deg(ref.heading0 - tr.heading0)) < 1.0f;
   std::printf("%s\n", ok ? "ok" : "FAILED: an estimate is off");
   return ok ? 0 : 1;
 }

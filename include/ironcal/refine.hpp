@@ -45,7 +45,8 @@ template <typename Scalar> struct RefineModel {
   Mat3<Scalar> Rpsi;
   Vec3<Scalar> field;  ///< m0·[0, 1, −tan θ]ᵀ
   Vec3<Scalar> db;     ///< δb
-  Scalar m0;
+  Scalar m0 = 0;
+  RefineModel() = default;
   RefineModel(const RefineVector<Scalar>& p, Scalar m0_)
       : S(s_from_state<Scalar>(p)), Rpsi(heading_rotation(p(kRefHeading0))),
         field(0, m0_, -m0_ * p(kRefTanIncl)), db(p.template tail<3>()), m0(m0_) {}

@@ -9,6 +9,7 @@
 #include "ironcal/ellipsoid_fit.hpp"
 #include "ironcal/kf12.hpp"
 #include "ironcal/refine.hpp"
+#include "ironcal/refine_solver.hpp"
 #include "ironcal/strapdown.hpp"
 #include "simulate.hpp"
 
@@ -407,4 +408,58 @@ TYPED_TEST(NoHeap, SphereAndEllipsoidAccumulatorAdd) {
   EXPECT_NO_HEAP(a);
   EXPECT_EQ(sphere.samples, int(kPasses * st.m.size()));
   EXPECT_EQ(ellipsoid.samples, int(kPasses * st.m.size()));
+}
+
+// The default method's solver (refine_solver.hpp): a staged solve over the whole log, with the
+// attitude weights, the gate and the bias chain, in buffers allocated before the count.
+namespace {
+template <typename Scalar> struct RefineSampleOf {
+  Scalar t;
+  Quat<Scalar> q_b2t;
+  Mat3<Scalar> bias_sensitivity;
+  Vec3<Scalar> m_raw;
+  int chain;
+};
+}  // namespace
+
+TYPED_TEST(NoHeap, RefineSolveStages) {
+  using S = TypeParam;
+  const Data& d = data();
+  std::vector<RefineSampleOf<S>> obs;
+  for (const auto& o : d.obs)
+    obs.push_back({S(o.t), o.q_b2t.cast<S>(), o.bias_sensitivity.cast<S>(), o.m_raw.cast<S>(), 0});
+  const size_t n = obs.size();
+  std::vector<Vec3<S>> r(n);
+  std::vector<S> r2(n), scratch(n);
+  std::vector<char> rejected(n, 0);
+  std::vector<float> weight(n);
+  std::vector<RefineChain<S>> chains(1);
+  const RefineWorkspace<S> ws{{r.data(), n}, {r2.data(), n}, {scratch.data(), n}, {rejected.data(), n},
+                              {weight.data(), n}, {chains.data(), 1}, 0};
+  const Span<const RefineSampleOf<S>> samples{obs.data(), n};
+  const S m0 = S(d.setup.m0);
+  RefineParams<S> par;
+  RefinePriors<S> pr;
+  pr.bias_sigma = Vec3<S>::Constant(S(0.005));
+  RefineEstimate<S> est;
+  est.p.template head<12>() = s_to_state<S>((d.setup.m0 * d.gi.S).cast<S>());
+  est.p(kRefHeading0) = S(d.gi.heading0);
+  est.p(kRefTanIncl) = S(d.gi.tan_incl);
+  chains[0].psi = est.p(kRefHeading0);
+  RefinePass<S> pass;
+  RefineStatus status = RefineStatus::Unobservable;
+  S start_cost = 0;
+  const Allocations a = count_allocations([&] {
+    refine_attitude_weights(samples, Span<float>{weight.data(), n}, par, true);
+    refine_accumulate(pass, ws, samples, est, m0, S(1), false, S(0), par);
+    est.sigma2 = refine_residual_variance(ws);
+    start_cost = pass.sum_sq_used / S(pass.used);
+    status = refine_solve_stages(ws, samples, m0, pr, par, 0, 3, est, pass, S(0), par.stop_decrease);
+  });
+  EXPECT_NO_HEAP(a);
+  EXPECT_EQ(status, RefineStatus::Ok);
+  EXPECT_GT(est.iterations, 1);
+  // The solve improves on the closed-form start (mean |r|², gated samples out; measured 1.3 %
+  // lower in both precisions: the start is close on a simulated procedure).
+  EXPECT_LT(pass.sum_sq_used / S(pass.used), S(0.995) * start_cost) << start_cost;
 }

@@ -1,0 +1,409 @@
+// The default method's solver (docs/derivation.md §4, "refinement", "attitude chains", "gate"):
+// Gauss–Newton over every sample on p = [S, ψ0, tan θ, δb] (refine.hpp, the residual of eq. 14
+// without the division by tan θ), with
+// - every attitude chain's own initial heading eliminated by a Schur complement,
+// - the attitude re-expressed for each bias change (BiasCorrectionChain, strapdown.hpp),
+// - χ² gating of disturbed samples on a robust σ, stage by stage until the gate settles,
+// - priors on δb, and on ψ0 and the inclination where they are known.
+// Header-only, no heap, no exceptions: the caller owns every buffer (RefineWorkspace), and a
+// pass may sum its samples as two parts through the caller's `Parts` policy (two threads in the
+// app, one after the other here), with a split that depends on the sample count only, so the
+// result is the same either way.
+#pragma once
+
+#include "ironcal/conventions.hpp"
+#include "ironcal/refine.hpp"
+#include "ironcal/strapdown.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <type_traits>
+
+namespace ironcal {
+
+/// A view of a caller-owned array.
+template <typename T> struct Span {
+  T* ptr = nullptr;
+  std::size_t n = 0;
+  T& operator[](std::size_t i) const { return ptr[i]; }
+  std::size_t size() const { return n; }
+  T* begin() const { return ptr; }
+  T* end() const { return ptr + n; }
+};
+
+/// The solver's tuned constants (docs/derivation.md §4; their effect measured in docs/accuracy.md).
+template <typename Scalar> struct RefineParams {
+  /// Gate: a sample with |r|²/σ² above this is rejected: χ² with 3 degrees of freedom at 0.999,
+  /// so a clean sample is refused 1 time in 1000. 0 keeps every sample.
+  Scalar gate_chi2 = Scalar(16.27);
+  int max_iterations = 30;  ///< Gauss–Newton passes per stage
+  /// A step whose predicted decrease −δ·Jᵀr (χ²) is below this ends a stage: the step is under
+  /// 0.1 σ, and each step shrinks the next ~1000× near the solution.
+  Scalar stop_decrease = Scalar(1e-2);
+  /// The gate has settled when the samples that changed side carry less than this share of the
+  /// weight (a few at its edge always flip).
+  Scalar gate_settled = Scalar(1e-4);
+  /// Above this many samples a pass is summed as two parts (Parts policy).
+  std::size_t parallel_samples = 20000;
+  /// Attitude weighting: consecutive samples within run_angle (rad, 0.6°) of each other share
+  /// the error of one spot (field inhomogeneity, attitude error there), so a run counts as at
+  /// most samples_per_run samples and the fit weighs orientations, not time.
+  Scalar run_angle = Scalar(0.01);
+  float samples_per_run = 3;
+};
+
+/// Gaussian priors, radians: on the bias change δb always (σ per axis), on ψ0 and the
+/// inclination θ where a guess is given.
+template <typename Scalar> struct RefinePriors {
+  Vec3<Scalar> bias_sigma = Vec3<Scalar>::Constant(Scalar(1e-9));
+  bool has_heading0 = false, has_inclination = false;
+  Scalar heading0 = 0, heading0_sigma = 1, inclination = 0, inclination_sigma = 1;
+};
+
+/// One attitude chain's share of a pass: its sums, its heading, and the back-substitution of
+/// that heading once eliminated: δψ_c = −(g_c + h_c·δp)/H_c.
+template <typename Scalar> struct RefineChain {
+  RefineNormalEquations<Scalar> ne, ne_second;
+  RefineModel<Scalar> model;
+  RefineVector<Scalar> elim_h = RefineVector<Scalar>::Zero();
+  Scalar elim_g = 0, elim_H = 0;
+  Scalar psi = 0, psi_prev = 0, psi_step = 0;
+};
+
+/// Caller-owned buffers of one sample set: per sample (n) and per attitude chain.
+template <typename Scalar> struct RefineWorkspace {
+  Span<Vec3<Scalar>> r;     ///< residual of each sample
+  Span<Scalar> r2;          ///< |r|²
+  Span<Scalar> scratch;     ///< for the median of r2
+  Span<char> rejected;      ///< the gate's decision
+  Span<const float> weight; ///< attitude weights (refine_attitude_weights)
+  Span<RefineChain<Scalar>> chains;
+  int ref = 0;              ///< the chain whose heading is p's
+};
+
+/// The state of the iterations. p's last three entries are the bias change since the
+/// integration; the other chains' headings are in RefineWorkspace::chains.
+template <typename Scalar> struct RefineEstimate {
+  RefineVector<Scalar> p = RefineVector<Scalar>::Zero();
+  Scalar sigma2 = 1;
+  int iterations = 0;
+};
+
+/// The sums of the last pass: the reference chain's normal equations with every other chain's
+/// heading eliminated, plus the priors.
+template <typename Scalar> struct RefinePass {
+  NormalEquations<Scalar, kRefSize> ne;
+  Scalar sum_sq_used = 0;
+  long used = 0;
+  Scalar sigma2 = 1;  ///< the noise variance the pass was weighted with
+};
+
+enum class RefineStatus { Ok, Unobservable };
+
+/// Sums a pass's two parts one after the other (the app runs them on two threads).
+struct SequentialParts {
+  template <class First, class Second> void operator()(First&& first, Second&& second) const {
+    first();
+    second();
+  }
+};
+
+/// σ² per axis from |r|² robustly: the median of a χ²(3) variable is 2.366 σ². Reorders `values`.
+template <typename Scalar> Scalar robust_axis_variance(Span<Scalar> values) {
+  constexpr Scalar kChi2MedianDof3 = Scalar(2.365974);
+  if (values.size() == 0) return 1;
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return std::max(values[values.size() / 2] / kChi2MedianDof3, Scalar(1e-30));
+}
+
+/// Attitude weights (RefineParams::run_angle); returns the time (s) of the runs weighted down.
+template <typename Scalar, class Sample>
+Scalar refine_attitude_weights(Span<const Sample> obs, Span<float> w, const RefineParams<Scalar>& par, bool by_attitude) {
+  std::fill(w.begin(), w.end(), 1.0f);
+  Scalar downweighted = 0;
+  if (!by_attitude) return downweighted;
+  for (std::size_t begin = 0; begin < obs.size();) {
+    std::size_t end = begin + 1;
+    while (end < obs.size() && obs[end].q_b2t.angularDistance(obs[begin].q_b2t) < par.run_angle) ++end;
+    const auto n = static_cast<float>(end - begin);
+    if (n > par.samples_per_run) {
+      std::fill(w.begin() + begin, w.begin() + end, par.samples_per_run / n);
+      downweighted += obs[end - 1].t - obs[begin].t;
+    }
+    begin = end;
+  }
+  return downweighted;
+}
+
+namespace refine_detail {
+
+/// Steps the bias chain to sample o; a new attitude chain starts it afresh.
+template <typename Scalar, class Sample>
+void chain_to(BiasCorrectionChain<Scalar>& chain, int& chain_index, const Sample& o) {
+  if (o.chain != chain_index) {
+    chain = BiasCorrectionChain<Scalar>(chain.db);
+    chain_index = o.chain;
+  }
+  chain.next(o.q_b2t, o.bias_sensitivity);
+}
+
+struct PartSums {
+  double sum_sq_used = 0;
+  long used = 0;
+};
+
+/// Samples [from, to) into each chain's `second ? ne_second : ne`; `chain` holds the
+/// re-expressed attitude up to `from`, of attitude chain `chain_index` (−1: none yet).
+template <typename Scalar, class Sample>
+PartSums accumulate_part(const RefineWorkspace<Scalar>& ws, Span<const Sample> obs, std::size_t from, std::size_t to,
+                         bool second, bool chained, BiasCorrectionChain<Scalar> chain, int chain_index, Scalar w,
+                         char* rejected, Scalar regate) {
+  PartSums out;
+  for (RefineChain<Scalar>& c : ws.chains) (second ? c.ne_second : c.ne) = RefineNormalEquations<Scalar>();
+  for (std::size_t i = from; i < to; ++i) {
+    const Sample& o = obs[i];
+    RefineChain<Scalar>& c = ws.chains[o.chain];
+    RefineLinearization<Scalar> lin;
+    if (chained) {
+      chain_to(chain, chain_index, o);
+      lin = refine_linearize<Scalar>(c.model, chain.R, chain.G, o.m_raw);
+    } else {
+      lin = refine_linearize<Scalar>(c.model, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw);
+    }
+    const Scalar r2 = lin.r.squaredNorm();
+    ws.r2[i] = r2;
+    ws.r[i] = lin.r;
+    if (regate > 0) rejected[i] = r2 * w > regate;
+    if (rejected && rejected[i]) continue;
+    (second ? c.ne_second : c.ne).add(lin, w * ws.weight[i]);
+    out.sum_sq_used += r2;
+    ++out.used;
+  }
+  return out;
+}
+
+/// The reference chain's normal equations plus every other chain's with its heading eliminated:
+/// ψ_c couples only to the shared parameters, so the Schur complement of its one diagonal entry
+/// leaves the normal equations of p exact (docs/derivation.md, "attitude chains").
+template <typename Scalar> void reduce(RefinePass<Scalar>& pass, const RefineWorkspace<Scalar>& ws) {
+  const RefineChain<Scalar>& refc = ws.chains[ws.ref];
+  RefineMatrix<Scalar> H = refc.ne.information();
+  RefineVector<Scalar> g = refc.ne.Jtr;
+  Scalar cost = refc.ne.cost;
+  for (std::size_t c = 0; c < ws.chains.size(); ++c) {
+    RefineChain<Scalar>& ch = ws.chains[c];
+    ch.elim_h.setZero();
+    ch.elim_g = ch.elim_H = 0;
+    if (static_cast<int>(c) == ws.ref) continue;
+    RefineMatrix<Scalar> Hc = ch.ne.information();
+    RefineVector<Scalar> h = Hc.col(kRefHeading0);
+    const Scalar hcc = h(kRefHeading0), gc = ch.ne.Jtr(kRefHeading0);
+    h(kRefHeading0) = 0;
+    Hc.row(kRefHeading0).setZero();
+    Hc.col(kRefHeading0).setZero();
+    RefineVector<Scalar> gs = ch.ne.Jtr;
+    gs(kRefHeading0) = 0;
+    H += Hc;
+    g += gs;
+    if (hcc > 0) {
+      H -= h * h.transpose() / hcc;
+      g -= h * (gc / hcc);
+      ch.elim_h = h;
+      ch.elim_g = gc;
+      ch.elim_H = hcc;
+    }
+    cost += ch.ne.cost;
+  }
+  pass.ne = NormalEquations<Scalar, kRefSize>();
+  pass.ne.JtJ = H;
+  pass.ne.Jtr = g;
+  pass.ne.cost = cost;
+}
+
+}  // namespace refine_detail
+
+/// One streaming pass: residuals of every sample, normal equations of the accepted ones
+/// (`gated`: the workspace's rejected flags hold; else every sample counts). With `regate` > 0
+/// the pass also gates: a sample is rejected when |r|²/σ² exceeds it.
+template <typename Scalar, class Sample, class Parts = SequentialParts>
+void refine_accumulate(RefinePass<Scalar>& pass, const RefineWorkspace<Scalar>& ws, Span<const Sample> obs,
+                       const RefineEstimate<Scalar>& est, Scalar m0, Scalar sigma2, bool gated, Scalar regate,
+                       const RefineParams<Scalar>& par, Parts&& parts = Parts()) {
+  pass.sigma2 = sigma2;
+  const Scalar w = Scalar(1) / sigma2;
+  // p's last three entries are the bias change: the chain applies it to the attitude, and the
+  // model is linearised at δb = 0 on the chained attitude.
+  RefineVector<Scalar> p_lin = est.p;
+  p_lin.template tail<3>().setZero();
+  for (std::size_t c = 0; c < ws.chains.size(); ++c) {
+    RefineVector<Scalar> p_c = p_lin;
+    if (static_cast<int>(c) != ws.ref) p_c(kRefHeading0) = ws.chains[c].psi;
+    ws.chains[c].model = RefineModel<Scalar>(p_c, m0);
+  }
+  const bool chained = est.p.template tail<3>().squaredNorm() > 0;
+  const BiasCorrectionChain<Scalar> chain(est.p.template tail<3>());
+  const std::size_t n = obs.size();
+  const std::size_t split = n < par.parallel_samples ? n : chained ? n / 3 * 2 : n / 2;
+  char* rejected = gated ? ws.rejected.ptr : nullptr;
+  refine_detail::PartSums first, second;
+  auto run_first = [&] {
+    first = refine_detail::accumulate_part(ws, obs, 0, split, false, chained, chain, -1, w, rejected, regate);
+  };
+  auto run_second = [&] {
+    BiasCorrectionChain<Scalar> at_split = chain;
+    int index = -1;
+    if (chained)
+      for (std::size_t i = 0; i < split; ++i) refine_detail::chain_to(at_split, index, obs[i]);
+    second = refine_detail::accumulate_part(ws, obs, split, n, true, chained, at_split, index, w, rejected, regate);
+  };
+  if (split < n) {
+    parts(run_first, run_second);
+    for (RefineChain<Scalar>& c : ws.chains) c.ne.merge(c.ne_second);
+  } else {
+    run_first();
+  }
+  refine_detail::reduce(pass, ws);
+  pass.sum_sq_used = first.sum_sq_used + second.sum_sq_used;
+  pass.used = first.used + second.used;
+}
+
+/// The priors' rows of the normal equations (angles wrapped; tan θ's σ by the chain rule).
+template <typename Scalar>
+void refine_add_priors(const RefinePriors<Scalar>& pr, const RefineEstimate<Scalar>& est, NormalEquations<Scalar, kRefSize>& ne) {
+  for (int i = 0; i < 3; ++i) ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), pr.bias_sigma(i));
+  if (pr.has_heading0) ne.add_prior(kRefHeading0, wrap_pi(est.p(kRefHeading0) - pr.heading0), pr.heading0_sigma);
+  if (pr.has_inclination) {
+    const Scalar t = est.p(kRefTanIncl);
+    ne.add_prior(kRefTanIncl, t - std::tan(pr.inclination), pr.inclination_sigma * (1 + t * t));
+  }
+}
+
+/// Gauss–Newton from `est` until the cost stops falling; `pass` keeps the last linearisation.
+/// `first_gate` > 0: the first pass re-gates the samples with the current σ². Unobservable when
+/// the normal equations are not positive definite (the motion does not determine p).
+template <typename Scalar, class Sample, class Parts = SequentialParts>
+RefineStatus refine_iterate(const RefineWorkspace<Scalar>& ws, Span<const Sample> obs, Scalar m0, const RefinePriors<Scalar>& pr,
+                            const RefineParams<Scalar>& par, bool gated, RefineEstimate<Scalar>& est, RefinePass<Scalar>& pass,
+                            Scalar first_gate, Scalar stop_decrease, Parts&& parts = Parts()) {
+  Scalar prev_cost = INFINITY;
+  RefineVector<Scalar> p_prev = est.p, step = RefineVector<Scalar>::Zero();
+  for (RefineChain<Scalar>& c : ws.chains) c.psi_prev = c.psi, c.psi_step = 0;
+  for (int it = 0; it < par.max_iterations; ++it, ++est.iterations) {
+    refine_accumulate(pass, ws, obs, est, m0, est.sigma2, gated, it == 0 ? first_gate : Scalar(0), par, parts);
+    refine_add_priors(pr, est, pass.ne);
+    if (pass.ne.cost > prev_cost * (1 + Scalar(1e-12)) && it > 0) {  // overshoot: halve the last step
+      step *= Scalar(0.5);
+      est.p = p_prev + step;
+      for (RefineChain<Scalar>& c : ws.chains) c.psi = c.psi_prev + (c.psi_step *= Scalar(0.5));
+      if (step.cwiseAbs().maxCoeff() < Scalar(1e-15)) break;
+      continue;
+    }
+    const bool converged = it > 0 && prev_cost - pass.ne.cost < Scalar(1e-10) * pass.ne.cost;
+    prev_cost = pass.ne.cost;
+    if (converged) break;
+    if (!solve_normal_step<Scalar, kRefSize>(pass.ne, Scalar(0), step)) return RefineStatus::Unobservable;
+    // The eliminated headings' step, and their share of the predicted decrease.
+    Scalar decrease_psi = 0;
+    for (RefineChain<Scalar>& c : ws.chains) {
+      c.psi_step = c.elim_H > 0 ? -(c.elim_g + c.elim_h.dot(step)) / c.elim_H : Scalar(0);
+      decrease_psi += c.elim_H > 0 ? c.elim_g * c.elim_g / c.elim_H : Scalar(0);
+    }
+    p_prev = est.p;
+    for (RefineChain<Scalar>& c : ws.chains) c.psi_prev = c.psi;
+    est.p += step;
+    for (RefineChain<Scalar>& c : ws.chains) c.psi += c.psi_step;
+    if (-step.dot(pass.ne.Jtr) + decrease_psi < stop_decrease) break;
+  }
+  return RefineStatus::Ok;
+}
+
+/// The noise variance of the last pass's residuals, robustly (robust_axis_variance).
+template <typename Scalar> Scalar refine_residual_variance(const RefineWorkspace<Scalar>& ws) {
+  std::copy(ws.r2.begin(), ws.r2.end(), ws.scratch.begin());
+  return robust_axis_variance(ws.scratch);
+}
+
+/// Gates on the last pass's residuals with a robust σ; returns the share of the total weight
+/// whose samples changed side (a flip of a sample weighted 1/100 barely moves the solution).
+template <typename Scalar>
+Scalar refine_update_gate(const RefineWorkspace<Scalar>& ws, const RefineParams<Scalar>& par, RefineEstimate<Scalar>& est) {
+  est.sigma2 = refine_residual_variance(ws);
+  Scalar changed = 0, total = 0;
+  for (std::size_t i = 0; i < ws.r2.size(); ++i) {
+    const char rej = ws.r2[i] / est.sigma2 > par.gate_chi2;
+    changed += rej != ws.rejected[i] ? ws.weight[i] : 0.0f;
+    total += ws.weight[i];
+    ws.rejected[i] = rej;
+  }
+  return total > 0 ? changed / total : 0;
+}
+
+/// Ungated iterations (stage 0), then gated ones until the accepted set stops changing, from
+/// `first_stage` to at most `max_stages` (one stage when gating is off).
+template <typename Scalar, class Sample, class Parts = SequentialParts>
+RefineStatus refine_solve_stages(const RefineWorkspace<Scalar>& ws, Span<const Sample> obs, Scalar m0,
+                                 const RefinePriors<Scalar>& pr, const RefineParams<Scalar>& par, int first_stage,
+                                 int max_stages, RefineEstimate<Scalar>& est, RefinePass<Scalar>& pass, Scalar first_gate,
+                                 Scalar stop_decrease, Parts&& parts = Parts()) {
+  const int stages = par.gate_chi2 > 0 ? max_stages : 1;
+  for (int stage = first_stage; stage < stages; ++stage) {
+    const RefineStatus s = refine_iterate(ws, obs, m0, pr, par, stage > 0, est, pass,
+                                          stage == first_stage ? first_gate : Scalar(0), stop_decrease, parts);
+    if (s != RefineStatus::Ok) return s;
+    if (stage + 1 == stages) break;
+    if (refine_update_gate(ws, par, est) <= par.gate_settled && stage > 0) break;
+  }
+  return RefineStatus::Ok;
+}
+
+/// Residuals of consecutive samples are correlated (the gyro's random walk, a slowly varying
+/// field), so N samples carry less information than N independent ones. Batch means estimate
+/// the inflation 1 + 2·Σρ_k: for blocks of b samples, b·var(block mean)/var(sample) tends to it
+/// as b grows. The largest over b = 10 … N/20 is taken (conservative), never below 1.
+template <typename Scalar>
+Scalar refine_correlation_inflation(Span<const Vec3<Scalar>> r, Span<const char> rejected) {
+  const std::size_t n = r.size();
+  Scalar c0 = 0;
+  long used = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (!rejected[i]) c0 += r[i].squaredNorm(), ++used;
+  if (used < 200 || !(c0 > 0)) return 1;
+  const Scalar var = c0 / used;
+  Scalar factor = 1;
+  for (std::size_t b = 10; b <= n / 20; b *= 3) {
+    Scalar sum_sq = 0;
+    long blocks = 0;
+    for (std::size_t start = 0; start + b <= n; start += b) {
+      Vec3<Scalar> mean = Vec3<Scalar>::Zero();
+      long k = 0;
+      for (std::size_t i = start; i < start + b; ++i)
+        if (!rejected[i]) mean += r[i], ++k;
+      if (k < static_cast<long>(b / 2)) continue;
+      mean /= static_cast<Scalar>(k);
+      sum_sq += static_cast<Scalar>(k) * mean.squaredNorm();
+      ++blocks;
+    }
+    if (blocks >= 20) factor = std::max(factor, sum_sq / blocks / var);
+  }
+  return factor;
+}
+
+/// The weakest direction of an information matrix (correlation-normalised): the parameter it
+/// loads most (RefineIndex), and the condition number.
+template <typename Scalar> struct WeakestDirection {
+  int parameter = 0;
+  Scalar condition = 0;
+};
+template <typename Scalar> WeakestDirection<Scalar> refine_weakest_direction(const RefineMatrix<Scalar>& info) {
+  const Scalar tiny = std::is_same<Scalar, float>::value ? Scalar(1e-30) : Scalar(1e-300);
+  const RefineVector<Scalar> d = info.diagonal().cwiseMax(tiny).cwiseSqrt().cwiseInverse();
+  const RefineMatrix<Scalar> corr = d.asDiagonal() * info * d.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<RefineMatrix<Scalar>> eig(corr);
+  WeakestDirection<Scalar> w;
+  eig.eigenvectors().col(0).cwiseAbs().maxCoeff(&w.parameter);
+  w.condition = eig.eigenvalues()(kRefSize - 1) / std::max(eig.eigenvalues()(0), tiny);
+  return w;
+}
+
+}  // namespace ironcal
