@@ -162,72 +162,86 @@ std::string times_of(const std::vector<double>& ts) {
   return out;
 }
 
+/// What split_on_change found and chose: the detection, and when it narrowed the log to one
+/// segment, that segment with its observations and closed-form start; the whole-log refined
+/// calibration when the confirmation computed one and no change survived (the answer then).
+struct SegmentChoice {
+  SegmentDetection distortion;
+  std::optional<TimeRange> segment_used;
+  std::vector<Observation> obs;
+  GlobalInitResult<double> gi;
+  std::optional<CalibrationResult> whole;
+  std::vector<std::string> warnings;
+};
+
+/// The detection, confirmed against a drifting strapdown: a wrong gyro bias also looks like a
+/// change, so keep only what survives the attitude re-expressed at the bias the refinement
+/// estimates. `whole` receives that refinement.
+SegmentDetection confirmed_changes(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
+                                   const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
+                                   std::optional<CalibrationResult>& whole) {
+  SegmentDetection found = detect_distortion_changes(obs);
+  if (!found.found() || opt.attitude_source != AttitudeSource::Strapdown) return found;
+  std::vector<std::string> whole_warnings;
+  CalibrationResult& w = whole.emplace(run_refined(log, al, obs, opt, gi, whole_warnings));
+  w.warnings = std::move(whole_warnings);  // the pipeline's own, added to the caller's if reused
+  if (!w.gyro_bias) return found;
+  // The attitude at the refined bias, re-expressed without re-integrating (strapdown.hpp).
+  const std::vector<Eigen::Quaterniond> again = attitude_at_bias(obs, *w.gyro_bias - al.gyro_bias);
+  SegmentDetection confirmed = detect_distortion_changes(obs, SegmentOptions{}, &again);
+  // The first pass's attitude is the better one near the static start, and the refined bias of a
+  // blended log is itself biased: keep the first pass when the second finds all its changes;
+  // take the second when it only drops some (drift).
+  auto covers = [](const SegmentDetection& a, const SegmentDetection& b) {  // every change of b in a
+    for (double t : b.changes) {
+      bool hit = false;
+      for (double u : a.changes) hit |= std::abs(t - u) <= SegmentOptions{}.margin_s;
+      if (!hit) return false;
+    }
+    return true;
+  };
+  return !covers(confirmed, found) && covers(found, confirmed) ? confirmed : found;
+}
+
 /// A distortion that changes mid-log: blending two hard irons ruins the calibration, so without
 /// a window chosen by the user, calibrate on the segment with the most rotation and say so.
-/// `whole` receives the whole-log refined calibration when the confirmation computed one: if no
-/// change survives, it is the answer, and the caller need not compute it again.
-void split_on_change(const Log& log, const Alignment& al, std::vector<Observation>& obs, CalibrateOptions& opt,
-                     GlobalInitResult<double>& gi, CalibrationResult& r, std::vector<std::string>& warnings,
-                     std::optional<CalibrationResult>& whole_out) {
-  const std::string& path = log.path;
-  r.change_detection_ran = true;
-  r.distortion = detect_distortion_changes(obs);
-  if (r.distortion.found() && opt.attitude_source == AttitudeSource::Strapdown) {
-    // A drifting strapdown (the static period's gyro bias off) also looks like a change: keep
-    // only what survives the attitude re-integrated with the bias the refinement estimates.
-    std::vector<std::string> whole_warnings;
-    CalibrationResult& whole = whole_out.emplace(run_refined(log, al, obs, opt, gi, whole_warnings));
-    whole.warnings = std::move(whole_warnings);  // the pipeline's own, added to the caller's if reused
-    if (whole.gyro_bias) {
-      // The attitude at the refined bias, re-expressed without re-integrating (strapdown.hpp).
-      const std::vector<Eigen::Quaterniond> again = attitude_at_bias(obs, *whole.gyro_bias - al.gyro_bias);
-      SegmentDetection confirmed = detect_distortion_changes(obs, SegmentOptions{}, &again);
-      // The first pass's attitude is the better one near the static start, and the refined bias
-      // of a blended log is itself biased: keep the first pass when the second finds all its
-      // changes; take the second when it only drops some (drift).
-      auto covers = [](const SegmentDetection& a, const SegmentDetection& b) {  // every change of b in a
-        for (double t : b.changes) {
-          bool hit = false;
-          for (double u : a.changes) hit |= std::abs(t - u) <= SegmentOptions{}.margin_s;
-          if (!hit) return false;
-        }
-        return true;
-      };
-      if (!covers(confirmed, r.distortion) && covers(r.distortion, confirmed)) r.distortion = std::move(confirmed);
-    }
-  }
-  const SegmentDetection& d = r.distortion;
-  if (!d.found()) return;
-  whole_out.reset();
+SegmentChoice split_on_change(const Log& log, const Alignment& al, std::vector<Observation> obs, const CalibrateOptions& opt,
+                              GlobalInitResult<double> gi) {
+  SegmentChoice c;
+  c.distortion = confirmed_changes(log, al, obs, opt, gi, c.whole);
+  const SegmentDetection& d = c.distortion;
+  c.obs = std::move(obs);
+  c.gi = gi;
+  if (!d.found()) return c;
+  c.whole.reset();
   const bool user_window = opt.from > -1e299 || opt.to < 1e299;
   const std::string cause = log.current.empty() || opt.current_compensation
                                 ? " (a magnet attached or removed?)"
                                 : " (a magnet attached or removed, or the battery current's field: try --current)";
   const std::string what = "the distortion changes at " + times_of(d.changes) + cause + ": segments " + describe_segments(d);
   if (user_window) {
-    warnings.push_back(what + "; calibrated on the whole --from/--to window as asked, blending them: narrow it, e.g. " +
-                       window_flags(d, d.chosen));
-    return;
+    c.warnings.push_back(what + "; calibrated on the whole --from/--to window as asked, blending them: narrow it, e.g. " +
+                         window_flags(d, d.chosen));
+    return c;
   }
   std::string others;  // only segments with the turn and the tilt a calibration needs
   for (int i = 0; i < static_cast<int>(d.segments.size()); ++i)
     if (i != d.chosen && d.segments[i].calibratable) others += (others.empty() ? "" : " or ") + window_flags(d, i);
   char used[96];
   std::snprintf(used, sizeof used, "%.1f–%.1f s", d.use_from, d.use_to);
-  warnings.push_back(what + "; calibrated on " + used + " only (the segment with the most rotation); " +
-                     (others.empty() ? std::string("no other segment has the motion to calibrate") : "to calibrate another, pass " + others) +
-                     "; --no-split blends them");
-  opt.from = d.use_from;
-  opt.to = d.use_to;
-  keep_time_window(obs, opt.from, opt.to);
-  r.segment_used = TimeRange{opt.from, opt.to, static_cast<int>(obs.size())};
+  c.warnings.push_back(what + "; calibrated on " + used + " only (the segment with the most rotation); " +
+                       (others.empty() ? std::string("no other segment has the motion to calibrate") : "to calibrate another, pass " + others) +
+                       "; --no-split blends them");
+  keep_time_window(c.obs, d.use_from, d.use_to);
+  c.segment_used = TimeRange{d.use_from, d.use_to, static_cast<int>(c.obs.size())};
   try {
-    require_calibration_motion(path, obs);
-    gi = global_init(path, obs, opt);
+    require_calibration_motion(log.path, c.obs);
+    c.gi = global_init(log.path, c.obs, opt);
   } catch (const DegenerateData& e) {
     throw DegenerateData(std::string(e.what()) + " (in " + used + ", the segment with the most rotation between changes of the distortion at " +
                          times_of(d.changes) + "; --no-split uses the whole log)");
   }
+  return c;
 }
 
 /// Judges the calibration by the heading error (1σ) its covariance predicts at tilts 0/30/60°,
@@ -398,9 +412,18 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   if (!use_truth) require_magnetometer_follows(log, al, obs);
   GlobalInitResult<double> gi = global_init(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs, opt);
   align_chain_headings(obs, gi, main);
-  CalibrationResult seg;
-  std::optional<CalibrationResult> whole;
-  if (opt.split_on_change) split_on_change(log, al, obs, opt, gi, seg, warnings, whole);
+  SegmentChoice seg;
+  if (opt.split_on_change) {
+    seg = split_on_change(log, al, std::move(obs), opt, gi);
+    obs = std::move(seg.obs);
+    gi = seg.gi;
+    warnings.insert(warnings.end(), seg.warnings.begin(), seg.warnings.end());
+    if (seg.segment_used) {
+      opt.from = seg.segment_used->from;
+      opt.to = seg.segment_used->to;
+    }
+  }
+  std::optional<CalibrationResult>& whole = seg.whole;
 
   CalibrationResult r;
   if (opt.current_compensation && opt.method != Method::Refined)
@@ -440,7 +463,7 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   r.method = opt.method;
   r.log_path = log.path;
   r.static_period_s = al.static_start ? al.t_static_end - al.t_start : 0.0;
-  r.change_detection_ran = seg.change_detection_ran;
+  r.change_detection_ran = opt.split_on_change;
   r.distortion = seg.distortion;
   r.segment_used = seg.segment_used;
   fill_soft_hard(r);
