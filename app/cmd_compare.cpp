@@ -72,7 +72,7 @@ void add_compare(CLI::App& app, Runner& run) {
         if (!std::isnan(a->heading0)) opt.heading0_deg = a->heading0;
         try {
           const CalibrationResult r = calibrate(log, opt);
-          add_row(to_string(m), r.S, predict_heading_error(r));
+          add_row(to_string(m), r.S, r.prediction);
         } catch (const DegenerateData& e) {  // one method's failure is a row, not the end
           table += std::string(to_string(m)) + "  cannot calibrate: " + e.what() + "\n";
           out[to_string(m)] = {{"error", e.what()}};

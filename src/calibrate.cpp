@@ -8,7 +8,7 @@
 #include "motion.hpp"
 #include "pipeline/chains.hpp"
 #include "pipeline/gyro_gravity.hpp"
-#include "report.hpp"
+#include "pipeline/heading_prediction.hpp"
 
 #include <cstdio>
 
@@ -254,7 +254,7 @@ constexpr double kMarginalDeg = 2;
 constexpr double kFitsNoiseRatio = 3;
 
 void judge_precision(CalibrationResult& r, const CalibrateOptions& opt, std::vector<std::string>& warnings) {
-  const HeadingPrediction p = predict_heading_error(r);
+  const HeadingPrediction& p = r.prediction;
   if (!p.available) return;
   int t = 0;
   for (int i = 1; i < 3; ++i) t = p.rms_deg[i] > p.rms_deg[t] ? i : t;
@@ -468,6 +468,7 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   r.segment_used = seg.segment_used;
   fill_soft_hard(r);
   if (!use_truth) r.noise_at_rest = magnetometer_noise_at_rest(log, al);
+  r.prediction = predict_heading_error(r);
   judge_precision(r, opt, warnings);
   r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
   return r;

@@ -69,6 +69,14 @@ struct TimeRange {
   int samples = 0;
 };
 
+/// Predicted heading error (1-σ RMS over the 12 points of the heading test at tilts 0/30/60),
+/// propagated from the covariance of S at the estimated field (pipeline/heading_prediction.hpp).
+struct HeadingPrediction {
+  bool available = false;
+  double tilt_deg[3] = {0, 30, 60};
+  double rms_deg[3] = {0, 0, 0};
+};
+
 struct CalibrationResult {
   Method method = Method::Refined;
   Eigen::Matrix<double, 3, 4> S;
@@ -98,6 +106,7 @@ struct CalibrationResult {
   /// the accuracy: "motion" (the information matrix), "fit" (residuals above the noise), or "".
   double noise_at_rest = std::numeric_limits<double>::quiet_NaN();
   std::string limited_by;
+  HeadingPrediction prediction;  ///< computed once, from S_covariance, when calibrate() has one
   std::string field_units = "log", source;  ///< of the log (Log::field_units, Log::source)
   std::optional<CurrentCoupling> current;   ///< c of b + c·I, where --current estimated it
   bool poor = false;  ///< delivered beyond max_predicted_error_deg because accept_poor

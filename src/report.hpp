@@ -4,6 +4,7 @@
 
 #include "calibrate.hpp"
 #include "evaluate.hpp"
+#include "pipeline/heading_prediction.hpp"
 
 #include <string>
 
@@ -11,16 +12,7 @@ namespace ironcal::app {
 
 std::string format_summary(const CalibrationResult& r);
 
-/// Predicted heading error (1-σ RMS over the 12 points of the heading test at tilts 0/30/60),
-/// propagated from the covariance of S at the estimated field. Empty when there is none.
-struct HeadingPrediction {
-  bool available = false;
-  double tilt_deg[3] = {0, 30, 60};
-  double rms_deg[3] = {0, 0, 0};
-};
-HeadingPrediction predict_heading_error(const CalibrationResult& r);
-
-/// {"predicted_heading_error_deg": {...}} for calibration_to_json's extra fields.
+/// {"predicted_heading_error_deg": {...}} (CalibrationResult::prediction) for calibration_to_json's extra fields.
 std::string prediction_json(const CalibrationResult& r);
 
 std::string format_heading_test(const HeadingTest& before, const HeadingTest& after, const std::string& method);
