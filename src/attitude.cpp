@@ -60,14 +60,6 @@ Alignment align_on_static_start(const Log& log, const AttitudeOptions& opt) {
   return al;
 }
 
-std::vector<Observation> integrate_observations(const Log& log, const Alignment& al,
-                                                const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
-                                                std::vector<std::string>* warnings) {
-  std::vector<Observation> out;
-  integrate_observations_into(out, log, al, gyro_bias, opt, warnings);
-  return out;
-}
-
 namespace {
 
 /// The quasi-static samples whose specific force is taken for gravity when a chain has no rest.
@@ -78,9 +70,7 @@ struct ChainRun {
   const AttitudeOptions& opt;
   const Eigen::Vector3d& gyro_bias;
   std::vector<std::string>* warnings;
-  const EmitOptions& emit;
   std::vector<Observation>& out;
-  size_t in_window = 0;  // samples of the window met so far, for the stride
 
   /// Integrates `c` from q_start; with `relative`, also returns the correction C that makes the
   /// tilt at the anchor gravity's (q = C·q_rel, G = C·(G_rel − G_rel(t_anchor))).
@@ -108,10 +98,6 @@ struct ChainRun {
     auto emit_until = [&](double t_now) {
       while (m < log.mag.size() && log.mag[m].t <= t_now) {
         const double t_mag = log.mag[m].t;
-        if (t_mag < emit.from || t_mag > emit.to || in_window++ % emit.stride != 0) {
-          ++m;
-          continue;
-        }
         const double span = t_now - t_prev;
         const double a = span > 0 ? (t_mag - t_prev) / span : 1.0;
         Observation o;
@@ -170,17 +156,17 @@ struct ChainRun {
 
 }  // namespace
 
-void integrate_observations_into(std::vector<Observation>& out, const Log& log, const Alignment& al,
-                                 const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
-                                 std::vector<std::string>* warnings, const EmitOptions& emit) {
-  out.clear();  // keeps the capacity: re-integrations reuse the buffer
-  reserve_huge(out, log.mag.size() / std::max<size_t>(emit.stride, 1) + 1, true);
-  ChainRun run{log, opt, gyro_bias, warnings, emit, out};
+std::vector<Observation> integrate_observations(const Log& log, const Alignment& al,
+                                                const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
+                                                std::vector<std::string>* warnings) {
+  std::vector<Observation> out;
+  reserve_huge(out, log.mag.size() + 1, true);
+  ChainRun run{log, opt, gyro_bias, warnings, out};
   if (al.chains.empty()) {  // the paper's case: one chain from the static start
     AttitudeChain c;
     c.t_from = c.t_anchor = al.t_start;
     run.run(c, 0, al.q0, false);
-    return;
+    return out;
   }
   for (size_t k = 0; k < al.chains.size(); ++k) {
     const AttitudeChain& c = al.chains[k];
@@ -190,6 +176,7 @@ void integrate_observations_into(std::vector<Observation>& out, const Log& log, 
     else
       run.run(c, static_cast<int>(k), Eigen::Quaterniond::Identity(), true);
   }
+  return out;
 }
 
 bool quasi_static(const ImuSample& s, const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt) {

@@ -76,18 +76,6 @@ std::vector<Observation> integrate_observations(const Log& log, const Alignment&
                                                 const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
                                                 std::vector<std::string>* warnings);
 
-/// Which magnetometer samples an integration emits: those in [from, to] (s), and of them every
-/// `stride`-th.
-struct EmitOptions {
-  size_t stride = 1;
-  double from = -std::numeric_limits<double>::infinity(), to = std::numeric_limits<double>::infinity();
-};
-
-/// The same into `out` (its capacity is reused), for the samples `emit` selects.
-void integrate_observations_into(std::vector<Observation>& out, const Log& log, const Alignment& al,
-                                 const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
-                                 std::vector<std::string>* warnings, const EmitOptions& emit = {});
-
 /// True for an IMU sample taken to measure gravity (AttitudeOptions).
 bool quasi_static(const ImuSample& s, const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt);
 

@@ -294,10 +294,15 @@ TEST(Kf12, SharedUpdateEqualsTheGeneral12StateUpdate) {
   kp.heading0 = 0.4;
   kp.prior_sigma_offset = 0.5;
   Kf12State<double> shared = kf12_init<double>(kp);
-  Kf12State<double> general = shared;
-  kf12_unshare(general);
-  ASSERT_TRUE(shared.shared);
-  ASSERT_FALSE(general.shared);
+  // The reference: eqs. (7)-(10) as the general 12-state update, P = L·Lᵀ.
+  struct General {
+    Eigen::Matrix<double, 12, 1> x;
+    Eigen::Matrix<double, 12, 12> L;
+  } general{shared.x, kf12_sqrt_covariance(shared)};
+  auto general_step = [&](const Eigen::Vector3d& field_sd, const Eigen::Quaterniond& q, const Eigen::Vector3d& m) {
+    const Eigen::Matrix<double, 3, 12> H = kf12_measurement_matrix(m);
+    return kalman_update<double, 12>(general.x, general.L, H, q.conjugate() * field_sd - H * general.x, kp.measurement_sigma, 0.0);
+  };
   const Eigen::Vector3d field_sd = kf12_field_in_strapdown_frame(kp);
   const Eigen::Vector3d field = heading_rotation(0.4).transpose() * earth_field(0.3, 0.99);
   std::mt19937 rng(4);
@@ -307,17 +312,17 @@ TEST(Kf12, SharedUpdateEqualsTheGeneral12StateUpdate) {
     const Eigen::Quaterniond q = heading_quat(yaw) * Eigen::Quaterniond(Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()));
     const Eigen::Vector3d m = 1.1 * (q.conjugate() * field) + Eigen::Vector3d(0.05 + noise(rng), -0.02, 0.04);
     EXPECT_EQ(kf12_step<double>(shared, kp, field_sd, q, m), UpdateStatus::Updated);
-    EXPECT_EQ(kf12_step<double>(general, kp, field_sd, q, m), UpdateStatus::Updated);
+    EXPECT_EQ(general_step(field_sd, q, m), UpdateStatus::Updated);
   }
   EXPECT_LT((shared.x - general.x).cwiseAbs().maxCoeff(), 1e-12);
   const Eigen::Matrix<double, 12, 12> Ps = covariance_of(kf12_sqrt_covariance(shared));
-  const Eigen::Matrix<double, 12, 12> Pg = covariance_of(kf12_sqrt_covariance(general));
+  const Eigen::Matrix<double, 12, 12> Pg = covariance_of(general.L);
   EXPECT_LT((Ps - Pg).cwiseAbs().maxCoeff(), 1e-12 * Pg.cwiseAbs().maxCoeff());
   // A non-finite sample is refused by both, the state unchanged.
   const Eigen::Vector3d bad(NAN, 0, 0);
   const Eigen::Matrix<double, 12, 1> before = shared.x;
   EXPECT_EQ(kf12_step<double>(shared, kp, field_sd, Eigen::Quaterniond::Identity(), bad), UpdateStatus::NonFiniteInput);
-  EXPECT_EQ(kf12_step<double>(general, kp, field_sd, Eigen::Quaterniond::Identity(), bad), UpdateStatus::NonFiniteInput);
+  EXPECT_EQ(general_step(field_sd, Eigen::Quaterniond::Identity(), bad), UpdateStatus::NonFiniteInput);
   EXPECT_EQ(shared.x, before);
 }
 

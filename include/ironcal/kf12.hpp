@@ -8,9 +8,8 @@
 // Structure: H = I₃ ⊗ φᵀ, isotropic noise and the same prior for each row of S keep
 // P = I₃ ⊗ P₄ forever, so the filter is one 4×4 square-root recursive least squares shared by
 // the three rows (X as 4×3, one gain for all three innovations): the same estimate as the
-// 12-state update for about a tenth of the work (docs/performance.md). A state whose covariance
-// does not have that form (set by the user, e.g. with correlations between rows) runs the
-// general 12-state update instead.
+// 12-state update for about a tenth of the work (docs/performance.md). The general 12-state
+// update (kalman_update<12>) is the tests' reference for it (test_core.cpp).
 #pragma once
 
 #include "ironcal/distortion.hpp"
@@ -30,25 +29,16 @@ template <typename Scalar = double> struct Kf12Params {
 
 /// Everything the KF carries; copy it to save, assign it to restore.
 template <typename Scalar = double> struct Kf12State {
-  Eigen::Matrix<Scalar, 12, 1> x;   ///< eq. (4)
-  bool shared = true;               ///< P = I₃ ⊗ L4·L4ᵀ (kf12_init); false: P = L·Lᵀ
-  Eigen::Matrix<Scalar, 4, 4> L4;   ///< the shared square root, while `shared`
-  Eigen::Matrix<Scalar, 12, 12> L;  ///< the general square root, when not `shared`
+  Eigen::Matrix<Scalar, 12, 1> x;  ///< eq. (4)
+  Eigen::Matrix<Scalar, 4, 4> L4;  ///< the shared square root: P = I₃ ⊗ L4·L4ᵀ
   UpdateCounters counters;
 };
 
-/// The 12×12 square root of the covariance, P = L·Lᵀ, in either representation.
+/// The 12×12 square root of the covariance, P = L·Lᵀ.
 template <typename Scalar> Eigen::Matrix<Scalar, 12, 12> kf12_sqrt_covariance(const Kf12State<Scalar>& s) {
-  if (!s.shared) return s.L;
   Eigen::Matrix<Scalar, 12, 12> L = Eigen::Matrix<Scalar, 12, 12>::Zero();
   for (int r = 0; r < 3; ++r) L.template block<4, 4>(4 * r, 4 * r) = s.L4;
   return L;
-}
-
-/// Switches to the general representation, before giving the rows of S different priors.
-template <typename Scalar> void kf12_unshare(Kf12State<Scalar>& s) {
-  s.L = kf12_sqrt_covariance(s);
-  s.shared = false;
 }
 
 /// The field the strapdown frame sees: heading_rotation(ψ0)ᵀ·m_t (eq. 11 with known ψ0, θ).
@@ -64,7 +54,6 @@ Kf12State<Scalar> kf12_init(const Kf12Params<Scalar>& p, const Mat34<Scalar>& S0
   s.L4.setZero();
   s.L4(0, 0) = p.prior_sigma_offset;
   for (int c = 1; c < 4; ++c) s.L4(c, c) = p.prior_sigma_gain;
-  s.L.setZero();  // unused while shared
   return s;
 }
 
@@ -82,13 +71,6 @@ template <typename Scalar>
 UpdateStatus kf12_step(Kf12State<Scalar>& s, const Kf12Params<Scalar>& p, const Vec3<Scalar>& field_sd,
                        const Quat<Scalar>& q_b2t, const Vec3<Scalar>& m_raw) {
   const Vec3<Scalar> z = q_b2t.conjugate() * field_sd;  // eq. (3)
-  if (!s.shared) {
-    const Eigen::Matrix<Scalar, 3, 12> H = kf12_measurement_matrix(m_raw);
-    const Vec3<Scalar> innovation = z - H * s.x;
-    const UpdateStatus st = kalman_update<Scalar, 12>(s.x, s.L, H, innovation, p.measurement_sigma, Scalar(0));
-    s.counters.count(st);
-    return st;
-  }
   // The shared update: kalman_update's three scalar steps, each on its own row's block with the
   // same φ and the same L4, collapse into one Potter step (eqs. 7–10) with a 3-column innovation.
   Eigen::Map<Eigen::Matrix<Scalar, 4, 3>> X(s.x.data());  // column r = row r of S
