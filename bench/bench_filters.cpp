@@ -1,5 +1,6 @@
-// Per-update cost of the paper's two filters (core, Potter square root) next to the dense
-// textbook update, in double and float; plus the --count-updates and --verify modes.
+// Per-update cost of the paper's two filters (core) next to two dense textbook updates (Joseph
+// form and the symmetrised short form) and, for ekf14, the sequential Potter square-root update
+// the core used before; double and float; plus the --count-updates and --verify modes.
 #include "bench_data.hpp"
 #include "dense_reference.hpp"
 
@@ -8,6 +9,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <utility>
+#include <Eigen/Eigenvalues>
 
 namespace ironcal::bench {
 namespace {
@@ -20,11 +23,37 @@ template <typename S> struct Ekf14Core {
     return ekf14_step<S>(s, d.ekf, d.q[i], d.m[i]);
   }
 };
-template <typename S> struct Ekf14Dense {
+template <typename S, DenseForm Form> struct Ekf14Dense {
   using Scalar = S;
   static DenseState<S, 14> init(const FilterStream<S>& d) { return dense_from<S, 14>(Ekf14Core<S>::init(d)); }
   static UpdateStatus step(DenseState<S, 14>& s, const FilterStream<S>& d, size_t i) {
-    return dense_ekf14_step<S>(s, d.ekf, d.q[i], d.m[i]);
+    return dense_ekf14_step<S, Form>(s, d.ekf, d.q[i], d.m[i]);
+  }
+};
+template <typename S> using Ekf14Joseph = Ekf14Dense<S, DenseForm::Joseph>;
+template <typename S> using Ekf14Symmetrised = Ekf14Dense<S, DenseForm::Symmetrised>;
+// The core's ekf14 update until this change: three sequential scalar Potter steps on a full
+// 14×14 square root, with the dense Jacobian.
+template <typename S> struct Ekf14PotterState {
+  Ekf14Vector<S> x;
+  Ekf14Matrix<S> L;
+  UpdateCounters counters;
+};
+template <typename S> struct Ekf14Potter {
+  using Scalar = S;
+  static Ekf14PotterState<S> init(const FilterStream<S>& d) {
+    const Ekf14State<S> c = Ekf14Core<S>::init(d);
+    Ekf14PotterState<S> s;
+    s.x = c.x;
+    s.L = ekf14_covariance(c).llt().matrixL();
+    return s;
+  }
+  static UpdateStatus step(Ekf14PotterState<S>& s, const FilterStream<S>& d, size_t i) {
+    Ekf14Jacobian<S> H;
+    const Vec3<S> h = ekf14_measurement<S>(s.x, d.q[i].toRotationMatrix(), d.m[i], &H);
+    const UpdateStatus st = kalman_update<S, 14>(s.x, s.L, H, ekf14_z(d.ekf) - h, d.ekf.measurement_sigma, S(0));
+    s.counters.count(st);
+    return st;
   }
 };
 template <typename S> struct Kf12Core {
@@ -34,13 +63,15 @@ template <typename S> struct Kf12Core {
     return kf12_step<S>(s, d.kf, d.field_sd, d.q[i], d.m[i]);
   }
 };
-template <typename S> struct Kf12Dense {
+template <typename S, DenseForm Form> struct Kf12Dense {
   using Scalar = S;
   static DenseState<S, 12> init(const FilterStream<S>& d) { return dense_from<S, 12>(Kf12Core<S>::init(d)); }
   static UpdateStatus step(DenseState<S, 12>& s, const FilterStream<S>& d, size_t i) {
-    return dense_kf12_step<S>(s, d.kf, d.field_sd, d.q[i], d.m[i]);
+    return dense_kf12_step<S, Form>(s, d.kf, d.field_sd, d.q[i], d.m[i]);
   }
 };
+template <typename S> using Kf12Joseph = Kf12Dense<S, DenseForm::Joseph>;
+template <typename S> using Kf12Symmetrised = Kf12Dense<S, DenseForm::Symmetrised>;
 
 void add_counters(UpdateCounters& total, const UpdateCounters& c) {
   total.updated += c.updated;
@@ -75,12 +106,18 @@ template <typename F> void BM_filter(benchmark::State& st) {
 
 BENCHMARK_TEMPLATE(BM_filter, Kf12Core<double>)->Name("kf12_double");
 BENCHMARK_TEMPLATE(BM_filter, Kf12Core<float>)->Name("kf12_float");
-BENCHMARK_TEMPLATE(BM_filter, Kf12Dense<double>)->Name("kf12_dense_reference_double");
-BENCHMARK_TEMPLATE(BM_filter, Kf12Dense<float>)->Name("kf12_dense_reference_float");
+BENCHMARK_TEMPLATE(BM_filter, Kf12Joseph<double>)->Name("kf12_dense_joseph_double");
+BENCHMARK_TEMPLATE(BM_filter, Kf12Joseph<float>)->Name("kf12_dense_joseph_float");
+BENCHMARK_TEMPLATE(BM_filter, Kf12Symmetrised<double>)->Name("kf12_dense_symmetrised_double");
+BENCHMARK_TEMPLATE(BM_filter, Kf12Symmetrised<float>)->Name("kf12_dense_symmetrised_float");
 BENCHMARK_TEMPLATE(BM_filter, Ekf14Core<double>)->Name("ekf14_double");
 BENCHMARK_TEMPLATE(BM_filter, Ekf14Core<float>)->Name("ekf14_float");
-BENCHMARK_TEMPLATE(BM_filter, Ekf14Dense<double>)->Name("ekf14_dense_reference_double");
-BENCHMARK_TEMPLATE(BM_filter, Ekf14Dense<float>)->Name("ekf14_dense_reference_float");
+BENCHMARK_TEMPLATE(BM_filter, Ekf14Joseph<double>)->Name("ekf14_dense_joseph_double");
+BENCHMARK_TEMPLATE(BM_filter, Ekf14Joseph<float>)->Name("ekf14_dense_joseph_float");
+BENCHMARK_TEMPLATE(BM_filter, Ekf14Symmetrised<double>)->Name("ekf14_dense_symmetrised_double");
+BENCHMARK_TEMPLATE(BM_filter, Ekf14Symmetrised<float>)->Name("ekf14_dense_symmetrised_float");
+BENCHMARK_TEMPLATE(BM_filter, Ekf14Potter<double>)->Name("ekf14_potter_sequential_double");
+BENCHMARK_TEMPLATE(BM_filter, Ekf14Potter<float>)->Name("ekf14_potter_sequential_float");
 
 // N updates without Google Benchmark, so that callgrind's instruction count of a run with N
 // minus one with N = 0 is exactly N updates (setup cancels). noinline keeps it one symbol.
@@ -101,8 +138,49 @@ template <typename F> __attribute__((noinline)) double run_updates(long count) {
   return checksum + double(s.x.sum());
 }
 
-template <typename S, int N, typename L> double max_abs_diff(const Eigen::Matrix<S, N, N>& P, const L& Lsqrt) {
-  return (P.template cast<double>() - (Lsqrt * Lsqrt.transpose()).template cast<double>()).cwiseAbs().maxCoeff();
+template <typename A, typename B> double max_abs_diff(const A& a, const B& b) {
+  return (a.template cast<double>() - b.template cast<double>()).cwiseAbs().maxCoeff();
+}
+
+// The covariance each kind of filter state carries.
+template <typename S> Ekf14Matrix<S> covariance(const Ekf14State<S>& s) { return ekf14_covariance(s); }
+template <typename S> Ekf14Matrix<S> covariance(const Ekf14PotterState<S>& s) { return s.L * s.L.transpose(); }
+template <typename S, int N> Eigen::Matrix<S, N, N> covariance(const DenseState<S, N>& s) { return s.P; }
+template <typename S> Eigen::Matrix<S, 12, 12> covariance(const Kf12State<S>& s) {
+  return covariance_of(kf12_sqrt_covariance(s));
+}
+
+template <typename M> double min_eigenvalue(const M& P) {
+  const Eigen::MatrixXd Pd = P.template cast<double>();
+  return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(0.5 * (Pd + Pd.transpose())).eigenvalues().minCoeff();
+}
+
+// One pass of filter F over the stream: the end state, and the smallest eigenvalue of P seen
+// (every 50 samples).
+template <typename F> struct Pass {
+  decltype(F::init(std::declval<const FilterStream<typename F::Scalar>&>())) s;
+  double min_eig = 1e300;
+};
+template <typename F> Pass<F> run_pass() {
+  const FilterStream<typename F::Scalar>& d = filter_stream<typename F::Scalar>();
+  Pass<F> r{F::init(d)};
+  for (size_t i = 0; i < d.q.size(); ++i) {
+    F::step(r.s, d, i);
+    if (i % 50 == 0 || i + 1 == d.q.size()) r.min_eig = std::min(r.min_eig, min_eigenvalue(covariance(r.s)));
+  }
+  return r;
+}
+
+// Prints one filter against a reference pass; true when x and P agree to `tol` (relative to max|P|).
+template <typename F, typename R> bool compare(const char* name, const Pass<F>& a, const Pass<R>& ref, double tol) {
+  const auto Pa = covariance(a.s);
+  const auto Pr = covariance(ref.s);
+  const double dx = max_abs_diff(a.s.x, ref.s.x), dP = max_abs_diff(Pa, Pr);
+  const double Pmax = Pr.template cast<double>().cwiseAbs().maxCoeff();
+  const bool ok = a.s.counters.updated == ref.s.counters.updated && dx < tol && dP < tol * Pmax;
+  std::printf("  %-32s updated %ld  max|dx| %.3g  max|dP| %.3g (max|P| %.3g)  min eig(P) over the pass %.3g  %s\n",
+              name, a.s.counters.updated, dx, dP, Pmax, a.min_eig, ok ? "ok" : "DIFFERS");
+  return ok;
 }
 
 }  // namespace
@@ -113,56 +191,51 @@ int count_updates_main(int argc, char** argv) {
   double (*run)(long) = nullptr;
   if (name == "kf12_double") run = run_updates<Kf12Core<double>>;
   if (name == "kf12_float") run = run_updates<Kf12Core<float>>;
-  if (name == "kf12_dense_reference_double") run = run_updates<Kf12Dense<double>>;
-  if (name == "kf12_dense_reference_float") run = run_updates<Kf12Dense<float>>;
+  if (name == "kf12_dense_joseph_double") run = run_updates<Kf12Joseph<double>>;
+  if (name == "kf12_dense_joseph_float") run = run_updates<Kf12Joseph<float>>;
+  if (name == "kf12_dense_symmetrised_double") run = run_updates<Kf12Symmetrised<double>>;
+  if (name == "kf12_dense_symmetrised_float") run = run_updates<Kf12Symmetrised<float>>;
   if (name == "ekf14_double") run = run_updates<Ekf14Core<double>>;
   if (name == "ekf14_float") run = run_updates<Ekf14Core<float>>;
-  if (name == "ekf14_dense_reference_double") run = run_updates<Ekf14Dense<double>>;
-  if (name == "ekf14_dense_reference_float") run = run_updates<Ekf14Dense<float>>;
+  if (name == "ekf14_dense_joseph_double") run = run_updates<Ekf14Joseph<double>>;
+  if (name == "ekf14_dense_joseph_float") run = run_updates<Ekf14Joseph<float>>;
+  if (name == "ekf14_dense_symmetrised_double") run = run_updates<Ekf14Symmetrised<double>>;
+  if (name == "ekf14_dense_symmetrised_float") run = run_updates<Ekf14Symmetrised<float>>;
+  if (name == "ekf14_potter_sequential_double") run = run_updates<Ekf14Potter<double>>;
+  if (name == "ekf14_potter_sequential_float") run = run_updates<Ekf14Potter<float>>;
   if (name == "prototype_ekf14_pad16_double") run = run_pad16_updates<double>;
   if (name == "prototype_ekf14_pad16_float") run = run_pad16_updates<float>;
   if (!run || n < 0) {
     std::fprintf(stderr,
-                 "usage: ironcal-bench --count-updates NAME N   (NAME: kf12|ekf14 [_dense_reference] _double|_float)\n");
+                 "usage: ironcal-bench --count-updates NAME N   (NAME: a filter benchmark's name, e.g. ekf14_dense_joseph_float)\n");
     return 2;
   }
   std::printf("%s: %ld updates, checksum %.17g\n", name.c_str(), n, run(n));
   return 0;
 }
 
-// The dense reference must be the same filter: after one pass over the stream its x and P
-// agree with the core's (P = L·Lᵀ) to rounding. Also shows what float costs in accuracy.
+// The dense references and the old Potter update must be the same filters: after one pass over
+// the stream x and P agree with the core's to rounding. Also shows what float costs.
 int verify_dense_main() {
-  const FilterStream<double>& d = filter_stream<double>();
-  const FilterStream<float>& df = filter_stream<float>();
-  auto ekf = Ekf14Core<double>::init(d);
-  auto ekf_dense = Ekf14Dense<double>::init(d);
-  auto ekf_f = Ekf14Core<float>::init(df);
-  auto kf = Kf12Core<double>::init(d);
-  auto kf_dense = Kf12Dense<double>::init(d);
-  auto kf_f = Kf12Core<float>::init(df);
-  for (size_t i = 0; i < d.q.size(); ++i) {
-    Ekf14Core<double>::step(ekf, d, i);
-    Ekf14Dense<double>::step(ekf_dense, d, i);
-    Ekf14Core<float>::step(ekf_f, df, i);
-    Kf12Core<double>::step(kf, d, i);
-    Kf12Dense<double>::step(kf_dense, d, i);
-    Kf12Core<float>::step(kf_f, df, i);
-  }
-  const double ekf_dx = (ekf.x - ekf_dense.x).cwiseAbs().maxCoeff();
-  const double kf_dx = (kf.x - kf_dense.x).cwiseAbs().maxCoeff();
-  const double ekf_dP = max_abs_diff(ekf_dense.P, ekf.L), kf_dP = max_abs_diff(kf_dense.P, kf12_sqrt_covariance(kf));
-  const double ekf_Pmax = (ekf.L * ekf.L.transpose()).cwiseAbs().maxCoeff();
-  const double kf_Pmax = covariance_of(kf12_sqrt_covariance(kf)).cwiseAbs().maxCoeff();
-  std::printf("samples %zu\n", d.q.size());
-  std::printf("ekf14: updated core %ld dense %ld float %ld; max|dx| %.3g; max|dP| %.3g (max|P| %.3g)\n",
-              ekf.counters.updated, ekf_dense.counters.updated, ekf_f.counters.updated, ekf_dx, ekf_dP, ekf_Pmax);
-  std::printf("kf12:  updated core %ld dense %ld float %ld; max|dx| %.3g; max|dP| %.3g (max|P| %.3g)\n",
-              kf.counters.updated, kf_dense.counters.updated, kf_f.counters.updated, kf_dx, kf_dP, kf_Pmax);
-  std::printf("float - double core state: ekf14 max|dx| %.3g, kf12 max|dx| %.3g\n",
-              (ekf_f.x.cast<double>() - ekf.x).cwiseAbs().maxCoeff(), (kf_f.x.cast<double>() - kf.x).cwiseAbs().maxCoeff());
-  const bool ok = ekf_dx < 1e-6 && kf_dx < 1e-6 && ekf_dP < 1e-6 * ekf_Pmax + 1e-12 && kf_dP < 1e-6 * kf_Pmax + 1e-12;
-  std::printf("%s\n", ok ? "dense reference agrees with the core" : "MISMATCH between dense reference and core");
+  std::printf("samples %zu\n", filter_stream<double>().q.size());
+  const auto ekf = run_pass<Ekf14Core<double>>();
+  const auto kf = run_pass<Kf12Core<double>>();
+  bool ok = true;
+  std::printf("ekf14 double, against the core (updated %ld, min eig(P) %.3g):\n", ekf.s.counters.updated, ekf.min_eig);
+  ok &= compare("dense Joseph", run_pass<Ekf14Joseph<double>>(), ekf, 1e-6);
+  ok &= compare("dense symmetrised", run_pass<Ekf14Symmetrised<double>>(), ekf, 1e-6);
+  ok &= compare("sequential Potter (old core)", run_pass<Ekf14Potter<double>>(), ekf, 1e-6);
+  std::printf("kf12 double, against the core (updated %ld):\n", kf.s.counters.updated);
+  ok &= compare("dense Joseph", run_pass<Kf12Joseph<double>>(), kf, 1e-6);
+  ok &= compare("dense symmetrised", run_pass<Kf12Symmetrised<double>>(), kf, 1e-6);
+  std::printf("%s\n", ok ? "dense references agree with the core" : "MISMATCH between a dense reference and the core");
+  // float against the double core: informative (float differs by its own rounding).
+  std::printf("float, against the double core:\n");
+  compare("ekf14 core float", run_pass<Ekf14Core<float>>(), ekf, 1e-3);
+  compare("ekf14 sequential Potter float", run_pass<Ekf14Potter<float>>(), ekf, 1e-3);
+  compare("ekf14 dense Joseph float", run_pass<Ekf14Joseph<float>>(), ekf, 1e-3);
+  compare("ekf14 dense symmetrised float", run_pass<Ekf14Symmetrised<float>>(), ekf, 1e-3);
+  compare("kf12 core float", run_pass<Kf12Core<float>>(), kf, 1e-3);
   const bool ok_prototypes = verify_prototypes() == 0;
   std::printf("%s\n", ok_prototypes ? "prototypes agree with the core" : "MISMATCH between prototypes and core");
   return ok && ok_prototypes ? 0 : 1;

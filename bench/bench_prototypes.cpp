@@ -24,7 +24,7 @@ template <typename Scalar> Ekf14Pad16<Scalar> pad16_init(const FilterStream<Scal
   s.x.setZero();
   s.L.setZero();
   s.x.template head<14>() = core.x;
-  s.L.template topLeftCorner<14, 14>() = core.L;
+  s.L.template topLeftCorner<14, 14>() = ekf14_covariance(core).llt().matrixL();
   return s;
 }
 

@@ -112,7 +112,7 @@ CalibrationResult ekf14_result(const Ekf14State<double>& s, const FilterSetup& f
   r.heading0 = wrap_pi(s.x(kHeading0));
   r.inclination = ekf14_inclination(s);
   r.horizontal_field = f.m0;
-  const Ekf14Matrix<double> P = covariance_of(s.L);
+  const Ekf14Matrix<double> P = ekf14_covariance(s);
   r.heading0_sigma = std::sqrt(P(kHeading0, kHeading0));
   r.inclination_sigma = std::sqrt(P(kTanIncl, kTanIncl)) / (1 + s.x(kTanIncl) * s.x(kTanIncl));
   r.samples_used = s.counters.updated;

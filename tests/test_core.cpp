@@ -5,7 +5,9 @@
 #include "ironcal/refine.hpp"
 #include "ironcal/strapdown.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
+#include <limits>
 #include <random>
 
 using namespace ironcal;
@@ -168,6 +170,94 @@ TEST(Ekf14, JacobianMatchesNumericDifferentiation) {
     const auto Jn = numeric_jacobian<14>([&](const Ekf14Vector<double>& xx) { return ekf14_measurement<double>(xx, R, m); }, x);
     EXPECT_LT((J - Jn).cwiseAbs().maxCoeff(), 1e-7) << "trial " << trial;
   }
+}
+
+namespace {
+
+// The straightforward dense form of eqs. (19)–(22), in double: the yardstick of the core's update.
+struct DenseUpdate {
+  Ekf14Vector<double> x;
+  Ekf14Matrix<double> P;
+  double nis;
+};
+DenseUpdate dense_ekf14_update(const Ekf14Vector<double>& x, const Ekf14Matrix<double>& P, const Ekf14Jacobian<double>& H,
+                               const Eigen::Vector3d& nu, double sigma) {
+  const Eigen::Matrix<double, 14, 3> PHt = P * H.transpose();
+  Eigen::Matrix3d S = H * PHt;
+  S.diagonal().array() += sigma * sigma;
+  const Eigen::Matrix3d Sinv = S.inverse();
+  const Eigen::Matrix<double, 14, 3> K = PHt * Sinv;
+  const Ekf14Matrix<double> Pk = P - K * PHt.transpose();
+  return {x + K * nu, 0.5 * (Pk + Pk.transpose()), nu.dot(Sinv * nu)};
+}
+
+// Random states, covariances (condition ≈ 100, scales 1 to 1e-6), attitudes, samples and
+// innovations: the core's structured update (covariance form in double, square root in float)
+// against the dense update of the same inputs.
+template <typename S> void expect_structured_update_equals_dense(double tol) {
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  std::normal_distribution<double> g(0, 1);
+  const double eps = std::numeric_limits<S>::epsilon();
+  for (int trial = 0; trial < 60; ++trial) {
+    const double scale = std::pow(10.0, -3.0 * (trial % 3));
+    Ekf14State<S> s = ekf14_init<S>(Ekf14Params<S>{}, S(0), S(1));
+    for (int i = 0; i < 14; ++i) s.x(i) = S(u(rng));
+    s.x.template head<12>() += s_to_state<S>(identity_calibration<S>());
+    s.x(kHeading0) = S(3 * u(rng));
+    s.x(kTanIncl) = S(1.5 + u(rng));
+    Ekf14Matrix<double> B;
+    for (int i = 0; i < 196; ++i) B(i) = g(rng);
+    const Ekf14Matrix<double> P = scale * (B * B.transpose() / 14.0 + 0.05 * Ekf14Matrix<double>::Identity());
+    ASSERT_TRUE(ekf14_set_covariance<S>(s, P.cast<S>()));
+    const Mat3<S> R = random_quat(rng).toRotationMatrix().cast<S>();
+    const Vec3<S> m(S(u(rng)), S(u(rng)), S(u(rng)));
+    const S sigma = S(std::sqrt(0.1 * scale) * (1 + u(rng)));
+    const Vec3<S> nu = (sigma * Eigen::Vector3d(g(rng), g(rng), g(rng)).cast<S>()).eval();
+    // The reference sees exactly what the core holds: its x, its P (= WᵀW in float), its inputs.
+    const Ekf14Vector<double> x0 = s.x.template cast<double>();
+    const Ekf14Matrix<double> P0 = ekf14_covariance(s).template cast<double>();
+    const Ekf14Linearization<double> lin = ekf14_linearize<double>(x0, R.template cast<double>(), m.template cast<double>());
+    const DenseUpdate ref = dense_ekf14_update(x0, P0, ekf14_jacobian(lin), nu.template cast<double>(), double(sigma));
+    S nis = 0;
+    ASSERT_EQ(ekf14_update<S>(s, ekf14_linearize<S>(s.x, R, m), nu, sigma, S(0), &nis), UpdateStatus::Updated);
+    const Ekf14Matrix<double> P1 = ekf14_covariance(s).template cast<double>();
+    const double dx_ref = (ref.x - x0).cwiseAbs().maxCoeff();
+    EXPECT_LT((s.x.template cast<double>() - ref.x).cwiseAbs().maxCoeff(), tol * dx_ref + 4 * eps * 2) << "trial " << trial;
+    EXPECT_LT((P1 - ref.P).cwiseAbs().maxCoeff(), tol * P0.cwiseAbs().maxCoeff()) << "trial " << trial;
+    if constexpr (ekf14_covariance_form<S>()) EXPECT_EQ(P1, P1.transpose()) << "trial " << trial;
+    EXPECT_NEAR(nis, ref.nis, tol * ref.nis + 1e-12) << "trial " << trial;
+  }
+}
+
+}  // namespace
+
+TEST(Ekf14, StructuredUpdateEqualsTheDenseUpdateDouble) { expect_structured_update_equals_dense<double>(1e-10); }
+TEST(Ekf14, StructuredUpdateEqualsTheDenseUpdateFloat) { expect_structured_update_equals_dense<float>(1e-4); }
+
+// Float carries a square root: through a long static start (P's eigenvalues spreading over many
+// decades) and the turns it takes every sample and follows the double filter.
+TEST(Ekf14, FloatSquareRootFormFollowsTheDoubleFilter) {
+  Ekf14Params<double> p;
+  p.horizontal_field = 0.3;
+  Ekf14Params<float> pf;
+  pf.horizontal_field = 0.3f;
+  Ekf14State<double> s = ekf14_init<double>(p, 0.1, 0.9);
+  Ekf14State<float> sf = ekf14_init<float>(pf, 0.1f, 0.9f);
+  const Eigen::Vector3d field = earth_field(0.3, 0.99);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0, 1e-3);
+  for (int i = 0; i < 3000; ++i) {
+    const double yaw = i < 1000 ? 0.0 : 2 * M_PI * (i % 400) / 400.0, tilt = i < 2000 ? 0.0 : 0.5;
+    const Eigen::Quaterniond q = heading_quat(yaw) * Eigen::Quaterniond(Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()));
+    const Eigen::Vector3d m = 1.1 * (q.conjugate() * field) + Eigen::Vector3d(0.05 + noise(rng), -0.02 + noise(rng), 0.04);
+    ASSERT_EQ(ekf14_step<double>(s, p, q, m), UpdateStatus::Updated) << i;
+    ASSERT_EQ(ekf14_step<float>(sf, pf, q.cast<float>(), m.cast<float>()), UpdateStatus::Updated) << i;
+  }
+  EXPECT_LT((sf.x.cast<double>() - s.x).cwiseAbs().maxCoeff(), 1e-3);
+  const Ekf14Matrix<double> P = ekf14_covariance(s), Pf = ekf14_covariance(sf).cast<double>();
+  EXPECT_LT((Pf - P).cwiseAbs().maxCoeff(), 1e-3 * P.cwiseAbs().maxCoeff());
+  EXPECT_GT(Eigen::SelfAdjointEigenSolver<Ekf14Matrix<double>>(P).eigenvalues().minCoeff(), 0.0);
 }
 
 TEST(Refine, JacobianMatchesNumericDifferentiation) {

@@ -284,7 +284,7 @@ TYPED_TEST(NoHeap, Ekf14Step) {
   });
   EXPECT_NO_HEAP(plain);
   EXPECT_GT(s.counters.updated, long(st.m.size()));
-  // The χ² gate and the NIS output take the other branch of kalman_update (a 3×3 LLT).
+  // The χ² gate and the NIS output (the branches that return early).
   p.gate_chi2 = S(11.34);
   S nis_sum = 0;
   const Allocations gated = count_allocations([&] {
