@@ -142,12 +142,20 @@ template <typename A, typename B> double max_abs_diff(const A& a, const B& b) {
   return (a.template cast<double>() - b.template cast<double>()).cwiseAbs().maxCoeff();
 }
 
-// The covariance each kind of filter state carries.
-template <typename S> Ekf14Matrix<S> covariance(const Ekf14State<S>& s) { return ekf14_covariance(s); }
-template <typename S> Ekf14Matrix<S> covariance(const Ekf14PotterState<S>& s) { return s.L * s.L.transpose(); }
-template <typename S, int N> Eigen::Matrix<S, N, N> covariance(const DenseState<S, N>& s) { return s.P; }
-template <typename S> Eigen::Matrix<S, 12, 12> covariance(const Kf12State<S>& s) {
-  return covariance_of(kf12_sqrt_covariance(s));
+// The covariance each kind of filter state carries, evaluated in double (a float product of a
+// square root would add its own rounding to the eigenvalues).
+template <typename S> Ekf14Matrix<double> covariance(const Ekf14State<S>& s) {
+  if constexpr (ekf14_covariance_form<S>()) return s.C.template cast<double>();
+  else return s.C.template cast<double>().transpose() * s.C.template cast<double>();
+}
+template <typename S> Ekf14Matrix<double> covariance(const Ekf14PotterState<S>& s) {
+  return s.L.template cast<double>() * s.L.template cast<double>().transpose();
+}
+template <typename S, int N> Eigen::Matrix<double, N, N> covariance(const DenseState<S, N>& s) {
+  return s.P.template cast<double>();
+}
+template <typename S> Eigen::Matrix<double, 12, 12> covariance(const Kf12State<S>& s) {
+  return covariance_of<double, 12>(kf12_sqrt_covariance(s).template cast<double>());
 }
 
 template <typename M> double min_eigenvalue(const M& P) {

@@ -12,8 +12,11 @@ ir() {  # total instructions of one --count-updates run, empty on failure
   valgrind --tool=callgrind --callgrind-out-file="$TMP/out" "$BIN" --count-updates "$1" "$2" >/dev/null 2>"$TMP/log" &&
     sed -n 's/.*Collected : \([0-9]*\).*/\1/p' "$TMP/log"
 }
-for name in kf12_double kf12_float kf12_dense_reference_double kf12_dense_reference_float \
-            ekf14_double ekf14_float ekf14_dense_reference_double ekf14_dense_reference_float \
+for name in kf12_double kf12_float kf12_dense_joseph_double kf12_dense_joseph_float \
+            kf12_dense_symmetrised_double kf12_dense_symmetrised_float \
+            ekf14_double ekf14_float ekf14_dense_joseph_double ekf14_dense_joseph_float \
+            ekf14_dense_symmetrised_double ekf14_dense_symmetrised_float \
+            ekf14_potter_sequential_double ekf14_potter_sequential_float \
             prototype_ekf14_pad16_double prototype_ekf14_pad16_float; do
   a=$(ir "$name" 0)
   b=$(ir "$name" "$N")

@@ -37,8 +37,9 @@ struct UpdateCounters {
   }
 };
 
-/// One Kalman measurement update with isotropic noise σ² (eqs. 7–10 / 19–22) in Potter's
-/// square-root form: the filter carries L with P = L·Lᵀ, so P stays symmetric and positive
+/// One Kalman measurement update with isotropic noise σ² (eqs. 7–10: kf12's general 12-state
+/// path; ekf14 has its own structured update) in Potter's square-root form: the filter carries
+/// L with P = L·Lᵀ, so P stays symmetric and positive
 /// semi-definite by construction, and float keeps the precision a covariance form loses when
 /// P shrinks by the σ²/prior ratio (≈1e-6 here). The three components of the innovation are
 /// processed one after the other with the same linearisation (H at the prior state), which is
