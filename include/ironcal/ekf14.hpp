@@ -47,7 +47,8 @@ template <typename Scalar = double> struct Ekf14Params {
   Scalar gate_chi2 = Scalar(0);              ///< χ²(3) innovation gate; 0 = off (the paper)
 };
 
-/// True when Ekf14State<Scalar> carries P itself, false when it carries a square root of P.
+/// True when Scalar has the digits to carry P itself (P's eigenvalues span ≈1e9: double does,
+/// float does not); otherwise Ekf14State carries a square root of P.
 template <typename Scalar> constexpr bool ekf14_covariance_form() { return std::numeric_limits<Scalar>::digits > 40; }
 
 /// What Ekf14State carries for the covariance: P (14×14), or W (16×14) with P = Wᵀ·W.
