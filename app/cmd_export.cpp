@@ -2,7 +2,7 @@
 // calibration (docs/export.md). The library (src/io/export.hpp) does the work.
 #include "calibration_json.hpp"
 #include "commands.hpp"
-#include "io/export.hpp"
+#include "io/export_file.hpp"
 #include "io_util.hpp"
 
 #include <iostream>
@@ -31,20 +31,10 @@ void add_export(CLI::App& app, Runner& run) {
   cmd->add_flag("--force", a->force, "write values outside the firmware's documented ranges (default: exit 3)");
   cmd->callback([&run, a] {
     run = [a] {
-      ExportOptions opt;
-      opt.format = parse_export_format(a->format);
+      parse_export_format(a->format);  // a bad --format is named before the file is read
       const CalibrationFile cal = read_calibration(a->cal);
-      // The flag, else the unit the calibration's log gave, else the firmware's own.
-      const std::string units = !a->units.empty() ? a->units : cal.field_units != "log" ? cal.field_units : "";
-      opt.raw_units = units.empty() ? native_units(opt.format) : parse_field_units(units);
-      opt.instance = a->instance;
-      opt.source = a->cal + " (method " + cal.method + ")";
-      opt.current_per_ampere = cal.current_per_ampere;
-      opt.ardupilot_custom_rotation = !a->no_custom_rotation;
-      opt.inclination = cal.inclination;
-      const ExportResult r = export_calibration(cal.S, opt);
-      if (!r.out_of_range.empty() && !a->force)
-        throw DegenerateData(a->cal + ": " + r.out_of_range.front() + " (--force writes it anyway)");
+      const ExportResult r =
+          export_calibration_file(cal, a->cal, {a->format, a->units, a->instance, a->force, !a->no_custom_rotation});
       for (const std::string& w : r.out_of_range) std::cerr << "ironcal: warning: " << w << "\n";
       write_file_atomic(a->out, r.text, {a->cal});
       for (const std::string& w : r.warnings) std::cerr << "ironcal: warning: " << w << "\n";

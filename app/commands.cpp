@@ -5,6 +5,7 @@
 #include "evaluate.hpp"
 #include "io_util.hpp"
 #include "ironcal/distortion.hpp"
+#include "calibrate_flags.hpp"
 #include "log_flags.hpp"
 #include "report.hpp"
 #include "io/ardupilot_compass.hpp"
@@ -20,19 +21,6 @@
 namespace ironcal::cli {
 
 using namespace ironcal::app;
-
-namespace {
-
-Eigen::Vector3d parse_forward(const std::string& spec) {
-  const bool neg = !spec.empty() && spec[0] == '-';
-  const std::string axis = (!spec.empty() && (spec[0] == '-' || spec[0] == '+')) ? spec.substr(1) : spec;
-  if (axis != "x" && axis != "y" && axis != "z") throw InputError("--forward: expected +x, -x, +y, -y, +z or -z, got \"" + spec + "\"");
-  Eigen::Vector3d v = Eigen::Vector3d::Zero();
-  v(axis[0] - 'x') = neg ? -1 : 1;
-  return v;
-}
-
-}  // namespace
 
 void add_simulate(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("simulate", "simulate the paper's procedure (static, level turn, tilt, turn) or a flight");
@@ -101,84 +89,19 @@ void add_simulate(CLI::App& app, Runner& run) {
 void add_calibrate(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("calibrate", "estimate S (soft and hard iron) from a log of the procedure");
   struct Args {
-    std::string log, out, method = "refined", forward = "+y", attitude = "strapdown";
-    double inclination = NAN, heading0 = NAN, horizontal_field = NAN;
-    bool no_gyro_bias = false, no_split = false;
-    double gate = 16.27;
-    bool weight_by_time = false, accept_poor = false;
-    double max_predicted_error = CalibrateOptions{}.max_predicted_error_deg;
-    std::string location, date;
-    bool current = false, no_current = false;
+    std::string log, out;
+    CalibrateFlags cal;
     LogFlags flags;
   };
   auto a = std::make_shared<Args>();
   cmd->add_option("log", a->log, "log CSV")->required();
-  cmd->add_option("--location", a->location,
-                  "LAT,LON[,ALT_M] where the log was recorded (deg, m): the World Magnetic Model gives the inclination "
-                  "prior and the field strength (default: the log's GNSS fixes, if any)");
-  cmd->add_flag("--current", a->current,
-                "refined: also estimate the field that follows the battery current, b + c·I (needs the log's current; "
-                "default: on when the log's current varies by 1 A or more)");
-  cmd->add_flag("--no-current", a->no_current, "refined: do not estimate the battery current's field");
-  cmd->add_option("--date", a->date, "YYYY-MM-DD of the recording, for the model (default: the log's GNSS time, else today)");
   cmd->add_option("-o,--output", a->out, "calibration JSON to write ('-' for stdout)")->required();
-  cmd->add_option("--max-predicted-error", a->max_predicted_error,
-                  "refuse (exit 3) a calibration whose predicted heading error (1σ) at 30° tilt exceeds this, deg")
-      ->capture_default_str();
-  cmd->add_flag("--accept-poor", a->accept_poor, "write such a calibration anyway, marked \"quality\": \"poor\"");
-  cmd->add_option("--method", a->method, "refined (default) | ekf14 | kf12 | sphere | ellipsoid")->capture_default_str();
-  cmd->add_option("--inclination", a->inclination, "guess of the inclination, deg (kf12 trusts it)");
-  cmd->add_option("--heading0", a->heading0, "guess of the initial heading, deg (kf12 trusts it)");
-  cmd->add_option("--horizontal-field", a->horizontal_field, "m0 in log units that S maps to (default: from the data)");
-  cmd->add_option("--forward", a->forward, "body forward axis: +y, -x, ...")->capture_default_str();
-  cmd->add_option("--attitude", a->attitude,
-                  "strapdown (the IMU's gyros) | ground-truth (the log's gt_q* columns) | log (the flight controller's "
-                  "attitude estimate, whose heading came from this magnetometer)")
-      ->capture_default_str()->check(CLI::IsMember({"strapdown", "ground-truth", "log"}));
-  cmd->add_flag("--no-gyro-bias", a->no_gyro_bias, "refined: keep the static period's gyro bias fixed");
-  cmd->add_option("--gate", a->gate, "refined: χ²(3) gate on disturbed samples, 0 = off")->capture_default_str();
-  cmd->add_flag("--weight-by-time", a->weight_by_time,
-                "refined: every sample counts in full (default: consecutive samples within 0.6° of attitude, at rest or "
-                "turning slowly, count as at most 3)");
-  cmd->add_flag("--no-split", a->no_split,
-                "refined/ekf14/kf12: calibrate on all samples even when the distortion changes mid-log "
-                "(default: detect the change, warn, and without --from/--to use the segment with the most rotation)");
+  a->cal.add_to(cmd);
   a->flags.add_to(cmd);
   cmd->callback([&run, a] {
     run = [a] {
-      CalibrateOptions opt;
-      opt.method = parse_method(a->method);
-      if (!std::isnan(a->inclination)) opt.inclination_deg = a->inclination;
-      if (!std::isnan(a->heading0)) opt.heading0_deg = a->heading0;
-      if (!std::isnan(a->horizontal_field)) {
-        if (!(a->horizontal_field > 0)) throw InputError("--horizontal-field: must be positive");
-        opt.horizontal_field = a->horizontal_field;
-      }
-      opt.estimate_gyro_bias = !a->no_gyro_bias;
-      if (a->attitude == "ground-truth") opt.attitude_source = AttitudeSource::GroundTruth;
-      if (a->attitude == "log") opt.attitude_source = AttitudeSource::FlightController;
-      opt.gate_chi2 = a->gate;
-      opt.weight_by_attitude = !a->weight_by_time;
-      opt.split_on_change = !a->no_split;
-      if (!(a->max_predicted_error > 0)) throw InputError("--max-predicted-error: must be positive");
-      opt.max_predicted_error_deg = a->max_predicted_error;
-      opt.accept_poor = a->accept_poor;
-      if (a->current && a->no_current) throw InputError("--current and --no-current: give one");
-      opt.current_compensation = a->current;
-      opt.current_auto = !a->no_current;
-      if (!a->location.empty()) opt.field_model.location = parse_location(a->location);
-      if (!a->date.empty()) opt.field_model.decimal_year = decimal_year_from_date(parse_calendar_date(a->date));
-      opt.field_model.fallback_year = decimal_year_from_unix_seconds(static_cast<double>(std::time(nullptr)));
-      opt.attitude.forward_body = parse_forward(a->forward);
-      // --from/--to select magnetometer samples; the attitude is integrated from the log's start.
-      opt.from = a->flags.from;
-      opt.to = a->flags.to;
-      LogOptions log_opt = a->flags.options();
-      log_opt.from = -1e300;
-      log_opt.to = 1e300;
-      log_opt.read_ground_truth = opt.attitude_source == AttitudeSource::GroundTruth;
-      const Log log = read_log(a->log, log_opt);
-      const CalibrationResult r = calibrate(log, opt);
+      const CalibrateOptions opt = a->cal.options();
+      const CalibrationResult r = calibrate_log(a->log, a->flags.options(), opt);
       write_file_atomic(a->out, calibration_to_json(r, prediction_json(r)), {a->log});
       std::ostream& summary = a->out == "-" ? std::cerr : std::cout;
       summary << format_summary(r);

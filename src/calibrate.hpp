@@ -3,6 +3,7 @@
 
 #include "attitude.hpp"
 #include "log.hpp"
+#include "log_csv.hpp"
 #include "pipeline/current_comp.hpp"
 #include "pipeline/field_prior.hpp"
 #include "segments.hpp"
@@ -116,5 +117,11 @@ struct CalibrationResult {
 
 /// Runs the chosen method. Throws InputError (exit 2) or DegenerateData (exit 3).
 CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt);
+
+/// `ironcal calibrate LOG`: reads the log at `path` and calibrates it. The window of `log_opt`
+/// (--from/--to) selects the magnetometer samples (it replaces opt.from/opt.to) while the whole
+/// log is read, so the attitude is integrated from its start; ground truth is read only for
+/// AttitudeSource::GroundTruth. Same errors as read_log and calibrate.
+CalibrationResult calibrate_log(const std::string& path, LogOptions log_opt, CalibrateOptions opt);
 
 }  // namespace ironcal::app

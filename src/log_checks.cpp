@@ -247,4 +247,48 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
 }
 
 }  // namespace detail
+Log log_from_arrays(const SampleArrays& a, const std::string& name, bool allow_saturation) {
+  const auto check_series = [&](const std::vector<double>& t, size_t n, const char* what) {
+    if (t.size() != n)
+      throw InputError(name + ": " + what + ": " + std::to_string(t.size()) + " times but " + std::to_string(n) + " samples");
+    for (size_t k = 0; k < t.size(); ++k) {
+      if (!std::isfinite(t[k])) throw InputError(name + ":" + std::to_string(k + 1) + ": " + what + ": time is not finite");
+      if (k > 0 && t[k] < t[k - 1])
+        throw InputError(name + ":" + std::to_string(k + 1) + ": " + what + ": time goes backwards (" + num(t[k]) +
+                         " after " + num(t[k - 1]) + ")");
+    }
+  };
+  const auto check_values = [&](const std::vector<Eigen::Vector3d>& v, const char* what) {
+    for (size_t k = 0; k < v.size(); ++k)
+      if (!v[k].allFinite()) throw InputError(name + ":" + std::to_string(k + 1) + ": " + what + ": value is not finite");
+  };
+  check_series(a.imu_t, a.gyro.size(), "gyro");
+  check_series(a.imu_t, a.accel.size(), "accel");
+  check_series(a.mag_t, a.mag.size(), "mag");
+  check_series(a.current_t, a.current_amps.size(), "current");
+  check_values(a.gyro, "gyro");
+  check_values(a.accel, "accel");
+  check_values(a.mag, "mag");
+  for (size_t k = 0; k < a.current_amps.size(); ++k)
+    if (!std::isfinite(a.current_amps[k]))
+      throw InputError(name + ":" + std::to_string(k + 1) + ": current: value is not finite");
+  if (a.field_units != "uT" && a.field_units != "gauss" && a.field_units != "mGauss" && a.field_units != "log")
+    throw InputError(name + ": field_units: expected uT, gauss, mGauss or log, got " + q(a.field_units));
+  Log log;
+  log.path = name;
+  log.source = "arrays";
+  log.field_units = a.field_units;
+  log.imu.resize(a.imu_t.size());
+  for (size_t k = 0; k < a.imu_t.size(); ++k)
+    log.imu[k] = ImuSample{a.imu_t[k], a.gyro[k], a.accel[k], static_cast<int>(k + 1)};
+  log.mag.resize(a.mag_t.size());
+  for (size_t k = 0; k < a.mag_t.size(); ++k) log.mag[k] = MagSample{a.mag_t[k], a.mag[k], static_cast<int>(k + 1)};
+  for (size_t k = 0; k < a.current_t.size(); ++k) log.current.push_back({a.current_t[k], a.current_amps[k]});
+  log.data_rows = static_cast<int>(std::max(a.imu_t.size(), a.mag_t.size()));
+  detail::CheckContext ctx{name, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2,
+                           {"gx", "gy", "gz", "ax", "ay", "az", "mx", "my", "mz"}, allow_saturation, false};
+  detail::check_log(log, nullptr, ctx);
+  return log;
+}
+
 }  // namespace ironcal::app

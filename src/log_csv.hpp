@@ -58,6 +58,22 @@ Log read_log(const std::string& path, const LogOptions& opt);
 /// Parses log CSV text; `name` is the file name used in messages and Log::path.
 Log parse_log(std::string_view text, const std::string& name, const LogOptions& opt);
 
+/// Samples given as arrays instead of a file (the Python module's calibrate): IMU samples at
+/// imu_t (gyro rad/s, accel m/s² specific force, body axes), magnetometer samples at mag_t (log
+/// units, body axes), and optionally the battery current. 
+struct SampleArrays {
+  std::vector<double> imu_t;
+  std::vector<Eigen::Vector3d> gyro, accel;
+  std::vector<double> mag_t;
+  std::vector<Eigen::Vector3d> mag;
+  std::vector<double> current_t, current_amps;
+  std::string field_units = "log";  ///< uT | gauss | mGauss | log
+};
+/// The Log of those samples, checked as read_log checks a file's (finite values, time order,
+/// sample counts, units, saturation); `name` stands for the file in messages and Log::path,
+/// sample k is "line" k + 1. Throws InputError.
+Log log_from_arrays(const SampleArrays& a, const std::string& name, bool allow_saturation = false);
+
 /// Canonical CSV: t,gx,gy,gz,ax,ay,az,mx,my,mz[,gt_qw,gt_qx,gt_qy,gt_qz][,moving]; one row per IMU
 /// sample, magnetometer and truth samples merged into it at equal time, else on their own rows.
 /// Numbers are written in shortest round-trip form, so parse_log reproduces them exactly.

@@ -1,0 +1,103 @@
+// The flags of `ironcal calibrate` and what they make of CalibrateOptions. The Python module
+// (python/ironcal_module.cpp) fills the same struct from its keywords, so both give one result.
+#pragma once
+
+#include "calibrate.hpp"
+#include "io_util.hpp"
+#include "pipeline/wmm.hpp"
+
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <ctime>
+#include <string>
+
+namespace ironcal::cli {
+
+/// "+y", "-x", "z", ... as a unit vector of the body frame (--forward).
+inline Eigen::Vector3d parse_forward(const std::string& spec) {
+  const bool neg = !spec.empty() && spec[0] == '-';
+  const std::string axis = (!spec.empty() && (spec[0] == '-' || spec[0] == '+')) ? spec.substr(1) : spec;
+  if (axis != "x" && axis != "y" && axis != "z")
+    throw app::InputError("--forward: expected +x, -x, +y, -y, +z or -z, got \"" + spec + "\"");
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
+  v(axis[0] - 'x') = neg ? -1 : 1;
+  return v;
+}
+
+struct CalibrateFlags {
+  std::string method = "refined", forward = "+y", attitude = "strapdown";
+  double inclination = NAN, heading0 = NAN, horizontal_field = NAN;  ///< deg, deg, log units
+  bool no_gyro_bias = false, no_split = false;
+  double gate = 16.27;
+  bool weight_by_time = false, accept_poor = false;
+  double max_predicted_error = app::CalibrateOptions{}.max_predicted_error_deg;
+  std::string location, date;
+  bool current = false, no_current = false;
+
+  void add_to(CLI::App* cmd) {
+    cmd->add_option("--location", location,
+                    "LAT,LON[,ALT_M] where the log was recorded (deg, m): the World Magnetic Model gives the inclination "
+                    "prior and the field strength (default: the log's GNSS fixes, if any)");
+    cmd->add_flag("--current", current,
+                  "refined: also estimate the field that follows the battery current, b + c·I (needs the log's current; "
+                  "default: on when the log's current varies by 1 A or more)");
+    cmd->add_flag("--no-current", no_current, "refined: do not estimate the battery current's field");
+    cmd->add_option("--date", date, "YYYY-MM-DD of the recording, for the model (default: the log's GNSS time, else today)");
+    cmd->add_option("--max-predicted-error", max_predicted_error,
+                    "refuse (exit 3) a calibration whose predicted heading error (1σ) at 30° tilt exceeds this, deg")
+        ->capture_default_str();
+    cmd->add_flag("--accept-poor", accept_poor, "write such a calibration anyway, marked \"quality\": \"poor\"");
+    cmd->add_option("--method", method, "refined (default) | ekf14 | kf12 | sphere | ellipsoid")->capture_default_str();
+    cmd->add_option("--inclination", inclination, "guess of the inclination, deg (kf12 trusts it)");
+    cmd->add_option("--heading0", heading0, "guess of the initial heading, deg (kf12 trusts it)");
+    cmd->add_option("--horizontal-field", horizontal_field, "m0 in log units that S maps to (default: from the data)");
+    cmd->add_option("--forward", forward, "body forward axis: +y, -x, ...")->capture_default_str();
+    cmd->add_option("--attitude", attitude,
+                    "strapdown (the IMU's gyros) | ground-truth (the log's gt_q* columns) | log (the flight controller's "
+                    "attitude estimate, whose heading came from this magnetometer)")
+        ->capture_default_str()->check(CLI::IsMember({"strapdown", "ground-truth", "log"}));
+    cmd->add_flag("--no-gyro-bias", no_gyro_bias, "refined: keep the static period's gyro bias fixed");
+    cmd->add_option("--gate", gate, "refined: χ²(3) gate on disturbed samples, 0 = off")->capture_default_str();
+    cmd->add_flag("--weight-by-time", weight_by_time,
+                  "refined: every sample counts in full (default: consecutive samples within 0.6° of attitude, at rest or "
+                  "turning slowly, count as at most 3)");
+    cmd->add_flag("--no-split", no_split,
+                  "refined/ekf14/kf12: calibrate on all samples even when the distortion changes mid-log "
+                  "(default: detect the change, warn, and without --from/--to use the segment with the most rotation)");
+  }
+
+  /// The options; throws InputError naming the flag at fault. from/to (the log flags' window)
+  /// are not set here: calibrate_log moves them from the LogOptions.
+  app::CalibrateOptions options() const {
+    using namespace app;
+    CalibrateOptions opt;
+    opt.method = parse_method(method);
+    if (attitude != "strapdown" && attitude != "ground-truth" && attitude != "log")
+      throw InputError("--attitude: expected strapdown, ground-truth or log, got \"" + attitude + "\"");
+    if (!std::isnan(inclination)) opt.inclination_deg = inclination;
+    if (!std::isnan(heading0)) opt.heading0_deg = heading0;
+    if (!std::isnan(horizontal_field)) {
+      if (!(horizontal_field > 0)) throw InputError("--horizontal-field: must be positive");
+      opt.horizontal_field = horizontal_field;
+    }
+    opt.estimate_gyro_bias = !no_gyro_bias;
+    if (attitude == "ground-truth") opt.attitude_source = AttitudeSource::GroundTruth;
+    if (attitude == "log") opt.attitude_source = AttitudeSource::FlightController;
+    opt.gate_chi2 = gate;
+    opt.weight_by_attitude = !weight_by_time;
+    opt.split_on_change = !no_split;
+    if (!(max_predicted_error > 0)) throw InputError("--max-predicted-error: must be positive");
+    opt.max_predicted_error_deg = max_predicted_error;
+    opt.accept_poor = accept_poor;
+    if (current && no_current) throw InputError("--current and --no-current: give one");
+    opt.current_compensation = current;
+    opt.current_auto = !no_current;
+    if (!location.empty()) opt.field_model.location = parse_location(location);
+    if (!date.empty()) opt.field_model.decimal_year = decimal_year_from_date(parse_calendar_date(date));
+    opt.field_model.fallback_year = decimal_year_from_unix_seconds(static_cast<double>(std::time(nullptr)));
+    opt.attitude.forward_body = parse_forward(forward);
+    return opt;
+  }
+};
+
+}  // namespace ironcal::cli
