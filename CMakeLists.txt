@@ -27,6 +27,32 @@ find_package(Threads REQUIRED)
 target_link_libraries(ironcal_app PUBLIC ironcal_core nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_options(ironcal_app PRIVATE -Wall -Wextra)
 
+# Python: the interpreter the Debian packages of the Makefile's DEB_PACKAGES (numpy, pytest,
+# pybind11) install into, when it has numpy, rather than whichever python3 is first on PATH (a
+# pyenv or venv one without them); -DPython3_EXECUTABLE=... chooses another.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  execute_process(COMMAND /usr/bin/python3 -c "import numpy" RESULT_VARIABLE IRONCAL_SYSTEM_NUMPY OUTPUT_QUIET ERROR_QUIET)
+  if(IRONCAL_SYSTEM_NUMPY EQUAL 0)
+    set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python interpreter (tests, Python module)")
+  endif()
+endif()
+find_package(Python3 COMPONENTS Interpreter OPTIONAL_COMPONENTS Development.Module QUIET)
+if(Python3_Development.Module_FOUND)
+  find_package(pybind11 CONFIG QUIET)
+endif()
+# The Python module `ironcal` (python/, docs/python.md): on by default where pybind11 is found.
+option(IRONCAL_PYTHON "build the Python module ironcal (needs pybind11)" ${pybind11_FOUND})
+if(IRONCAL_PYTHON)
+  if(NOT pybind11_FOUND)
+    message(FATAL_ERROR "IRONCAL_PYTHON: pybind11 not found (Debian: pybind11-dev, python3-dev)")
+  endif()
+  # Linked into a shared module. No semantic interposition keeps the inlining of the non-PIC build.
+  set_target_properties(ironcal_app PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(ironcal_app PRIVATE -fno-semantic-interposition)
+  endif()
+endif()
+
 file(GLOB IRONCAL_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/app/*.cpp)
 add_executable(ironcal ${IRONCAL_CLI_SOURCES})
 target_link_libraries(ironcal PRIVATE ironcal_app)
@@ -42,8 +68,21 @@ target_compile_definitions(ironcal_tests PRIVATE
 add_dependencies(ironcal_tests ironcal)
 include(GoogleTest)
 gtest_discover_tests(ironcal_tests DISCOVERY_TIMEOUT 60)
+
+if(IRONCAL_PYTHON)
+  pybind11_add_module(ironcal_python ${CMAKE_SOURCE_DIR}/python/ironcal_module.cpp)
+  set_target_properties(ironcal_python PROPERTIES OUTPUT_NAME ironcal LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+  target_include_directories(ironcal_python PRIVATE ${CMAKE_SOURCE_DIR}/app)
+  target_link_libraries(ironcal_python PRIVATE ironcal_app)
+  target_compile_options(ironcal_python PRIVATE -Wall -Wextra)
+  # python/tests/ against this build's module and CLI (python/tests/conftest.py finds both).
+  add_test(NAME PythonModule
+           COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${CMAKE_BINARY_DIR} IRONCAL_CLI=$<TARGET_FILE:ironcal>
+                   ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/python/tests
+           WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+endif()
 # The compiled-in WMM coefficients are what tools/wmm_cof_to_inc.py makes of the shipped file.
-find_package(Python3 COMPONENTS Interpreter QUIET)
+find_package(Python3 COMPONENTS Interpreter QUIET)  # found above, with the Python module's components
 if(Python3_Interpreter_FOUND)
   add_test(NAME WmmCoefficientsIncUpToDate
            COMMAND ${Python3_EXECUTABLE} tools/wmm_cof_to_inc.py data/wmm/WMM2025.COF

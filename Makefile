@@ -2,8 +2,9 @@
 BUILD ?= build
 JOBS  ?= 2
 DEB_PACKAGES := cmake g++ make libeigen3-dev libcli11-dev nlohmann-json3-dev libgtest-dev \
-                libbenchmark-dev libfast-float-dev python3-matplotlib python3-numpy
-.PHONY: setup build run test bench reproduce figures fuzz fuzz-corpus test-sanitize clean
+                libbenchmark-dev libfast-float-dev python3-matplotlib python3-numpy \
+                pybind11-dev python3-dev python3-pytest
+.PHONY: setup build python run test bench reproduce figures fuzz fuzz-corpus test-sanitize clean
 
 # Installs only the Debian packages that are missing (needs root or sudo).
 setup:
@@ -16,6 +17,11 @@ setup:
 build: setup
 	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
 	cmake --build $(BUILD) -j $(JOBS)
+
+# The Python module build/ironcal*.so (docs/python.md): PYTHONPATH=$(BUILD) python3 -c "import ironcal".
+python: setup
+	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DIRONCAL_PYTHON=ON >/dev/null
+	cmake --build $(BUILD) -j $(JOBS) --target ironcal_python ironcal
 
 # Simulates the paper's procedure, calibrates it with the default method, prints the heading test.
 run: build
