@@ -1,5 +1,5 @@
 // `ironcal export CAL --format ardupilot|px4|qgc|c-header [-o FILE]`: firmware parameters from a
-// calibration (docs/export.md). The library (src/io/export.hpp) does the work.
+// calibration (docs/export.md). The library (src/io/export_file.hpp, export.hpp) does the work.
 #include "calibration_json.hpp"
 #include "commands.hpp"
 #include "io/export_file.hpp"

@@ -402,8 +402,9 @@ PYBIND11_MODULE(ironcal, m) {
         "calibrates samples given as arrays (SI units, body axes; mag_t= when the magnetometer has its own times)");
 
   m.def("export", [](const Calibration& c, const std::string& format, int instance, const std::string& field_units,
-                     bool force, const std::optional<std::string>& name) {
-    const ExportResult r = export_calibration_file(c.file, name.value_or(c.name), {format, field_units, instance, force});
+                     bool force, bool custom_rotation, const std::optional<std::string>& name) {
+    const ExportResult r =
+        export_calibration_file(c.file, name.value_or(c.name), {format, field_units, instance, force, custom_rotation});
     if (!r.out_of_range.empty() || !r.warnings.empty()) {
       py::module_ warnings = py::module_::import("warnings");
       for (const std::string& w : r.out_of_range) warnings.attr("warn")(w);
@@ -411,8 +412,8 @@ PYBIND11_MODULE(ironcal, m) {
     }
     return r.text;
   }, py::arg("cal"), py::arg("format"), py::arg("instance") = 0, py::arg("field_units") = "", py::arg("force") = false,
-        py::arg("name") = py::none(),
-        "`ironcal export`: firmware parameters (ardupilot|px4|qgc|c-header) as text; `name` is the file named in "
-        "its header (default: the log's path or from_json's name)");
+        py::arg("custom_rotation") = true, py::arg("name") = py::none(),
+        "`ironcal export`: firmware parameters (ardupilot|px4|qgc|c-header) as text; custom_rotation=False is "
+        "--no-custom-rotation; `name` is the file named in its header (default: the log's path or from_json's name)");
   m.attr("__version__") = "0.1.0";
 }

@@ -91,6 +91,14 @@ def test_export_equals_cli(sim, cli, fmt):
         assert ironcal.export(cal, fmt) == out
         # A fresh result exports the same once named as the file it would be written to.
         assert ironcal.export(ironcal.calibrate_log(sim["log"]), fmt, name=sim["cal"]) == out
+    if fmt == "ardupilot":
+        status, out, err = cli("export", sim["cal"], "--format", fmt, "--no-custom-rotation", "--instance", "1")
+        assert status == 0, err
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            assert ironcal.export(cal, fmt, instance=1, custom_rotation=False) == out
+        cli_warnings = [line[len("ironcal: warning: "):] for line in err.splitlines()]
+        assert [str(w.message) for w in caught] == cli_warnings
 
 
 def test_export_bad_format(sim, cli):
