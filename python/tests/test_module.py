@@ -180,3 +180,31 @@ def test_diagnostics(sim):
     listed = sim["cal_json"]["predicted_heading_error_deg"]
     assert {int(k): v for k, v in listed.items()} == pred
     assert cal.samples_used > 0 and cal.iterations > 0 and cal.summary.startswith("method: refined")
+
+
+def test_export_out_of_range_is_exit_3(sim, cli, tmp_path):
+    doc = json.loads(sim["cal_text"])
+    for row in doc["S"]:
+        row[0] = 3000.0  # a hard iron beyond ArduPilot's 1800 mGauss
+    path = tmp_path / "far.json"
+    path.write_text(json.dumps(doc))
+    status, _, err = cli("export", path, "--format", "ardupilot")
+    assert status == 3
+    cal = ironcal.Calibration.from_json(path.read_text(), str(path))
+    with pytest.raises(ironcal.DegenerateDataError) as e:
+        ironcal.export(cal, "ardupilot")
+    assert e.value.exit_code == 3
+    assert "ironcal: " + str(e.value) == err.strip().splitlines()[-1]
+    status, out, _ = cli("export", path, "--format", "ardupilot", "--force")
+    assert status == 0
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert ironcal.export(cal, "ardupilot", force=True) == out
+    assert caught
+
+
+def test_threads_calibrate_in_parallel(sim):
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(2) as pool:  # the GIL is released: both run, and give the one result
+        a, b = pool.map(lambda _: ironcal.calibrate_log(sim["log"]), range(2))
+    assert np.array_equal(a.S, b.S)
