@@ -70,16 +70,23 @@ include(GoogleTest)
 gtest_discover_tests(ironcal_tests DISCOVERY_TIMEOUT 60)
 
 if(IRONCAL_PYTHON)
-  pybind11_add_module(ironcal_python ${CMAKE_SOURCE_DIR}/python/ironcal_module.cpp)
+  # NO_EXTRAS: no LTO (one file over a static library gains nothing from it but link time), no strip.
+  pybind11_add_module(ironcal_python NO_EXTRAS ${CMAKE_SOURCE_DIR}/python/ironcal_module.cpp)
   set_target_properties(ironcal_python PROPERTIES OUTPUT_NAME ironcal LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
   target_include_directories(ironcal_python PRIVATE ${CMAKE_SOURCE_DIR}/app)
   target_link_libraries(ironcal_python PRIVATE ironcal_app)
   target_compile_options(ironcal_python PRIVATE -Wall -Wextra)
   # python/tests/ against this build's module and CLI (python/tests/conftest.py finds both).
-  add_test(NAME PythonModule
-           COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${CMAKE_BINARY_DIR} IRONCAL_CLI=$<TARGET_FILE:ironcal>
-                   ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/python/tests
-           WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import numpy, pytest" RESULT_VARIABLE IRONCAL_PYTEST_MISSING
+                  OUTPUT_QUIET ERROR_QUIET)
+  if(IRONCAL_PYTEST_MISSING EQUAL 0)
+    add_test(NAME PythonModule
+             COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${CMAKE_BINARY_DIR} IRONCAL_CLI=$<TARGET_FILE:ironcal>
+                     ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/python/tests
+             WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+  else()
+    message(WARNING "${Python3_EXECUTABLE} lacks numpy or pytest: the Python module's tests are not run (make setup)")
+  endif()
 endif()
 # The compiled-in WMM coefficients are what tools/wmm_cof_to_inc.py makes of the shipped file.
 find_package(Python3 COMPONENTS Interpreter QUIET)  # found above, with the Python module's components

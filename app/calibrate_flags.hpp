@@ -34,7 +34,8 @@ struct CalibrateFlags {
   std::string location, date;
   bool current = false, no_current = false;
 
-  void add_to(CLI::App* cmd) {
+  /// Registers the flags; `output` is the command's -o,--output, which --help lists among them.
+  void add_to(CLI::App* cmd, std::string& output) {
     cmd->add_option("--location", location,
                     "LAT,LON[,ALT_M] where the log was recorded (deg, m): the World Magnetic Model gives the inclination "
                     "prior and the field strength (default: the log's GNSS fixes, if any)");
@@ -43,6 +44,7 @@ struct CalibrateFlags {
                   "default: on when the log's current varies by 1 A or more)");
     cmd->add_flag("--no-current", no_current, "refined: do not estimate the battery current's field");
     cmd->add_option("--date", date, "YYYY-MM-DD of the recording, for the model (default: the log's GNSS time, else today)");
+    cmd->add_option("-o,--output", output, "calibration JSON to write ('-' for stdout)")->required();
     cmd->add_option("--max-predicted-error", max_predicted_error,
                     "refuse (exit 3) a calibration whose predicted heading error (1σ) at 30° tilt exceeds this, deg")
         ->capture_default_str();

@@ -1,11 +1,11 @@
 #include "commands.hpp"
 
 #include "calibrate.hpp"
+#include "calibrate_flags.hpp"
 #include "calibration_json.hpp"
 #include "evaluate.hpp"
 #include "io_util.hpp"
 #include "ironcal/distortion.hpp"
-#include "calibrate_flags.hpp"
 #include "log_flags.hpp"
 #include "report.hpp"
 #include "io/ardupilot_compass.hpp"
@@ -95,8 +95,7 @@ void add_calibrate(CLI::App& app, Runner& run) {
   };
   auto a = std::make_shared<Args>();
   cmd->add_option("log", a->log, "log CSV")->required();
-  cmd->add_option("-o,--output", a->out, "calibration JSON to write ('-' for stdout)")->required();
-  a->cal.add_to(cmd);
+  a->cal.add_to(cmd, a->out);
   a->flags.add_to(cmd);
   cmd->callback([&run, a] {
     run = [a] {
