@@ -299,15 +299,6 @@ namespace {
 CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOptions& opt_in);
 }  // namespace
 
-CalibrationResult calibrate_log(const std::string& path, LogOptions log_opt, CalibrateOptions opt) {
-  opt.from = log_opt.from;
-  opt.to = log_opt.to;
-  log_opt.from = -1e300;
-  log_opt.to = 1e300;
-  log_opt.read_ground_truth = opt.attitude_source == AttitudeSource::GroundTruth;
-  return calibrate(read_log(path, log_opt), opt);
-}
-
 CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   CalibrateOptions opt = opt_in;
   std::vector<std::string> model_warnings;
