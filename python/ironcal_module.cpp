@@ -387,6 +387,13 @@ PYBIND11_MODULE(ironcal, m) {
     a.mag_t = mag_t ? column(*mag_t, "mag_t") : a.imu_t;
     if (current_t.has_value() != current_amps.has_value()) throw InputError("current_t and current_amps: give both");
     if (current_t) a.current_t = column(*current_t, "current_t"), a.current_amps = column(*current_amps, "current_amps");
+    std::optional<Array> position;
+    if (kw.take("position", position)) {  // read_log's columns: t, lat_rad, lon_rad, alt_m, unix_s (NaN: unknown)
+      if (position->ndim() != 2 || position->shape(1) != 5)
+        throw InputError("position: expected an array of shape (P, 5): t, lat_rad, lon_rad, alt_m, unix_s");
+      const double* p = position->data();
+      for (py::ssize_t k = 0; k < position->shape(0); ++k, p += 5) a.position.push_back({p[0], p[1], p[2], p[3], p[4]});
+    }
     kw.take("field_units", a.field_units);
     std::string name = "arrays";
     kw.take("name", name);
@@ -399,7 +406,8 @@ PYBIND11_MODULE(ironcal, m) {
     const Log log = log_from_arrays(a, name, allow_saturation);
     return run_calibrate(log, opt);
   }, py::arg("t"), py::arg("gyro"), py::arg("accel"), py::arg("mag"), py::arg("method") = "refined",
-        "calibrates samples given as arrays (SI units, body axes; mag_t= when the magnetometer has its own times)");
+        "calibrates samples given as arrays (SI units, body axes; mag_t= when the magnetometer has its own times; "
+        "current_t=, current_amps=, position= as read_log gives them)");
 
   m.def("export", [](const Calibration& c, const std::string& format, int instance, const std::string& field_units,
                      bool force, bool custom_rotation, const std::optional<std::string>& name) {

@@ -284,6 +284,13 @@ Log log_from_arrays(const SampleArrays& a, const std::string& name, bool allow_s
   log.mag.resize(a.mag_t.size());
   for (size_t k = 0; k < a.mag_t.size(); ++k) log.mag[k] = MagSample{a.mag_t[k], a.mag[k], static_cast<int>(k + 1)};
   for (size_t k = 0; k < a.current_t.size(); ++k) log.current.push_back({a.current_t[k], a.current_amps[k]});
+  for (size_t k = 0; k < a.position.size(); ++k) {
+    const PositionFix& f = a.position[k];
+    if (!std::isfinite(f.t) || !std::isfinite(f.lat_rad) || !std::isfinite(f.lon_rad) || !std::isfinite(f.alt_m))
+      throw InputError(name + ":" + std::to_string(k + 1) + ": position: t, latitude, longitude and altitude must be finite");
+    if (std::abs(f.lat_rad) > M_PI / 2) throw InputError(name + ":" + std::to_string(k + 1) + ": position: latitude beyond ±90°");
+  }
+  log.position = a.position;
   log.data_rows = static_cast<int>(std::max(a.imu_t.size(), a.mag_t.size()));
   detail::CheckContext ctx{name, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2,
                            {"gx", "gy", "gz", "ax", "ay", "az", "mx", "my", "mz"}, allow_saturation, false};

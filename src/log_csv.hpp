@@ -60,13 +60,14 @@ Log parse_log(std::string_view text, const std::string& name, const LogOptions& 
 
 /// Samples given as arrays instead of a file (the Python module's calibrate): IMU samples at
 /// imu_t (gyro rad/s, accel m/s² specific force, body axes), magnetometer samples at mag_t (log
-/// units, body axes), and optionally the battery current. 
+/// units, body axes), and optionally the battery current and GNSS fixes.
 struct SampleArrays {
   std::vector<double> imu_t;
   std::vector<Eigen::Vector3d> gyro, accel;
   std::vector<double> mag_t;
   std::vector<Eigen::Vector3d> mag;
   std::vector<double> current_t, current_amps;
+  std::vector<PositionFix> position;  ///< GNSS fixes, for the World Magnetic Model's priors
   std::string field_units = "log";  ///< uT | gauss | mGauss | log
 };
 /// The Log of those samples, checked as read_log checks a file's (finite values, time order,

@@ -25,6 +25,35 @@ def test_calibrate_arrays_equals_calibrate_log(sim):
     assert np.array_equal(cal.S, ironcal.calibrate_log(sim["log"]).S)
 
 
+def test_flight_arrays_with_current_and_gnss_equal_calibrate_log(cli, tmp_path):
+    log_path = str(tmp_path / "flight.bin")  # ArduPilot DataFlash: current varies, GNSS fixes, FRD axes
+    status, _, err = cli("simulate", "--seed", "4", "--format", "bin", "--profile", "flight",
+                         "--current-coupling", "0.002,0,-0.001", "-o", log_path)
+    assert status == 0, err
+    cal = ironcal.calibrate_log(log_path, forward="+x")
+    assert cal.current_per_ampere is not None and cal.current_per_ampere.shape == (3,)
+    log = ironcal.read_log(log_path)
+    assert len(log["current_t"]) > 0 and log["position"].shape[1] == 5 and len(log["position"]) > 0
+    same = ironcal.calibrate(log["t"], log["gyro"], log["accel"], log["mag"], mag_t=log["mag_t"],
+                             current_t=log["current_t"], current_amps=log["current_amps"], position=log["position"],
+                             field_units=log["field_units"], forward="+x")
+    assert np.array_equal(same.S, cal.S)
+    assert np.array_equal(same.current_per_ampere, cal.current_per_ampere)
+
+
+def test_bad_arrays_are_input_errors():
+    t = np.arange(100) * 0.01
+    g, a, m = np.zeros((100, 3)), np.tile([0, 0, 9.81], (100, 1)), np.tile([0.2, 0, -0.4], (100, 1))
+    with pytest.raises(ironcal.InputError, match="time goes backwards"):
+        ironcal.calibrate(t[::-1].copy(), g, a, m)
+    bad = m.copy()
+    bad[5, 1] = np.nan
+    with pytest.raises(ironcal.InputError, match="arrays:6: mag: value is not finite"):
+        ironcal.calibrate(t, g, a, bad)
+    with pytest.raises(ironcal.InputError, match="only 5 distinct magnetometer samples"):
+        ironcal.calibrate(t, g, a, m[:5], mag_t=t[:5])
+
+
 def test_read_log_gives_arrays(sim):
     log = ironcal.read_log(sim["log"])
     n, m = len(log["t"]), len(log["mag_t"])
