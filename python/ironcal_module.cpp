@@ -305,7 +305,7 @@ PYBIND11_MODULE(ironcal, m) {
       }, "(from_s, to_s, samples) of the samples the gate rejected")
       .def_property_readonly("predicted_heading_error_deg", [](const Calibration& c) -> py::object {
         if (!c.r()) return py::none();
-        const HeadingPrediction p = predict_heading_error(*c.r());
+        const HeadingPrediction& p = c.r()->prediction;
         if (!p.available) return py::none();
         py::dict d;
         for (int i = 0; i < 3; ++i) d[py::int_(static_cast<int>(p.tilt_deg[i]))] = p.rms_deg[i];
