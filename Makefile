@@ -106,7 +106,8 @@ fuzz-corpus: build
 # The test suite under AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/ (leaks fatal,
 # any UB fatal). Builds only what ctest runs (ironcal, ironcal_tests), not the benchmark.
 test-sanitize: setup
-	cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	@# No Python module here: an instrumented module cannot load into an uninstrumented python3.
+	cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DIRONCAL_PYTHON=OFF \
 	  -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" >/dev/null
 	cmake --build build-asan -j $(JOBS) --target ironcal ironcal_tests
 	cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
