@@ -317,10 +317,18 @@ TEST(Ulog, ReadLogRecognisesUlogByContentAndMagInstance) {
   std::filesystem::remove(path);
 }
 
-// --- pyulog's sample logs (BSD-3-Clause), from ../shared/data/ulog ---
+// --- pyulog's sample logs (BSD-3-Clause) ---
 
-#define ULOG_SAMPLE(var, file)                                                              \
-  const std::string var = kUlogDir + file;                                                  \
+// The two small ones are shipped in tests/data/ulog (BSD-3-Clause, its LICENSE); the others are
+// read from ../shared/data/ulog where it exists.
+namespace {
+std::string ulog_sample(const std::string& file) {
+  const std::string shipped = std::string(IRONCAL_SOURCE_DIR) + "/tests/data/ulog/" + file;
+  return std::filesystem::exists(shipped) ? shipped : kUlogDir + file;
+}
+}  // namespace
+#define ULOG_SAMPLE(var, file)                 \
+  const std::string var = ulog_sample(file);   \
   if (!std::filesystem::exists(var)) GTEST_SKIP() << "PX4 sample log not found at " << var
 
 TEST(UlogReal, OldLogUsesCalibratedMagnetometerGa) {
