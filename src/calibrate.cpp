@@ -385,8 +385,7 @@ CalibrationResult refine_with_current(const Log& log, const Alignment& al, std::
   return r;
 }
 
-CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOptions& opt_in) {
-  CalibrateOptions opt = opt_in;  // a detected change narrows from/to
+CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOptions& opt) {
   std::vector<std::string> warnings = log.warnings;
   const bool use_truth = opt.attitude_source != AttitudeSource::Strapdown;  // an attitude given, no gyro in the loop
   const bool use_fc = opt.attitude_source == AttitudeSource::FlightController;
@@ -418,10 +417,6 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     obs = std::move(seg.obs);
     gi = seg.gi;
     warnings.insert(warnings.end(), seg.warnings.begin(), seg.warnings.end());
-    if (seg.segment_used) {
-      opt.from = seg.segment_used->from;
-      opt.to = seg.segment_used->to;
-    }
   }
   std::optional<CalibrationResult>& whole = seg.whole;
 

@@ -1,9 +1,11 @@
 #include "io/export.hpp"
 
 #include "io_util.hpp"
+#include "ironcal/conventions.hpp"
 
 #include <Eigen/Dense>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -48,13 +50,18 @@ Symmetric symmetric_part(const SymmetricSplit& s, double unit) {
   return {s.P / s.det_scale, s.hard_iron * unit};
 }
 
+/// Below this the rotation is rounding, not a misalignment: nothing to hold or report.
+constexpr double kRotationShownDeg = 0.01;
+
+std::string rotation_deg_text(const SymmetricSplit& s) { return num(std::round(s.rotation_deg * 1000) / 1000); }
+
 /// The rotation a symmetric matrix drops, the heading error it leaves, and the nearest fixed
 /// orientation step (both firmwares' enums hold 45°/90° steps only).
 std::string rotation_note(const SymmetricSplit& s, const ExportOptions& opt, const char* orient_param) {
   std::ostringstream o;
   const Eigen::Vector3d& a = s.rotation_axis;
   const double inclination = opt.inclination.value_or(60 * kPi / 180);
-  o << "residual rotation " << num(std::round(s.rotation_deg * 1000) / 1000) << " deg about [" << num(a.x()) << " "
+  o << "residual rotation " << rotation_deg_text(s) << " deg about [" << num(a.x()) << " "
     << num(a.y()) << " " << num(a.z()) << "] is left out (the firmware's soft-iron matrix is symmetric): it leaves up to "
     << num(std::round(heading_error_left_deg(s.R, inclination) * 100) / 100) << " deg of heading error level (inclination "
     << num(std::round(inclination * 180 / kPi * 10) / 10) << " deg)";
@@ -147,12 +154,13 @@ SymmetricSplit split_symmetric(const Eigen::Matrix<double, 3, 4>& S) {
 }
 
 double heading_error_left_deg(const Eigen::Matrix3d& R, double inclination) {
-  const Eigen::Vector3d field(std::cos(inclination), 0, std::sin(inclination));  // z vertical
+  // The firmware's field is Rᵀ times the true body field: its heading error at each heading of a
+  // level device (conventions.hpp).
+  const Eigen::Vector3d field = earth_field(1.0, inclination);
   double worst = 0;
   for (int d = 0; d < 360; ++d) {
-    const Eigen::Matrix3d turn = Eigen::AngleAxisd(d * kPi / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    const Eigen::Vector3d seen = turn * (R.transpose() * (turn.transpose() * field));
-    worst = std::max(worst, std::abs(std::atan2(seen.y(), seen.x())));
+    const Eigen::Quaterniond q = heading_quat(d * kPi / 180);
+    worst = std::max(worst, std::abs(heading_error<double>(q, R.transpose() * (q.conjugate() * field))));
   }
   return worst * 180 / kPi;
 }
@@ -163,7 +171,7 @@ namespace {
 /// IRON·(C·raw + OFS) = k⁻¹(raw − b) with C = R, IRON = R·P·Rᵀ, OFS = −R·b (k⁻¹ = R·P).
 ExportResult ardupilot_text(const SymmetricSplit& s, const ExportOptions& opt) {
   const double u = unit_factor(opt.raw_units, FieldUnits::MilliGauss);
-  const bool rotated = s.rotation_deg > 0.01, custom = rotated && opt.ardupilot_custom_rotation;
+  const bool rotated = s.rotation_deg > kRotationShownDeg, custom = rotated && opt.ardupilot_custom_rotation;
   const Eigen::Matrix3d C = custom ? s.R : Eigen::Matrix3d::Identity();
   Symmetric sym = symmetric_part(s, u);
   sym.M = C * sym.M * C.transpose();
@@ -180,7 +188,7 @@ ExportResult ardupilot_text(const SymmetricSplit& s, const ExportOptions& opt) {
     params["CUST_ROT1_ROLL"] = rpy.x();
     params["CUST_ROT1_PITCH"] = rpy.y();
     params["CUST_ROT1_YAW"] = rpy.z();
-    const std::string note = orient + " = 101 holds the magnetometer's " + num(std::round(s.rotation_deg * 1000) / 1000) +
+    const std::string note = orient + " = 101 holds the magnetometer's " + rotation_deg_text(s) +
                              " deg rotation to the IMU (CUST_ROT1_*, ArduPilot 4.2 or later): the firmware applies it to an "
                              "external compass only (" + (opt.instance ? "COMPASS_EXTERN" + std::to_string(opt.instance + 1) : std::string("COMPASS_EXTERNAL")) +
                              " = 1 or 2); for an internal compass export with --no-custom-rotation";
@@ -221,7 +229,7 @@ ExportResult px4_text(const SymmetricSplit& s, const ExportOptions& opt, bool qg
   // CAL_MAGn_ROT takes the Rotation enum only (src/lib/conversion/rotation.h: no custom entry;
   // Magnetometer::ParametersUpdate resets values >= ROTATION_MAX), so R is left out.
   const std::string note = rotation_note(s, opt, "CAL_MAGn_ROT");
-  if (s.rotation_deg > 0.01) r.warnings.push_back(note);
+  if (s.rotation_deg > kRotationShownDeg) r.warnings.push_back(note);
   px4_range_check(sym, r);
   std::ostringstream o;
   if (qgc)  // QGroundControl ParameterManager::writeParametersToStream layout
@@ -229,7 +237,7 @@ ExportResult px4_text(const SymmetricSplit& s, const ExportOptions& opt, bool qg
   o << header_lines("#", s, opt, FieldUnits::Gauss);
   o << "# order of calibration::Magnetometer::Correct: rotation * (scale * (raw - offset))\n";
   o << "# CAL_MAG" << opt.instance << "_ID must already hold this magnetometer's device id\n";
-  if (s.rotation_deg > 0.01) o << "# warning: " << note << "\n";
+  if (s.rotation_deg > kRotationShownDeg) o << "# warning: " << note << "\n";
   ParamMap params = px4_params(sym, opt.instance);
   if (opt.current_per_ampere) {
     // Magnetometer::Correct adds power·COMP to the raw field, power = battery current in kA
