@@ -48,10 +48,9 @@ figures: reproduce
 # stays untouched). Crash inputs go to build-fuzz/artifacts/; the target fails if there are any.
 FUZZ_SECONDS ?= 60
 FUZZ_FLAGS := -fsanitize=fuzzer,address,undefined -pthread -std=c++17 -O1 -g -Iinclude -Isrc -Ifuzz -I/usr/include/eigen3
-# Every log reader (read_log picks one by content) and the ULog/DataFlash writers of the round trips.
-FUZZ_LOG_OBJS := $(addprefix build-fuzz/obj/,log_csv.o log_csv_write.o log_checks.o io_util.o ulog.o ulog_reader.o \
-  ulog_aux.o ulog_write.o dataflash.o dataflash_reader.o dataflash_aux.o dataflash_write.o log_write.o export.o \
-  ardupilot_compass.o)
+# Every source of src/ goes into one archive, so each fuzzer links only what it reaches.
+FUZZ_APP_SOURCES := $(sort $(shell find src -name '*.cpp'))
+FUZZ_TARGETS := fuzz_log_csv fuzz_calibration_json fuzz_ulog fuzz_dataflash
 fuzz: setup
 	@missing=""; for p in clang libclang-rt-14-dev; do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then \
@@ -61,26 +60,14 @@ fuzz: setup
 	@mkdir -p build-fuzz/obj
 	@# One object per source, rebuilt when it or any header is newer than the start of its last
 	@# compile (so an edit during a compile is caught next time); $(JOBS) compilers at a time.
-	@for f in fuzz/fuzz_log_csv fuzz/fuzz_calibration_json fuzz/fuzz_ulog fuzz/fuzz_dataflash src/log_csv src/log_csv_write \
-	          src/log_checks src/io_util src/calibration_json src/calibrate src/refined src/attitude src/motion src/fits \
-	          src/segments src/report src/evaluate src/simulate src/sim/flight src/pipeline/attitude_plan \
-	          src/pipeline/gyro_gravity src/pipeline/chains src/io/ulog src/io/ulog_reader src/io/ulog_write \
-	          src/io/ulog_aux src/io/dataflash src/io/dataflash_reader src/io/dataflash_aux src/io/dataflash_write \
-	          src/io/log_write src/io/export src/io/ardupilot_compass src/pipeline/current_comp src/pipeline/field_prior \
-	          src/pipeline/field_report src/pipeline/wmm src/pipeline/wmm_inputs; do \
+	@for f in $(addprefix fuzz/,$(FUZZ_TARGETS)) $(basename $(FUZZ_APP_SOURCES)); do \
 	  o=build-fuzz/obj/$$(basename $$f).o; \
 	  if [ ! -f $$o ] || [ $$f.cpp -nt $$o ] || [ -n "$$(find src include fuzz -name '*.hpp' -newer $$o)" ]; then \
 	    echo "touch $$o.start && clang++ $(FUZZ_FLAGS) -c $$f.cpp -o $$o && touch -r $$o.start $$o && rm $$o.start"; fi; \
 	done | xargs -P $(JOBS) -I{} sh -c '{} || exit 255'
-	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_log_csv.o $(FUZZ_LOG_OBJS) -o build-fuzz/fuzz_log_csv
-	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_ulog.o $(FUZZ_LOG_OBJS) -o build-fuzz/fuzz_ulog
-	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_dataflash.o $(FUZZ_LOG_OBJS) -o build-fuzz/fuzz_dataflash
-	clang++ $(FUZZ_FLAGS) build-fuzz/obj/fuzz_calibration_json.o build-fuzz/obj/calibration_json.o \
-	  build-fuzz/obj/io_util.o build-fuzz/obj/calibrate.o build-fuzz/obj/refined.o build-fuzz/obj/attitude.o \
-	  build-fuzz/obj/motion.o build-fuzz/obj/fits.o build-fuzz/obj/segments.o build-fuzz/obj/report.o \
-	  build-fuzz/obj/evaluate.o build-fuzz/obj/simulate.o build-fuzz/obj/flight.o build-fuzz/obj/attitude_plan.o \
-	  build-fuzz/obj/gyro_gravity.o build-fuzz/obj/chains.o build-fuzz/obj/current_comp.o build-fuzz/obj/field_prior.o \
-	  build-fuzz/obj/field_report.o build-fuzz/obj/wmm.o build-fuzz/obj/wmm_inputs.o -o build-fuzz/fuzz_calibration_json
+	rm -f build-fuzz/libironcal_app.a
+	ar rcs build-fuzz/libironcal_app.a $(addprefix build-fuzz/obj/,$(notdir $(FUZZ_APP_SOURCES:.cpp=.o)))
+	for t in $(FUZZ_TARGETS); do clang++ $(FUZZ_FLAGS) build-fuzz/obj/$$t.o build-fuzz/libironcal_app.a -o build-fuzz/$$t; done
 	@status=0; for t in log:fuzz_log_csv ulog:fuzz_ulog dataflash:fuzz_dataflash cal:fuzz_calibration_json; do \
 	  c=$${t%%:*}; bin=$${t#*:}; rm -rf build-fuzz/corpus/$$c build-fuzz/artifacts/$$c; \
 	  mkdir -p build-fuzz/corpus/$$c build-fuzz/artifacts/$$c; cp fuzz/corpus/$$c/* build-fuzz/corpus/$$c/; \

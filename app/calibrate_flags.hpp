@@ -2,9 +2,9 @@
 // (python/ironcal_module.cpp) fills the same struct from its keywords, so both give one result.
 #pragma once
 
-#include "calibrate.hpp"
-#include "io_util.hpp"
+#include "pipeline/calibrate.hpp"
 #include "pipeline/wmm.hpp"
+#include "util/errors.hpp"
 
 #include <CLI/CLI.hpp>
 #include <cmath>

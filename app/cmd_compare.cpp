@@ -1,12 +1,13 @@
 // `ironcal compare LOG [--truth TRUTH.json] [--json]`: every method on one log, one table.
-#include "calibrate.hpp"
 #include "commands.hpp"
-#include "evaluate.hpp"
-#include "io_util.hpp"
+#include "io/files.hpp"
 #include "ironcal/distortion.hpp"
 #include "log_flags.hpp"
-#include "report.hpp"
+#include "pipeline/calibrate.hpp"
+#include "sim/evaluate.hpp"
 #include "sim/quality.hpp"
+#include "sim/report.hpp"
+#include "util/errors.hpp"
 
 #include <nlohmann/json.hpp>
 #include <cstdio>

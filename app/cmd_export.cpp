@@ -1,9 +1,9 @@
 // `ironcal export CAL --format ardupilot|px4|qgc|c-header [-o FILE]`: firmware parameters from a
 // calibration (docs/export.md). The library (src/io/export_file.hpp, export.hpp) does the work.
-#include "calibration_json.hpp"
 #include "commands.hpp"
+#include "io/calibration_json.hpp"
 #include "io/export_file.hpp"
-#include "io_util.hpp"
+#include "io/files.hpp"
 
 #include <iostream>
 

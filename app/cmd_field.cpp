@@ -1,7 +1,6 @@
 // `ironcal field --location LAT,LON[,ALT_M] [--date YYYY-MM-DD] [--json]`: the Earth's main field
 // from the World Magnetic Model 2025 (docs/wmm.md).
 #include "commands.hpp"
-#include "io_util.hpp"
 #include "pipeline/field_report.hpp"
 
 #include <ctime>

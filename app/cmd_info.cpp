@@ -1,8 +1,8 @@
 // `ironcal info LOG` (what the log holds, what calibrate will use) and `ironcal convert LOG -o CSV`
 // (the log CSV of the contract, from any log the reader takes).
 #include "commands.hpp"
-#include "io_util.hpp"
-#include "log_csv.hpp"
+#include "io/files.hpp"
+#include "io/log_csv.hpp"
 #include "log_flags.hpp"
 #include "pipeline/log_info.hpp"
 

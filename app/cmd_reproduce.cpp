@@ -1,6 +1,6 @@
 #include "commands.hpp"
-#include "experiments.hpp"
-#include "io_util.hpp"
+#include "io/files.hpp"
+#include "sim/experiments.hpp"
 
 #include <iostream>
 

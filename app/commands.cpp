@@ -1,16 +1,18 @@
 #include "commands.hpp"
 
-#include "calibrate.hpp"
 #include "calibrate_flags.hpp"
-#include "calibration_json.hpp"
-#include "evaluate.hpp"
-#include "io_util.hpp"
+#include "io/ardupilot_compass.hpp"
+#include "io/calibration_json.hpp"
+#include "io/files.hpp"
 #include "ironcal/distortion.hpp"
 #include "log_flags.hpp"
-#include "report.hpp"
-#include "io/ardupilot_compass.hpp"
+#include "pipeline/calibrate.hpp"
+#include "pipeline/current_comp.hpp"
+#include "sim/evaluate.hpp"
+#include "sim/report.hpp"
+#include "sim/simulate.hpp"
 #include "sim/vehicle_log.hpp"
-#include "simulate.hpp"
+#include "util/errors.hpp"
 
 #include <ctime>
 

@@ -1,7 +1,7 @@
 // Flags every command that reads a log shares (docs/logs.md lists them).
 #pragma once
 
-#include "log_csv.hpp"
+#include "io/log_csv.hpp"
 
 #include <CLI/CLI.hpp>
 #include <string>

@@ -1,7 +1,7 @@
 // ironcal — command-line tool. A thin shell over the application library (src/).
 // Exit status: 0 success, 2 bad usage or bad input, 3 data that cannot support a calibration.
 #include "commands.hpp"
-#include "io_util.hpp"
+#include "util/errors.hpp"
 
 #include <iostream>
 

@@ -3,13 +3,13 @@
 // Everything is built lazily (function-local statics) so a filtered run builds only what it uses.
 #pragma once
 
-#include "attitude.hpp"
-#include "calibrate_internal.hpp"
+#include "io/log_csv.hpp"
 #include "ironcal/ekf14.hpp"
 #include "ironcal/kf12.hpp"
 #include "ironcal/refine.hpp"
-#include "log_csv.hpp"
-#include "simulate.hpp"
+#include "pipeline/attitude.hpp"
+#include "pipeline/calibrate_internal.hpp"
+#include "sim/simulate.hpp"
 
 #include <cmath>
 #include <vector>

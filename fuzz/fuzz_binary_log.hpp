@@ -3,8 +3,8 @@
 // and the second set of options every input is also read with.
 #pragma once
 
-#include "io_util.hpp"
-#include "log_csv.hpp"
+#include "io/log_csv.hpp"
+#include "util/errors.hpp"
 
 #include <cstdio>
 #include <cstdlib>

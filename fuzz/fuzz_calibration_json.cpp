@@ -2,8 +2,8 @@
 // `evaluate`). Any input must either load or throw InputError (exit status 2 in the CLI): another
 // exception escapes to main() as "internal error" (exit 1), which is a bug; so are crashes and
 // sanitizer reports.
-#include "calibration_json.hpp"
-#include "io_util.hpp"
+#include "io/calibration_json.hpp"
+#include "util/errors.hpp"
 
 #include <cmath>
 #include <cstdint>

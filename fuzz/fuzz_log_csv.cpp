@@ -5,8 +5,8 @@
 // report is a bug. A parsed log is written back and read again (format_log_csv round trip).
 // The two-part parse of long logs, forced on every input, must give the serial outcome: the
 // same message, or the same samples, lines and warnings.
-#include "io_util.hpp"
-#include "log_csv.hpp"
+#include "io/log_csv.hpp"
+#include "util/errors.hpp"
 
 #include <cstdint>
 #include <cstdio>

@@ -3,10 +3,10 @@
 // one plain file each, and one with every stream and option the writers have (a second
 // magnetometer and IMU, battery current, GNSS fixes, a prior ArduPilot calibration).
 #include "io/dataflash_write.hpp"
+#include "io/files.hpp"
 #include "io/ulog_write.hpp"
-#include "io_util.hpp"
+#include "sim/simulate.hpp"
 #include "sim/vehicle_log.hpp"
-#include "simulate.hpp"
 
 #include <algorithm>
 #include <cstdio>

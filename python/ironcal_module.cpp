@@ -1,15 +1,15 @@
 // The Python module `ironcal` (docs/python.md): a thin layer over the library the CLI uses.
 // Keywords fill the CLI's own flag structs (app/log_flags.hpp, app/calibrate_flags.hpp), so a
 // keyword means what its flag means, with the same defaults and the same error messages.
-#include "calibrate.hpp"
 #include "calibrate_flags.hpp"
-#include "calibration_json.hpp"
+#include "io/calibration_json.hpp"
 #include "io/export_file.hpp"
-#include "io_util.hpp"
+#include "io/log_csv.hpp"
 #include "ironcal/distortion.hpp"
-#include "log_csv.hpp"
 #include "log_flags.hpp"
-#include "report.hpp"
+#include "pipeline/calibrate.hpp"
+#include "sim/report.hpp"
+#include "util/errors.hpp"
 
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>

@@ -2,7 +2,7 @@
 // carries into the navigation frame, averaged over the IMU samples, points up with the length of g.
 #pragma once
 
-#include "log.hpp"
+#include "io/log.hpp"
 
 #include <Eigen/Core>
 

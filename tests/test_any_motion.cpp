@@ -1,12 +1,12 @@
 // Logs as people record them: no static start, a saturated gyro, a gyro axis of the wrong sign,
 // magnetometer axes in any order; and the gyro–gravity fit that stands in for the rest.
-#include "calibrate.hpp"
-#include "evaluate.hpp"
-#include "io_util.hpp"
+#include "io/log_csv.hpp"
 #include "ironcal/conventions.hpp"
-#include "log_csv.hpp"
+#include "pipeline/calibrate.hpp"
 #include "pipeline/gyro_gravity.hpp"
-#include "simulate.hpp"
+#include "sim/evaluate.hpp"
+#include "sim/simulate.hpp"
+#include "util/errors.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

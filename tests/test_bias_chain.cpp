@@ -1,6 +1,6 @@
 // The bias chain (strapdown.hpp) against a true re-integration of the gyro with the changed bias.
-#include "attitude.hpp"
-#include "simulate.hpp"
+#include "pipeline/attitude.hpp"
+#include "sim/simulate.hpp"
 
 #include <gtest/gtest.h>
 

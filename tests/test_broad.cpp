@@ -1,16 +1,16 @@
 // Real data: BROAD trials 01 and 32 (Laidig et al., Data 2021, CC BY 4.0, optical ground truth)
 // with a known distortion injected into their factory-calibrated magnetometer (issue 3's
 // acceptance (b): within 1.05× the factory calibration's heading RMS). Skips without ../shared.
-#include "calibrate.hpp"
 #include "io/ardupilot_compass.hpp"
 #include "io/dataflash_write.hpp"
 #include "io/export.hpp"
+#include "io/log_csv.hpp"
 #include "io/ulog_write.hpp"
-#include "evaluate.hpp"
 #include "ironcal/distortion.hpp"
-#include "log_csv.hpp"
-#include "report.hpp"
-#include "simulate.hpp"
+#include "pipeline/calibrate.hpp"
+#include "sim/evaluate.hpp"
+#include "sim/report.hpp"
+#include "sim/simulate.hpp"
 
 #include <gtest/gtest.h>
 #include <filesystem>

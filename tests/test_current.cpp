@@ -2,13 +2,13 @@
 // whose raw field gains c·I(t) from a varying battery current. With --current the calibration
 // recovers c and the heading test of the current-free distortion; without it, S absorbs what it
 // can and the heading suffers. Exports carry c in each firmware's form.
-#include "calibrate.hpp"
-#include "calibration_json.hpp"
-#include "evaluate.hpp"
+#include "io/calibration_json.hpp"
 #include "io/export.hpp"
-#include "io_util.hpp"
+#include "pipeline/calibrate.hpp"
 #include "pipeline/current_comp.hpp"
-#include "simulate.hpp"
+#include "sim/evaluate.hpp"
+#include "sim/simulate.hpp"
+#include "util/errors.hpp"
 
 #include <gtest/gtest.h>
 

@@ -3,8 +3,8 @@
 #include "io/ardupilot_compass.hpp"
 #include "io/dataflash.hpp"
 #include "io/dataflash_reader.hpp"
-#include "io_util.hpp"
-#include "log_csv.hpp"
+#include "io/log_csv.hpp"
+#include "util/errors.hpp"
 
 #include "fc_attitude_check.hpp"
 

@@ -3,8 +3,8 @@
 // to raw samples, then compared with ironcal's compensate(S, m) up to the documented
 // normalisation (determinant 1) and, for symmetric-matrix firmware, the residual rotation.
 #include "io/export.hpp"
-#include "io_util.hpp"
 #include "ironcal/distortion.hpp"
+#include "util/errors.hpp"
 
 #include "cli_harness.hpp"
 

@@ -1,10 +1,10 @@
 // The World Magnetic Model as a prior of the calibration (pipeline/field_prior.hpp): from
 // --location or the log's GNSS, the inclination guess and m0 in the log's units, and the warning
 // when the data disagree with the model.
-#include "calibrate.hpp"
 #include "ironcal/conventions.hpp"
+#include "pipeline/calibrate.hpp"
 #include "pipeline/field_prior.hpp"
-#include "simulate.hpp"
+#include "sim/simulate.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,7 +1,7 @@
 // Log CSV reader/writer: bad-input corpus (tests/data/bad), tolerated variants, unit/sign/axis
 // conversions, multi-rate rows, round trip, real logs from ../shared/data.
-#include "io_util.hpp"
-#include "log_csv.hpp"
+#include "io/log_csv.hpp"
+#include "util/errors.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

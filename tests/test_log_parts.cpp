@@ -2,9 +2,9 @@
 // parse gives: the same samples, lines, counts and warnings, and the same message on bad input.
 // A split threshold of 1 byte forces the split at the middle of every text here; the texts are
 // cut at every row count, so the split falls on every kind of row and boundary.
-#include "io_util.hpp"
-#include "log_csv.hpp"
-#include "simulate.hpp"
+#include "io/log_csv.hpp"
+#include "sim/simulate.hpp"
+#include "util/errors.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,7 +1,7 @@
 // Quality of a calibration from the log alone (src/sim/quality.hpp) and `compare` without
 // ground truth: in memory on simulations, through the CLI, and on a real log of ../shared/data.
 #include "sim/quality.hpp"
-#include "simulate.hpp"
+#include "sim/simulate.hpp"
 
 #include "ironcal/distortion.hpp"
 

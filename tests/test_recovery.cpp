@@ -1,9 +1,9 @@
 // Recovery tests: simulate a known distortion, calibrate, and bound the heading error of the
 // paper's test (tilts 0/30/60) and the estimated heading and inclination, over 20 seeds.
-#include "calibrate.hpp"
-#include "evaluate.hpp"
-#include "experiments.hpp"
-#include "simulate.hpp"
+#include "pipeline/calibrate.hpp"
+#include "sim/evaluate.hpp"
+#include "sim/experiments.hpp"
+#include "sim/simulate.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,12 +1,12 @@
 // A distortion that changes mid-log (segments.hpp): a simulated magnet is found and left out,
 // the normal procedure gives no false change, and BROAD trial 32's real magnet (skips without
 // ../shared/data).
-#include "calibrate.hpp"
-#include "io_util.hpp"
-#include "evaluate.hpp"
+#include "io/log_csv.hpp"
 #include "ironcal/distortion.hpp"
-#include "log_csv.hpp"
-#include "simulate.hpp"
+#include "pipeline/calibrate.hpp"
+#include "sim/evaluate.hpp"
+#include "sim/simulate.hpp"
+#include "util/errors.hpp"
 
 #include <gtest/gtest.h>
 #include <filesystem>

@@ -1,9 +1,10 @@
 // PX4 ULog reader: a synthetic log written here (exact values, every truncation, flag bits,
 // appended data, inconsistent messages) and pyulog's sample logs from ../shared (skipped when absent).
+#include "io/files.hpp"
+#include "io/log_csv.hpp"
 #include "io/ulog.hpp"
 #include "io/ulog_reader.hpp"
-#include "io_util.hpp"
-#include "log_csv.hpp"
+#include "util/errors.hpp"
 
 #include "fc_attitude_check.hpp"
 

@@ -1,9 +1,9 @@
 // The World Magnetic Model 2025 (src/pipeline/wmm.hpp): the compiled-in coefficients against the
 // shipped file, NOAA's published test values, the technical report's worked example and pole
 // values, physical bounds over the globe, and the date and location helpers.
-#include "io_util.hpp"
 #include "ironcal/conventions.hpp"
 #include "pipeline/wmm.hpp"
+#include "util/errors.hpp"
 
 #include <gtest/gtest.h>
 

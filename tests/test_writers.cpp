@@ -2,22 +2,23 @@
 // the int16 milligauss quantum, timestamps, several instances), ArduPilot's correct_field on a
 // hand-computed case, a prior calibration as the firmware applies it, the simulator's flight and
 // current, and calibrations of the written files measured against the simulation's truth.
-#include "calibrate.hpp"
 #include "cli_harness.hpp"
-#include "evaluate.hpp"
 #include "io/ardupilot_compass.hpp"
 #include "io/dataflash.hpp"
 #include "io/dataflash_reader.hpp"
 #include "io/dataflash_write.hpp"
+#include "io/files.hpp"
+#include "io/log_csv.hpp"
 #include "io/log_write.hpp"
 #include "io/ulog.hpp"
 #include "io/ulog_reader.hpp"
 #include "io/ulog_write.hpp"
-#include "io_util.hpp"
 #include "ironcal/conventions.hpp"
-#include "log_csv.hpp"
+#include "pipeline/calibrate.hpp"
+#include "sim/evaluate.hpp"
+#include "sim/simulate.hpp"
 #include "sim/vehicle_log.hpp"
-#include "simulate.hpp"
+#include "util/errors.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>

@@ -1,6 +1,6 @@
 #include "io/ardupilot_compass.hpp"
 
-#include "io_util.hpp"
+#include "util/errors.hpp"
 
 #include <Eigen/LU>
 #include <algorithm>

@@ -14,7 +14,7 @@
 #include "io/dataflash_aux.hpp"
 #include "io/dataflash_reader.hpp"
 #include "io/ulog.hpp"  // kMinMagRateHz
-#include "io_util.hpp"
+#include "util/errors.hpp"
 
 #include <algorithm>
 #include <climits>

@@ -4,8 +4,8 @@
 // InputError "NAME:OFFSET: ..." (byte offset in the file).
 #pragma once
 
-#include "log.hpp"
-#include "log_csv.hpp"
+#include "io/log.hpp"
+#include "io/log_csv.hpp"
 
 #include <string>
 #include <string_view>

@@ -3,7 +3,7 @@
 #pragma once
 
 #include "io/dataflash_reader.hpp"
-#include "log.hpp"
+#include "io/log.hpp"
 
 #include <string>
 

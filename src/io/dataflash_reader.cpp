@@ -4,7 +4,7 @@
 // a warning; everything else inconsistent is an InputError naming its offset.
 #include "io/dataflash_reader.hpp"
 
-#include "io_util.hpp"
+#include "util/errors.hpp"
 
 #include <cmath>
 #include <cstdio>

@@ -10,7 +10,7 @@
 
 #include "io/dataflash_reader.hpp"
 #include "io/log_write.hpp"
-#include "io_util.hpp"
+#include "util/errors.hpp"
 
 #include <algorithm>
 #include <cmath>

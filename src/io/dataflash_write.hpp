@@ -8,7 +8,7 @@
 #pragma once
 
 #include "io/ardupilot_compass.hpp"
-#include "log.hpp"
+#include "io/log.hpp"
 
 #include <map>
 #include <string>

@@ -1,7 +1,7 @@
 #include "io/export.hpp"
 
-#include "io_util.hpp"
 #include "ironcal/conventions.hpp"
+#include "util/errors.hpp"
 
 #include <Eigen/Dense>
 

@@ -1,6 +1,6 @@
 #include "io/export_file.hpp"
 
-#include "io_util.hpp"
+#include "util/errors.hpp"
 
 namespace ironcal::app {
 

@@ -2,7 +2,7 @@
 // the CLI (app/cmd_export.cpp) and the Python module (python/ironcal_module.cpp).
 #pragma once
 
-#include "calibration_json.hpp"
+#include "io/calibration_json.hpp"
 #include "io/export.hpp"
 
 #include <string>

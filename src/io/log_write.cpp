@@ -1,6 +1,6 @@
 #include "io/log_write.hpp"
 
-#include "io_util.hpp"
+#include "util/errors.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -4,7 +4,7 @@
 #pragma once
 
 #include "io/export.hpp"  // FieldUnits
-#include "log.hpp"
+#include "io/log.hpp"
 
 #include <cstdint>
 #include <cstring>

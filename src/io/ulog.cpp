@@ -9,7 +9,7 @@
 
 #include "io/ulog_aux.hpp"
 #include "io/ulog_reader.hpp"
-#include "io_util.hpp"
+#include "util/errors.hpp"
 
 #include <algorithm>
 #include <climits>

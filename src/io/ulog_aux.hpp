@@ -3,8 +3,8 @@
 // flight controller's attitude estimate (--attitude log).
 #pragma once
 
+#include "io/log.hpp"
 #include "io/ulog_reader.hpp"
-#include "log.hpp"
 
 #include <string>
 

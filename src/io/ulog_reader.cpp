@@ -4,7 +4,7 @@
 // discarded with a warning; everything else inconsistent is an InputError naming its offset.
 #include "io/ulog_reader.hpp"
 
-#include "io_util.hpp"
+#include "util/errors.hpp"
 
 #include <algorithm>
 #include <cstring>

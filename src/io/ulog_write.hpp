@@ -5,7 +5,7 @@
 // The Log's body frame is written as it is: PX4's is FRD (sim/frd.hpp turns the simulator's into it).
 #pragma once
 
-#include "log.hpp"
+#include "io/log.hpp"
 
 #include <cstdint>
 #include <map>

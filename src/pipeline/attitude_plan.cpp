@@ -1,9 +1,9 @@
 // Any log → attitude chains: where the integration must stop (gaps, a saturated gyro), where each
 // chain takes its tilt from (a rest, else gravity averaged over it), and the gyro bias (the static
 // start, another rest, else the gyro–gravity fit). docs/logs.md, "Logs without a static start".
-#include "attitude.hpp"
-#include "io_util.hpp"
+#include "pipeline/attitude.hpp"
 #include "pipeline/gyro_gravity.hpp"
+#include "util/errors.hpp"
 
 #include <algorithm>
 #include <cmath>

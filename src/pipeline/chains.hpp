@@ -3,8 +3,8 @@
 // checks, the change search, the paper's filters) the chains are turned onto the main one's.
 #pragma once
 
-#include "attitude.hpp"
 #include "ironcal/refine.hpp"
+#include "pipeline/attitude.hpp"
 
 #include <vector>
 

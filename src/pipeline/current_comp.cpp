@@ -1,7 +1,7 @@
 #include "pipeline/current_comp.hpp"
 
-#include "io_util.hpp"
 #include "ironcal/strapdown.hpp"
+#include "util/errors.hpp"
 
 #include <Eigen/Dense>
 #include <algorithm>
@@ -113,6 +113,14 @@ CurrentStep fit_current_step(const std::vector<Observation>& obs, const std::vec
   step.c = -Ainv * d;
   step.sigma = (Ainv * var_d.asDiagonal() * Ainv.transpose()).diagonal().cwiseSqrt();
   return step;
+}
+
+Log field_for_calibration(const CalibrationFile& cal, Log log) {
+  if (!cal.current_per_ampere) return log;
+  if (log.current.empty())
+    throw InputError(log.path + ": the calibration corrects for the battery current (\"current_coupling\"), but this log "
+                                "has no current stream");
+  return without_current_field(std::move(log), *cal.current_per_ampere);
 }
 
 }  // namespace ironcal::app

@@ -7,20 +7,15 @@
 // again on the corrected field, until the step is below 0.1 % of c.
 #pragma once
 
-#include "attitude.hpp"
-#include "log.hpp"
+#include "io/calibration.hpp"
+#include "io/calibration_json.hpp"
+#include "io/log.hpp"
+#include "pipeline/attitude.hpp"
 
 #include <Eigen/Core>
 #include <vector>
 
 namespace ironcal::app {
-
-struct CurrentCoupling {
-  Eigen::Vector3d per_ampere = Eigen::Vector3d::Zero();  ///< c, raw field units per A, body axes
-  Eigen::Vector3d sigma = Eigen::Vector3d::Zero();       ///< 1σ of c, with the attitude held
-  double amps_min = 0, amps_max = 0;                     ///< current range of the samples used
-  int iterations = 0;                                    ///< refinements run
-};
 
 /// The current at each observation, linear between the log's current samples (ends held).
 /// Throws InputError when the log has no current stream.
@@ -50,5 +45,9 @@ struct CurrentStep {
 CurrentStep fit_current_step(const std::vector<Observation>& obs, const std::vector<double>& amps,
                              const std::vector<Eigen::Vector3d>& target, const Eigen::Matrix<double, 3, 4>& S,
                              const std::string& path, double min_spread_a = 0.5);
+
+/// The log as the calibration's S expects it: with c·I(t) taken off the magnetometer where the
+/// calibration has a current coupling. InputError when it has one and the log has no current.
+Log field_for_calibration(const CalibrationFile& cal, Log log);
 
 }  // namespace ironcal::app

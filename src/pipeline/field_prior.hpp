@@ -4,8 +4,8 @@
 // horizontal intensity (the scale of S, so the calibrated field is in real units).
 #pragma once
 
+#include "io/log.hpp"
 #include "ironcal/conventions.hpp"
-#include "log.hpp"
 #include "pipeline/wmm.hpp"
 
 #include <limits>

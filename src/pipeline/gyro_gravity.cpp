@@ -1,7 +1,7 @@
 #include "pipeline/gyro_gravity.hpp"
 
-#include "io_util.hpp"
 #include "ironcal/conventions.hpp"
+#include "util/errors.hpp"
 
 #include <algorithm>
 #include <cmath>

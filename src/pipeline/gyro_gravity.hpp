@@ -5,7 +5,7 @@
 // permutation that breaks the agreement).
 #pragma once
 
-#include "attitude.hpp"
+#include "pipeline/attitude.hpp"
 
 #include <array>
 #include <vector>

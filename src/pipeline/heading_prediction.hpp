@@ -2,7 +2,7 @@
 // stored once in CalibrationResult::prediction by calibrate(), read by the reports.
 #pragma once
 
-#include "calibrate.hpp"
+#include "pipeline/calibrate.hpp"
 
 namespace ironcal::app {
 

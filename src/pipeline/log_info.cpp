@@ -1,9 +1,9 @@
 #include "pipeline/log_info.hpp"
 
-#include "io_util.hpp"
-#include "motion.hpp"
-#include "pipeline/chains.hpp"
 #include "ironcal/conventions.hpp"
+#include "pipeline/chains.hpp"
+#include "pipeline/motion.hpp"
+#include "util/errors.hpp"
 
 #include <nlohmann/json.hpp>
 

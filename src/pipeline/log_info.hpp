@@ -3,8 +3,8 @@
 // where the gyro bias comes from, and whether the gyro's axes agree with the accelerometer's.
 #pragma once
 
-#include "attitude.hpp"
-#include "log.hpp"
+#include "io/log.hpp"
+#include "pipeline/attitude.hpp"
 #include "pipeline/gyro_gravity.hpp"
 
 #include <string>

@@ -1,8 +1,8 @@
 // What a WMM evaluation is given at the edges: dates as decimal years, and the CLI's location and
 // date strings (wmm.hpp).
-#include "io_util.hpp"
 #include "ironcal/conventions.hpp"
 #include "pipeline/wmm.hpp"
+#include "util/errors.hpp"
 
 #include <cctype>
 #include <cerrno>

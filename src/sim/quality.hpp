@@ -3,8 +3,8 @@
 // Definitions in docs/accuracy.md ("Quality without ground truth").
 #pragma once
 
-#include "log.hpp"
-#include "report.hpp"
+#include "io/log.hpp"
+#include "sim/report.hpp"
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>

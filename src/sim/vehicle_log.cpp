@@ -1,7 +1,7 @@
 #include "sim/vehicle_log.hpp"
 
+#include "io/log_csv.hpp"
 #include "io/ulog_write.hpp"
-#include "log_csv.hpp"
 
 #include <Eigen/Geometry>
 

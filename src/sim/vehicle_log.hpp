@@ -6,8 +6,8 @@
 #pragma once
 
 #include "io/dataflash_write.hpp"
-#include "log.hpp"
-#include "simulate.hpp"
+#include "io/log.hpp"
+#include "sim/simulate.hpp"
 
 #include <Eigen/Core>
 #include <string>

@@ -3,15 +3,15 @@
 // per-sample function must run over a whole simulated log with both counters unchanged.
 // malloc is counted too because Eigen's dynamic storage calls std::malloc, not operator new.
 // A separate executable: the replacements are global and would count the other tests' work.
-#include "attitude.hpp"
-#include "calibrate_internal.hpp"
 #include "ironcal/ekf14.hpp"
 #include "ironcal/ellipsoid_fit.hpp"
 #include "ironcal/kf12.hpp"
 #include "ironcal/refine.hpp"
 #include "ironcal/refine_solver.hpp"
 #include "ironcal/strapdown.hpp"
-#include "simulate.hpp"
+#include "pipeline/attitude.hpp"
+#include "pipeline/calibrate_internal.hpp"
+#include "sim/simulate.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,0 +1,95 @@
+// The calibration as a value: what every method returns, what the calibration JSON and the
+// firmware exports carry (io/calibration_json.hpp, io/export.hpp), and what the reports show.
+#pragma once
+
+#include <Eigen/Core>
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace ironcal::app {
+
+enum class Method { Refined, Ekf14, Kf12, Sphere, Ellipsoid };
+const char* to_string(Method m);
+Method parse_method(const std::string& name);  ///< throws InputError naming --method
+
+/// A change of the distortion found in the samples, and the segments between the changes
+/// (pipeline/segments.hpp detects them).
+struct DistortionSegment {
+  double from = 0, to = 0;  ///< s: the log's first sample or a change, to the next change or the last sample
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();  ///< hard iron of the shared-K fit (margins left out), log units
+  double rotation = 0;      ///< how much φ varies, Σ |φ − φ̄|²: 0 at rest
+  bool calibratable = false;  ///< has the turn and the tilt a calibration needs
+  bool at_rest = false;       ///< hardly turned nor tilted
+  long samples = 0;
+};
+
+struct SegmentDetection {
+  std::vector<double> changes;              ///< s, in time order
+  std::vector<DistortionSegment> segments;  ///< changes.size() + 1 of them
+  int chosen = -1;                          ///< most rotation information (calibratable first)
+  double use_from = 0, use_to = 0;          ///< the chosen segment less the margins (s)
+  bool found() const { return !changes.empty(); }
+};
+
+/// The field that follows the battery current, b(t) = b + c·I(t) (pipeline/current_comp.hpp).
+struct CurrentCoupling {
+  Eigen::Vector3d per_ampere = Eigen::Vector3d::Zero();  ///< c, raw field units per A, body axes
+  Eigen::Vector3d sigma = Eigen::Vector3d::Zero();       ///< 1σ of c, with the attitude held
+  double amps_min = 0, amps_max = 0;                     ///< current range of the samples used
+  int iterations = 0;                                    ///< refinements run
+};
+
+/// A time range of rejected samples (s).
+struct TimeRange {
+  double from = 0, to = 0;
+  int samples = 0;
+};
+
+/// Predicted heading error (1-σ RMS over the 12 points of the heading test at tilts 0/30/60),
+/// propagated from the covariance of S at the estimated field (pipeline/heading_prediction.hpp).
+struct HeadingPrediction {
+  bool available = false;
+  double tilt_deg[3] = {0, 30, 60};
+  double rms_deg[3] = {0, 0, 0};
+};
+
+struct CalibrationResult {
+  Method method = Method::Refined;
+  Eigen::Matrix<double, 3, 4> S;
+  Eigen::Matrix3d k;
+  Eigen::Vector3d b;
+  bool has_field = false;                 ///< heading0 / inclination estimated or used
+  double heading0 = 0, inclination = 0;   ///< rad
+  double horizontal_field = 1;            ///< m0 that S maps to
+  std::optional<double> heading0_sigma, inclination_sigma;  ///< rad, 1-σ
+  std::optional<Eigen::Matrix<double, 3, 4>> S_sigma;
+  std::optional<Eigen::Matrix<double, 12, 12>> S_covariance;
+  std::optional<Eigen::Vector3d> gyro_bias, gyro_bias_sigma;  ///< rad/s
+  double residual_rms = 0;                ///< per axis, log units (field-model residual)
+  long samples_used = 0, samples_rejected = 0;
+  int iterations = 0;
+  std::vector<TimeRange> rejected_ranges;
+  bool change_detection_ran = false;
+  SegmentDetection distortion;            ///< changes of the distortion found in the samples
+  std::optional<TimeRange> segment_used;  ///< set when the changes made calibrate() cut the log
+  double static_period_s = 0;
+  double downweighted_s = 0;  ///< refined: time in runs of samples weighted down (weight_by_attitude)
+  /// refined: the parameter group the information matrix determines worst, and its condition
+  /// number (correlation-normalised), for diagnoses of marginal motion.
+  std::string weakest_parameters;
+  double information_condition = 0;
+  /// The magnetometer's noise per axis at rest (log units; NaN without a rest), and what limits
+  /// the accuracy: "motion" (the information matrix), "fit" (residuals above the noise), or "".
+  double noise_at_rest = std::numeric_limits<double>::quiet_NaN();
+  std::string limited_by;
+  HeadingPrediction prediction;  ///< computed once, from S_covariance, when calibrate() has one
+  std::string field_units = "log", source;  ///< of the log (Log::field_units, Log::source)
+  std::optional<CurrentCoupling> current;   ///< c of b + c·I, where --current estimated it
+  bool poor = false;  ///< delivered beyond max_predicted_error_deg because accept_poor
+  std::vector<std::string> warnings;
+  std::string log_path;
+};
+
+}  // namespace ironcal::app

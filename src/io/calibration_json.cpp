@@ -1,0 +1,141 @@
+#include "io/calibration_json.hpp"
+
+#include "io/files.hpp"
+#include "ironcal/conventions.hpp"
+#include "util/errors.hpp"
+
+#include <nlohmann/json.hpp>
+#include <cmath>
+
+namespace ironcal::app {
+
+using nlohmann::json;
+
+namespace {
+
+template <typename M> json matrix_json(const M& m) {
+  json rows = json::array();
+  for (int r = 0; r < m.rows(); ++r) {
+    json row = json::array();
+    for (int c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+json vec_json(const Eigen::Vector3d& v) { return json::array({v(0), v(1), v(2)}); }
+
+}  // namespace
+
+std::string calibration_to_json(const CalibrationResult& r, const std::string& extra_json_object) {
+  json j;
+  j["format"] = "ironcal.calibration.v1";
+  j["method"] = to_string(r.method);
+  j["S"] = matrix_json(r.S);
+  j["soft_iron"] = matrix_json(r.k);
+  j["hard_iron"] = vec_json(r.b);
+  if (r.has_field) {
+    j["initial_heading_deg"] = rad2deg(r.heading0);
+    j["inclination_deg"] = rad2deg(r.inclination);
+  }
+  j["horizontal_field"] = r.horizontal_field;
+  json u = json::object();
+  if (r.heading0_sigma) u["initial_heading_deg"] = rad2deg(*r.heading0_sigma);
+  if (r.inclination_sigma) u["inclination_deg"] = rad2deg(*r.inclination_sigma);
+  if (r.S_sigma) u["S"] = matrix_json(*r.S_sigma);
+  if (r.gyro_bias_sigma) u["gyro_bias_rad_s"] = vec_json(*r.gyro_bias_sigma);
+  j["uncertainty_1sigma"] = u;
+  if (r.gyro_bias) j["gyro_bias_rad_s"] = vec_json(*r.gyro_bias);
+  j["residual_rms"] = r.residual_rms;
+  j["samples_used"] = r.samples_used;
+  json d = json::object();
+  d["samples_rejected"] = r.samples_rejected;
+  json ranges = json::array();
+  for (const TimeRange& tr : r.rejected_ranges) ranges.push_back({{"from_s", tr.from}, {"to_s", tr.to}, {"samples", tr.samples}});
+  d["rejected_ranges"] = ranges;
+  if (r.change_detection_ran) {
+    json changes = json::array(), segments = json::array();
+    for (double t : r.distortion.changes) changes.push_back({{"t_s", t}});
+    for (const DistortionSegment& s : r.distortion.segments)
+      segments.push_back({{"from_s", s.from}, {"to_s", s.to}, {"hard_iron", vec_json(s.b)}, {"samples", s.samples},
+                          {"calibratable", s.calibratable}});
+    d["distortion_changes"] = changes;
+    if (!segments.empty()) d["segments"] = segments;
+    if (r.segment_used) d["segment_used"] = {{"from_s", r.segment_used->from}, {"to_s", r.segment_used->to}};
+  }
+  if (!r.weakest_parameters.empty()) {
+    d["weakest_parameters"] = r.weakest_parameters;
+    d["information_condition"] = r.information_condition;
+  }
+  d["static_period_s"] = r.static_period_s;
+  if (std::isfinite(r.noise_at_rest)) d["magnetometer_noise_at_rest"] = r.noise_at_rest;
+  if (!r.limited_by.empty()) d["limited_by"] = r.limited_by;
+  d["quality"] = r.poor ? "poor" : "ok";
+  if (r.method == Method::Refined) d["downweighted_s"] = r.downweighted_s;
+  d["iterations"] = r.iterations;
+  d["warnings"] = r.warnings;
+  j["diagnostics"] = d;
+  j["log"] = r.log_path;
+  j["field_units"] = r.field_units;
+  if (!r.source.empty()) j["source"] = r.source;
+  if (r.current) {  // b(t) = b + c·I: the raw field is corrected to m − c·I before S applies
+    const CurrentCoupling& c = *r.current;
+    j["current_coupling"] = {{"per_ampere", {c.per_ampere.x(), c.per_ampere.y(), c.per_ampere.z()}},
+                             {"sigma", {c.sigma.x(), c.sigma.y(), c.sigma.z()}},
+                             {"units", r.field_units + "/A"},
+                             {"current_range_a", {c.amps_min, c.amps_max}},
+                             {"iterations", c.iterations}};
+  }
+  const json extra = json::parse(extra_json_object);
+  for (auto it = extra.begin(); it != extra.end(); ++it) j[it.key()] = it.value();
+  return j.dump(2) + "\n";
+}
+
+CalibrationFile calibration_from_json(const std::string& text, const std::string& name) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::exception&) {
+    throw InputError(name + ": not valid JSON");
+  }
+  if (!j.is_object()) throw InputError(name + ": not a calibration (expected a JSON object)");
+  if (!j.contains("format") || !j["format"].is_string() || j["format"] != "ironcal.calibration.v1")
+    throw InputError(name + ": field \"format\": expected \"ironcal.calibration.v1\"");
+  CalibrationFile c;
+  if (j.contains("method") && !j["method"].is_string()) throw InputError(name + ": field \"method\" is not a string");
+  c.method = j.value("method", std::string("unknown"));
+  const json& S = j.contains("S") ? j["S"] : json();
+  if (!S.is_array() || S.size() != 3) throw InputError(name + ": field \"S\": expected 3 rows of 4 numbers");
+  for (int r = 0; r < 3; ++r) {
+    if (!S[r].is_array() || S[r].size() != 4) throw InputError(name + ": field \"S\": row " + std::to_string(r + 1) + " must hold 4 numbers");
+    for (int col = 0; col < 4; ++col) {
+      if (!S[r][col].is_number()) throw InputError(name + ": field \"S\": entry (" + std::to_string(r + 1) + "," + std::to_string(col + 1) + ") is not a number");
+      c.S(r, col) = S[r][col].get<double>();
+    }
+  }
+  if (!c.S.allFinite()) throw InputError(name + ": field \"S\": non-finite entry");
+  auto number = [&](const char* key) -> std::optional<double> {
+    if (!j.contains(key)) return std::nullopt;
+    if (!j[key].is_number()) throw InputError(name + ": field \"" + key + "\" is not a number");
+    return j[key].get<double>();
+  };
+  if (auto h = number("initial_heading_deg")) c.heading0 = deg2rad(*h);
+  if (auto i = number("inclination_deg")) c.inclination = deg2rad(*i);
+  c.horizontal_field = number("horizontal_field");
+  if (j.contains("field_units")) {
+    if (!j["field_units"].is_string()) throw InputError(name + ": field \"field_units\" is not a string");
+    c.field_units = j["field_units"].get<std::string>();
+  }
+  if (j.contains("current_coupling")) {
+    const json& cc = j["current_coupling"];
+    const json per = cc.is_object() && cc.contains("per_ampere") ? cc["per_ampere"] : json();
+    if (!per.is_array() || per.size() != 3 || !per[0].is_number() || !per[1].is_number() || !per[2].is_number())
+      throw InputError(name + ": field \"current_coupling\": expected {\"per_ampere\": [3 numbers], ...}");
+    c.current_per_ampere = Eigen::Vector3d(per[0].get<double>(), per[1].get<double>(), per[2].get<double>());
+  }
+  return c;
+}
+
+CalibrationFile read_calibration(const std::string& path) { return calibration_from_json(read_file(path), path); }
+
+}  // namespace ironcal::app

@@ -1,0 +1,31 @@
+// The calibration JSON of DESIGN.md ("ironcal.calibration.v1"): written by `calibrate`, read by
+// `apply`, `evaluate` and any other tool.
+#pragma once
+
+#include "io/calibration.hpp"
+#include "io/log.hpp"
+
+#include <string>
+
+namespace ironcal::app {
+
+/// What a consumer needs from a calibration file.
+struct CalibrationFile {
+  std::string method;
+  Eigen::Matrix<double, 3, 4> S;
+  std::optional<double> heading0, inclination;  ///< rad, where estimated
+  std::optional<double> horizontal_field;
+  std::string field_units = "log";  ///< uT | gauss | mGauss | log (the log did not say)
+  /// c of b(t) = b + c·I(t) (field units per A), where the calibration estimated it: the raw
+  /// field is m − c·I before S applies.
+  std::optional<Eigen::Vector3d> current_per_ampere;
+};
+
+/// Extra fields a caller may add (predicted accuracy, say), as a JSON object text.
+std::string calibration_to_json(const CalibrationResult& r, const std::string& extra_json_object = "{}");
+
+/// Parses a calibration file's text; throws InputError naming `name` and the bad field.
+CalibrationFile calibration_from_json(const std::string& text, const std::string& name);
+CalibrationFile read_calibration(const std::string& path);
+
+}  // namespace ironcal::app

@@ -1,0 +1,301 @@
+// Validation around the log reader: the option strings (flags), and the parsed samples (enough of
+// them, units that are physically plausible, no saturated axis). Parsing itself is log_csv.cpp.
+#include "io/log_csv.hpp"
+#include "util/errors.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace ironcal::app {
+
+namespace {
+
+constexpr const char* kCanonical[] = {"t",     "gx",    "gy",    "gz",    "ax", "ay", "az", "mx",
+                                      "my",    "mz",    "gt_qw", "gt_qx", "gt_qy", "gt_qz", "moving"};
+
+std::string trimmed(const std::string& s) {
+  const size_t b = s.find_first_not_of(" \t");
+  if (b == std::string::npos) return {};
+  return s.substr(b, s.find_last_not_of(" \t") - b + 1);
+}
+std::string lower(std::string s) {
+  for (char& c : s) c = (c >= 'A' && c <= 'Z') ? static_cast<char>(c - 'A' + 'a') : c;
+  return s;
+}
+// Quoted, one line, bounded: flag values may be anything.
+std::string q(const std::string& s) {
+  std::string out = "\"";
+  for (size_t i = 0; i < s.size() && i < 60; ++i) out += static_cast<unsigned char>(s[i]) < 0x20 ? '?' : s[i];
+  return out + (s.size() > 60 ? "...\"" : "\"");
+}
+std::string num(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4g", x);
+  return b;
+}
+bool is_canonical(const std::string& k) {
+  return std::find_if(std::begin(kCanonical), std::end(kCanonical), [&](const char* c) { return k == c; }) !=
+         std::end(kCanonical);
+}
+
+void check_axis_map(const AxisMap& m, const char* flag) {
+  std::array<bool, 3> used{};
+  for (int i = 0; i < 3; ++i) {
+    const int s = m.source[i];
+    if (s < 0 || s > 2 || used[s] || (m.sign[i] != 1 && m.sign[i] != -1))
+      throw InputError(std::string(flag) + ": the axis map is not a signed permutation of x,y,z");
+    used[s] = true;
+  }
+}
+
+double median(std::vector<double>& v) {
+  if (v.empty()) return 0;
+  auto mid = v.begin() + static_cast<long>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+}  // namespace
+
+AxisMap parse_axis_map(const std::string& spec, const std::string& flag) {
+  const auto bad = [&] {
+    return InputError(flag + ": bad axis map " + q(spec) + " (expected x, y and z once each, optionally signed, e.g. -y,x,z)");
+  };
+  AxisMap m;
+  std::array<bool, 3> used{};
+  size_t pos = 0;
+  for (int i = 0; i < 3; ++i) {
+    const size_t comma = spec.find(',', pos);
+    if ((i < 2) != (comma != std::string::npos)) throw bad();
+    std::string tok = lower(trimmed(spec.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos)));
+    pos = comma == std::string::npos ? spec.size() : comma + 1;
+    double sign = 1;
+    if (!tok.empty() && (tok[0] == '-' || tok[0] == '+')) {
+      sign = tok[0] == '-' ? -1 : 1;
+      tok = trimmed(tok.substr(1));
+    }
+    if (tok.size() != 1 || tok[0] < 'x' || tok[0] > 'z' || used[tok[0] - 'x']) throw bad();
+    used[tok[0] - 'x'] = true;
+    m.source[i] = tok[0] - 'x';
+    m.sign[i] = sign;
+  }
+  return m;
+}
+
+std::map<std::string, std::string> parse_column_map(const std::string& spec) {
+  std::map<std::string, std::string> out;
+  const auto bad = [&](const std::string& why) { return InputError("--columns: " + why + " in " + q(spec)); };
+  size_t i = 0;
+  const size_t n = spec.size();
+  const auto skip_ws = [&] { while (i < n && (spec[i] == ' ' || spec[i] == '\t')) ++i; };
+  skip_ws();
+  while (i < n) {
+    const size_t eq = spec.find_first_of("=,", i);
+    if (eq == std::string::npos || spec[eq] != '=') throw bad("expected NAME=HEADER");
+    const std::string key = trimmed(spec.substr(i, eq - i));
+    if (!is_canonical(key))
+      throw bad("unknown column name " + q(key) + " (known: t, gx..gz, ax..az, mx..mz, gt_qw..gt_qz, moving)");
+    i = eq + 1;
+    skip_ws();
+    std::string value;
+    if (i < n && spec[i] == '"') {  // quoted: may hold commas; "" is a literal quote
+      for (++i;; ++i) {
+        if (i >= n) throw bad("unterminated quote");
+        if (spec[i] == '"' && i + 1 < n && spec[i + 1] == '"') { value += '"'; ++i; }
+        else if (spec[i] == '"') { ++i; break; }
+        else value += spec[i];
+      }
+      skip_ws();
+      if (i < n && spec[i] != ',') throw bad("expected ',' after the quoted header of " + key);
+    } else {
+      const size_t comma = std::min(spec.find(',', i), n);
+      value = trimmed(spec.substr(i, comma - i));
+      i = comma;
+    }
+    if (value.empty()) throw bad("empty header name for " + key);
+    if (!out.emplace(key, value).second) throw bad(key + " given twice");
+    if (i < n) ++i;  // the comma
+    skip_ws();
+  }
+  return out;
+}
+
+GyroUnits parse_gyro_units(const std::string& s) {
+  const std::string u = lower(trimmed(s));
+  if (u == "rad/s" || u == "rad") return GyroUnits::RadPerSec;
+  if (u == "deg/s" || u == "deg" || u == "dps") return GyroUnits::DegPerSec;
+  throw InputError("--gyro-units: unknown unit " + q(s) + " (expected rad/s or deg/s)");
+}
+AccelUnits parse_accel_units(const std::string& s) {
+  const std::string u = lower(trimmed(s));
+  if (u == "m/s2" || u == "m/s^2" || u == "m/s\xC2\xB2" || u == "mps2") return AccelUnits::MetersPerSec2;
+  if (u == "g") return AccelUnits::G;
+  throw InputError("--accel-units: unknown unit " + q(s) + " (expected m/s2 or g)");
+}
+TimeUnits parse_time_units(const std::string& s) {
+  const std::string u = lower(trimmed(s));
+  if (u == "s" || u == "sec") return TimeUnits::Seconds;
+  if (u == "ms") return TimeUnits::Milliseconds;
+  if (u == "us" || u == "\xC2\xB5s") return TimeUnits::Microseconds;
+  throw InputError("--time-units: unknown unit " + q(s) + " (expected s, ms or us)");
+}
+AccelSign parse_accel_sign(const std::string& s) {
+  const std::string u = lower(trimmed(s));
+  if (u == "specific-force" || u == "specific_force" || u == "specificforce") return AccelSign::SpecificForce;
+  if (u == "gravity") return AccelSign::Gravity;
+  throw InputError("--accel-sign: unknown value " + q(s) + " (expected specific-force or gravity)");
+}
+
+namespace detail {
+
+void validate_options(const LogOptions& opt) {
+  check_axis_map(opt.gyro_axes, "--gyro-axes");
+  check_axis_map(opt.accel_axes, "--accel-axes");
+  check_axis_map(opt.mag_axes, "--mag-axes");
+  for (const auto& [k, v] : opt.columns)
+    if (!is_canonical(k) || v.empty()) throw InputError("--columns: bad mapping " + q(k) + "=" + q(v));
+  if (std::isnan(opt.from) || std::isnan(opt.to) || opt.from > opt.to)
+    throw InputError("--from/--to: the time window is empty (from " + num(opt.from) + " to " + num(opt.to) + ")");
+}
+
+void check_log(Log& log, const std::vector<Reading>* readings, const CheckContext& ctx) {
+  const auto accel_count = [&] { return readings ? readings->size() : log.imu.size(); };
+  const auto accel_at = [&](size_t k) -> const Eigen::Vector3d& { return readings ? (*readings)[k].v : log.imu[k].accel; };
+  const auto accel_line = [&](size_t k) { return readings ? (*readings)[k].line : log.imu[k].line; };
+  const std::string& f = ctx.name;
+  const std::string where = ctx.windowed ? " between --from and --to" : "";
+  if (log.imu.size() < 10)
+    throw InputError(f + ": only " + std::to_string(log.imu.size()) + " IMU samples" + where +
+                     " (rows with gyro and an accelerometer reading); need at least 10");
+  if (log.mag.size() < 10)
+    throw InputError(f + ": only " + std::to_string(log.mag.size()) + " distinct magnetometer samples" + where +
+                     "; need at least 10");
+
+  // Units: a median or peak rate no IMU produces means the log is in other units.
+  std::vector<double> buf;
+  buf.reserve(log.imu.size());
+  double gmax = 0;
+  for (const auto& s : log.imu) {
+    buf.push_back(s.gyro.norm());
+    gmax = std::max(gmax, buf.back());
+  }
+  const double gmed = median(buf);
+  if (ctx.gyro_units == GyroUnits::RadPerSec && (gmed > 20 || gmax > 40))
+    throw InputError(f + ": gyro rates up to " + num(gmax) + " rad/s (median " + num(gmed) +
+                     ") are not physical: is the log in deg/s? pass --gyro-units deg/s");
+  buf.clear();
+  for (size_t k = 0; k < accel_count(); ++k) buf.push_back(accel_at(k).norm());
+  const double amed = median(buf);
+  if (ctx.accel_units == AccelUnits::MetersPerSec2 && amed > 0.5 && amed < 2)
+    throw InputError(f + ": the accelerometer's median magnitude is " + num(amed) +
+                     " m/s2, about 1 if the log is in g: pass --accel-units g");
+  if (ctx.accel_units == AccelUnits::G && amed > 50)
+    throw InputError(f + ": the accelerometer's median magnitude is " + num(amed) +
+                     " m/s2 after converting from g: is the log in m/s2? pass --accel-units m/s2");
+
+  // Saturation: a run of samples pinned at the axis's extreme, far above its typical value.
+  const char* units[3] = {"rad/s", "m/s2", "(log units)"};
+  for (int axis = 0; axis < 9; ++axis) {
+    const int g = axis / 3, i = axis % 3;
+    const size_t n = g == 0 ? log.imu.size() : g == 1 ? accel_count() : log.mag.size();
+    const auto val = [&](size_t k) {
+      return std::abs(g == 0 ? log.imu[k].gyro[i] : g == 1 ? accel_at(k)[i] : log.mag[k].mag[i]);
+    };
+    const auto line = [&](size_t k) {
+      return g == 0 ? log.imu[k].line : g == 1 ? accel_line(k) : log.mag[k].line;
+    };
+    double vmax = 0;
+    for (size_t k = 0; k < n; ++k) vmax = std::max(vmax, val(k));
+    if (!(vmax > 0)) continue;
+    size_t run = 0, start = 0, best = 0, best_start = 0;
+    for (size_t k = 0; k < n; ++k) {
+      if (val(k) != vmax) { run = 0; continue; }
+      if (run++ == 0) start = k;
+      if (run > best) { best = run; best_start = start; }
+    }
+    if (best < 5) continue;
+    buf.clear();
+    for (size_t k = 0; k < n; ++k) buf.push_back(val(k));
+    const double med = median(buf);
+    if (vmax < 3 * med) continue;
+    const std::string msg = f + ":" + std::to_string(line(best_start)) + ":" + ctx.columns[axis] + ": saturated: " +
+                            std::to_string(best) + " consecutive samples at " + num(vmax) + " " + units[g] +
+                            ", this axis's extreme (median " + num(med) + "); the sensor's range was exceeded";
+    if (g == 0) {  // the attitude chains are cut across every pinned sample of the axis
+      for (size_t k = 0; k < n; ++k) {
+        if (val(k) != vmax) continue;
+        const double t0 = k > 0 ? log.imu[k - 1].t : log.imu[k].t, t1 = k + 1 < n ? log.imu[k + 1].t : log.imu[k].t;
+        if (!log.gyro_saturated.empty() && t0 <= log.gyro_saturated.back().to) log.gyro_saturated.back().to = t1;
+        else log.gyro_saturated.push_back({t0, t1});
+      }
+      log.warnings.push_back(msg + ": the attitude is cut there and taken up again from gravity");
+      continue;
+    }
+    if (!ctx.allow_saturation) throw InputError(msg + " (--allow-saturation loads it anyway)");
+    log.warnings.push_back(msg);
+  }
+  // Spans of the three gyro axes in time order, overlapping ones merged.
+  std::vector<TimeSpan>& spans = log.gyro_saturated;
+  std::sort(spans.begin(), spans.end(), [](const TimeSpan& a, const TimeSpan& b) { return a.from < b.from; });
+  size_t kept = 0;
+  for (size_t k = 0; k < spans.size(); ++k) {
+    if (kept > 0 && spans[k].from <= spans[kept - 1].to) spans[kept - 1].to = std::max(spans[kept - 1].to, spans[k].to);
+    else spans[kept++] = spans[k];
+  }
+  spans.resize(kept);
+}
+
+}  // namespace detail
+Log log_from_arrays(const SampleArrays& a, const std::string& name, bool allow_saturation) {
+  const auto check_series = [&](const std::vector<double>& t, size_t n, const char* what) {
+    if (t.size() != n)
+      throw InputError(name + ": " + what + ": " + std::to_string(t.size()) + " times but " + std::to_string(n) + " samples");
+    for (size_t k = 0; k < t.size(); ++k) {
+      if (!std::isfinite(t[k])) throw InputError(name + ":" + std::to_string(k + 1) + ": " + what + ": time is not finite");
+      if (k > 0 && t[k] < t[k - 1])
+        throw InputError(name + ":" + std::to_string(k + 1) + ": " + what + ": time goes backwards (" + num(t[k]) +
+                         " after " + num(t[k - 1]) + ")");
+    }
+  };
+  const auto check_values = [&](const std::vector<Eigen::Vector3d>& v, const char* what) {
+    for (size_t k = 0; k < v.size(); ++k)
+      if (!v[k].allFinite()) throw InputError(name + ":" + std::to_string(k + 1) + ": " + what + ": value is not finite");
+  };
+  check_series(a.imu_t, a.gyro.size(), "gyro");
+  check_series(a.imu_t, a.accel.size(), "accel");
+  check_series(a.mag_t, a.mag.size(), "mag");
+  check_series(a.current_t, a.current_amps.size(), "current");
+  check_values(a.gyro, "gyro");
+  check_values(a.accel, "accel");
+  check_values(a.mag, "mag");
+  for (size_t k = 0; k < a.current_amps.size(); ++k)
+    if (!std::isfinite(a.current_amps[k]))
+      throw InputError(name + ":" + std::to_string(k + 1) + ": current: value is not finite");
+  if (a.field_units != "uT" && a.field_units != "gauss" && a.field_units != "mGauss" && a.field_units != "log")
+    throw InputError(name + ": field_units: expected uT, gauss, mGauss or log, got " + q(a.field_units));
+  Log log;
+  log.path = name;
+  log.source = "arrays";
+  log.field_units = a.field_units;
+  log.imu.resize(a.imu_t.size());
+  for (size_t k = 0; k < a.imu_t.size(); ++k)
+    log.imu[k] = ImuSample{a.imu_t[k], a.gyro[k], a.accel[k], static_cast<int>(k + 1)};
+  log.mag.resize(a.mag_t.size());
+  for (size_t k = 0; k < a.mag_t.size(); ++k) log.mag[k] = MagSample{a.mag_t[k], a.mag[k], static_cast<int>(k + 1)};
+  for (size_t k = 0; k < a.current_t.size(); ++k) log.current.push_back({a.current_t[k], a.current_amps[k]});
+  for (size_t k = 0; k < a.position.size(); ++k) {
+    const PositionFix& f = a.position[k];
+    if (!std::isfinite(f.t) || !std::isfinite(f.lat_rad) || !std::isfinite(f.lon_rad) || !std::isfinite(f.alt_m))
+      throw InputError(name + ":" + std::to_string(k + 1) + ": position: t, latitude, longitude and altitude must be finite");
+    if (std::abs(f.lat_rad) > M_PI / 2) throw InputError(name + ":" + std::to_string(k + 1) + ": position: latitude beyond ±90°");
+  }
+  log.position = a.position;
+  log.data_rows = static_cast<int>(std::max(a.imu_t.size(), a.mag_t.size()));
+  detail::CheckContext ctx{name, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2,
+                           {"gx", "gy", "gz", "ax", "ay", "az", "mx", "my", "mz"}, allow_saturation, false};
+  detail::check_log(log, nullptr, ctx);
+  return log;
+}
+
+}  // namespace ironcal::app

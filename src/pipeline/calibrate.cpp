@@ -1,0 +1,458 @@
+#include "pipeline/calibrate.hpp"
+
+#include "ironcal/ekf14.hpp"
+#include "ironcal/kf12.hpp"
+#include "ironcal/refine.hpp"
+#include "pipeline/calibrate_internal.hpp"
+#include "pipeline/chains.hpp"
+#include "pipeline/current_comp.hpp"
+#include "pipeline/gyro_gravity.hpp"
+#include "pipeline/heading_prediction.hpp"
+#include "pipeline/motion.hpp"
+#include "util/errors.hpp"
+
+#include <cstdio>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <optional>
+#include <utility>
+
+namespace ironcal::app {
+
+namespace detail {
+
+void keep_time_window(std::vector<Observation>& obs, double from, double to) {
+  obs.erase(std::remove_if(obs.begin(), obs.end(), [&](const Observation& o) { return o.t < from || o.t > to; }), obs.end());
+}
+
+double mean_field_norm(const std::vector<Observation>& obs) {
+  double sum = 0;
+  for (const Observation& o : obs) sum += o.m_raw.norm();
+  return obs.empty() ? 1.0 : sum / static_cast<double>(obs.size());
+}
+
+void fill_soft_hard(CalibrationResult& r) {
+  bool ok = false;
+  r.k = soft_iron_of<double>(r.S, &ok);
+  if (!ok) throw DegenerateData(r.log_path + ": the estimated calibration is singular: the motion does not "
+                                "determine all axes (turn one full turn level, tilt about 30°, turn again)");
+  r.b = hard_iron_of<double>(r.S);
+}
+
+FilterSetup filter_setup(const std::vector<Observation>& obs, const CalibrateOptions& opt,
+                         const GlobalInitResult<double>& gi) {
+  FilterSetup f;
+  f.field_norm = mean_field_norm(obs);
+  f.heading0 = opt.heading0_deg ? deg2rad(*opt.heading0_deg) : gi.heading0;
+  f.inclination = opt.inclination_deg ? deg2rad(*opt.inclination_deg) : std::atan(gi.tan_incl);
+  f.m0 = opt.horizontal_field ? *opt.horizontal_field : f.field_norm * std::cos(f.inclination);
+  // 0.2 % of the field: the paper's 1 mGauss on a 0.5 G field.
+  f.sigma = std::isnan(opt.measurement_sigma) ? 0.002 * f.field_norm : opt.measurement_sigma;
+  return f;
+}
+
+CalibrationResult run_kf12(const std::vector<Observation>& obs, const FilterSetup& f) {
+  Kf12Params<double> p;
+  p.horizontal_field = f.m0;
+  p.inclination = f.inclination;
+  p.heading0 = f.heading0;
+  p.measurement_sigma = f.sigma;
+  p.prior_sigma_offset = f.field_norm;
+  Kf12State<double> s = kf12_init(p);
+  const Eigen::Vector3d field_sd = kf12_field_in_strapdown_frame(p);
+  for (const Observation& o : obs) kf12_step<double>(s, p, field_sd, o.q_b2t, o.m_raw);
+  CalibrationResult r;
+  r.S = kf12_calibration(s);
+  r.has_field = true;
+  r.heading0 = f.heading0;
+  r.inclination = f.inclination;
+  r.horizontal_field = f.m0;
+  r.samples_used = s.counters.updated;
+  r.samples_rejected = s.counters.refused;
+  const Eigen::Matrix<double, 12, 12> P = covariance_of(kf12_sqrt_covariance(s));
+  Eigen::Matrix<double, 3, 4> sig;
+  for (int i = 0; i < 12; ++i) sig(i / 4, i % 4) = std::sqrt(P(i, i));
+  r.S_sigma = sig;
+  return r;
+}
+
+Ekf14State<double> run_ekf14_pass(const std::vector<Observation>& obs, const FilterSetup& f,
+                                  const Eigen::Matrix<double, 3, 4>& S0, double heading0, double inclination) {
+  Ekf14Params<double> p;
+  p.horizontal_field = f.m0;
+  p.measurement_sigma = f.sigma;
+  p.prior_sigma_offset = f.field_norm;
+  Ekf14State<double> s = ekf14_init<double>(p, heading0, inclination, S0);
+  for (const Observation& o : obs) ekf14_step<double>(s, p, o.q_b2t, o.m_raw);
+  return s;
+}
+
+CalibrationResult ekf14_result(const Ekf14State<double>& s, const FilterSetup& f) {
+  CalibrationResult r;
+  r.S = ekf14_calibration(s);
+  r.has_field = true;
+  r.heading0 = wrap_pi(s.x(kHeading0));
+  r.inclination = ekf14_inclination(s);
+  r.horizontal_field = f.m0;
+  const Ekf14Matrix<double> P = ekf14_covariance(s);
+  r.heading0_sigma = std::sqrt(P(kHeading0, kHeading0));
+  r.inclination_sigma = std::sqrt(P(kTanIncl, kTanIncl)) / (1 + s.x(kTanIncl) * s.x(kTanIncl));
+  r.samples_used = s.counters.updated;
+  r.samples_rejected = s.counters.refused + s.counters.gated;
+  Eigen::Matrix<double, 3, 4> sig;
+  for (int i = 0; i < 12; ++i) sig(i / 4, i % 4) = std::sqrt(P(i, i));
+  r.S_sigma = sig;
+  return r;
+}
+
+}  // namespace detail
+
+using namespace detail;
+
+namespace {
+
+GlobalInitResult<double> global_init(const std::string& path, const std::vector<Observation>& obs,
+                                     const CalibrateOptions& opt) {
+  GlobalInitAccumulator<double> acc;
+  for (const Observation& o : obs) acc.add(o.q_b2t.toRotationMatrix(), o.m_raw);
+  GlobalInitResult<double> gi = solve_global_init(acc, 1.0);
+  // ±S fit equally; the closed form keeps the axes' handedness. A mirrored magnetometer map
+  // breaks that rule, and the sign of an inclination guess decides instead (docs/logs.md).
+  if (gi.ok && opt.inclination_deg && std::abs(*opt.inclination_deg) > 5 && gi.tan_incl * *opt.inclination_deg < 0) {
+    gi.S = -gi.S;
+    gi.tan_incl = -gi.tan_incl;
+    gi.heading0 = wrap_pi(gi.heading0 + M_PI);
+  }
+  if (!gi.ok) {
+    const std::string missing = describe_missing_motion(obs);
+    throw DegenerateData(path + ": " + (missing.empty() ? "the magnetometer readings do not follow the rotation the gyros "
+                                                          "measured (the closed-form fit is singular): check the magnetometer "
+                                                          "columns, their axis map and units (or, near a magnetic pole, there is no "
+                                                          "horizontal field to give a heading)"
+                                                        : missing));
+  }
+  return gi;
+}
+
+std::string times_of(const std::vector<double>& ts) {
+  std::string out;
+  char b[32];
+  for (size_t i = 0; i < ts.size(); ++i) {
+    std::snprintf(b, sizeof b, "%.1f s", ts[i]);
+    out += (i == 0 ? "" : i + 1 == ts.size() ? " and " : ", ") + std::string(b);
+  }
+  return out;
+}
+
+/// What split_on_change found and chose: the detection, and when it narrowed the log to one
+/// segment, that segment with its observations and closed-form start; the whole-log refined
+/// calibration when the confirmation computed one and no change survived (the answer then).
+struct SegmentChoice {
+  SegmentDetection distortion;
+  std::optional<TimeRange> segment_used;
+  std::vector<Observation> obs;
+  GlobalInitResult<double> gi;
+  std::optional<CalibrationResult> whole;
+  std::vector<std::string> warnings;
+};
+
+/// The detection, confirmed against a drifting strapdown: a wrong gyro bias also looks like a
+/// change, so keep only what survives the attitude re-expressed at the bias the refinement
+/// estimates. `whole` receives that refinement.
+SegmentDetection confirmed_changes(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
+                                   const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
+                                   std::optional<CalibrationResult>& whole) {
+  SegmentDetection found = detect_distortion_changes(obs);
+  if (!found.found() || opt.attitude_source != AttitudeSource::Strapdown) return found;
+  std::vector<std::string> whole_warnings;
+  CalibrationResult& w = whole.emplace(run_refined(log, al, obs, opt, gi, whole_warnings));
+  w.warnings = std::move(whole_warnings);  // the pipeline's own, added to the caller's if reused
+  if (!w.gyro_bias) return found;
+  // The attitude at the refined bias, re-expressed without re-integrating (strapdown.hpp).
+  const std::vector<Eigen::Quaterniond> again = attitude_at_bias(obs, *w.gyro_bias - al.gyro_bias);
+  SegmentDetection confirmed = detect_distortion_changes(obs, SegmentOptions{}, &again);
+  // The first pass's attitude is the better one near the static start, and the refined bias of a
+  // blended log is itself biased: keep the first pass when the second finds all its changes;
+  // take the second when it only drops some (drift).
+  auto covers = [](const SegmentDetection& a, const SegmentDetection& b) {  // every change of b in a
+    for (double t : b.changes) {
+      bool hit = false;
+      for (double u : a.changes) hit |= std::abs(t - u) <= SegmentOptions{}.margin_s;
+      if (!hit) return false;
+    }
+    return true;
+  };
+  return !covers(confirmed, found) && covers(found, confirmed) ? confirmed : found;
+}
+
+/// A distortion that changes mid-log: blending two hard irons ruins the calibration, so without
+/// a window chosen by the user, calibrate on the segment with the most rotation and say so.
+SegmentChoice split_on_change(const Log& log, const Alignment& al, std::vector<Observation> obs, const CalibrateOptions& opt,
+                              GlobalInitResult<double> gi) {
+  SegmentChoice c;
+  c.distortion = confirmed_changes(log, al, obs, opt, gi, c.whole);
+  const SegmentDetection& d = c.distortion;
+  c.obs = std::move(obs);
+  c.gi = gi;
+  if (!d.found()) return c;
+  c.whole.reset();
+  const bool user_window = opt.from > -1e299 || opt.to < 1e299;
+  const std::string cause = log.current.empty() || opt.current_compensation
+                                ? " (a magnet attached or removed?)"
+                                : " (a magnet attached or removed, or the battery current's field: try --current)";
+  const std::string what = "the distortion changes at " + times_of(d.changes) + cause + ": segments " + describe_segments(d);
+  if (user_window) {
+    c.warnings.push_back(what + "; calibrated on the whole --from/--to window as asked, blending them: narrow it, e.g. " +
+                         window_flags(d, d.chosen));
+    return c;
+  }
+  std::string others;  // only segments with the turn and the tilt a calibration needs
+  for (int i = 0; i < static_cast<int>(d.segments.size()); ++i)
+    if (i != d.chosen && d.segments[i].calibratable) others += (others.empty() ? "" : " or ") + window_flags(d, i);
+  char used[96];
+  std::snprintf(used, sizeof used, "%.1f–%.1f s", d.use_from, d.use_to);
+  c.warnings.push_back(what + "; calibrated on " + used + " only (the segment with the most rotation); " +
+                       (others.empty() ? std::string("no other segment has the motion to calibrate") : "to calibrate another, pass " + others) +
+                       "; --no-split blends them");
+  keep_time_window(c.obs, d.use_from, d.use_to);
+  c.segment_used = TimeRange{d.use_from, d.use_to, static_cast<int>(c.obs.size())};
+  try {
+    require_calibration_motion(log.path, c.obs);
+    c.gi = global_init(log.path, c.obs, opt);
+  } catch (const DegenerateData& e) {
+    throw DegenerateData(std::string(e.what()) + " (in " + used + ", the segment with the most rotation between changes of the distortion at " +
+                         times_of(d.changes) + "; --no-split uses the whole log)");
+  }
+  return c;
+}
+
+/// Judges the calibration by the heading error (1σ) its covariance predicts at tilts 0/30/60°,
+/// and names what limits it: the motion (what the information matrix leaves undetermined) or the
+/// fit (residuals above the magnetometer's noise at rest: the field, a magnet, an axis map). Beyond
+/// kMarginalDeg a warning; beyond opt.max_predicted_error_deg at 30° a refusal (exit 3) unless
+/// opt.accept_poor.
+constexpr double kMarginalDeg = 2;
+/// Residuals up to this many times the noise at rest count as fitting (real sensors: 1–3×).
+constexpr double kFitsNoiseRatio = 3;
+
+void judge_precision(CalibrationResult& r, const CalibrateOptions& opt, std::vector<std::string>& warnings) {
+  const HeadingPrediction& p = r.prediction;
+  if (!p.available) return;
+  int t = 0;
+  for (int i = 1; i < 3; ++i) t = p.rms_deg[i] > p.rms_deg[t] ? i : t;
+  if (!(p.rms_deg[t] > kMarginalDeg)) return;  // NaN counts as beyond
+  const double ratio = r.residual_rms / r.noise_at_rest;  // NaN without a rest
+  // The prediction scales with the residual: with residuals at the noise it would be this.
+  const double if_fitting = std::isfinite(ratio) && ratio > 1 ? p.rms_deg[t] / ratio : p.rms_deg[t];
+  const bool fit_limits = std::isfinite(ratio) && ratio > kFitsNoiseRatio && !(if_fitting > kMarginalDeg);
+  r.limited_by = fit_limits ? "fit" : "motion";
+  const bool tilt_matters = p.rms_deg[2] > 1.5 * p.rms_deg[0];
+  char cause[480];
+  if (fit_limits)
+    std::snprintf(cause, sizeof cause,
+                  "the data do not fit the model: the residual %.3g is %.1f× the magnetometer's noise at rest (%.3g), and "
+                  "with residuals at the noise the motion would give %.2f°: the field is not the same everywhere the device "
+                  "went (iron nearby; calibrate away from it, turning in place), or a magnet or battery moved, or the "
+                  "magnetometer is not read at the gyro's times",
+                  r.residual_rms, ratio, r.noise_at_rest, if_fitting);
+  else
+    std::snprintf(cause, sizeof cause, "the motion leaves %s undetermined (information condition %.1e): %s%s",
+                  r.weakest_parameters.empty() ? "part of the calibration" : r.weakest_parameters.c_str(),
+                  r.information_condition,
+                  tilt_matters ? "tilt about 30° and turn one more full turn" : "turn one full turn level, then tilt about 30° and turn again",
+                  std::isfinite(ratio) ? "" : " (no rest in the log to tell the sensor's noise from a misfit)");
+  char msg[640];
+  std::snprintf(msg, sizeof msg, "predicted heading error (1σ) %.2f / %.2f / %.2f° at tilt 0/30/60°: %s",
+                p.rms_deg[0], p.rms_deg[1], p.rms_deg[2], cause);
+  if (p.rms_deg[1] <= opt.max_predicted_error_deg) {
+    warnings.push_back(std::string("marginal: ") + msg);
+    return;
+  }
+  char limit[160];
+  std::snprintf(limit, sizeof limit, "beyond the %.1f° limit at 30° tilt (--max-predicted-error)", opt.max_predicted_error_deg);
+  if (!opt.accept_poor) throw DegenerateData(r.log_path + ": no trustworthy calibration: " + msg + "; " + limit + "; --accept-poor writes it anyway");
+  r.poor = true;
+  warnings.push_back(std::string("poor (written because of --accept-poor): ") + msg + "; " + limit);
+}
+
+}  // namespace
+
+namespace {
+CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOptions& opt_in);
+}  // namespace
+
+CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
+  CalibrateOptions opt = opt_in;
+  std::vector<std::string> model_warnings;
+  const std::optional<FieldPrior> prior = field_prior(log, opt.field_model, model_warnings);
+  if (prior) {
+    if (!opt.inclination_deg) {
+      opt.inclination_deg = rad2deg(prior->field.inclination_rad);
+      opt.inclination_sigma_deg = rad2deg(opt.field_model.inclination_sigma_rad);
+    }
+    if (!opt.horizontal_field && prior->horizontal_in_log_units) opt.horizontal_field = prior->horizontal_in_log_units;
+  }
+  if (opt.current_auto && !opt.current_compensation && opt.method == Method::Refined && current_varies(log, 1.0)) {
+    opt.current_compensation = true;
+    model_warnings.push_back("the battery current varies in this log: its field is estimated with the calibration "
+                             "(b + c·I; --no-current turns this off)");
+  }
+  CalibrationResult r;
+  if (opt.method == Method::Sphere || opt.method == Method::Ellipsoid) {
+    r = run_attitude_free_fit(log, opt.method, opt);
+  } else if (opt.current_compensation && opt.split_on_change) {
+    // The current's field looks like changes of the distortion: find c on the whole log first,
+    // then look for changes in the field without it.
+    CalibrateOptions whole = opt;
+    whole.split_on_change = false;
+    const CurrentCoupling first = *calibrate_attitude_based(log, whole).current;
+    r = calibrate_attitude_based(without_current_field(log, first.per_ampere), opt);
+    r.current->per_ampere += first.per_ampere;
+    r.current->iterations += first.iterations;
+  } else {
+    r = calibrate_attitude_based(log, opt);
+  }
+  r.warnings.insert(r.warnings.end(), model_warnings.begin(), model_warnings.end());
+  if (prior) {
+    char b[200];
+    std::snprintf(b, sizeof b, "World Magnetic Model at %s (%.4f°, %.4f°, %.0f m, %.2f): inclination %.2f°, horizontal field %.3f µT",
+                  prior->source.c_str(), rad2deg(prior->where.latitude_rad), rad2deg(prior->where.longitude_rad),
+                  prior->where.height_m, prior->decimal_year, rad2deg(prior->field.inclination_rad),
+                  prior->field.horizontal_tesla * 1e6);
+    r.warnings.push_back(b);
+    const bool guess_given = opt_in.inclination_deg.has_value();
+    if (r.has_field && !guess_given && opt.method != Method::Kf12)
+      if (auto w = inclination_disagreement(*prior, r.inclination, r.inclination_sigma.value_or(0))) r.warnings.push_back(*w);
+  }
+  r.field_units = log.field_units;
+  r.source = log.source;
+  return r;
+}
+
+namespace {
+
+/// The refinement with current compensation (current_comp.hpp): alternate the linear step for
+/// c with the attitude held and the refinement on the field corrected by c.
+CalibrationResult refine_with_current(const Log& log, const Alignment& al, std::vector<Observation> obs,
+                                      const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
+                                      CalibrationResult r, std::vector<std::string>& warnings) {
+  constexpr int kMaxRefinements = 8;
+  constexpr double kStepTolerance = 1e-3;  // of |c|: the field it leaves is far below the noise
+  const std::vector<double> amps = current_at(log, obs);
+  std::vector<Eigen::Vector3d> raw;
+  raw.reserve(obs.size());
+  for (const Observation& o : obs) raw.push_back(o.m_raw);
+  CurrentCoupling cc;
+  cc.amps_min = *std::min_element(amps.begin(), amps.end());
+  cc.amps_max = *std::max_element(amps.begin(), amps.end());
+  std::vector<std::string> last_warnings;
+  for (int it = 1; it <= kMaxRefinements; ++it) {
+    const Eigen::Vector3d db = r.gyro_bias ? Eigen::Vector3d(*r.gyro_bias - al.gyro_bias) : Eigen::Vector3d::Zero();
+    const std::vector<Eigen::Quaterniond> q = attitude_at_bias(obs, db);
+    const Eigen::Vector3d nav_field = heading_rotation(r.heading0).transpose() * earth_field(r.horizontal_field, r.inclination);
+    std::vector<Eigen::Vector3d> target;
+    target.reserve(obs.size());
+    for (const Eigen::Quaterniond& qi : q) target.push_back(qi.conjugate() * nav_field);
+    const CurrentStep step = fit_current_step(obs, amps, target, r.S, log.path);
+    cc.per_ampere += step.c;
+    cc.sigma = step.sigma;
+    for (size_t i = 0; i < obs.size(); ++i) obs[i].m_raw = raw[i] - cc.per_ampere * amps[i];
+    last_warnings.clear();
+    r = run_refined(log, al, obs, opt, gi, last_warnings);
+    cc.iterations = it;
+    if (step.c.norm() <= kStepTolerance * cc.per_ampere.norm()) break;
+  }
+  warnings.insert(warnings.end(), last_warnings.begin(), last_warnings.end());
+  r.current = cc;
+  return r;
+}
+
+CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOptions& opt) {
+  std::vector<std::string> warnings = log.warnings;
+  const bool use_truth = opt.attitude_source != AttitudeSource::Strapdown;  // an attitude given, no gyro in the loop
+  const bool use_fc = opt.attitude_source == AttitudeSource::FlightController;
+  if (opt.attitude_source == AttitudeSource::GroundTruth && log.truth.size() < 2)
+    throw InputError(log.path + ": --attitude ground-truth needs the gt_qw, gt_qx, gt_qy, gt_qz columns");
+  if (use_fc && log.fc_attitude.size() < 2)
+    throw InputError(log.path + ": --attitude log: the log has no attitude estimate (ULog vehicle_attitude, DataFlash XKQ, NKQ or ATT)");
+  if (use_fc)
+    warnings.push_back("--attitude log: the flight controller's attitude; its heading came from this magnetometer through "
+                       "the firmware's own calibration, so that calibration's heading errors are in the attitude");
+  Alignment al;
+  if (!use_truth) {
+    require_gyro_follows_gravity(log, opt.attitude);
+    al = plan_attitude(log, opt.attitude, &warnings);
+  }
+  // A flight controller logs its attitude at 10-50 Hz: slerp across up to half a second.
+  std::vector<Observation> obs = use_fc      ? given_attitude_observations(log, log.fc_attitude, 0.5)
+                                 : use_truth ? ground_truth_observations(log)
+                                             : integrate_observations(log, al, al.gyro_bias, opt.attitude, &warnings);
+  keep_time_window(obs, opt.from, opt.to);
+  const int main = main_chain(obs);
+  require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs);
+  if (!use_truth) require_magnetometer_follows(log, al, obs);
+  GlobalInitResult<double> gi = global_init(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs, opt);
+  align_chain_headings(obs, gi, main);
+  SegmentChoice seg;
+  if (opt.split_on_change) {
+    seg = split_on_change(log, al, std::move(obs), opt, gi);
+    obs = std::move(seg.obs);
+    gi = seg.gi;
+    warnings.insert(warnings.end(), seg.warnings.begin(), seg.warnings.end());
+  }
+  std::optional<CalibrationResult>& whole = seg.whole;
+
+  CalibrationResult r;
+  if (opt.current_compensation && opt.method != Method::Refined)
+    throw InputError("--current: only the refined method estimates the current's field");
+  if (whole && opt.method == Method::Refined) {  // the confirmation already calibrated the whole log
+    r = std::move(*whole);
+    std::vector<std::string> w;
+    w.swap(r.warnings);
+    if (opt.current_compensation) r = refine_with_current(log, al, obs, opt, gi, std::move(r), w);
+    warnings.insert(warnings.end(), w.begin(), w.end());
+  } else if (opt.method == Method::Refined) {
+    CalibrateOptions refined_opt = opt;
+    if (use_truth) refined_opt.estimate_gyro_bias = false;  // no gyro in the loop
+    if (opt.current_compensation) {
+      std::vector<std::string> w;
+      r = refine_with_current(log, al, obs, refined_opt, gi, run_refined(log, al, obs, refined_opt, gi, w), warnings);
+    } else {
+      r = run_refined(log, al, obs, refined_opt, gi, warnings);
+    }
+  } else {
+    if (chain_count(obs) > 1) {  // the paper's filters follow one continuous attitude
+      obs = chain_subset(obs, main);
+      warnings.push_back(std::string(to_string(opt.method)) + ": uses the longest attitude piece only (" +
+                         std::to_string(obs.size()) + " samples); the default method uses them all");
+    }
+    const FilterSetup f = filter_setup(obs, opt, gi);
+    if (opt.method == Method::Kf12) {
+      r = run_kf12(obs, f);
+    } else {
+      r = ekf14_result(run_ekf14_pass(obs, f, identity_calibration<double>(), f.heading0, f.inclination), f);
+    }
+    if (!opt.heading0_deg || !opt.inclination_deg)
+      warnings.push_back(std::string(to_string(opt.method)) +
+                         ": no --heading0/--inclination given: the closed-form estimate stands in for the guess");
+    r.residual_rms = model_residual_rms(obs, r.S, r.heading0, r.inclination, r.horizontal_field);
+  }
+  r.method = opt.method;
+  r.log_path = log.path;
+  r.static_period_s = al.static_start ? al.t_static_end - al.t_start : 0.0;
+  r.change_detection_ran = opt.split_on_change;
+  r.distortion = seg.distortion;
+  r.segment_used = seg.segment_used;
+  fill_soft_hard(r);
+  if (!use_truth) r.noise_at_rest = magnetometer_noise_at_rest(log, al);
+  r.prediction = predict_heading_error(r);
+  judge_precision(r, opt, warnings);
+  r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
+  return r;
+}
+
+}  // namespace
+
+}  // namespace ironcal::app

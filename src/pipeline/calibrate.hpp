@@ -1,0 +1,71 @@
+// The pipeline: log → static detection and alignment → attitude stream → estimator → result.
+#pragma once
+
+#include "io/calibration.hpp"
+#include "io/log.hpp"
+#include "io/log_csv.hpp"
+#include "pipeline/attitude.hpp"
+#include "pipeline/field_prior.hpp"
+#include "pipeline/segments.hpp"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace ironcal::app {
+
+/// Where the attitude of each magnetometer sample comes from: the IMU's gyros (strapdown), the
+/// log's ground truth (gt_q*), or the flight controller's own estimate (Log::fc_attitude), whose
+/// heading itself came from this magnetometer (docs/logs.md).
+enum class AttitudeSource { Strapdown, GroundTruth, FlightController };
+
+struct CalibrateOptions {
+  Method method = Method::Refined;
+  std::optional<double> inclination_deg;     ///< guess (kf12: trusted)
+  std::optional<double> heading0_deg;        ///< guess (kf12: trusted)
+  double inclination_sigma_deg = 5;          ///< uncertainty of the guess, used as a prior
+  double heading0_sigma_deg = 15;
+  std::optional<double> horizontal_field;    ///< m0 in log units; default from the data
+  bool estimate_gyro_bias = true;            ///< refined: jointly with the 14 parameters
+  double gate_chi2 = 16.27;                  ///< refined: χ²(3) at 0.999; 0 = keep every sample
+  int max_iterations = 30;
+  AttitudeSource attitude_source = AttitudeSource::Strapdown;
+  /// Magnetometer samples used (s). The attitude is still integrated from the log's first
+  /// static period, so a segment need not start at rest (a magnet attached mid-log, say).
+  double from = -std::numeric_limits<double>::infinity(), to = std::numeric_limits<double>::infinity();
+  AttitudeOptions attitude;
+  /// refined/ekf14/kf12: detect a distortion that changes mid-log and, without --from/--to,
+  /// calibrate on the segment with the most rotation (segments.hpp). false: --no-split.
+  bool split_on_change = true;
+  /// refined: consecutive samples within 0.6° of attitude (a rest, a slow turn) count as at
+  /// most 3 samples, since they share one spot of the field and one attitude error (refined.cpp);
+  /// false: every sample counts in full (--weight-by-time).
+  bool weight_by_attitude = true;
+  /// A calibration whose predicted heading error (1σ) at 30° tilt exceeds this is refused (exit 3)
+  /// with the diagnosis, unless accept_poor: then it is delivered marked "poor" (--max-predicted-error,
+  /// --accept-poor; docs/accuracy.md).
+  double max_predicted_error_deg = 5;
+  bool accept_poor = false;
+  /// Where and when the log was recorded (--location, --date, or the log's GNSS): the World
+  /// Magnetic Model then sets the inclination guess (with its σ) and m0, unless given above.
+  FieldModelOptions field_model;
+  /// refined: estimate the field that follows the battery current, b(t) = b + c·I(t) (--current;
+  /// pipeline/current_comp.hpp). Needs the log's current stream.
+  bool current_compensation = false;
+  /// refined: turn current_compensation on by itself when the log's current varies (σ ≥ 1 A over
+  /// the magnetometer samples), since a drone's wires then move the field (--no-current: off).
+  bool current_auto = true;
+  /// ekf14/kf12 tuning; NaN = derived from the data (docs/derivation.md).
+  double measurement_sigma = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// Runs the chosen method. Throws InputError (exit 2) or DegenerateData (exit 3).
+CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt);
+
+/// `ironcal calibrate LOG`: reads the log at `path` and calibrates it. The window of `log_opt`
+/// (--from/--to) selects the magnetometer samples (it replaces opt.from/opt.to) while the whole
+/// log is read, so the attitude is integrated from its start; ground truth is read only for
+/// AttitudeSource::GroundTruth. Same errors as read_log and calibrate.
+CalibrationResult calibrate_log(const std::string& path, LogOptions log_opt, CalibrateOptions opt);
+
+}  // namespace ironcal::app

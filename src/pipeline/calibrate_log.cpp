@@ -1,0 +1,16 @@
+// calibrate_log (calibrate.hpp): its own file, so that calibrate.o needs no log reader (the
+// fuzz targets of the Makefile link calibrate.o without them).
+#include "pipeline/calibrate.hpp"
+
+namespace ironcal::app {
+
+CalibrationResult calibrate_log(const std::string& path, LogOptions log_opt, CalibrateOptions opt) {
+  opt.from = log_opt.from;
+  opt.to = log_opt.to;
+  log_opt.from = -1e300;
+  log_opt.to = 1e300;
+  log_opt.read_ground_truth = opt.attitude_source == AttitudeSource::GroundTruth;
+  return calibrate(read_log(path, log_opt), opt);
+}
+
+}  // namespace ironcal::app

@@ -1,0 +1,276 @@
+// The default method (docs/derivation.md): the closed-form global start, one pass of the paper's
+// EKF from it, then the core's Gauss–Newton (ironcal/refine_solver.hpp) over all samples, with
+// a coarse phase for long logs, and the result's covariances and diagnostics.
+#include "ironcal/refine_solver.hpp"
+#include "pipeline/calibrate_internal.hpp"
+#include "pipeline/chains.hpp"
+#include "pipeline/motion.hpp"
+#include "util/errors.hpp"
+#include "util/memory.hpp"
+#include "util/parallel.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <tuple>
+#include <utility>
+
+namespace ironcal::app::detail {
+namespace {
+
+// The gyro-bias prior: what the static period knows, the std of its mean, but no tighter than the
+// in-run bias instability of a consumer MEMS gyro (~20°/h) nor looser than kBiasPriorMaxSigma.
+constexpr double kBiasInstability = 1e-4;  // rad/s
+constexpr double kBiasPriorMaxSigma = 0.005;  // rad/s
+// Without a rest the bias comes from the gyro–gravity fit, whose own σ ignores the linear
+// accelerations and timing jitter of hand-held motion; up to a cheap MEMS gyro's ~3°/s.
+constexpr double kFittedBiasMinSigma = 0.002, kFittedBiasMaxSigma = 0.05;  // rad/s
+
+// Logs longer than this are first solved on every k-th sample (the coarse phase), then
+// finished on all of them from that start: the full-data iterations are few. The coarse phases
+// only bring the start near, so they stop at 1 σ (docs/performance.md).
+constexpr size_t kCoarseSamples = 50000;
+constexpr double kCoarseStopDecrease = 1.0;
+
+/// obs[0], obs[k], obs[2k], ...: the samples of a coarse phase.
+std::vector<Observation> every_kth(const std::vector<Observation>& obs, size_t k) {
+  std::vector<Observation> out;
+  out.reserve(obs.size() / k + 1);
+  for (size_t i = 0; i < obs.size(); i += k) out.push_back(obs[i]);
+  return out;
+}
+
+template <class T> Span<T> span_of(std::vector<T>& v) { return {v.data(), v.size()}; }
+template <class T> Span<const T> span_of(const std::vector<T>& v) { return {v.data(), v.size()}; }
+
+/// The buffers the core solver works in for one set of samples (RefineWorkspace).
+struct SampleSet {
+  const std::vector<Observation>& obs;
+  std::vector<Eigen::Vector3d> r;
+  std::vector<double> r2, scratch;
+  std::vector<char> rejected;
+  std::vector<float> weight;
+  RefineWorkspace<double> ws;
+  double downweighted_s = 0;
+
+  SampleSet(const std::vector<Observation>& o, std::vector<RefineChain<double>>& chains, int ref,
+            const RefineParams<double>& par, bool by_attitude)
+      : obs(o), rejected(o.size(), 0), weight(o.size()) {
+    reserve_huge(r, o.size(), true);
+    reserve_huge(r2, o.size(), true);
+    r.resize(o.size());
+    r2.resize(o.size());
+    scratch.resize(o.size());
+    downweighted_s = refine_attitude_weights(span_of(obs), span_of(weight), par, by_attitude);
+    ws = {span_of(r), span_of(r2), span_of(scratch), span_of(rejected), span_of(std::as_const(weight)), span_of(chains), ref};
+  }
+  SampleSet(const SampleSet&) = delete;
+};
+
+/// The two parts of a long pass on two threads (io_util.hpp).
+struct ThreadedParts {
+  template <class First, class Second> void operator()(First& first, Second& second) const {
+    run_in_parallel(first, second);
+  }
+};
+
+const char* parameter_group(int i) {
+  if (i < 12) return i % 4 == 0 ? "hard-iron offsets" : (i >= 8 ? "the vertical axis (S row 3)" : "soft-iron gains");
+  if (i == kRefHeading0) return "the initial heading";
+  if (i == kRefTanIncl) return "the inclination";
+  return "the gyro bias";
+}
+
+/// The parameter group the information matrix's weakest direction loads most, and its condition.
+std::pair<const char*, double> weakest_direction(const RefineMatrix<double>& info) {
+  const WeakestDirection<double> w = refine_weakest_direction(info);
+  return {parameter_group(w.parameter), w.condition};
+}
+
+/// Names what the information matrix cannot determine, from its weakest direction.
+std::string describe_unobservable(const RefineMatrix<double>& info) {
+  const auto [group, condition] = weakest_direction(info);
+  char msg[200];
+  std::snprintf(msg, sizeof msg, "the data cannot determine %s (information matrix condition %.1e)", group, condition);
+  return msg;
+}
+
+std::vector<TimeRange> ranges_of(const std::vector<Observation>& obs, const std::vector<char>& rejected) {
+  std::vector<TimeRange> out;
+  for (size_t i = 0; i < obs.size(); ++i) {
+    if (!rejected[i]) continue;
+    if (!out.empty() && obs[i].t - out.back().to < 0.5) {
+      out.back().to = obs[i].t;
+      ++out.back().samples;
+    } else {
+      out.push_back({obs[i].t, obs[i].t, 1});
+    }
+  }
+  return out;
+}
+
+/// What every stage of a solve shares.
+struct Problem {
+  const Log& log;
+  double m0;
+  RefinePriors<double> priors;
+  RefineParams<double> params;
+};
+
+/// refine_solve_stages on a sample set; an unobservable step becomes DegenerateData.
+void solve_stages(const Problem& pb, const SampleSet& set, int first_stage, int max_stages, RefineEstimate<double>& est,
+                  RefinePass<double>& pass, double first_gate, double stop_decrease) {
+  const RefineStatus s = refine_solve_stages(set.ws, span_of(set.obs), pb.m0, pb.priors, pb.params, first_stage, max_stages,
+                                             est, pass, first_gate, stop_decrease, ThreadedParts{});
+  if (s == RefineStatus::Unobservable)
+    throw DegenerateData(pb.log.path + ": " + describe_unobservable(pass.ne.information()) + ": " +
+                         "turn one full turn level, tilt about 30° and turn once more");
+}
+
+/// The options' priors in radians: δb from the alignment (σ clamped above), ψ0 and θ where guessed.
+RefinePriors<double> refine_priors(const CalibrateOptions& opt, const Eigen::Vector3d& bias_sigma) {
+  RefinePriors<double> pr;
+  if (opt.estimate_gyro_bias) pr.bias_sigma = bias_sigma;
+  if (opt.heading0_deg) {
+    pr.has_heading0 = true;
+    pr.heading0 = deg2rad(*opt.heading0_deg);
+    pr.heading0_sigma = deg2rad(opt.heading0_sigma_deg);
+  }
+  if (opt.inclination_deg) {
+    pr.has_inclination = true;
+    pr.inclination = deg2rad(*opt.inclination_deg);
+    pr.inclination_sigma = deg2rad(opt.inclination_sigma_deg);
+  }
+  return pr;
+}
+
+RefineParams<double> refine_params(const CalibrateOptions& opt) {
+  RefineParams<double> par;
+  par.gate_chi2 = opt.gate_chi2;
+  par.max_iterations = opt.max_iterations;
+  return par;
+}
+
+}  // namespace
+
+CalibrationResult run_refined(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
+                              const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
+                              std::vector<std::string>& warnings) {
+  // A long log: solve on every stride-th sample first, then finish on all samples.
+  const size_t stride = obs.size() > 2 * kCoarseSamples ? obs.size() / kCoarseSamples : 1;
+  std::vector<Observation> coarse = stride > 1 ? every_kth(obs, stride) : std::vector<Observation>();
+  const std::vector<Observation>& start = stride > 1 ? coarse : obs;
+
+  FilterSetup f = filter_setup(start, CalibrateOptions{}, gi);  // the closed form, not the guesses, starts it
+  if (opt.horizontal_field) f.m0 = *opt.horizontal_field;
+  const Eigen::Matrix<double, 3, 4> S_gi = f.m0 * gi.S;
+  RefineEstimate<double> est;
+  est.p.head<12>() = s_to_state<double>(S_gi);
+  est.p(kRefHeading0) = gi.heading0;
+  est.p(kRefTanIncl) = gi.tan_incl;
+  if (std::abs(gi.tan_incl) > 0.1) {  // eq. (17) divides by tan θ: near the magnetic equator skip the EKF
+    const Ekf14State<double> ekf = run_ekf14_pass(start, f, S_gi, gi.heading0, std::atan(gi.tan_incl));
+    const double rms_ekf = model_residual_rms(start, ekf14_calibration(ekf), ekf.x(kHeading0),
+                                              std::atan(ekf.x(kTanIncl)), f.m0);
+    const double rms_gi = model_residual_rms(start, S_gi, gi.heading0, std::atan(gi.tan_incl), f.m0);
+    if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) est.p.head<14>() = ekf.x;
+  }
+  // Chains start in the reference chain's frame (calibrate.cpp aligns them), so at its heading.
+  const int chains = chain_count(obs), ref = main_chain(obs);
+  std::vector<RefineChain<double>> chain_state(chains);
+  for (RefineChain<double>& c : chain_state) c.psi = est.p(kRefHeading0);
+  const Eigen::Vector3d bias_sigma = al.bias_from_rest
+                                         ? al.gyro_bias_sigma.cwiseMax(kBiasInstability).cwiseMin(kBiasPriorMaxSigma)
+                                         : al.gyro_bias_sigma.cwiseMax(kFittedBiasMinSigma).cwiseMin(kFittedBiasMaxSigma);
+  const Problem pb{log, f.m0, refine_priors(opt, bias_sigma), refine_params(opt)};
+  RefinePass<double> pass;
+  std::unique_ptr<SampleSet> all;
+  {
+    // A long log's first two stages (ungated, then one gate) only bring the start near and σ²
+    // down, so they run on every 4th coarse sample (docs/performance.md).
+    const std::vector<Observation> coarser = stride > 1 ? every_kth(coarse, 4) : std::vector<Observation>();
+    auto first = std::make_unique<SampleSet>(stride > 1 ? coarser : obs, chain_state, ref, pb.params, opt.weight_by_attitude);
+    refine_accumulate(pass, first->ws, span_of(first->obs), est, f.m0, 1.0, false, 0.0, pb.params, ThreadedParts{});
+    est.sigma2 = refine_residual_variance(first->ws);
+    solve_stages(pb, *first, 0, stride > 1 ? 2 : 3, est, pass, 0, stride > 1 ? kCoarseStopDecrease : pb.params.stop_decrease);
+    if (stride > 1) est.sigma2 = refine_residual_variance(first->ws);  // of the gated stage, for the next gate
+    else all = std::move(first);
+  }
+  if (stride > 1) {
+    // The coarse phase gates until the gate settles (its passes are cheap), so that the full
+    // data start from a settled σ² and gate (docs/performance.md).
+    {
+      const SampleSet mid(coarse, chain_state, ref, pb.params, opt.weight_by_attitude);
+      solve_stages(pb, mid, opt.gate_chi2 > 0 ? 1 : 0, 8, est, pass, opt.gate_chi2, kCoarseStopDecrease);
+    }
+    std::vector<Observation>().swap(coarse);
+    // Gated from the first full pass on, with the coarse phase's σ².
+    all = std::make_unique<SampleSet>(obs, chain_state, ref, pb.params, opt.weight_by_attitude);
+    solve_stages(pb, *all, opt.gate_chi2 > 0 ? 1 : 0, 3, est, pass, opt.gate_chi2, pb.params.stop_decrease);
+  }
+  const std::vector<char>& rejected = all->rejected;
+  const RefineVector<double>& p = est.p;
+  const Eigen::Vector3d bias = al.gyro_bias + est.p.tail<3>();
+  const int iterations = est.iterations;
+
+  const long used = pass.used;
+  const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * used - kRefSize);
+  // The information matrix was weighted with the pass's σ²; rescale it to the a-posteriori noise.
+  RefineMatrix<double> info = pass.ne.information() * (pass.sigma2 / sigma2_post);
+  const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
+  if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
+    throw DegenerateData(log.path + ": " + describe_unobservable(info));
+  // Batch-means inflation of the covariance (correlation_inflation). A cluster-robust sandwich
+  // over 25 time blocks was tried instead and predicted 3–4× too small an error on BROAD 01 and 32
+  // (docs/accuracy.md §3).
+  const RefineMatrix<double> cov =
+      refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(rejected)) *
+      ldlt.solve(RefineMatrix<double>::Identity());
+
+  CalibrationResult r;
+  r.S = s_from_state<double>(p);
+  r.has_field = true;
+  r.heading0 = wrap_pi(p(kRefHeading0));
+  r.inclination = std::atan(p(kRefTanIncl));
+  r.horizontal_field = f.m0;
+  r.heading0_sigma = std::sqrt(cov(kRefHeading0, kRefHeading0));
+  r.inclination_sigma = std::sqrt(cov(kRefTanIncl, kRefTanIncl)) / (1 + p(kRefTanIncl) * p(kRefTanIncl));
+  r.S_covariance = cov.topLeftCorner<12, 12>();
+  Eigen::Matrix<double, 3, 4> sig;
+  for (int i = 0; i < 12; ++i) sig(i / 4, i % 4) = std::sqrt(cov(i, i));
+  r.S_sigma = sig;
+  if (opt.estimate_gyro_bias) {
+    r.gyro_bias = bias;
+    r.gyro_bias_sigma = cov.bottomRightCorner<3, 3>().diagonal().cwiseSqrt();
+  }
+  r.residual_rms = std::sqrt(pass.sum_sq_used / std::max(1.0, 3.0 * used));
+
+  // From the gate's last decision, which the ranges and the count at rest below also read (the
+  // last pass may have been weighted with the one before: they differ by < 1e-4 of the weight).
+  r.samples_rejected = static_cast<long>(std::count(rejected.begin(), rejected.end(), char(1)));
+  r.samples_used = static_cast<long>(obs.size()) - r.samples_rejected;
+  r.rejected_ranges = ranges_of(obs, rejected);
+  r.iterations = iterations;
+  r.downweighted_s = all->downweighted_s;
+  std::tie(r.weakest_parameters, r.information_condition) = weakest_direction(info);
+  // A 0.999 gate refuses ~0.1 % of clean samples: warn only when clearly more were refused.
+  if (r.samples_rejected > 0.005 * static_cast<double>(obs.size())) {
+    long at_rest = 0;  // in the static start: the field where the device rested, not a disturbance
+    for (size_t i = 0; i < obs.size(); ++i) at_rest += rejected[i] && obs[i].t <= al.t_static_end;
+    char msg[320];
+    if (at_rest > r.samples_rejected / 2)
+      std::snprintf(msg, sizeof msg,
+                    "%ld of %zu samples rejected by the χ² gate in %zu time range(s), %ld of them in the static start: "
+                    "the field where the device rested differs from the one it turned in (a table, a stand?); "
+                    "the weighting by attitude change leaves that rest little weight anyway",
+                    r.samples_rejected, obs.size(), r.rejected_ranges.size(), at_rest);
+    else
+      std::snprintf(msg, sizeof msg, "%ld of %zu samples rejected by the χ² gate (disturbed field) in %zu time range(s)",
+                    r.samples_rejected, obs.size(), r.rejected_ranges.size());
+    warnings.push_back(msg);
+  }
+  return r;
+}
+
+}  // namespace ironcal::app::detail
