@@ -26,6 +26,17 @@ target_include_directories(ironcal_app PUBLIC ${CMAKE_SOURCE_DIR}/src /usr/inclu
 find_package(Threads REQUIRED)
 target_link_libraries(ironcal_app PUBLIC ironcal_core nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_options(ironcal_app PRIVATE -Wall -Wextra)
+# The HTML report's chart library (uPlot, vendored: third_party/uplot/README.md) and page script,
+# compiled into the binary as byte arrays: the page needs nothing beside it and fetches nothing.
+set(IRONCAL_REPORT_ASSET_NAMES kUplotJs kUplotCss kPageJs kPageCss)
+set(IRONCAL_REPORT_ASSETS ${CMAKE_SOURCE_DIR}/third_party/uplot/uPlot.iife.min.js ${CMAKE_SOURCE_DIR}/third_party/uplot/uPlot.min.css
+    ${CMAKE_SOURCE_DIR}/src/sim/report_page.js ${CMAKE_SOURCE_DIR}/src/sim/report_page.css)
+add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/generated/report_assets.hpp
+  COMMAND ${CMAKE_COMMAND} -DOUTPUT=${CMAKE_BINARY_DIR}/generated/report_assets.hpp "-DNAMES=${IRONCAL_REPORT_ASSET_NAMES}"
+          "-DFILES=${IRONCAL_REPORT_ASSETS}" -P ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
+  DEPENDS ${IRONCAL_REPORT_ASSETS} ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake VERBATIM)
+target_sources(ironcal_app PRIVATE ${CMAKE_BINARY_DIR}/generated/report_assets.hpp)
+target_include_directories(ironcal_app PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 # Python: the interpreter the Debian packages of the Makefile's DEB_PACKAGES (numpy, pytest,
 # pybind11) install into, when it has numpy, rather than whichever python3 is first on PATH (a
@@ -95,6 +106,21 @@ if(Python3_Interpreter_FOUND)
            COMMAND ${Python3_EXECUTABLE} tools/wmm_cof_to_inc.py data/wmm/WMM2025.COF
                    --check src/pipeline/wmm2025_coefficients.inc
            WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+endif()
+# The HTML report in headless Chromium, offline (tests/report_browser_test.py): fails, saying
+# `make setup` installs it, where chromium-headless-shell is missing. The real log's page is
+# screenshotted into the build directory (`make report-figure` copies it to docs/figures/).
+if(Python3_Interpreter_FOUND)
+  foreach(case real sim compare)
+    set(shot "")
+    if(case STREQUAL "real")
+      set(shot --screenshot ${CMAKE_BINARY_DIR}/report.png)
+    endif()
+    add_test(NAME ReportBrowser.${case}
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/tests/report_browser_test.py --ironcal $<TARGET_FILE:ironcal>
+                     --source ${CMAKE_SOURCE_DIR} --work ${CMAKE_BINARY_DIR}/report_browser_${case} --case ${case} ${shot})
+    set_tests_properties(ReportBrowser.${case} PROPERTIES TIMEOUT 180)
+  endforeach()
 endif()
 
 # Own executable: it replaces the global allocator with a counting one (tests/noheap/).

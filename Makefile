@@ -3,8 +3,8 @@ BUILD ?= build
 JOBS  ?= 2
 DEB_PACKAGES := cmake g++ make libeigen3-dev libcli11-dev nlohmann-json3-dev libgtest-dev \
                 libbenchmark-dev libfast-float-dev python3-matplotlib python3-numpy \
-                pybind11-dev python3-dev python3-pytest
-.PHONY: setup build python run test bench reproduce figures fuzz fuzz-corpus test-sanitize clean
+                pybind11-dev python3-dev python3-pytest chromium-headless-shell
+.PHONY: setup build python run test bench reproduce figures report-figure fuzz fuzz-corpus test-sanitize clean
 
 # Installs only the Debian packages that are missing (needs root or sudo).
 setup:
@@ -42,6 +42,12 @@ reproduce: build
 
 figures: reproduce
 	/usr/bin/python3 scripts/figures.py out/reproduce docs/figures
+
+# The README's screenshot of the report (docs/report.md): the browser test of the real log writes
+# it into the build directory; this copies it into docs/figures/.
+report-figure: build
+	cd $(BUILD) && ctest -R 'ReportBrowser.real' --output-on-failure
+	cp $(BUILD)/report.png docs/figures/report.png
 
 # libFuzzer targets (fuzz/) for the log CSV, PX4 ULog, ArduPilot DataFlash and calibration JSON readers, built with clang++
 # into build-fuzz/ and run for FUZZ_SECONDS each on a copy of the committed corpus (fuzz/corpus/

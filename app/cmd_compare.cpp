@@ -6,6 +6,7 @@
 #include "ironcal/distortion.hpp"
 #include "log_flags.hpp"
 #include "report.hpp"
+#include "sim/html_report.hpp"
 #include "sim/quality.hpp"
 
 #include <nlohmann/json.hpp>
@@ -19,7 +20,7 @@ using namespace ironcal::app;
 void add_compare(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("compare", "run every method on one log and compare their heading errors and, from the log alone, their quality");
   struct Args {
-    std::string log, truth;
+    std::string log, truth, html;
     bool json = false;
     double inclination = NAN, heading0 = NAN;
     LogFlags flags;
@@ -30,6 +31,7 @@ void add_compare(CLI::App& app, Runner& run) {
   cmd->add_option("--inclination", a->inclination, "guess of the inclination, deg, for the methods that take one");
   cmd->add_option("--heading0", a->heading0, "guess of the initial heading, deg");
   cmd->add_flag("--json", a->json, "print JSON instead of a table");
+  cmd->add_option("--html", a->html, "also write the methods side by side as an HTML page (docs/report.md)");
   a->flags.add_to(cmd);
   cmd->callback([&run, a] {
     run = [a] {
@@ -44,6 +46,7 @@ void add_compare(CLI::App& app, Runner& run) {
       table += quality_header() + "   (|m| spread in %, the rest deg; true error against " +
                (truth ? "--truth" : log_truth ? "the log's ground truth" : "nothing: no ground truth") + ")\n";
       std::vector<std::pair<std::string, LogQuality>> rows;
+      std::vector<ComparedMethod> side_by_side;
       auto add_row = [&](const std::string& name, const Eigen::Matrix<double, 3, 4>& S, const HeadingPrediction& pred) {
         char line[200];
         if (truth) {
@@ -73,9 +76,11 @@ void add_compare(CLI::App& app, Runner& run) {
         try {
           const CalibrationResult r = calibrate(log, opt);
           add_row(to_string(m), r.S, r.prediction);
+          side_by_side.push_back({to_string(m), r, "", rows.back().second});
         } catch (const DegenerateData& e) {  // one method's failure is a row, not the end
           table += std::string(to_string(m)) + "  cannot calibrate: " + e.what() + "\n";
           out[to_string(m)] = {{"error", e.what()}};
+          side_by_side.push_back({to_string(m), std::nullopt, e.what(), LogQuality{}});
         }
       }
       const Verdict v = favoured_method(rows);
@@ -83,6 +88,7 @@ void add_compare(CLI::App& app, Runner& run) {
         table += "favoured: " + rows[v.index].first + ": " + v.reason + "\n";
         out["favoured"] = {{"method", rows[v.index].first}, {"reason", v.reason}};
       }
+      if (!a->html.empty()) write_file_atomic(a->html, html_compare(log, side_by_side), {a->log, a->truth});
       std::cout << (a->json ? out.dump(2) + "\n" : table);
     };
   });

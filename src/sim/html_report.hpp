@@ -1,0 +1,38 @@
+// `ironcal report`: one self-contained HTML page of a calibration — the samples on the sphere
+// before and after, the field magnitude and dip over time, the heading against the gyros (and
+// ground truth), the numbers with their 1-σ and the motion diagnosis — and the side-by-side page
+// of `compare --html`. The chart library (uPlot, third_party/uplot) and the page's script are
+// compiled in, the data embedded as JSON: the page opens offline and fetches nothing (docs/report.md).
+#pragma once
+
+#include "calibrate.hpp"
+#include "log.hpp"
+#include "sim/quality.hpp"
+#include "sim/report_data.hpp"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace ironcal::app {
+
+/// The page of one calibration. `log` as S expects it (field_for_calibration).
+std::string html_report(const Log& log, const CalibrationResult& r, const ReportOptions& opt = {});
+
+/// One column of the comparison: a method's calibration, or why it could not calibrate.
+struct ComparedMethod {
+  std::string name;
+  std::optional<CalibrationResult> result;
+  std::string error;
+  LogQuality quality;
+};
+
+/// The page of `compare --html`: the methods side by side.
+std::string html_compare(const Log& log, const std::vector<ComparedMethod>& methods, const ReportOptions& opt = {});
+
+/// A calibration JSON (calibration_json.hpp) as the report shows it: S, k, b and, where the file
+/// has them, ψ0, inclination, 1-σ, gyro bias, predicted error, rejected spans, changes of the
+/// distortion and warnings. Throws InputError naming `name`, as calibration_from_json.
+CalibrationResult result_from_calibration_json(const std::string& text, const std::string& name);
+
+}  // namespace ironcal::app

@@ -1,0 +1,200 @@
+#include "sim/report_data.hpp"
+
+#include "io_util.hpp"
+#include "ironcal/distortion.hpp"
+#include "ironcal/strapdown.hpp"
+#include "motion.hpp"
+#include "pipeline/chains.hpp"
+#include "sim/quality.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <optional>
+
+namespace ironcal::app {
+
+using nlohmann::json;
+
+namespace {
+
+/// A display number: 5 significant digits (the page's resolution), null for NaN.
+json num(double v) {
+  if (!std::isfinite(v)) return nullptr;
+  char b[32];
+  std::snprintf(b, sizeof b, "%.5g", v);
+  return std::strtod(b, nullptr);
+}
+
+double heading_deg(double rad) {  // [0, 360)
+  const double d = rad2deg(wrap_pi(rad));
+  return d < 0 ? d + 360 : d;
+}
+
+size_t nearest_imu(const std::vector<ImuSample>& imu, double t) {
+  const auto it = std::lower_bound(imu.begin(), imu.end(), t, [](const ImuSample& s, double v) { return s.t < v; });
+  if (it == imu.begin()) return 0;
+  if (it == imu.end()) return imu.size() - 1;
+  return (it->t - t < t - std::prev(it)->t) ? it - imu.begin() : it - imu.begin() - 1;
+}
+
+/// The quasi-static test of the quality measures (sim/quality.hpp): the accelerometer reads gravity.
+bool reads_gravity(const ImuSample& s, const QualityParams& p) {
+  return std::abs(s.accel.norm() - p.gravity) < p.accel_tolerance && s.gyro.norm() < p.gyro_static;
+}
+
+double circular_mean(const std::vector<double>& a) {
+  double s = 0, c = 0;
+  for (double v : a) s += std::sin(v), c += std::cos(v);
+  return std::atan2(s, c);
+}
+
+/// For each magnetometer sample, the attitude in the navigation frame from the gyros (none
+/// outside the integrated stream). Each chain's heading is the calibration's ψ0 for the main one
+/// where it has one, else the one that makes the calibrated field's mean azimuth north.
+struct GyroAttitude {
+  std::vector<std::optional<Eigen::Quaterniond>> q_nav;
+  std::vector<Observation> obs;
+  std::string note;
+};
+
+GyroAttitude gyro_attitude(const Log& log, const CalibrationResult& r, const AttitudeOptions& opt) {
+  GyroAttitude g;
+  g.q_nav.resize(log.mag.size());
+  std::vector<std::string> warnings;
+  try {
+    const Alignment al = plan_attitude(log, opt, &warnings);
+    g.obs = integrate_observations(log, al, r.gyro_bias.value_or(al.gyro_bias), opt, &warnings);
+  } catch (const DegenerateData& e) {
+    g.note = e.what();
+    return g;
+  }
+  const int chains = chain_count(g.obs), main = main_chain(g.obs);
+  std::vector<std::vector<double>> az(std::max(chains, 1));
+  for (const Observation& o : g.obs) az[o.chain].push_back(azimuth<double>(o.q_b2t * compensate<double>(r.S, o.m_raw)));
+  std::vector<double> offset(az.size());
+  for (size_t c = 0; c < az.size(); ++c)
+    offset[c] = (static_cast<int>(c) == main && r.has_field) ? r.heading0 : -circular_mean(az[c]);
+  size_t k = 0;  // obs are magnetometer samples in time order
+  for (const Observation& o : g.obs) {
+    while (k < log.mag.size() && log.mag[k].t < o.t) ++k;
+    if (k == log.mag.size()) break;
+    if (log.mag[k].t == o.t) g.q_nav[k] = heading_quat(offset[o.chain]) * o.q_b2t;
+  }
+  return g;
+}
+
+json shading(const CalibrationResult& r) {
+  json rejected = json::array(), changes = json::array();
+  for (const TimeRange& t : r.rejected_ranges) rejected.push_back({num(t.from), num(t.to)});
+  for (double t : r.distortion.changes) changes.push_back(num(t));
+  json s = {{"rejected", rejected}, {"changes", changes}, {"segment_used", nullptr}};
+  if (r.segment_used) s["segment_used"] = {num(r.segment_used->from), num(r.segment_used->to)};
+  return s;
+}
+
+}  // namespace
+
+std::vector<size_t> display_indices(size_t n, size_t cap) {
+  std::vector<size_t> idx;
+  if (n == 0 || cap == 0) return idx;
+  if (n <= cap) {
+    for (size_t i = 0; i < n; ++i) idx.push_back(i);
+    return idx;
+  }
+  if (cap == 1) return {0};
+  idx.reserve(cap);
+  for (size_t k = 0; k < cap; ++k) idx.push_back(k * (n - 1) / (cap - 1));
+  return idx;
+}
+
+SphereCoverage sphere_coverage(const std::vector<Eigen::Vector3d>& directions_body) {
+  constexpr int kBands = 10, kAzimuths = 20;
+  SphereCoverage c;
+  c.cells = kBands * kAzimuths;
+  std::vector<bool> hit(c.cells, false);
+  for (const Eigen::Vector3d& d : directions_body) {
+    const double n = d.norm();
+    if (!(n > 0)) continue;
+    const int band = std::clamp(static_cast<int>((d.z() / n + 1) / 2 * kBands), 0, kBands - 1);
+    const int az = std::clamp(static_cast<int>((std::atan2(d.y(), d.x()) + M_PI) / (2 * M_PI) * kAzimuths), 0, kAzimuths - 1);
+    hit[band * kAzimuths + az] = true;
+  }
+  c.reached = static_cast<int>(std::count(hit.begin(), hit.end(), true));
+  return c;
+}
+
+json report_series(const Log& log, const CalibrationResult& r, const ReportOptions& opt) {
+  const std::vector<size_t> idx = display_indices(log.mag.size(), static_cast<size_t>(std::max(opt.max_points_per_plot, 1)));
+  const GyroAttitude gyro = gyro_attitude(log, r, opt.attitude);
+  const Eigen::Vector3d& fwd = opt.attitude.forward_body;
+  const QualityParams qp;
+  std::optional<double> truth_offset;  // the reference frame's north against magnetic north
+  std::vector<Observation> truth;
+  if (log.truth.size() >= 2) {
+    truth = given_attitude_observations(log, log.truth, 0.5);
+    std::vector<double> az;
+    for (const Observation& o : truth) az.push_back(azimuth<double>(o.q_b2t * compensate<double>(r.S, o.m_raw)));
+    if (!az.empty()) truth_offset = circular_mean(az);
+  }
+  json t = json::array(), raw = json::array({json::array(), json::array(), json::array()}), cal = raw;
+  json f_raw = json::array(), f_cal = json::array(), d_raw = json::array(), d_cal = json::array();
+  json h_mag = json::array(), h_gyro = json::array(), h_truth = json::array(), e_gyro = json::array(), e_truth = json::array();
+  json cov_az = json::array(), cov_el = json::array();
+  size_t ti = 0;
+  for (size_t i : idx) {
+    const MagSample& m = log.mag[i];
+    const Eigen::Vector3d c = compensate<double>(r.S, m.mag);
+    t.push_back(num(m.t));
+    for (int a = 0; a < 3; ++a) raw[a].push_back(num(m.mag(a))), cal[a].push_back(num(c(a)));
+    f_raw.push_back(num(m.mag.norm()));
+    f_cal.push_back(num(c.norm()));
+    cov_az.push_back(num(rad2deg(std::atan2(c.y(), c.x()))));
+    cov_el.push_back(num(rad2deg(std::asin(std::clamp(c.z() / c.norm(), -1.0, 1.0)))));
+    double dip_raw = NAN, dip_cal = NAN, mag_h = NAN, gyro_h = NAN, truth_h = NAN;
+    if (!log.imu.empty()) {
+      const ImuSample& s = log.imu[nearest_imu(log.imu, m.t)];
+      if (reads_gravity(s, qp)) {  // dip: the field's angle below the horizontal, up = specific force
+        dip_raw = rad2deg(std::asin(std::clamp(-m.mag.normalized().dot(s.accel.normalized()), -1.0, 1.0)));
+        dip_cal = rad2deg(std::asin(std::clamp(-c.normalized().dot(s.accel.normalized()), -1.0, 1.0)));
+      }
+      // Tilt-compensated with the gyro attitude's roll and pitch where there is one (the
+      // accelerometer's tilt is off while the device accelerates), else the accelerometer's.
+      const Eigen::Quaterniond level = gyro.q_nav[i] ? *gyro.q_nav[i] : align<double>(s.accel, 0.0, fwd);
+      mag_h = tilt_compensated_heading<double>(level, c, fwd);
+      if (gyro.q_nav[i]) gyro_h = heading_of<double>(*gyro.q_nav[i], fwd);
+    }
+    while (ti < truth.size() && truth[ti].t < m.t) ++ti;
+    if (truth_offset && ti < truth.size() && truth[ti].t == m.t) truth_h = heading_of<double>(truth[ti].q_b2t, fwd) - *truth_offset;
+    d_raw.push_back(num(dip_raw));
+    d_cal.push_back(num(dip_cal));
+    h_mag.push_back(num(std::isnan(mag_h) ? NAN : heading_deg(mag_h)));
+    h_gyro.push_back(num(std::isnan(gyro_h) ? NAN : heading_deg(gyro_h)));
+    h_truth.push_back(num(std::isnan(truth_h) ? NAN : heading_deg(truth_h)));
+    e_gyro.push_back(num(rad2deg(wrap_pi(mag_h - gyro_h))));
+    e_truth.push_back(num(rad2deg(wrap_pi(mag_h - truth_h))));
+  }
+  std::vector<Eigen::Vector3d> directions;
+  directions.reserve(log.mag.size());
+  for (const MagSample& m : log.mag) directions.push_back(compensate<double>(r.S, m.mag));
+  const SphereCoverage cover = sphere_coverage(directions);
+  const MotionSummary motion = summarize_motion(gyro.obs);
+  json heading = {{"magnetometer", h_mag}, {"gyro", h_gyro}, {"error_gyro", e_gyro}, {"truth", nullptr}, {"error_truth", nullptr}};
+  if (truth_offset) heading["truth"] = h_truth, heading["error_truth"] = e_truth;
+  return {{"method", to_string(r.method)},
+          {"samples", log.mag.size()},
+          {"displayed", idx.size()},
+          {"t", t},
+          {"raw", raw},
+          {"cal", cal},
+          {"field", {{"raw", f_raw}, {"cal", f_cal}, {"expected", r.has_field ? num(r.horizontal_field / std::cos(r.inclination)) : json()}}},
+          {"dip", {{"raw", d_raw}, {"cal", d_cal}, {"expected", r.has_field ? num(rad2deg(r.inclination)) : json()}}},
+          {"heading", heading},
+          {"gyro_note", gyro.note},
+          {"coverage", {{"azimuth", cov_az}, {"elevation", cov_el}, {"cells", cover.cells}, {"reached", cover.reached},
+                        {"heading_swept_deg", num(motion.heading_swept_deg)}, {"max_tilt_deg", num(motion.max_tilt_deg)},
+                        {"tilted_turn_deg", num(motion.tilted_turn_deg)}, {"missing", gyro.obs.empty() ? std::string() : describe_missing_motion(gyro.obs)}}},
+          {"shading", shading(r)}};
+}
+
+}  // namespace ironcal::app

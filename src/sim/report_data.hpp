@@ -1,0 +1,44 @@
+// What the HTML report draws (html_report.hpp): a log and a calibration turned into display
+// series — samples before and after S, field magnitude and dip, magnetometer and gyro heading,
+// the directions the motion covered — decimated for display only; the calibration is not.
+#pragma once
+
+#include "attitude.hpp"
+#include "calibrate.hpp"
+#include "log.hpp"
+
+#include <nlohmann/json.hpp>
+#include <cstddef>
+#include <vector>
+
+namespace ironcal::app {
+
+struct ReportOptions {
+  /// Points per plot at most (the display is decimated to this, never the calibration): 4000
+  /// keeps a 100 000-sample log's page under a megabyte and is more than a plot's width in pixels.
+  int max_points_per_plot = 4000;
+  /// The attitude stream of the heading plot (forward axis, static detector), as calibrate's.
+  AttitudeOptions attitude;
+  /// Title of the page (default: the log's path).
+  std::string title;
+};
+
+/// At most `cap` indices spread evenly over [0, n), first and last included (all when n ≤ cap).
+std::vector<size_t> display_indices(size_t n, size_t cap);
+
+/// Equal-area cells of the unit sphere (10 bands of equal sin(elevation), 20 azimuths each)
+/// that the calibrated field's direction in body axes reached: the coverage of the motion.
+struct SphereCoverage {
+  int cells = 200, reached = 0;
+  double fraction() const { return static_cast<double>(reached) / cells; }
+};
+SphereCoverage sphere_coverage(const std::vector<Eigen::Vector3d>& directions_body);
+
+/// The display series of one calibration on `log` (raw field as read): "t", "raw"/"cal" (3 axes),
+/// "field" and "dip" (raw and calibrated), "heading" (magnetometer, gyro, ground truth when the
+/// log has it, errors), "coverage", "shading" (χ²-rejected spans, changes of the distortion, the
+/// segment used). Angles in degrees (the display's edge). `log` is as S expects it (where the
+/// calibration has a current coupling, with c·I taken off: field_for_calibration).
+nlohmann::json report_series(const Log& log, const CalibrationResult& r, const ReportOptions& opt);
+
+}  // namespace ironcal::app
