@@ -97,6 +97,8 @@ class Browser:
         self.send("Emulation.setDeviceMetricsOverride", {"width": 1400, "height": 1000, "deviceScaleFactor": 1, "mobile": False})
 
     def load(self, path):
+        if not os.path.isfile(path):
+            raise Failure("no page at " + path)
         self.send("Page.navigate", {"url": "file://" + os.path.abspath(path)})
         deadline = time.time() + TIMEOUT_S
         while self.evaluate("document.body && document.body.dataset.ready") != "1":

@@ -9,7 +9,7 @@
   const TIME_COLOURS = ["#440154", "#46327e", "#365c8d", "#277f8e", "#1fa187", "#4ac16d", "#a0da39", "#fde725"];
   const SERIES = { raw: "#c0392b", cal: "#1f6fb2", gyro: "#555", truth: "#2e8b57", expected: "#999" };
   const METHOD_COLOURS = ["#1f6fb2", "#d35400", "#8e44ad", "#2e8b57", "#c0392b", "#7f8c8d"];
-  const WIDTH = 340, WIDE = 660, HEIGHT = 260;
+  const WIDTH = 340, SMALL = 210, WIDE = 660, HEIGHT = 260;
 
   function container(fig, title) {
     const div = document.createElement("div");
@@ -80,7 +80,7 @@
   }
 
   // Scatter of (xs, ys) coloured by time order, on equal axes of half-width `radius`.
-  function scatterPlot(fig, title, xs, ys, labels, radius, circle) {
+  function scatterPlot(fig, title, xs, ys, labels, radius, circle, size) {
     const n = xs.length, bins = TIME_COLOURS.length;
     const order = xs.map((_, i) => i).filter((i) => xs[i] !== null && ys[i] !== null).sort((a, b) => xs[a] - xs[b]);
     const x = order.map((i) => xs[i]);
@@ -93,7 +93,7 @@
     );
     const range = (u, lo, hi) => (radius ? [-radius, radius] : [lo, hi]);
     const opts = {
-      title: title, width: WIDTH, height: WIDTH, series: series, legend: { show: false },
+      title: title, width: size || WIDTH, height: size || WIDTH, series: series, legend: { show: false },
       scales: { x: { time: false, range: range }, y: { range: range } },
       axes: [{ label: labels[0] }, { label: labels[1] }],
       cursor: { show: false },
@@ -103,7 +103,7 @@
     register(title, u, cols);
   }
 
-  // The sphere of radius r a perfect calibration puts every sample on.
+  // The outline of the sphere of radius r a perfect calibration puts every sample on.
   function circleHook(r) {
     return (u) => {
       const ctx = u.ctx, cx = u.valToPos(0, "x", true), cy = u.valToPos(0, "y", true);
@@ -125,10 +125,10 @@
 
   const PROJECTIONS = [[0, 1, "x", "y"], [0, 2, "x", "z"], [1, 2, "y", "z"]];
 
-  function projections(fig, xyz, what, circle) {
+  function projections(fig, xyz, what, circle, size) {
     const r = maxAbs(xyz);
     for (const [a, b, la, lb] of PROJECTIONS)
-      scatterPlot(fig, what + ": " + la + "–" + lb, xyz[a], xyz[b], [la, lb], r, circle);
+      scatterPlot(fig, what + ": " + la + "–" + lb, xyz[a], xyz[b], [la, lb], r, circle, size);
   }
 
   // Heading in [0, 360): no line across the wrap.
@@ -165,7 +165,7 @@
         timePlot(fig, "heading", run.t, hs, "heading (°)", run.shading);
         timePlot(fig, "heading error", run.t, es, "error (°)", run.shading);
       } else if (kind === "sphere-cal") {
-        projections(fig, run.cal, run.name, expected);
+        projections(fig, run.cal, run.name, expected, SMALL);
       }
     }
   }
