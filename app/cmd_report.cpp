@@ -37,6 +37,7 @@ void add_report(CLI::App& app, Runner& run) {
       ReportOptions ropt;
       ropt.max_points_per_plot = a->max_points;
       ropt.attitude = opt.attitude;
+      ropt.calibrated_on = opt.attitude_source;
       std::string html;
       if (a->cal.empty()) {
         const CalibrationResult r = calibrate_log(a->log, a->log_flags.options(), opt);

@@ -50,15 +50,15 @@ double circular_mean(const std::vector<double>& a) {
 }
 
 /// For each magnetometer sample, the attitude in the navigation frame from the gyros (none
-/// outside the integrated stream). Each chain's heading is the calibration's ψ0 for the main one
-/// where it has one, else the one that makes the calibrated field's mean azimuth north.
+/// outside the integrated stream). The main chain starts at `heading0` where given; any other
+/// chain (and the main one without it) where the calibrated field's mean azimuth is north.
 struct GyroAttitude {
   std::vector<std::optional<Eigen::Quaterniond>> q_nav;
   std::vector<Observation> obs;
   std::string note;
 };
 
-GyroAttitude gyro_attitude(const Log& log, const CalibrationResult& r, const AttitudeOptions& opt) {
+GyroAttitude gyro_attitude(const Log& log, const CalibrationResult& r, const AttitudeOptions& opt, std::optional<double> heading0) {
   GyroAttitude g;
   g.q_nav.resize(log.mag.size());
   std::vector<std::string> warnings;
@@ -74,7 +74,7 @@ GyroAttitude gyro_attitude(const Log& log, const CalibrationResult& r, const Att
   for (const Observation& o : g.obs) az[o.chain].push_back(azimuth<double>(o.q_b2t * compensate<double>(r.S, o.m_raw)));
   std::vector<double> offset(az.size());
   for (size_t c = 0; c < az.size(); ++c)
-    offset[c] = (static_cast<int>(c) == main && r.has_field) ? r.heading0 : -circular_mean(az[c]);
+    offset[c] = (static_cast<int>(c) == main && heading0) ? *heading0 : -circular_mean(az[c]);
   size_t k = 0;  // obs are magnetometer samples in time order
   for (const Observation& o : g.obs) {
     while (k < log.mag.size() && log.mag[k].t < o.t) ++k;
@@ -126,7 +126,8 @@ SphereCoverage sphere_coverage(const std::vector<Eigen::Vector3d>& directions_bo
 
 json report_series(const Log& log, const CalibrationResult& r, const ReportOptions& opt) {
   const std::vector<size_t> idx = display_indices(log.mag.size(), static_cast<size_t>(std::max(opt.max_points_per_plot, 1)));
-  const GyroAttitude gyro = gyro_attitude(log, r, opt.attitude);
+  const bool strapdown_heading0 = r.has_field && opt.calibrated_on == AttitudeSource::Strapdown;
+  const GyroAttitude gyro = gyro_attitude(log, r, opt.attitude, strapdown_heading0 ? std::optional<double>(r.heading0) : std::nullopt);
   const Eigen::Vector3d& fwd = opt.attitude.forward_body;
   const QualityParams qp;
   std::optional<double> truth_offset;  // the reference frame's north against magnetic north

@@ -19,6 +19,9 @@ struct ReportOptions {
   int max_points_per_plot = 4000;
   /// The attitude stream of the heading plot (forward axis, static detector), as calibrate's.
   AttitudeOptions attitude;
+  /// The attitude the calibration ran on: its ψ0 starts the gyro heading only when that was the
+  /// strapdown's (else each attitude chain starts where its mean field points north).
+  AttitudeSource calibrated_on = AttitudeSource::Strapdown;
   /// Title of the page (default: the log's path).
   std::string title;
 };

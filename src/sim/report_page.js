@@ -162,6 +162,12 @@
           hs.push({ label: "ground truth", values: breakWraps(h.truth), colour: SERIES.truth });
           es.push({ label: "magnetometer − ground truth", values: h.error_truth, colour: SERIES.truth });
         }
+        if (run.gyro_note) {  // no gyro attitude: the magnetometer heading alone
+          const p = document.createElement("p");
+          p.className = "note";
+          p.textContent = "No gyro-integrated heading: " + run.gyro_note;
+          fig.appendChild(p);
+        }
         timePlot(fig, "heading", run.t, hs, "heading (°)", run.shading);
         timePlot(fig, "heading error", run.t, es, "error (°)", run.shading);
       } else if (kind === "sphere-cal") {
