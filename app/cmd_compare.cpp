@@ -88,7 +88,10 @@ void add_compare(CLI::App& app, Runner& run) {
         table += "favoured: " + rows[v.index].first + ": " + v.reason + "\n";
         out["favoured"] = {{"method", rows[v.index].first}, {"reason", v.reason}};
       }
-      if (!a->html.empty()) write_file_atomic(a->html, html_compare(log, side_by_side), {a->log, a->truth});
+      if (!a->html.empty()) {
+        const std::string favoured = v.index >= 0 ? rows[v.index].first + ": " + v.reason : "";
+        write_file_atomic(a->html, html_compare(log, side_by_side, favoured), {a->log, a->truth});
+      }
       std::cout << (a->json ? out.dump(2) + "\n" : table);
     };
   });

@@ -1,9 +1,7 @@
 // `ironcal report LOG [--cal CAL] -o report.html`: the calibration of a log as one self-contained
 // HTML page (src/sim/html_report.hpp, docs/report.md). Without --cal it calibrates first, with
 // calibrate's flags; with --cal it shows that calibration file on the log.
-#include "calibrate.hpp"
 #include "calibrate_flags.hpp"
-#include "calibration_json.hpp"
 #include "commands.hpp"
 #include "io_util.hpp"
 #include "log_flags.hpp"
@@ -37,25 +35,11 @@ void add_report(CLI::App& app, Runner& run) {
       ReportOptions ropt;
       ropt.max_points_per_plot = a->max_points;
       ropt.attitude = opt.attitude;
-      ropt.calibrated_on = opt.attitude_source;
-      std::string html;
-      if (a->cal.empty()) {
-        const CalibrationResult r = calibrate_log(a->log, a->log_flags.options(), opt);
-        LogOptions whole = a->log_flags.options();  // the attitude integrates from the log's start
-        whole.from = -1e300, whole.to = 1e300;
-        Log log = read_log(a->log, whole);
-        if (r.current) log = without_current_field(log, r.current->per_ampere);
-        html = html_report(log, r, ropt);
-        for (const std::string& w : r.warnings) std::cerr << "ironcal: warning: " << w << "\n";
-      } else {
-        const std::string text = read_file(a->cal);
-        const CalibrationResult r = result_from_calibration_json(text, a->cal);
-        LogOptions whole = a->log_flags.options();
-        whole.from = -1e300, whole.to = 1e300;
-        const Log log = field_for_calibration(calibration_from_json(text, a->cal), read_log(a->log, whole));
-        html = html_report(log, r, ropt);
-      }
-      write_file_atomic(a->out, html, {a->log, a->cal});
+      const LogReport r = a->cal.empty() ? report_log(a->log, a->log_flags.options(), opt, ropt)
+                                         : report_log_with_calibration(a->log, a->log_flags.options(), a->cal, ropt);
+      write_file_atomic(a->out, r.html, {a->log, a->cal});
+      if (a->cal.empty())
+        for (const std::string& w : r.calibration.warnings) std::cerr << "ironcal: warning: " << w << "\n";
     };
   });
 }

@@ -143,7 +143,8 @@ TEST(HtmlReport, CompareShowsEveryMethod) {
   const Simulated& s = simulated();
   std::vector<ComparedMethod> methods = {{"refined", s.cal, "", evaluate_log_quality(s.cal.S, s.log)},
                                          {"kf12", std::nullopt, "needs a guess", LogQuality{}}};
-  const std::string html = html_compare(s.log, methods);
+  const std::string html = html_compare(s.log, methods, "refined: the only one");
+  EXPECT_NE(html.find("favoured: refined: the only one"), std::string::npos);
   EXPECT_NE(html.find("id=\"method-refined\""), std::string::npos);
   EXPECT_NE(html.find("cannot calibrate: needs a guess"), std::string::npos);
   EXPECT_NE(html.find("id=\"refined-S-00\""), std::string::npos);
@@ -174,6 +175,7 @@ TEST_F(ReportCli, CompareWritesTheSideBySidePage) {
   const std::string html = ironcal::test::slurp(p("c.html"));
   for (const char* m : {"refined", "ekf14", "kf12", "ellipsoid", "sphere"})
     EXPECT_NE(html.find(std::string("id=\"method-") + m + "\""), std::string::npos) << m;
+  EXPECT_NE(html.find("<p id=\"favoured\">favoured: "), std::string::npos);
 }
 
 TEST(HtmlReport, ShadingCarriesRejectedSpansChangesAndTheSegmentUsed) {
@@ -187,4 +189,19 @@ TEST(HtmlReport, ShadingCarriesRejectedSpansChangesAndTheSegmentUsed) {
   EXPECT_EQ(s["rejected"], nlohmann::json::parse("[[12.5, 14]]"));
   EXPECT_EQ(s["changes"], nlohmann::json::parse("[30.25]"));
   EXPECT_EQ(s["segment_used"], nlohmann::json::parse("[31, 70]"));
+}
+
+TEST(HtmlReport, ReportLogGivesCalibratesResultOnTheRealExcerpt) {
+  const std::string path = std::string(IRONCAL_SOURCE_DIR) + "/tests/data/broad01_excerpt.csv";
+  const LogReport r = report_log(path, LogOptions{}, CalibrateOptions{});
+  EXPECT_EQ(r.calibration.S, calibrate_log(path, LogOptions{}, CalibrateOptions{}).S);
+  const nlohmann::json run = embedded_data(r.html)["runs"][0];
+  EXPECT_TRUE(run["heading"]["truth"].is_array());  // the excerpt's optical ground truth
+  EXPECT_EQ(run["displayed"].get<int>(), ReportOptions{}.max_points_per_plot);
+  try {
+    report_log_with_calibration(path, LogOptions{}, "/nonexistent/cal.json");
+    ADD_FAILURE() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/cal.json"), std::string::npos) << e.what();
+  }
 }

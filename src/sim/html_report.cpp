@@ -167,10 +167,13 @@ std::string html_report(const Log& log, const CalibrationResult& r, const Report
   return page(title, body, {{"kind", "report"}, {"runs", json::array({series})}});
 }
 
-std::string html_compare(const Log& log, const std::vector<ComparedMethod>& methods, const ReportOptions& opt) {
+std::string html_compare(const Log& log, const std::vector<ComparedMethod>& methods, const std::string& favoured,
+                         const ReportOptions& opt) {
   const std::string title = opt.title.empty() ? "ironcal compare: " + log.path : opt.title;
   std::string body = "<header><h1>" + escape(title) + "</h1><p>" + std::to_string(log.mag.size()) +
-                     " magnetometer samples, every method on the same log</p></header>\n<div class=\"side-by-side\">";
+                     " magnetometer samples, every method on the same log</p>";
+  if (!favoured.empty()) body += "<p id=\"favoured\">favoured: " + escape(favoured) + "</p>";
+  body += "</header>\n<div class=\"side-by-side\">";
   json runs = json::array();
   for (const ComparedMethod& m : methods) {
     body += "<section class=\"method\" id=\"method-" + escape(m.name) + "\"><h2>" + escape(m.name) + "</h2>";

@@ -19,6 +19,22 @@ namespace ironcal::app {
 /// The page of one calibration. `log` as S expects it (field_for_calibration).
 std::string html_report(const Log& log, const CalibrationResult& r, const ReportOptions& opt = {});
 
+/// A page and the calibration it shows.
+struct LogReport {
+  std::string html;
+  CalibrationResult calibration;
+};
+
+/// `ironcal report PATH`: the calibration calibrate_log gives (the same flags, the same result),
+/// drawn on the whole log; `ropt.attitude` and `calibrated_on` are taken from `opt`. Same errors
+/// as calibrate_log.
+LogReport report_log(const std::string& path, const LogOptions& log_opt, const CalibrateOptions& opt, ReportOptions ropt = {});
+
+/// `ironcal report PATH --cal CAL`: the calibration file at `cal_path` drawn on the log. Throws
+/// InputError naming the file when it cannot be read or is not a calibration.
+LogReport report_log_with_calibration(const std::string& path, const LogOptions& log_opt, const std::string& cal_path,
+                                      const ReportOptions& ropt = {});
+
 /// One column of the comparison: a method's calibration, or why it could not calibrate.
 struct ComparedMethod {
   std::string name;
@@ -27,8 +43,10 @@ struct ComparedMethod {
   LogQuality quality;
 };
 
-/// The page of `compare --html`: the methods side by side.
-std::string html_compare(const Log& log, const std::vector<ComparedMethod>& methods, const ReportOptions& opt = {});
+/// The page of `compare --html`: the methods side by side, with `favoured` (compare's verdict,
+/// "method: reason"; empty for none) above them.
+std::string html_compare(const Log& log, const std::vector<ComparedMethod>& methods, const std::string& favoured,
+                         const ReportOptions& opt = {});
 
 /// A calibration JSON (calibration_json.hpp) as the report shows it: S, k, b and, where the file
 /// has them, ψ0, inclination, 1-σ, gyro bias, predicted error, rejected spans, changes of the
