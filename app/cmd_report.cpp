@@ -1,0 +1,47 @@
+// `ironcal report LOG [--cal CAL] -o report.html`: the calibration of a log as one self-contained
+// HTML page (src/sim/html_report.hpp, docs/report.md). Without --cal it calibrates first, with
+// calibrate's flags; with --cal it shows that calibration file on the log.
+#include "calibrate_flags.hpp"
+#include "commands.hpp"
+#include "io/files.hpp"
+#include "log_flags.hpp"
+#include "sim/html_report.hpp"
+
+#include <iostream>
+
+namespace ironcal::cli {
+
+using namespace ironcal::app;
+
+void add_report(CLI::App& app, Runner& run) {
+  auto* cmd = app.add_subcommand("report", "an HTML report of a calibration on its log: samples, field, dip, heading, numbers");
+  struct Args {
+    std::string log, out, cal;
+    int max_points = ReportOptions{}.max_points_per_plot;
+    CalibrateFlags flags;
+    LogFlags log_flags;
+  };
+  auto a = std::make_shared<Args>();
+  cmd->add_option("log", a->log, "log (CSV, ULog, DataFlash)")->required();
+  cmd->add_option("--cal", a->cal, "calibration JSON to show (default: calibrate the log with the flags below)");
+  cmd->add_option("--max-points", a->max_points, "points drawn per plot at most (the display only)")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  a->flags.add_to(cmd, a->out);
+  cmd->get_option("-o")->description("HTML file to write ('-' for stdout)");
+  a->log_flags.add_to(cmd);
+  cmd->callback([&run, a] {
+    run = [a] {
+      const CalibrateOptions opt = a->flags.options();
+      ReportOptions ropt;
+      ropt.max_points_per_plot = a->max_points;
+      ropt.attitude = opt.attitude;
+      const LogReport r = a->cal.empty() ? report_log(a->log, a->log_flags.options(), opt, ropt)
+                                         : report_log_with_calibration(a->log, a->log_flags.options(), a->cal, ropt);
+      write_file_atomic(a->out, r.html, {a->log, a->cal});
+      if (a->cal.empty())
+        for (const std::string& w : r.calibration.warnings) std::cerr << "ironcal: warning: " << w << "\n";
+    };
+  });
+}
+
+}  // namespace ironcal::cli
