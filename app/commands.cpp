@@ -7,6 +7,7 @@
 #include "io_util.hpp"
 #include "ironcal/distortion.hpp"
 #include "log_flags.hpp"
+#include "paced_output.hpp"
 #include "report.hpp"
 #include "io/ardupilot_compass.hpp"
 #include "sim/vehicle_log.hpp"
@@ -60,8 +61,14 @@ void add_simulate(CLI::App& app, Runner& run) {
                   "bin: an ArduPilot .param file (COMPASS_OFS_*, DIA_*, ODI_*, SCALE, MOT_*, MOTCT) the firmware applies before logging MAG");
   cmd->add_option("-o,--output", *out, "log to write ('-' for stdout)")->required();
   cmd->add_option("--truth", *truth_path, "truth JSON to write");
-  cmd->callback([&run, cfg, out, truth_path, axis, magnet, format, profile, coupling, prior_cal] {
-    run = [cfg, out, truth_path, axis, magnet, format, profile, coupling, prior_cal] {
+  auto pace = std::make_shared<double>(0);
+  cmd->add_flag_function("--realtime", [pace](std::int64_t) { if (*pace == 0) *pace = 1; },
+                "csv: write the rows as the log's time passes (a stream for `ironcal live`), not at once");
+  cmd->add_option("--speed", *pace, "--realtime at this many times the log's rate (implies --realtime)")
+      ->check(CLI::PositiveNumber);
+  cmd->callback([&run, cfg, out, truth_path, axis, magnet, format, profile, coupling, prior_cal, pace] {
+    run = [cfg, out, truth_path, axis, magnet, format, profile, coupling, prior_cal, pace] {
+      if (*pace > 0 && *format != "csv") throw InputError("--realtime: only for --format csv");
       cfg->tilt_axis = *axis == "y" ? TiltAxis::Y : TiltAxis::X;
       cfg->profile = *profile == "flight" ? SimProfile::Flight : SimProfile::Procedure;
       if (!coupling->empty()) cfg->current_coupling = Eigen::Vector3d((*coupling)[0], (*coupling)[1], (*coupling)[2]);
@@ -80,8 +87,9 @@ void add_simulate(CLI::App& app, Runner& run) {
       const Log log = simulate(*cfg, &truth);
       const SimFormat f = *format == "ulg" ? SimFormat::Ulog : *format == "bin" ? SimFormat::Dataflash : SimFormat::Csv;
       const SimulatedFile file = write_simulated(log, truth, f, dataflash);
-      write_file_atomic(*out, file.bytes);
       if (!truth_path->empty()) write_file_atomic(*truth_path, truth_to_json(file.truth));
+      if (*pace > 0) write_paced(*out, file.bytes, *pace);
+      else write_file_atomic(*out, file.bytes);
     };
   });
 }

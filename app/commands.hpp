@@ -18,5 +18,6 @@ void add_info(CLI::App& app, Runner& run);
 void add_convert(CLI::App& app, Runner& run);
 void add_export(CLI::App& app, Runner& run);
 void add_field(CLI::App& app, Runner& run);
+void add_live(CLI::App& app, Runner& run);
 
 }  // namespace ironcal::cli

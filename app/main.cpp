@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   ironcal::cli::add_convert(app, run);
   ironcal::cli::add_export(app, run);
   ironcal::cli::add_field(app, run);
+  ironcal::cli::add_live(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

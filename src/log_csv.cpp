@@ -254,6 +254,22 @@ Eigen::Vector3d apply_map(const AxisMap& m, const Eigen::Vector3d& raw) {
 struct Scales {
   double t = 1, gyro = 1, accel = 1;
 };
+struct HeaderUnits {
+  GyroUnits gyro;
+  AccelUnits accel;
+  Scales scales;
+};
+// The units of the header's columns: the flags', else the header text's, else rad/s and m/s².
+HeaderUnits header_units_of(const Header& h, const LogOptions& opt, const std::string& name, long line_no) {
+  const auto gu = opt.gyro_units ? opt.gyro_units : header_units(h, kGx, name, line_no, &gyro_units_in);
+  const auto au = opt.accel_units ? opt.accel_units : header_units(h, kAx, name, line_no, &accel_units_in);
+  HeaderUnits u{gu.value_or(GyroUnits::RadPerSec), au.value_or(AccelUnits::MetersPerSec2), {}};
+  u.scales.gyro = u.gyro == GyroUnits::DegPerSec ? kDegToRad : 1.0;
+  u.scales.accel = (u.accel == AccelUnits::G ? kG : 1.0) * (opt.accel_sign == AccelSign::Gravity ? -1.0 : 1.0);
+  u.scales.t = opt.time_units == TimeUnits::Milliseconds ? 1e-3 : opt.time_units == TimeUnits::Microseconds ? 1e-6 : 1.0;
+  return u;
+}
+
 // One part of the data rows, parsed alone. The first part's state is exact; a later part starts
 // without the rows before it, so it keeps what the merge needs to give the serial result.
 struct Part {
@@ -493,14 +509,10 @@ Log detail::parse_log_in_parts(std::string_view text, const std::string& name, c
   }
   if (header_line.empty()) throw InputError(fname + ": no header row (the file has only blank lines)");
   Header h = resolve_header(header_line, line_no, name, opt);
-  const auto gu = opt.gyro_units ? opt.gyro_units : header_units(h, kGx, name, line_no, &gyro_units_in);
-  const auto au = opt.accel_units ? opt.accel_units : header_units(h, kAx, name, line_no, &accel_units_in);
-  const GyroUnits gyro_units = gu.value_or(GyroUnits::RadPerSec);
-  const AccelUnits accel_units = au.value_or(AccelUnits::MetersPerSec2);
-  Scales sc;
-  sc.gyro = gyro_units == GyroUnits::DegPerSec ? kDegToRad : 1.0;
-  sc.accel = (accel_units == AccelUnits::G ? kG : 1.0) * (opt.accel_sign == AccelSign::Gravity ? -1.0 : 1.0);
-  sc.t = opt.time_units == TimeUnits::Milliseconds ? 1e-3 : opt.time_units == TimeUnits::Microseconds ? 1e-6 : 1.0;
+  const HeaderUnits units = header_units_of(h, opt, name, line_no);
+  const GyroUnits gyro_units = units.gyro;
+  const AccelUnits accel_units = units.accel;
+  const Scales sc = units.scales;
   if (opt.time_units == TimeUnits::Seconds && header_time_not_seconds(h.names[h.col_of_slot[kT]]))
     log.warnings.push_back(fname + ": the time column " + quote(h.names[h.col_of_slot[kT]]) +
                            " does not look like seconds; pass --time-units if it is not");
@@ -551,6 +563,80 @@ Log detail::parse_log_in_parts(std::string_view text, const std::string& name, c
     for (int i = 0; i < 3; ++i) ctx.columns[3 * g + i] = h.names[h.col_of_slot[kGx + 3 * g + maps[g]->source[i]]];
   detail::check_log(log, part.readings_are_imu ? nullptr : &part.accel_readings, ctx);
   return log;
+}
+
+// A stream is parsed as a first part of one line at a time: the Part keeps what the rows before
+// it set (last accelerometer reading, last time, held magnetometer value), its vectors are
+// emptied after each line.
+struct LogCsvLines::Impl {
+  std::string name, fname;
+  LogOptions opt;
+  std::optional<Header> header;
+  GyroUnits gyro_units = GyroUnits::RadPerSec;
+  AccelUnits accel_units = AccelUnits::MetersPerSec2;
+  Scales scales;
+  std::string field_units = "log";
+  long line_no = 0;
+  Part part;
+};
+
+LogCsvLines::LogCsvLines(const std::string& name, const LogOptions& opt) : impl_(std::make_unique<Impl>()) {
+  detail::validate_options(opt);
+  impl_->name = name;
+  impl_->fname = sanitize(name, 4096);
+  impl_->opt = opt;
+  impl_->opt.read_ground_truth = false;  // a live stream has no ground truth to use
+}
+LogCsvLines::~LogCsvLines() = default;
+LogCsvLines::LogCsvLines(LogCsvLines&&) noexcept = default;
+LogCsvLines& LogCsvLines::operator=(LogCsvLines&&) noexcept = default;
+
+bool LogCsvLines::has_header() const { return impl_->header.has_value(); }
+long LogCsvLines::line() const { return impl_->line_no; }
+const std::string& LogCsvLines::field_units() const { return impl_->field_units; }
+
+void LogCsvLines::check(Log& log) const {
+  const Impl& s = *impl_;
+  if (!s.header) throw InputError(s.fname + ": no header row");
+  detail::CheckContext ctx{s.fname, s.gyro_units, s.accel_units, {}, s.opt.allow_saturation, false};
+  const AxisMap* maps[3] = {&s.opt.gyro_axes, &s.opt.accel_axes, &s.opt.mag_axes};
+  for (int g = 0; g < 3; ++g)
+    for (int i = 0; i < 3; ++i) ctx.columns[3 * g + i] = s.header->names[s.header->col_of_slot[kGx + 3 * g + maps[g]->source[i]]];
+  detail::check_log(log, nullptr, ctx);
+}
+
+LineSamples LogCsvLines::push(std::string_view line) {
+  Impl& s = *impl_;
+  ++s.line_no;
+  if (s.line_no == 1 && line.size() >= 3 && std::memcmp(line.data(), "\xEF\xBB\xBF", 3) == 0) line.remove_prefix(3);
+  while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.remove_suffix(1);
+  if (!s.header) {
+    if (const char* bad = find_control(line.data(), line.data() + line.size()))
+      throw InputError(s.fname + ":" + std::to_string(s.line_no) + ": " + not_text_message(*bad));
+    if (line.find_first_not_of(" \t,") == std::string_view::npos) return {};
+    Header h = resolve_header(line, s.line_no, s.name, s.opt);
+    const HeaderUnits units = header_units_of(h, s.opt, s.name, s.line_no);
+    s.gyro_units = units.gyro;
+    s.accel_units = units.accel;
+    s.scales = units.scales;
+    for (int slot = kQw; slot < kSlots; ++slot)  // checked in the header, never read
+      if (h.col_of_slot[slot] >= 0) h.slot_of_col[h.col_of_slot[slot]] = -1;
+    h.last_col = 0;
+    for (int slot = 0; slot < kQw; ++slot) h.last_col = std::max(h.last_col, static_cast<size_t>(h.col_of_slot[slot]));
+    s.field_units = field_units_in_header(h.names[h.col_of_slot[kMx]]);
+    s.header = std::move(h);
+    return {};
+  }
+  const char* b = line.data();
+  parse_rows(b, b + line.size(), b + line.size(), '\n', s.line_no - 1, *s.header, s.scales, s.opt, s.fname, true, s.part);
+  LineSamples out;
+  if (!s.part.imu.empty()) out.imu = s.part.imu.back();
+  if (!s.part.mag.empty()) out.mag = s.part.mag.back();
+  s.part.imu.clear();
+  s.part.mag.clear();
+  s.part.truth.clear();
+  s.part.accel_readings.clear();
+  return out;
 }
 
 }  // namespace ironcal::app

@@ -8,6 +8,7 @@
 #include <array>
 #include <limits>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -79,6 +80,37 @@ Log log_from_arrays(const SampleArrays& a, const std::string& name, bool allow_s
 /// sample, magnetometer and truth samples merged into it at equal time, else on their own rows.
 /// Numbers are written in shortest round-trip form, so parse_log reproduces them exactly.
 std::string format_log_csv(const Log& log);
+
+/// What one line of a log CSV carried: at most one IMU and one magnetometer sample.
+struct LineSamples {
+  std::optional<ImuSample> imu;
+  std::optional<MagSample> mag;
+};
+
+/// The log CSV one line at a time, for a stream that has no end yet (`ironcal live`): the header
+/// is resolved as parse_log resolves it (columns by name, units flags and header text) and each
+/// later line read as parse_log reads its rows. Lines are counted from 1 in the order given. The
+/// whole-log checks (sample counts, units, saturation) are left to the caller. Ground-truth
+/// columns are not read. Throws InputError "NAME:LINE[:COLUMN]: message".
+class LogCsvLines {
+ public:
+  LogCsvLines(const std::string& name, const LogOptions& opt);
+  ~LogCsvLines();
+  LogCsvLines(LogCsvLines&&) noexcept;
+  LogCsvLines& operator=(LogCsvLines&&) noexcept;
+  /// One line, without its end of line (a trailing CR is dropped).
+  LineSamples push(std::string_view line);
+  /// parse_log's whole-log checks (sample counts, plausible units, saturation) on the samples
+  /// read so far, `log`; adds its warnings. Throws InputError as parse_log would.
+  void check(Log& log) const;
+  bool has_header() const;
+  long line() const;                      ///< lines given so far
+  const std::string& field_units() const; ///< from the magnetometer's header, as Log::field_units
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 namespace detail {
 /// Above this much text after the header, parse_log parses two halves on two threads.
