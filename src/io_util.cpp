@@ -33,6 +33,14 @@ void write_file_atomic(const std::string& path, const std::string& content,
   if (path.empty()) throw InputError("output path is empty");
   for (const auto& in : inputs)
     if (in == path || same_file(in, path)) throw InputError(path + ": refusing to overwrite an input file");
+  std::error_code kind_ec;
+  const fs::file_status kind = fs::status(path, kind_ec);
+  if (!kind_ec && fs::exists(kind) && !fs::is_regular_file(kind) && !fs::is_directory(kind)) {
+    // A device or FIFO (/dev/null, /dev/stdout): renaming a file over it would replace it.
+    std::ofstream out(path, std::ios::binary);
+    if (!(out << content) || !out.flush()) throw InputError(path + ": write failed");
+    return;
+  }
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);

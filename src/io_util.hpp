@@ -22,7 +22,8 @@ struct DegenerateData : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-/// Writes `content` to `path` atomically (temporary file + rename), or to stdout for "-".
+/// Writes `content` to `path` atomically (temporary file + rename), or to stdout for "-"; a
+/// device or FIFO that exists at `path` (/dev/null) is written in place, not replaced.
 /// Refuses to overwrite any of `inputs` (throws InputError). Throws InputError on I/O failure.
 void write_file_atomic(const std::string& path, const std::string& content,
                        std::initializer_list<std::string> inputs = {});

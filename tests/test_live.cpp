@@ -81,6 +81,35 @@ TEST(LiveCsvLines, GivesTheSamplesParseLogReads) {
   for (size_t i = 0; i < mag.size(); i += 97) EXPECT_EQ(mag[i].mag, whole.mag[i].mag);
 }
 
+TEST(LiveCsvLines, MixedRowsAsParseLogReadsThem) {
+  // Accelerometer on every other row, magnetometer rows of their own with a held value, blank
+  // lines, CRLF, columns in another order, a gyro row before the first accelerometer reading.
+  std::string csv = "mx,my,mz,t,gx,gy,gz,ax,ay,az\r\n,,,0.000,0.1,0,0,,,\r\n\r\n";
+  for (int i = 1; i < 60; ++i) {
+    const std::string t = std::to_string(0.01 * i);
+    csv += ",,," + t + "," + std::to_string(0.001 * i) + ",0.02,-0.01," + (i % 2 ? "0.1,0.2,9.8" : ",,") + "\r\n";
+    if (i % 3 == 0) csv += std::to_string(0.3 + (i % 9 == 0 ? 0 : 1e-3 * i)) + ",0.1,-0.4," + t + ",,,,,,\r\n";
+  }
+  const Log whole = parse_log(csv, "mixed", LogOptions{});
+  LogCsvLines lines("mixed", LogOptions{});
+  std::vector<ImuSample> imu;
+  std::vector<MagSample> mag;
+  for (size_t b = 0; b < csv.size();) {
+    const size_t e = csv.find('\n', b);
+    const LineSamples got = lines.push(std::string_view(csv).substr(b, e - b));
+    if (got.imu) imu.push_back(*got.imu);
+    if (got.mag) mag.push_back(*got.mag);
+    b = e + 1;
+  }
+  ASSERT_EQ(imu.size(), whole.imu.size());
+  ASSERT_EQ(mag.size(), whole.mag.size());
+  for (size_t i = 0; i < imu.size(); ++i) {
+    EXPECT_EQ(imu[i].accel, whole.imu[i].accel) << i;
+    EXPECT_EQ(imu[i].line, whole.imu[i].line) << i;
+  }
+  for (size_t i = 0; i < mag.size(); ++i) EXPECT_EQ(mag[i].line, whole.mag[i].line) << i;
+}
+
 TEST(LiveCsvLines, BadCellNamesSourceLineAndColumn) {
   LogOptions opt;
   opt.gyro_units = GyroUnits::DegPerSec;
@@ -96,7 +125,7 @@ TEST(LiveCsvLines, BadCellNamesSourceLineAndColumn) {
     EXPECT_EQ(std::string(e.what()).rfind("dev:3:my: not a number", 0), 0u) << e.what();
   }
   try {
-    lines.push("0.005,0,0,0,0,0,9.8,0.3,0.1,-0.4");
+    lines.push("-0.5,0,0,0,0,0,9.8,0.3,0.1,-0.4");
     FAIL() << "no error";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("dev:4:t: time goes backwards"), std::string::npos) << e.what();
@@ -147,8 +176,28 @@ TEST(LiveSession, ProcedureEndsWithinTargetAndHeadingTestWithin1Deg) {
     const double worst = heading_test(f.session.calibration()->S, truth).worst_max_abs_deg();
     EXPECT_LE(worst, 1.0) << "seed " << seed;
     ASSERT_TRUE(st.ekf_inclination);  // the EKF ran on the samples
-    EXPECT_NEAR(rad2deg(*st.ekf_inclination), cfg.inclination_deg, 10) << "seed " << seed;
   }
+}
+
+TEST(LiveSession, EkfCarriesOnFromTheRefinement) {
+  SimConfig cfg;
+  cfg.seed = kHeldOutSeeds[0];
+  SimTruth truth;
+  const Log log = simulate(cfg, &truth);
+  LiveSession s(LiveOptions{}, "sim");
+  size_t m = 0;
+  std::optional<double> at_stop;
+  for (const ImuSample& i : log.imu) {  // the whole log: the EKF runs on after the stop
+    s.add_imu(i);
+    for (; m < log.mag.size() && log.mag[m].t <= i.t; ++m) s.add_mag(log.mag[m]);
+    if (s.done() && !at_stop) at_stop = heading_test(*s.ekf_calibration(), truth).worst_max_abs_deg();
+  }
+  ASSERT_TRUE(at_stop);
+  // Taken over at the stop, then updated through the rest of the tilted turn.
+  EXPECT_LE(*at_stop, 1.0);
+  const double at_end = heading_test(*s.ekf_calibration(), truth).worst_max_abs_deg();
+  EXPECT_LE(at_end, 1.0);
+  EXPECT_NEAR(rad2deg(*s.status().ekf_inclination), cfg.inclination_deg, 1.0);
 }
 
 TEST(LiveSession, PhasesAndAdviceFollowTheProcedure) {
@@ -243,7 +292,7 @@ TEST(LiveInput, BaudRatesAndFiles) {
 
 TEST(LiveInput, PseudoTerminalIsOpenedAsASerialPort) {
   const int master = ::posix_openpt(O_RDWR | O_NOCTTY);
-  ASSERT_GE(master, 0);
+  if (master < 0) GTEST_SKIP() << "no pseudo-terminals here";
   ASSERT_EQ(::grantpt(master), 0);
   ASSERT_EQ(::unlockpt(master), 0);
   const std::string slave = ::ptsname(master);
@@ -354,6 +403,7 @@ TEST_F(LiveCli, FlagsAreChecked) {
   EXPECT_EQ(run("live - -o " + p("c.json") + " --baud 1234").status, 2);
   EXPECT_NE(run("live - -o " + p("c.json") + " --baud 1234").err.find("--baud"), std::string::npos);
   EXPECT_EQ(run("live - -o " + p("c.json") + " --target 0").status, 2);
+  EXPECT_EQ(run("live - -o " + p("c.json") + " --attitude ground-truth").status, 2);
   EXPECT_EQ(run("live " + p("missing.csv") + " -o " + p("c.json")).status, 2);
   const auto empty = run("live - -o " + p("c.json"));  // </dev/null: no header
   EXPECT_EQ(empty.status, 2);

@@ -148,7 +148,10 @@ void LiveSession::refine() {
     status_.predicted_error.reset();
     if (r.prediction.available) status_.predicted_error = largest_predicted(r.prediction);
     status_.done = status_.accepted && status_.predicted_error && *status_.predicted_error < opt_.target;
-    if (status_.accepted) calibration_ = std::move(r);
+    if (status_.accepted) {
+      reseed_ekf(r);
+      calibration_ = std::move(r);
+    }
   } catch (const DegenerateData& e) {  // not yet: the message says what is missing
     status_.accepted = false;
     status_.refusal = without_source(e.what(), log_.path);
@@ -156,6 +159,25 @@ void LiveSession::refine() {
     status_.accepted = false;
     status_.refusal = without_source(e.what(), log_.path);
   }
+}
+
+// The EKF carries on from an accepted refinement, with its uncertainty (the cross terms of S
+// with ψ0 and θ left out), as an AHRS would take a better calibration in flight.
+void LiveSession::reseed_ekf(const CalibrationResult& r) {
+  if (!ekf_ || !r.has_field) return;
+  ekf_params_.horizontal_field = r.horizontal_field;
+  Ekf14State<double> s = ekf14_init<double>(ekf_params_, r.heading0, r.inclination, r.S);
+  if (r.S_covariance && r.heading0_sigma && r.inclination_sigma) {
+    const double sec2 = 1 + std::tan(r.inclination) * std::tan(r.inclination);  // d tanθ / dθ
+    Ekf14Matrix<double> P = Ekf14Matrix<double>::Zero();
+    P.topLeftCorner<12, 12>() = *r.S_covariance;
+    P(kHeading0, kHeading0) = *r.heading0_sigma * *r.heading0_sigma;
+    P(kTanIncl, kTanIncl) = (*r.inclination_sigma * sec2) * (*r.inclination_sigma * sec2);
+    ekf14_set_covariance(s, P);  // refused (not positive definite): the prior of ekf14_init stays
+  }
+  ekf_ = s;
+  status_.ekf_inclination = ekf14_inclination(*ekf_);
+  status_.ekf_heading0 = wrap_pi((*ekf_).x(kHeading0));
 }
 
 void LiveSession::update_advice() {

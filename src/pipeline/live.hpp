@@ -80,7 +80,8 @@ class LiveSession {
   bool done() const { return status_.done; }
   /// The last accepted refinement (the one that made the session done, once it is).
   const std::optional<CalibrationResult>& calibration() const { return calibration_; }
-  /// The EKF's calibration now (eq. 2), once aligned: the paper's estimate between refinements.
+  /// The EKF's calibration now (eq. 2), once aligned: the paper's estimate between refinements,
+  /// which starts again from each accepted one.
   std::optional<Eigen::Matrix<double, 3, 4>> ekf_calibration() const;
 
   /// The input has ended (EOF, Ctrl-C): the calibration of all samples so far. Refines once more
@@ -94,6 +95,7 @@ class LiveSession {
   void watch_rest(const ImuSample& s);
   void track_motion(const ImuSample& s);
   void refine();
+  void reseed_ekf(const CalibrationResult& r);
   void update_advice();
 
   LiveOptions opt_;
