@@ -19,5 +19,6 @@ void add_convert(CLI::App& app, Runner& run);
 void add_export(CLI::App& app, Runner& run);
 void add_field(CLI::App& app, Runner& run);
 void add_report(CLI::App& app, Runner& run);
+void add_live(CLI::App& app, Runner& run);
 
 }  // namespace ironcal::cli

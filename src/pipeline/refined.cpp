@@ -68,7 +68,7 @@ struct SampleSet {
   SampleSet(const SampleSet&) = delete;
 };
 
-/// The two parts of a long pass on two threads (io_util.hpp).
+/// The two parts of a long pass on two threads (util/parallel.hpp).
 struct ThreadedParts {
   template <class First, class Second> void operator()(First& first, Second& second) const {
     run_in_parallel(first, second);
