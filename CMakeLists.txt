@@ -25,6 +25,8 @@ add_library(ironcal_app STATIC ${IRONCAL_APP_SOURCES})
 target_include_directories(ironcal_app PUBLIC ${CMAKE_SOURCE_DIR}/src /usr/include)
 find_package(Threads REQUIRED)
 target_link_libraries(ironcal_app PUBLIC ironcal_core nlohmann_json::nlohmann_json Threads::Threads)
+# Core templates compiled once in the library rather than in each source (ironcal/ellipsoid_fit.hpp).
+target_compile_definitions(ironcal_app PUBLIC IRONCAL_CORE_INSTANCES)
 target_compile_options(ironcal_app PRIVATE -Wall -Wextra)
 # The HTML report's chart library (uPlot, vendored: third_party/uplot/README.md) and page script,
 # compiled into the binary as byte arrays: the page needs nothing beside it and fetches nothing.
@@ -67,12 +69,15 @@ endif()
 file(GLOB IRONCAL_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/app/*.cpp)
 add_executable(ironcal ${IRONCAL_CLI_SOURCES})
 target_link_libraries(ironcal PRIVATE ironcal_app)
+# CLI11 is header-only and every subcommand's source includes it: parsed once.
+target_precompile_headers(ironcal PRIVATE <CLI/CLI.hpp>)
 target_compile_options(ironcal PRIVATE -Wall -Wextra)
 
 enable_testing()
 find_package(GTest REQUIRED)
 file(GLOB IRONCAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
 add_executable(ironcal_tests ${IRONCAL_TEST_SOURCES})
+target_precompile_headers(ironcal_tests PRIVATE <gtest/gtest.h> <Eigen/Dense>)
 target_link_libraries(ironcal_tests PRIVATE ironcal_app GTest::gtest GTest::gtest_main)
 target_compile_definitions(ironcal_tests PRIVATE
   IRONCAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" IRONCAL_CLI="$<TARGET_FILE:ironcal>")
@@ -130,11 +135,12 @@ target_compile_options(ironcal_noheap_tests PRIVATE -Wall -Wextra)
 gtest_discover_tests(ironcal_noheap_tests DISCOVERY_TIMEOUT 60)
 
 # The float core as firmware would build it: no exceptions, no RTTI, Eigen forbidden to malloc.
-add_executable(ironcal-embedded-example ${CMAKE_SOURCE_DIR}/examples/embedded/main.cpp)
+# Not part of `all` (the test below runs the same program with asserts on): built for the size and
+# instruction counts of examples/embedded/README.md (`cmake --build build --target ironcal-embedded-example`).
+add_executable(ironcal-embedded-example EXCLUDE_FROM_ALL ${CMAKE_SOURCE_DIR}/examples/embedded/main.cpp)
 target_link_libraries(ironcal-embedded-example PRIVATE ironcal_core)
 target_compile_options(ironcal-embedded-example PRIVATE -fno-exceptions -fno-rtti -Wall -Wextra)
 target_compile_definitions(ironcal-embedded-example PRIVATE EIGEN_NO_MALLOC EIGEN_NO_DEBUG)
-add_test(NAME EmbeddedExample COMMAND ironcal-embedded-example)
 # Same with asserts on: EIGEN_NO_DEBUG also silences EIGEN_NO_MALLOC's assertion.
 add_executable(ironcal-embedded-example-check ${CMAKE_SOURCE_DIR}/examples/embedded/main.cpp)
 target_link_libraries(ironcal-embedded-example-check PRIVATE ironcal_core)

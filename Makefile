@@ -24,7 +24,10 @@ python: setup
 	cmake --build $(BUILD) -j $(JOBS) --target ironcal_python ironcal
 
 # Simulates the paper's procedure, calibrates it with the default method, prints the heading test.
-run: build
+# Builds only the CLI it runs.
+run: setup
+	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
+	cmake --build $(BUILD) -j $(JOBS) --target ironcal
 	@mkdir -p out
 	$(BUILD)/ironcal simulate --seed 1 --heading0 37 -o out/sim.csv --truth out/truth.json
 	$(BUILD)/ironcal calibrate out/sim.csv -o out/cal.json

@@ -28,7 +28,7 @@ struct CalibrateFlags {
   std::string method = "refined", forward = "+y", attitude = "strapdown";
   double inclination = NAN, heading0 = NAN, horizontal_field = NAN;  ///< deg, deg, log units
   bool no_gyro_bias = false, no_split = false;
-  double gate = 16.27;
+  double gate = app::CalibrateOptions{}.gate_chi2;
   bool weight_by_time = false, accept_poor = false;
   double max_predicted_error = app::CalibrateOptions{}.max_predicted_error_deg;
   std::string location, date;

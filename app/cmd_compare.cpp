@@ -36,10 +36,17 @@ void add_compare(CLI::App& app, Runner& run) {
   a->flags.add_to(cmd);
   cmd->callback([&run, a] {
     run = [a] {
-      const Log log = read_log(a->log, a->flags.options());
+      // --from/--to as in calibrate: the whole log carries the attitude, the window's
+      // magnetometer samples are calibrated and scored.
+      LogOptions log_opt = a->flags.options();
+      const std::optional<TimeWindow> window = log_opt.window;
+      check_time_window(window);
+      log_opt.window.reset();
+      const Log log = read_log(a->log, log_opt);
+      const Log scored = window ? with_magnetometer_in(log, *window) : log;
       std::optional<SimTruth> truth;
       if (!a->truth.empty()) truth = truth_from_json(read_file(a->truth), a->truth);
-      const bool log_truth = !truth && log.truth.size() >= 2;  // the log's gt_q* columns
+      const bool log_truth = !truth && scored.truth.size() >= 2;  // the log's gt_q* columns
       nlohmann::json out = nlohmann::json::object();
       std::string table = truth       ? "method       tilt0 max/std   tilt30 max/std   tilt60 max/std"
                           : log_truth ? "method         RMS      p95      max"
@@ -57,13 +64,13 @@ void add_compare(CLI::App& app, Runner& run) {
           for (const TiltResult& r : t.tilts)
             out[name][std::to_string(static_cast<int>(r.tilt_deg))] = {{"max_deg", r.max_abs_deg}, {"std_deg", r.std_deg}, {"rms_deg", r.rms_deg}};
         } else if (log_truth) {
-          const GroundTruthEvaluation g = evaluate_against_ground_truth(S, log);
+          const GroundTruthEvaluation g = evaluate_against_ground_truth(S, scored);
           std::snprintf(line, sizeof line, "%-10s %7.3f  %7.3f  %7.3f", name.c_str(), g.rms_deg, g.p95_deg, g.max_deg);
           out[name] = {{"rms_deg", g.rms_deg}, {"p95_deg", g.p95_deg}, {"max_deg", g.max_deg}, {"samples", g.samples}};
         } else {
           std::snprintf(line, sizeof line, "%-10s", name.c_str());
         }
-        const LogQuality q = evaluate_log_quality(S, log);
+        const LogQuality q = evaluate_log_quality(S, scored);
         out[name]["quality"] = quality_json(q, pred);
         table += line + format_quality(q, pred) + "\n";
         rows.emplace_back(name, q);
@@ -72,6 +79,7 @@ void add_compare(CLI::App& app, Runner& run) {
       for (Method m : {Method::Refined, Method::Ekf14, Method::Kf12, Method::Ellipsoid, Method::Sphere}) {
         CalibrateOptions opt;
         opt.method = m;
+        opt.window = window;
         if (!std::isnan(a->inclination)) opt.inclination_deg = a->inclination;
         if (!std::isnan(a->heading0)) opt.heading0_deg = a->heading0;
         try {

@@ -4,6 +4,7 @@
 #include "io/log_csv.hpp"
 
 #include <CLI/CLI.hpp>
+#include <optional>
 #include <string>
 
 namespace ironcal::cli {
@@ -11,7 +12,7 @@ namespace ironcal::cli {
 struct LogFlags {
   std::string gyro_units, accel_units, time_units = "s", accel_sign = "specific-force";
   std::string columns, gyro_axes, accel_axes, mag_axes;
-  double from = -1e300, to = 1e300;
+  std::optional<double> from, to;  ///< s
   bool allow_saturation = false;
   int mag_instance = -1;
 
@@ -42,8 +43,7 @@ struct LogFlags {
     if (!gyro_axes.empty()) o.gyro_axes = app::parse_axis_map(gyro_axes, "--gyro-axes");
     if (!accel_axes.empty()) o.accel_axes = app::parse_axis_map(accel_axes, "--accel-axes");
     if (!mag_axes.empty()) o.mag_axes = app::parse_axis_map(mag_axes, "--mag-axes");
-    o.from = from;
-    o.to = to;
+    o.window = app::time_window(from, to);
     o.allow_saturation = allow_saturation;
     o.mag_instance = mag_instance;
     return o;

@@ -400,8 +400,10 @@ PYBIND11_MODULE(ironcal, m) {
     bool allow_saturation = false;
     kw.take("allow_saturation", allow_saturation);
     CalibrateOptions opt = flags.options();
-    kw.take("from_s", opt.from);
-    kw.take("to_s", opt.to);
+    std::optional<double> from, to;
+    kw.take("from_s", from);
+    kw.take("to_s", to);
+    opt.window = time_window(from, to);
     kw.finish("calibrate");
     const Log log = log_from_arrays(a, name, allow_saturation);
     return run_calibrate(log, opt);

@@ -62,15 +62,13 @@ TEST(Broad, Trial32WithoutTheMagnetInjectedDistortion) {
   if (!std::filesystem::exists(kBroad32)) GTEST_SKIP() << "BROAD data not found at " << kBroad32;
   const double from = 98.5, to = 166.7;
   LogOptions window;
-  window.from = from;
-  window.to = to;
+  window.window = TimeWindow{from, to};
   const Log clean_window = read_log(kBroad32, window);
   Log distorted = read_log(kBroad32, LogOptions{}), distorted_window = clean_window;
   inject_distortion(distorted);
   inject_distortion(distorted_window);
   CalibrateOptions opt;
-  opt.from = from;
-  opt.to = to;
+  opt.window = TimeWindow{from, to};
   const CalibrationResult refined = calibrate(distorted, opt);
   const GroundTruthEvaluation factory = evaluate_against_ground_truth(identity_calibration<double>(), clean_window);
   const GroundTruthEvaluation ours = evaluate_against_ground_truth(refined.S, distorted_window);
@@ -144,8 +142,7 @@ TEST(Broad, PredictedErrorCoversTheDifferenceFromTheFactoryCalibration) {
   Log trial32 = read_log(kBroad32, LogOptions{});
   inject_distortion(trial32);
   CalibrateOptions after_magnet;
-  after_magnet.from = 98.5;
-  after_magnet.to = 166.7;
+  after_magnet.window = TimeWindow{98.5, 166.7};
   expect_covered(calibrate(trial32, after_magnet), "BROAD 32 after the magnet");
 }
 
@@ -157,10 +154,9 @@ TEST(Broad, StaticStartCutAwayStaysCloseToTheFactoryCalibration) {
     const std::string& path;
     double from, to;
   };
-  for (const Cut& c : {Cut{kBroad01, 37, 1e300}, Cut{kBroad32, 100, 166.7}}) {
+  for (const Cut& c : {Cut{kBroad01, 37, std::numeric_limits<double>::infinity()}, Cut{kBroad32, 100, 166.7}}) {
     LogOptions window;
-    window.from = c.from;
-    window.to = c.to;
+    window.window = TimeWindow{c.from, c.to};
     const Log clean = read_log(c.path, window);
     Log distorted = clean;
     inject_distortion(distorted);

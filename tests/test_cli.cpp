@@ -87,6 +87,29 @@ TEST_F(Cli, BadUsageIsStatus2) {
   EXPECT_EQ(run("calibrate --help").status, 0);
 }
 
+// --from/--to mean the same in every command: an empty window is bad usage, and compare
+// calibrates a window as calibrate does (the whole log carries the attitude).
+TEST_F(Cli, TimeWindowHasOneMeaning) {
+  ASSERT_EQ(run("simulate --seed 5 -o " + p("log.csv")).status, 0);
+  for (const char* cmd : {"calibrate", "compare", "convert"}) {
+    const std::string out = std::string(cmd) == "compare" ? "" : " -o " + p("out");
+    const CmdResult r = run(std::string(cmd) + " " + p("log.csv") + " --from 50 --to 10" + out);
+    EXPECT_EQ(r.status, 2) << cmd << ": " << r.err;
+    EXPECT_NE(r.err.find("--from/--to: the time window is empty"), std::string::npos) << cmd << ": " << r.err;
+  }
+  // After the static start (0–10 s): compare still aligns on it and calibrates every method.
+  const CmdResult c = run("compare " + p("log.csv") + " --from 12 --json");
+  ASSERT_EQ(c.status, 0) << c.err;
+  const auto j = nlohmann::json::parse(c.out);
+  for (const char* m : {"refined", "ekf14", "kf12", "ellipsoid", "sphere"}) EXPECT_FALSE(j[m].contains("error")) << m;
+  ASSERT_EQ(run("calibrate " + p("log.csv") + " --from 12 -o " + p("part.json")).status, 0);
+  ASSERT_EQ(run("calibrate " + p("log.csv") + " -o " + p("whole.json")).status, 0);
+  const long part = nlohmann::json::parse(slurp(dir / "part.json"))["samples_used"].get<long>();
+  const long whole = nlohmann::json::parse(slurp(dir / "whole.json"))["samples_used"].get<long>();
+  EXPECT_GT(part, 1000);
+  EXPECT_LT(part, whole - 500);  // the 10 s rest at 100 Hz, and more, left out
+}
+
 TEST_F(Cli, UnreadableLogIsStatus2WithLineAndColumn) {
   {
     std::ofstream f(dir / "bad.csv");

@@ -53,6 +53,21 @@ Fed feed_csv(const std::string& csv, const LiveOptions& opt = {}) {
   return f;
 }
 
+/// The samples LogCsvLines gives for `csv` pushed one line at a time.
+std::pair<std::vector<ImuSample>, std::vector<MagSample>> push_lines(const std::string& csv, const std::string& name) {
+  LogCsvLines lines(name, LogOptions{});
+  std::vector<ImuSample> imu;
+  std::vector<MagSample> mag;
+  for (size_t b = 0; b < csv.size();) {
+    const size_t e = std::min(csv.find('\n', b), csv.size());
+    const LineSamples got = lines.push(std::string_view(csv).substr(b, e - b));
+    if (got.imu) imu.push_back(*got.imu);
+    if (got.mag) mag.push_back(*got.mag);
+    b = e + 1;
+  }
+  return {imu, mag};
+}
+
 }  // namespace
 
 TEST(LiveCsvLines, GivesTheSamplesParseLogReads) {
@@ -61,16 +76,7 @@ TEST(LiveCsvLines, GivesTheSamplesParseLogReads) {
   SimTruth truth;
   const std::string csv = format_log_csv(simulate(cfg, &truth));
   const Log whole = parse_log(csv, "sim", LogOptions{});
-  LogCsvLines lines("sim", LogOptions{});
-  std::vector<ImuSample> imu;
-  std::vector<MagSample> mag;
-  for (size_t b = 0; b < csv.size();) {
-    const size_t e = csv.find('\n', b);
-    const LineSamples got = lines.push(std::string_view(csv).substr(b, e - b));
-    if (got.imu) imu.push_back(*got.imu);
-    if (got.mag) mag.push_back(*got.mag);
-    b = e == std::string::npos ? csv.size() : e + 1;
-  }
+  const auto [imu, mag] = push_lines(csv, "sim");
   ASSERT_EQ(imu.size(), whole.imu.size());
   ASSERT_EQ(mag.size(), whole.mag.size());
   for (size_t i = 0; i < imu.size(); i += 97) {
@@ -92,16 +98,7 @@ TEST(LiveCsvLines, MixedRowsAsParseLogReadsThem) {
     if (i % 3 == 0) csv += std::to_string(0.3 + (i % 9 == 0 ? 0 : 1e-3 * i)) + ",0.1,-0.4," + t + ",,,,,,\r\n";
   }
   const Log whole = parse_log(csv, "mixed", LogOptions{});
-  LogCsvLines lines("mixed", LogOptions{});
-  std::vector<ImuSample> imu;
-  std::vector<MagSample> mag;
-  for (size_t b = 0; b < csv.size();) {
-    const size_t e = csv.find('\n', b);
-    const LineSamples got = lines.push(std::string_view(csv).substr(b, e - b));
-    if (got.imu) imu.push_back(*got.imu);
-    if (got.mag) mag.push_back(*got.mag);
-    b = e + 1;
-  }
+  const auto [imu, mag] = push_lines(csv, "mixed");
   ASSERT_EQ(imu.size(), whole.imu.size());
   ASSERT_EQ(mag.size(), whole.mag.size());
   for (size_t i = 0; i < imu.size(); ++i) {

@@ -333,13 +333,12 @@ TEST(LogCsvConversions, UnitsSignAxesAndTime) {
 
 TEST(LogCsvConversions, TimeWindow) {
   LogOptions opt;
-  opt.from = 0.05;
-  opt.to = 0.16;
+  opt.window = TimeWindow{0.05, 0.16};
   const Log log = parse(clean_csv(30), opt);
   ASSERT_EQ(log.imu.size(), 12u);
   EXPECT_DOUBLE_EQ(log.imu.front().t, 0.05);
   EXPECT_DOUBLE_EQ(log.imu.back().t, 0.16);
-  opt.to = 0.1;
+  opt.window->to = 0.1;
   EXPECT_THAT(error_of(clean_csv(30), opt), HasSubstr("only 6 IMU samples between --from and --to"));
 }
 
@@ -397,8 +396,7 @@ TEST(LogCsvOptions, ParsersAcceptAndRejectNamingTheFlag) {
   opt.gyro_axes.source = {0, 0, 5};
   EXPECT_THAT(error_of(clean_csv(), opt), HasSubstr("--gyro-axes"));
   opt = {};
-  opt.from = 2;
-  opt.to = 1;
+  opt.window = TimeWindow{2, 1};
   EXPECT_THAT(error_of(clean_csv(), opt), HasSubstr("--from/--to"));
 }
 

@@ -124,8 +124,7 @@ TEST(LogParts, SameAsSerialWhenTheFirstAccelIsLate) {
 
 TEST(LogParts, SameAsSerialWithTimeWindowAndGroundTruth) {
   LogOptions window;
-  window.from = 0.105;
-  window.to = 0.305;
+  window.window = TimeWindow{0.105, 0.305};
   std::vector<std::string> rows;
   for (int i = 0; i < 40; ++i) {
     const double a = 0.05 * i;

@@ -55,8 +55,7 @@ TEST(Segments, SimulatedMagnetIsFoundAndLeftOut) {
     const Log clean_log = simulate(clean_cfg, nullptr);
     EXPECT_TRUE(calibrate(clean_log, CalibrateOptions{}).distortion.changes.empty());
     CalibrateOptions same;
-    same.from = r.segment_used->from;
-    same.to = r.segment_used->to;
+    same.window = TimeWindow{r.segment_used->from, r.segment_used->to};
     const double ours = heading_test(r.S, truth).worst_max_abs_deg();
     const double ref = heading_test(calibrate(clean_log, same).S, truth).worst_max_abs_deg();
     std::printf("seed %d: changes at %.1f, %.1f s; heading test worst %.3f° (clean log, same window %.3f°)\n",
@@ -138,7 +137,7 @@ TEST(Segments, StrapdownDriftOnALongSlowLogIsNoChange) {
 TEST(Segments, WindowGivenIsKeptButWarned) {
   const Log log = simulate(magnet_config(1), nullptr);
   CalibrateOptions opt;
-  opt.from = 5;
+  opt.window = TimeWindow{5};
   opt.accept_poor = true;  // the blend the user's window asks for
   const CalibrationResult r = calibrate(log, opt);
   EXPECT_EQ(r.distortion.changes.size(), 2u);
@@ -147,7 +146,7 @@ TEST(Segments, WindowGivenIsKeptButWarned) {
   for (const std::string& w : r.warnings) warned |= w.find("narrow it, e.g. --from 33.0") != std::string::npos;
   EXPECT_TRUE(warned);
   // A window clear of the magnet: nothing left to warn about.
-  opt.from = 33;
+  opt.window = TimeWindow{33};
   EXPECT_TRUE(calibrate(log, opt).distortion.changes.empty());
 }
 
@@ -172,8 +171,7 @@ TEST(Segments, Broad32MagnetAttachedAndRemoved) {
 
   // Scored on the segment it was calibrated on, as the blend of the whole log is.
   LogOptions window;
-  window.from = r.segment_used->from;
-  window.to = r.segment_used->to;
+  window.window = TimeWindow{r.segment_used->from, r.segment_used->to};
   const Log part = read_log(kBroad32, window);
   CalibrateOptions blend;
   blend.split_on_change = false;
@@ -181,7 +179,7 @@ TEST(Segments, Broad32MagnetAttachedAndRemoved) {
   const double ours = evaluate_against_ground_truth(r.S, part).rms_deg;
   const double blended = evaluate_against_ground_truth(calibrate(log, blend).S, part).rms_deg;
   std::printf("BROAD 32: changes at %.1f, %.1f s; heading RMS on %.1f–%.1f s %.3f° (blended %.3f°)\n",
-              r.distortion.changes[0], r.distortion.changes[1], window.from, window.to, ours, blended);
+              r.distortion.changes[0], r.distortion.changes[1], window.window->from, window.window->to, ours, blended);
   EXPECT_LT(ours, 10);
   EXPECT_GT(blended, 2 * ours);
 }

@@ -1,6 +1,7 @@
 #include "io/calibration_json.hpp"
 
 #include "io/files.hpp"
+#include "io/json_matrix.hpp"
 #include "ironcal/conventions.hpp"
 #include "util/errors.hpp"
 
@@ -12,16 +13,6 @@ namespace ironcal::app {
 using nlohmann::json;
 
 namespace {
-
-template <typename M> json matrix_json(const M& m) {
-  json rows = json::array();
-  for (int r = 0; r < m.rows(); ++r) {
-    json row = json::array();
-    for (int c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
-    rows.push_back(row);
-  }
-  return rows;
-}
 
 json vec_json(const Eigen::Vector3d& v) { return json::array({v(0), v(1), v(2)}); }
 

@@ -130,7 +130,7 @@ size_t read_imu(const df::File& f, const std::string& fname, const LogOptions& o
     last_t = t;
     const Eigen::Vector3d g = vec3(*m, gyr.data()), a = vec3(*m, acc.data());
     if (!g.allFinite() || !a.allFinite()) { ++nonfinite; continue; }
-    if (t < opt.from || t > opt.to) { ++outside; continue; }
+    if (!opt.keeps(t)) { ++outside; continue; }
     log.imu.push_back({t, apply_map(opt.gyro_axes, g), apply_map(opt.accel_axes, a) * sign, line_of(m->offset)});
   }
   const double t0 = log.imu.empty() ? 0 : log.imu.front().t, t1 = log.imu.empty() ? 0 : log.imu.back().t;
@@ -274,7 +274,7 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
     const Eigen::Vector3d logged = vec3(*m, mag.data());
     if (health && df::value(*m, *health) == 0) { ++unhealthy; continue; }
     if (logged.isZero(0)) { ++zero; continue; }  // int16 (0, 0, 0): the compass gave nothing
-    if (t < opt.from || t > opt.to) continue;
+    if (!opt.keeps(t)) continue;
     log.mag.push_back({t, apply_map(opt.mag_axes, raw_field(u, *m, logged)), line_of(m->offset)});
   }
   if (zero == s->msgs.size())

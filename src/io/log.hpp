@@ -4,12 +4,30 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
 namespace ironcal::app {
+
+/// The samples from..to (s, both included) that a command works on (--from/--to). Reading a log
+/// with one keeps only the rows inside; calibrating with one uses only the magnetometer samples
+/// inside, while the IMU samples before it still carry the attitude from the log's first rest.
+struct TimeWindow {
+  double from = -std::numeric_limits<double>::infinity();
+  double to = std::numeric_limits<double>::infinity();
+  bool contains(double t) const { return t >= from && t <= to; }
+};
+
+/// The window of --from/--to: unset when neither is given, else open on the side not given.
+inline std::optional<TimeWindow> time_window(std::optional<double> from, std::optional<double> to) {
+  if (!from && !to) return std::nullopt;
+  return TimeWindow{from.value_or(-std::numeric_limits<double>::infinity()),
+                    to.value_or(std::numeric_limits<double>::infinity())};
+}
 
 struct ImuSample {
   double t = 0;                                   ///< s
@@ -89,5 +107,13 @@ struct Log {
     return false;
   }
 };
+
+/// The log with only its magnetometer samples inside `w`: the IMU and the truth stay whole, so
+/// that an evaluation of a window scores the samples a calibration of that window used.
+inline Log with_magnetometer_in(Log log, const TimeWindow& w) {
+  log.mag.erase(std::remove_if(log.mag.begin(), log.mag.end(), [&](const MagSample& m) { return !w.contains(m.t); }),
+                log.mag.end());
+  return log;
+}
 
 }  // namespace ironcal::app

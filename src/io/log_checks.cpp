@@ -147,6 +147,11 @@ AccelSign parse_accel_sign(const std::string& s) {
   throw InputError("--accel-sign: unknown value " + q(s) + " (expected specific-force or gravity)");
 }
 
+void check_time_window(const std::optional<TimeWindow>& w) {
+  if (w && !(w->from <= w->to))  // NaN included
+    throw InputError("--from/--to: the time window is empty (from " + num(w->from) + " to " + num(w->to) + ")");
+}
+
 namespace detail {
 
 void validate_options(const LogOptions& opt) {
@@ -155,8 +160,7 @@ void validate_options(const LogOptions& opt) {
   check_axis_map(opt.mag_axes, "--mag-axes");
   for (const auto& [k, v] : opt.columns)
     if (!is_canonical(k) || v.empty()) throw InputError("--columns: bad mapping " + q(k) + "=" + q(v));
-  if (std::isnan(opt.from) || std::isnan(opt.to) || opt.from > opt.to)
-    throw InputError("--from/--to: the time window is empty (from " + num(opt.from) + " to " + num(opt.to) + ")");
+  check_time_window(opt.window);
 }
 
 void check_log(Log& log, const std::vector<Reading>* readings, const CheckContext& ctx) {

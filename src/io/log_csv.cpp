@@ -384,7 +384,7 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
     if (!out.any_data) out.first_t = t;
     out.any_data = true;
     out.last_t = t;
-    const bool keep = t >= opt.from && t <= opt.to;
+    const bool keep = opt.keeps(t);
     out.outside += !keep;
     const int li = line_int(line_no);
     bool moving = true;

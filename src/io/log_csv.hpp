@@ -30,8 +30,8 @@ struct LogOptions {
   AxisMap gyro_axes, accel_axes, mag_axes;
   /// canonical name (t, gx..mz, gt_qw..gt_qz, moving) -> header text in the file
   std::map<std::string, std::string> columns;
-  double from = -std::numeric_limits<double>::infinity();  ///< keep from <= t <= to (s)
-  double to = std::numeric_limits<double>::infinity();
+  std::optional<TimeWindow> window;  ///< rows kept; unset: all
+  bool keeps(double t) const { return !window || window->contains(t); }
   /// Report a saturated sensor axis as a warning instead of an error (--allow-saturation).
   bool allow_saturation = false;
   /// false: the gt_q* and moving columns are checked in the header but their cells are not read
@@ -43,6 +43,9 @@ struct LogOptions {
   /// so that `info` can describe it.
   bool keep_degenerate = false;
 };
+
+/// InputError naming --from/--to when the window holds no time (from > to, or NaN).
+void check_time_window(const std::optional<TimeWindow>& w);
 
 /// "-y,x,z" -> source {1,0,2}, sign {-1,1,1}. InputError naming `flag` on a bad spec.
 AxisMap parse_axis_map(const std::string& spec, const std::string& flag);

@@ -112,7 +112,7 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
       ++invalid;
     }
     if (!have_accel) { ++before_accel; continue; }
-    if (t < opt.from || t > opt.to) { ++out.outside; continue; }
+    if (!opt.keeps(t)) { ++out.outside; continue; }
     // The accelerometer is paired with the gyro of its message (it is at t + rel, µs apart).
     if (!accel_valid && out.readings_are_imu) {
       out.readings_are_imu = false;
@@ -141,14 +141,14 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
 void add_mag(Log& log, const LogOptions& opt, double t, const Eigen::Vector3d& m, size_t offset, Eigen::Vector3d* last,
              bool& have_last) {
   if (!last) {
-    if (t >= opt.from && t <= opt.to) log.mag.push_back({t, apply_map(opt.mag_axes, m), line_of(offset)});
+    if (opt.keeps(t)) log.mag.push_back({t, apply_map(opt.mag_axes, m), line_of(offset)});
     return;
   }
   Eigen::Vector3d& held = *last;
   const bool repeat = have_last && m == held;
   held = m;
   have_last = true;
-  if (t < opt.from || t > opt.to) return;
+  if (!opt.keeps(t)) return;
   if (repeat) ++log.held_mag_rows;
   else log.mag.push_back({t, apply_map(opt.mag_axes, m), line_of(offset)});
 }

@@ -23,8 +23,8 @@ namespace ironcal::app {
 
 namespace detail {
 
-void keep_time_window(std::vector<Observation>& obs, double from, double to) {
-  obs.erase(std::remove_if(obs.begin(), obs.end(), [&](const Observation& o) { return o.t < from || o.t > to; }), obs.end());
+void keep_time_window(std::vector<Observation>& obs, const TimeWindow& w) {
+  obs.erase(std::remove_if(obs.begin(), obs.end(), [&](const Observation& o) { return !w.contains(o.t); }), obs.end());
 }
 
 double mean_field_norm(const std::vector<Observation>& obs) {
@@ -198,7 +198,7 @@ SegmentChoice split_on_change(const Log& log, const Alignment& al, std::vector<O
   c.gi = gi;
   if (!d.found()) return c;
   c.whole.reset();
-  const bool user_window = opt.from > -1e299 || opt.to < 1e299;
+  const bool user_window = opt.window.has_value();
   const std::string cause = log.current.empty() || opt.current_compensation
                                 ? " (a magnet attached or removed?)"
                                 : " (a magnet attached or removed, or the battery current's field: try --current)";
@@ -216,7 +216,7 @@ SegmentChoice split_on_change(const Log& log, const Alignment& al, std::vector<O
   c.warnings.push_back(what + "; calibrated on " + used + " only (the segment with the most rotation); " +
                        (others.empty() ? std::string("no other segment has the motion to calibrate") : "to calibrate another, pass " + others) +
                        "; --no-split blends them");
-  keep_time_window(c.obs, d.use_from, d.use_to);
+  keep_time_window(c.obs, TimeWindow{d.use_from, d.use_to});
   c.segment_used = TimeRange{d.use_from, d.use_to, static_cast<int>(c.obs.size())};
   try {
     require_calibration_motion(log.path, c.obs);
@@ -284,6 +284,7 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
 }  // namespace
 
 CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
+  check_time_window(opt_in.window);
   CalibrateOptions opt = opt_in;
   std::vector<std::string> model_warnings;
   const std::optional<FieldPrior> prior = field_prior(log, opt.field_model, model_warnings);
@@ -301,7 +302,7 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   }
   CalibrationResult r;
   if (opt.method == Method::Sphere || opt.method == Method::Ellipsoid) {
-    r = run_attitude_free_fit(log, opt.method, opt);
+    r = run_attitude_free_fit(opt.window ? with_magnetometer_in(log, *opt.window) : log, opt.method, opt);
   } else if (opt.current_compensation && opt.split_on_change) {
     // The current's field looks like changes of the distortion: find c on the whole log first,
     // then look for changes in the field without it.
@@ -389,7 +390,7 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   std::vector<Observation> obs = use_fc      ? given_attitude_observations(log, log.fc_attitude, 0.5)
                                  : use_truth ? ground_truth_observations(log)
                                              : integrate_observations(log, al, al.gyro_bias, opt.attitude, &warnings);
-  keep_time_window(obs, opt.from, opt.to);
+  if (opt.window) keep_time_window(obs, *opt.window);
   const int main = main_chain(obs);
   require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs);
   if (!use_truth) require_magnetometer_follows(log, al, obs);

@@ -4,6 +4,7 @@
 #include "io/calibration.hpp"
 #include "io/log.hpp"
 #include "io/log_csv.hpp"
+#include "ironcal/refine_solver.hpp"
 #include "pipeline/attitude.hpp"
 #include "pipeline/field_prior.hpp"
 #include "pipeline/segments.hpp"
@@ -27,12 +28,12 @@ struct CalibrateOptions {
   double heading0_sigma_deg = 15;
   std::optional<double> horizontal_field;    ///< m0 in log units; default from the data
   bool estimate_gyro_bias = true;            ///< refined: jointly with the 14 parameters
-  double gate_chi2 = 16.27;                  ///< refined: χ²(3) at 0.999; 0 = keep every sample
+  double gate_chi2 = RefineParams<double>{}.gate_chi2;  ///< refined: χ²(3) at 0.999; 0 = keep every sample
   int max_iterations = 30;
   AttitudeSource attitude_source = AttitudeSource::Strapdown;
-  /// Magnetometer samples used (s). The attitude is still integrated from the log's first
+  /// Magnetometer samples used; unset: all. The attitude is still integrated from the log's first
   /// static period, so a segment need not start at rest (a magnet attached mid-log, say).
-  double from = -std::numeric_limits<double>::infinity(), to = std::numeric_limits<double>::infinity();
+  std::optional<TimeWindow> window;
   AttitudeOptions attitude;
   /// refined/ekf14/kf12: detect a distortion that changes mid-log and, without --from/--to,
   /// calibrate on the segment with the most rotation (segments.hpp). false: --no-split.
@@ -63,7 +64,7 @@ struct CalibrateOptions {
 CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt);
 
 /// `ironcal calibrate LOG`: reads the log at `path` and calibrates it. The window of `log_opt`
-/// (--from/--to) selects the magnetometer samples (it replaces opt.from/opt.to) while the whole
+/// (--from/--to) selects the magnetometer samples (it replaces opt.window) while the whole
 /// log is read, so the attitude is integrated from its start; ground truth is read only for
 /// AttitudeSource::GroundTruth. Same errors as read_log and calibrate.
 CalibrationResult calibrate_log(const std::string& path, LogOptions log_opt, CalibrateOptions opt);

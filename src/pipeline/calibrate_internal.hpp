@@ -13,7 +13,7 @@ struct FilterSetup {
 };
 
 /// Drops the observations outside [from, to] (s).
-void keep_time_window(std::vector<Observation>& obs, double from, double to);
+void keep_time_window(std::vector<Observation>& obs, const TimeWindow& w);
 double mean_field_norm(const std::vector<Observation>& obs);
 void fill_soft_hard(CalibrationResult& r);
 FilterSetup filter_setup(const std::vector<Observation>& obs, const CalibrateOptions& opt,

@@ -5,10 +5,8 @@
 namespace ironcal::app {
 
 CalibrationResult calibrate_log(const std::string& path, LogOptions log_opt, CalibrateOptions opt) {
-  opt.from = log_opt.from;
-  opt.to = log_opt.to;
-  log_opt.from = -1e300;
-  log_opt.to = 1e300;
+  opt.window = log_opt.window;
+  log_opt.window.reset();
   log_opt.read_ground_truth = opt.attitude_source == AttitudeSource::GroundTruth;
   return calibrate(read_log(path, log_opt), opt);
 }

@@ -11,8 +11,7 @@ namespace {
 
 /// The whole log: the attitude is integrated from its start, whatever --from/--to chose.
 Log read_whole_log(const std::string& path, LogOptions o) {
-  o.from = -1e300;
-  o.to = 1e300;
+  o.window.reset();
   return read_log(path, o);
 }
 

@@ -1,5 +1,6 @@
 #include "sim/simulate.hpp"
 
+#include "io/json_matrix.hpp"
 #include "ironcal/distortion.hpp"
 #include "sim/flight.hpp"
 #include "sim/ramp.hpp"
@@ -164,19 +165,10 @@ Eigen::Matrix<double, 3, 4> calibration_in_simulator_axes(const Eigen::Matrix<do
 
 std::string truth_to_json(const SimTruth& t) {
   using nlohmann::json;
-  auto mat = [](const auto& m) {
-    json rows = json::array();
-    for (int r = 0; r < m.rows(); ++r) {
-      json row = json::array();
-      for (int c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
-      rows.push_back(row);
-    }
-    return rows;
-  };
   const SimConfig& c = t.config;
   json j = {{"format", "ironcal.truth.v1"},
-            {"S", mat(t.S)},
-            {"soft_iron", mat(t.k)},
+            {"S", matrix_json(t.S)},
+            {"soft_iron", matrix_json(t.k)},
             {"hard_iron", {t.b(0), t.b(1), t.b(2)}},
             {"inclination_deg", c.inclination_deg},
             {"initial_heading_deg", c.heading0_deg},
@@ -192,7 +184,7 @@ std::string truth_to_json(const SimTruth& t) {
   j["profile"] = c.profile == SimProfile::Flight ? "flight" : "procedure";
   j["current_coupling_per_a"] = {c.current_coupling(0), c.current_coupling(1), c.current_coupling(2)};
   if (!t.log_axes.isIdentity(0) || t.log_units_per_gauss != 1)
-    j["log_frame"] = {{"axes_from_simulator", mat(t.log_axes)}, {"units_per_gauss", t.log_units_per_gauss}};
+    j["log_frame"] = {{"axes_from_simulator", matrix_json(t.log_axes)}, {"units_per_gauss", t.log_units_per_gauss}};
   return j.dump(2) + "\n";
 }
 
