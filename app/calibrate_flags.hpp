@@ -28,9 +28,9 @@ struct CalibrateFlags {
   std::string method = "refined", forward = "+y", attitude = "strapdown";
   double inclination = NAN, heading0 = NAN, horizontal_field = NAN;  ///< deg, deg, log units
   bool no_gyro_bias = false, no_split = false;
-  double gate = app::CalibrateOptions{}.gate_chi2;
+  double gate = app::CalibrateOptions{}.refined.gate_chi2;
   bool weight_by_time = false, accept_poor = false;
-  double max_predicted_error = app::CalibrateOptions{}.max_predicted_error_deg;
+  double max_predicted_error = rad2deg(app::CalibrateOptions{}.max_predicted_error);  ///< deg
   std::string location, date;
   bool current = false, no_current = false;
 
@@ -76,24 +76,24 @@ struct CalibrateFlags {
     opt.method = parse_method(method);
     if (attitude != "strapdown" && attitude != "ground-truth" && attitude != "log")
       throw InputError("--attitude: expected strapdown, ground-truth or log, got \"" + attitude + "\"");
-    if (!std::isnan(inclination)) opt.inclination_deg = inclination;
-    if (!std::isnan(heading0)) opt.heading0_deg = heading0;
+    if (!std::isnan(inclination)) opt.inclination = deg2rad(inclination);
+    if (!std::isnan(heading0)) opt.heading0 = deg2rad(heading0);
     if (!std::isnan(horizontal_field)) {
       if (!(horizontal_field > 0)) throw InputError("--horizontal-field: must be positive");
       opt.horizontal_field = horizontal_field;
     }
-    opt.estimate_gyro_bias = !no_gyro_bias;
+    opt.refined.estimate_gyro_bias = !no_gyro_bias;
     if (attitude == "ground-truth") opt.attitude_source = AttitudeSource::GroundTruth;
     if (attitude == "log") opt.attitude_source = AttitudeSource::FlightController;
-    opt.gate_chi2 = gate;
-    opt.weight_by_attitude = !weight_by_time;
+    opt.refined.gate_chi2 = gate;
+    opt.refined.weight_by_attitude = !weight_by_time;
     opt.split_on_change = !no_split;
     if (!(max_predicted_error > 0)) throw InputError("--max-predicted-error: must be positive");
-    opt.max_predicted_error_deg = max_predicted_error;
+    opt.max_predicted_error = deg2rad(max_predicted_error);
     opt.accept_poor = accept_poor;
     if (current && no_current) throw InputError("--current and --no-current: give one");
-    opt.current_compensation = current;
-    opt.current_auto = !no_current;
+    opt.refined.current_compensation = current;
+    opt.refined.current_auto = !no_current;
     if (!location.empty()) opt.field_model.location = parse_location(location);
     if (!date.empty()) opt.field_model.decimal_year = decimal_year_from_date(parse_calendar_date(date));
     opt.field_model.fallback_year = decimal_year_from_unix_seconds(static_cast<double>(std::time(nullptr)));

@@ -80,8 +80,8 @@ void add_compare(CLI::App& app, Runner& run) {
         CalibrateOptions opt;
         opt.method = m;
         opt.window = window;
-        if (!std::isnan(a->inclination)) opt.inclination_deg = a->inclination;
-        if (!std::isnan(a->heading0)) opt.heading0_deg = a->heading0;
+        if (!std::isnan(a->inclination)) opt.inclination = deg2rad(a->inclination);
+        if (!std::isnan(a->heading0)) opt.heading0 = deg2rad(a->heading0);
         try {
           const CalibrationResult r = calibrate(log, opt);
           add_row(to_string(m), r.S, r.prediction);

@@ -295,6 +295,7 @@ def main():
     ap.add_argument("--work", required=True)
     ap.add_argument("--case", choices=("real", "sim", "compare"), required=True)
     ap.add_argument("--screenshot")
+    ap.add_argument("--log", help="real case: this log instead of the shipped excerpt (a held-out check)")
     args = ap.parse_args()
     exe = shutil.which(CHROMIUM)
     if not exe:
@@ -308,8 +309,9 @@ def main():
         browser.send("Browser.getVersion", session=False)
         browser.open_page()
         if args.case == "real":
-            log = os.path.join(args.source, "tests/data/broad01_excerpt.csv")
-            errors = case_report(args, browser, log, [], "broad01_excerpt", True)
+            log = args.log or os.path.join(args.source, "tests/data/broad01_excerpt.csv")
+            name = os.path.splitext(os.path.basename(log))[0]
+            errors = case_report(args, browser, log, [], name, name.startswith("broad") or bool(args.log and "broad" in log))
         elif args.case == "sim":
             log = os.path.join(args.work, "sim.csv")
             run([args.ironcal, "simulate", "--seed", "3", "--magnet", "70,80,0.05,0,0", "-o", log])

@@ -154,7 +154,7 @@ TEST(AnyMotion, MagnetometerAxesNeedNoFlag) {
   mapped.b = P * truth.b;
   // ±S fit equally: the sign of an inclination guess picks the right one for a mirrored map.
   CalibrateOptions opt;
-  opt.inclination_deg = 50;  // 6.8° off: only its sign matters
+  opt.inclination = deg2rad(50.0);  // 6.8° off: only its sign matters
   const CalibrationResult r = calibrate(log, opt);
   const double err = heading_test(r.S, mapped).worst_max_abs_deg();
   std::printf("magnetometer axes -y,x,-z: worst heading-test error %.3f°\n", err);

@@ -49,7 +49,7 @@ TEST(Current, CouplingRecoveredAndTheHeadingWithIt) {
     SimTruth truth;
     const Log log = with_current(simulate(cfg, &truth), kCoupling);
     CalibrateOptions opt;
-    opt.current_compensation = true;
+    opt.refined.current_compensation = true;
     const CalibrationResult r = calibrate(log, opt);
     ASSERT_TRUE(r.current.has_value());
     for (int k = 0; k < 3; ++k) {
@@ -59,7 +59,7 @@ TEST(Current, CouplingRecoveredAndTheHeadingWithIt) {
     EXPECT_LT(heading_test(r.S, truth).worst_max_abs_deg(), 0.3) << "seed " << seed;
     CalibrateOptions no_split;  // the current's field looks like changes of the distortion
     no_split.split_on_change = false;
-    no_split.current_auto = false;
+    no_split.refined.current_auto = false;
     const CalibrationResult plain = calibrate(log, no_split);
     EXPECT_GT(heading_test(plain.S, truth).worst_max_abs_deg(), 2 * heading_test(r.S, truth).worst_max_abs_deg())
         << "seed " << seed << ": the current should matter";
@@ -87,7 +87,7 @@ TEST(Current, ConstantCurrentIsADiagnosis) {
   Log log = simulate(cfg, &truth);
   for (double t = 0; t <= log.imu.back().t; t += 0.1) log.current.push_back({t, 12.0});
   CalibrateOptions opt;
-  opt.current_compensation = true;
+  opt.refined.current_compensation = true;
   try {
     calibrate(log, opt);
     ADD_FAILURE() << "a constant current was accepted";
@@ -104,7 +104,7 @@ TEST(Current, JsonAndFirmwareExportsCarryIt) {
   SimTruth truth;
   const Log log = with_current(simulate(cfg, &truth), kCoupling);
   CalibrateOptions opt;
-  opt.current_compensation = true;
+  opt.refined.current_compensation = true;
   const CalibrationResult r = calibrate(log, opt);
   const CalibrationFile cal = calibration_from_json(calibration_to_json(r), "cal.json");
   ASSERT_TRUE(cal.current_per_ampere.has_value());

@@ -45,11 +45,11 @@ FilterSetup filter_setup(const std::vector<Observation>& obs, const CalibrateOpt
                          const GlobalInitResult<double>& gi) {
   FilterSetup f;
   f.field_norm = mean_field_norm(obs);
-  f.heading0 = opt.heading0_deg ? deg2rad(*opt.heading0_deg) : gi.heading0;
-  f.inclination = opt.inclination_deg ? deg2rad(*opt.inclination_deg) : std::atan(gi.tan_incl);
+  f.heading0 = opt.heading0 ? *opt.heading0 : gi.heading0;
+  f.inclination = opt.inclination ? *opt.inclination : std::atan(gi.tan_incl);
   f.m0 = opt.horizontal_field ? *opt.horizontal_field : f.field_norm * std::cos(f.inclination);
   // 0.2 % of the field: the paper's 1 mGauss on a 0.5 G field.
-  f.sigma = std::isnan(opt.measurement_sigma) ? 0.002 * f.field_norm : opt.measurement_sigma;
+  f.sigma = std::isnan(opt.filter.measurement_sigma) ? 0.002 * f.field_norm : opt.filter.measurement_sigma;
   return f;
 }
 
@@ -120,7 +120,7 @@ GlobalInitResult<double> global_init(const std::string& path, const std::vector<
   GlobalInitResult<double> gi = solve_global_init(acc, 1.0);
   // ±S fit equally; the closed form keeps the axes' handedness. A mirrored magnetometer map
   // breaks that rule, and the sign of an inclination guess decides instead (docs/logs.md).
-  if (gi.ok && opt.inclination_deg && std::abs(*opt.inclination_deg) > 5 && gi.tan_incl * *opt.inclination_deg < 0) {
+  if (gi.ok && opt.inclination && std::abs(*opt.inclination) > deg2rad(5.0) && gi.tan_incl * *opt.inclination < 0) {
     gi.S = -gi.S;
     gi.tan_incl = -gi.tan_incl;
     gi.heading0 = wrap_pi(gi.heading0 + M_PI);
@@ -199,7 +199,7 @@ SegmentChoice split_on_change(const Log& log, const Alignment& al, std::vector<O
   if (!d.found()) return c;
   c.whole.reset();
   const bool user_window = opt.window.has_value();
-  const std::string cause = log.current.empty() || opt.current_compensation
+  const std::string cause = log.current.empty() || opt.refined.current_compensation
                                 ? " (a magnet attached or removed?)"
                                 : " (a magnet attached or removed, or the battery current's field: try --current)";
   const std::string what = "the distortion changes at " + times_of(d.changes) + cause + ": segments " + describe_segments(d);
@@ -231,7 +231,7 @@ SegmentChoice split_on_change(const Log& log, const Alignment& al, std::vector<O
 /// Judges the calibration by the heading error (1σ) its covariance predicts at tilts 0/30/60°,
 /// and names what limits it: the motion (what the information matrix leaves undetermined) or the
 /// fit (residuals above the magnetometer's noise at rest: the field, a magnet, an axis map). Beyond
-/// kMarginalDeg a warning; beyond opt.max_predicted_error_deg at 30° a refusal (exit 3) unless
+/// kMarginalDeg a warning; beyond opt.max_predicted_error at 30° a refusal (exit 3) unless
 /// opt.accept_poor.
 constexpr double kMarginalDeg = 2;
 /// Residuals up to this many times the noise at rest count as fitting (real sensors: 1–3×).
@@ -266,12 +266,12 @@ void judge_precision(CalibrationResult& r, const CalibrateOptions& opt, std::vec
   char msg[640];
   std::snprintf(msg, sizeof msg, "predicted heading error (1σ) %.2f / %.2f / %.2f° at tilt 0/30/60°: %s",
                 p.rms_deg[0], p.rms_deg[1], p.rms_deg[2], cause);
-  if (p.rms_deg[1] <= opt.max_predicted_error_deg) {
+  if (p.rms_deg[1] <= rad2deg(opt.max_predicted_error)) {
     warnings.push_back(std::string("marginal: ") + msg);
     return;
   }
   char limit[160];
-  std::snprintf(limit, sizeof limit, "beyond the %.1f° limit at 30° tilt (--max-predicted-error)", opt.max_predicted_error_deg);
+  std::snprintf(limit, sizeof limit, "beyond the %.1f° limit at 30° tilt (--max-predicted-error)", rad2deg(opt.max_predicted_error));
   if (!opt.accept_poor) throw DegenerateData(r.log_path + ": no trustworthy calibration: " + msg + "; " + limit + "; --accept-poor writes it anyway");
   r.poor = true;
   warnings.push_back(std::string("poor (written because of --accept-poor): ") + msg + "; " + limit);
@@ -289,21 +289,21 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   std::vector<std::string> model_warnings;
   const std::optional<FieldPrior> prior = field_prior(log, opt.field_model, model_warnings);
   if (prior) {
-    if (!opt.inclination_deg) {
-      opt.inclination_deg = rad2deg(prior->field.inclination_rad);
-      opt.inclination_sigma_deg = rad2deg(opt.field_model.inclination_sigma_rad);
+    if (!opt.inclination) {
+      opt.inclination = prior->field.inclination_rad;
+      opt.inclination_sigma = opt.field_model.inclination_sigma_rad;
     }
     if (!opt.horizontal_field && prior->horizontal_in_log_units) opt.horizontal_field = prior->horizontal_in_log_units;
   }
-  if (opt.current_auto && !opt.current_compensation && opt.method == Method::Refined && current_varies(log, 1.0)) {
-    opt.current_compensation = true;
+  if (opt.refined.current_auto && !opt.refined.current_compensation && opt.method == Method::Refined && current_varies(log, 1.0)) {
+    opt.refined.current_compensation = true;
     model_warnings.push_back("the battery current varies in this log: its field is estimated with the calibration "
                              "(b + c·I; --no-current turns this off)");
   }
   CalibrationResult r;
   if (opt.method == Method::Sphere || opt.method == Method::Ellipsoid) {
     r = run_attitude_free_fit(opt.window ? with_magnetometer_in(log, *opt.window) : log, opt.method, opt);
-  } else if (opt.current_compensation && opt.split_on_change) {
+  } else if (opt.refined.current_compensation && opt.split_on_change) {
     // The current's field looks like changes of the distortion: find c on the whole log first,
     // then look for changes in the field without it.
     CalibrateOptions whole = opt;
@@ -323,7 +323,7 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
                   prior->where.height_m, prior->decimal_year, rad2deg(prior->field.inclination_rad),
                   prior->field.horizontal_tesla * 1e6);
     r.warnings.push_back(b);
-    const bool guess_given = opt_in.inclination_deg.has_value();
+    const bool guess_given = opt_in.inclination.has_value();
     if (r.has_field && !guess_given && opt.method != Method::Kf12)
       if (auto w = inclination_disagreement(*prior, r.inclination, r.inclination_sigma.value_or(0))) r.warnings.push_back(*w);
   }
@@ -406,18 +406,18 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   std::optional<CalibrationResult>& whole = seg.whole;
 
   CalibrationResult r;
-  if (opt.current_compensation && opt.method != Method::Refined)
+  if (opt.refined.current_compensation && opt.method != Method::Refined)
     throw InputError("--current: only the refined method estimates the current's field");
   if (whole && opt.method == Method::Refined) {  // the confirmation already calibrated the whole log
     r = std::move(*whole);
     std::vector<std::string> w;
     w.swap(r.warnings);
-    if (opt.current_compensation) r = refine_with_current(log, al, obs, opt, gi, std::move(r), w);
+    if (opt.refined.current_compensation) r = refine_with_current(log, al, obs, opt, gi, std::move(r), w);
     warnings.insert(warnings.end(), w.begin(), w.end());
   } else if (opt.method == Method::Refined) {
     CalibrateOptions refined_opt = opt;
-    if (use_truth) refined_opt.estimate_gyro_bias = false;  // no gyro in the loop
-    if (opt.current_compensation) {
+    if (use_truth) refined_opt.refined.estimate_gyro_bias = false;  // no gyro in the loop
+    if (opt.refined.current_compensation) {
       std::vector<std::string> w;
       r = refine_with_current(log, al, obs, refined_opt, gi, run_refined(log, al, obs, refined_opt, gi, w), warnings);
     } else {
@@ -435,7 +435,7 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     } else {
       r = ekf14_result(run_ekf14_pass(obs, f, identity_calibration<double>(), f.heading0, f.inclination), f);
     }
-    if (!opt.heading0_deg || !opt.inclination_deg)
+    if (!opt.heading0 || !opt.inclination)
       warnings.push_back(std::string(to_string(opt.method)) +
                          ": no --heading0/--inclination given: the closed-form estimate stands in for the guess");
     r.residual_rms = model_residual_rms(obs, r.S, r.heading0, r.inclination, r.horizontal_field);

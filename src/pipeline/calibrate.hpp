@@ -4,6 +4,7 @@
 #include "io/calibration.hpp"
 #include "io/log.hpp"
 #include "io/log_csv.hpp"
+#include "ironcal/conventions.hpp"
 #include "ironcal/refine_solver.hpp"
 #include "pipeline/attitude.hpp"
 #include "pipeline/field_prior.hpp"
@@ -20,16 +21,37 @@ namespace ironcal::app {
 /// heading itself came from this magnetometer (docs/logs.md).
 enum class AttitudeSource { Strapdown, GroundTruth, FlightController };
 
+/// The default method's own options (Method::Refined; the other methods ignore them).
+struct RefinedOptions {
+  bool estimate_gyro_bias = true;  ///< jointly with the 14 parameters (--no-gyro-bias: off)
+  double gate_chi2 = RefineParams<double>{}.gate_chi2;  ///< χ²(3) at 0.999; 0 = keep every sample
+  int max_iterations = RefineParams<double>{}.max_iterations;
+  /// Consecutive samples within 0.6° of attitude (a rest, a slow turn) count as at most 3
+  /// samples, since they share one spot of the field and one attitude error (refined.cpp);
+  /// false: every sample counts in full (--weight-by-time).
+  bool weight_by_attitude = true;
+  /// Estimate the field that follows the battery current, b(t) = b + c·I(t) (--current;
+  /// pipeline/current_comp.hpp). Needs the log's current stream.
+  bool current_compensation = false;
+  /// Turn current_compensation on by itself when the log's current varies (σ ≥ 1 A over the
+  /// magnetometer samples), since a drone's wires then move the field (--no-current: off).
+  bool current_auto = true;
+};
+
+/// The paper's filters' options (Method::Ekf14, Method::Kf12).
+struct FilterOptions {
+  /// Magnetometer noise per axis (log units); NaN = 0.2 % of the field (docs/derivation.md).
+  double measurement_sigma = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// Options of calibrate(): what every method shares, then each method's own. Angles in radians.
 struct CalibrateOptions {
   Method method = Method::Refined;
-  std::optional<double> inclination_deg;     ///< guess (kf12: trusted)
-  std::optional<double> heading0_deg;        ///< guess (kf12: trusted)
-  double inclination_sigma_deg = 5;          ///< uncertainty of the guess, used as a prior
-  double heading0_sigma_deg = 15;
-  std::optional<double> horizontal_field;    ///< m0 in log units; default from the data
-  bool estimate_gyro_bias = true;            ///< refined: jointly with the 14 parameters
-  double gate_chi2 = RefineParams<double>{}.gate_chi2;  ///< refined: χ²(3) at 0.999; 0 = keep every sample
-  int max_iterations = 30;
+  std::optional<double> inclination;  ///< rad, guess (kf12: trusted)
+  std::optional<double> heading0;     ///< rad, guess of the initial heading (kf12: trusted)
+  double inclination_sigma = deg2rad(5.0);  ///< rad, uncertainty of the guess, used as a prior
+  double heading0_sigma = deg2rad(15.0);    ///< rad
+  std::optional<double> horizontal_field;  ///< m0 in log units; default from the data
   AttitudeSource attitude_source = AttitudeSource::Strapdown;
   /// Magnetometer samples used; unset: all. The attitude is still integrated from the log's first
   /// static period, so a segment need not start at rest (a magnet attached mid-log, say).
@@ -38,26 +60,16 @@ struct CalibrateOptions {
   /// refined/ekf14/kf12: detect a distortion that changes mid-log and, without --from/--to,
   /// calibrate on the segment with the most rotation (segments.hpp). false: --no-split.
   bool split_on_change = true;
-  /// refined: consecutive samples within 0.6° of attitude (a rest, a slow turn) count as at
-  /// most 3 samples, since they share one spot of the field and one attitude error (refined.cpp);
-  /// false: every sample counts in full (--weight-by-time).
-  bool weight_by_attitude = true;
-  /// A calibration whose predicted heading error (1σ) at 30° tilt exceeds this is refused (exit 3)
-  /// with the diagnosis, unless accept_poor: then it is delivered marked "poor" (--max-predicted-error,
-  /// --accept-poor; docs/accuracy.md).
-  double max_predicted_error_deg = 5;
+  /// A calibration whose predicted heading error (1σ) at 30° tilt exceeds this (rad) is refused
+  /// (exit 3) with the diagnosis, unless accept_poor: then it is delivered marked "poor"
+  /// (--max-predicted-error, --accept-poor; docs/accuracy.md).
+  double max_predicted_error = deg2rad(5.0);
   bool accept_poor = false;
   /// Where and when the log was recorded (--location, --date, or the log's GNSS): the World
   /// Magnetic Model then sets the inclination guess (with its σ) and m0, unless given above.
   FieldModelOptions field_model;
-  /// refined: estimate the field that follows the battery current, b(t) = b + c·I(t) (--current;
-  /// pipeline/current_comp.hpp). Needs the log's current stream.
-  bool current_compensation = false;
-  /// refined: turn current_compensation on by itself when the log's current varies (σ ≥ 1 A over
-  /// the magnetometer samples), since a drone's wires then move the field (--no-current: off).
-  bool current_auto = true;
-  /// ekf14/kf12 tuning; NaN = derived from the data (docs/derivation.md).
-  double measurement_sigma = std::numeric_limits<double>::quiet_NaN();
+  RefinedOptions refined;
+  FilterOptions filter;
 };
 
 /// Runs the chosen method. Throws InputError (exit 2) or DegenerateData (exit 3).

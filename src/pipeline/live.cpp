@@ -76,11 +76,11 @@ void LiveSession::add_mag(const MagSample& s) {
       double incl = std::asin(std::clamp(-m.normalized().dot(up_body_), -1.0, 1.0));
       if (rest_mag_count_ == 0) incl = kDefaultIncl;
       incl = std::copysign(std::clamp(std::abs(incl), kMinGuessedIncl, kMaxGuessedIncl), incl);
-      if (c.inclination_deg) incl = deg2rad(*c.inclination_deg);
+      if (c.inclination) incl = *c.inclination;
       ekf_params_.horizontal_field = c.horizontal_field ? *c.horizontal_field : norm * std::cos(incl);
       ekf_params_.measurement_sigma = 0.002 * norm;  // as the calibrate pipeline's filter_setup
       ekf_params_.prior_sigma_offset = norm;
-      ekf_ = ekf14_init<double>(ekf_params_, c.heading0_deg ? deg2rad(*c.heading0_deg) : 0.0, incl);
+      ekf_ = ekf14_init<double>(ekf_params_, c.heading0.value_or(0.0), incl);
     }
     ekf14_step<double>(*ekf_, ekf_params_, strapdown_.q_b2t, s.mag);
     status_.ekf_inclination = ekf14_inclination(*ekf_);

@@ -131,24 +131,24 @@ void solve_stages(const Problem& pb, const SampleSet& set, int first_stage, int 
 /// The options' priors in radians: δb from the alignment (σ clamped above), ψ0 and θ where guessed.
 RefinePriors<double> refine_priors(const CalibrateOptions& opt, const Eigen::Vector3d& bias_sigma) {
   RefinePriors<double> pr;
-  if (opt.estimate_gyro_bias) pr.bias_sigma = bias_sigma;
-  if (opt.heading0_deg) {
+  if (opt.refined.estimate_gyro_bias) pr.bias_sigma = bias_sigma;
+  if (opt.heading0) {
     pr.has_heading0 = true;
-    pr.heading0 = deg2rad(*opt.heading0_deg);
-    pr.heading0_sigma = deg2rad(opt.heading0_sigma_deg);
+    pr.heading0 = *opt.heading0;
+    pr.heading0_sigma = opt.heading0_sigma;
   }
-  if (opt.inclination_deg) {
+  if (opt.inclination) {
     pr.has_inclination = true;
-    pr.inclination = deg2rad(*opt.inclination_deg);
-    pr.inclination_sigma = deg2rad(opt.inclination_sigma_deg);
+    pr.inclination = *opt.inclination;
+    pr.inclination_sigma = opt.inclination_sigma;
   }
   return pr;
 }
 
 RefineParams<double> refine_params(const CalibrateOptions& opt) {
   RefineParams<double> par;
-  par.gate_chi2 = opt.gate_chi2;
-  par.max_iterations = opt.max_iterations;
+  par.gate_chi2 = opt.refined.gate_chi2;
+  par.max_iterations = opt.refined.max_iterations;
   return par;
 }
 
@@ -190,7 +190,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     // A long log's first two stages (ungated, then one gate) only bring the start near and σ²
     // down, so they run on every 4th coarse sample (docs/performance.md).
     const std::vector<Observation> coarser = stride > 1 ? every_kth(coarse, 4) : std::vector<Observation>();
-    auto first = std::make_unique<SampleSet>(stride > 1 ? coarser : obs, chain_state, ref, pb.params, opt.weight_by_attitude);
+    auto first = std::make_unique<SampleSet>(stride > 1 ? coarser : obs, chain_state, ref, pb.params, opt.refined.weight_by_attitude);
     refine_accumulate(pass, first->ws, span_of(first->obs), est, f.m0, 1.0, false, 0.0, pb.params, ThreadedParts{});
     est.sigma2 = refine_residual_variance(first->ws);
     solve_stages(pb, *first, 0, stride > 1 ? 2 : 3, est, pass, 0, stride > 1 ? kCoarseStopDecrease : pb.params.stop_decrease);
@@ -201,13 +201,13 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     // The coarse phase gates until the gate settles (its passes are cheap), so that the full
     // data start from a settled σ² and gate (docs/performance.md).
     {
-      const SampleSet mid(coarse, chain_state, ref, pb.params, opt.weight_by_attitude);
-      solve_stages(pb, mid, opt.gate_chi2 > 0 ? 1 : 0, 8, est, pass, opt.gate_chi2, kCoarseStopDecrease);
+      const SampleSet mid(coarse, chain_state, ref, pb.params, opt.refined.weight_by_attitude);
+      solve_stages(pb, mid, opt.refined.gate_chi2 > 0 ? 1 : 0, 8, est, pass, opt.refined.gate_chi2, kCoarseStopDecrease);
     }
     std::vector<Observation>().swap(coarse);
     // Gated from the first full pass on, with the coarse phase's σ².
-    all = std::make_unique<SampleSet>(obs, chain_state, ref, pb.params, opt.weight_by_attitude);
-    solve_stages(pb, *all, opt.gate_chi2 > 0 ? 1 : 0, 3, est, pass, opt.gate_chi2, pb.params.stop_decrease);
+    all = std::make_unique<SampleSet>(obs, chain_state, ref, pb.params, opt.refined.weight_by_attitude);
+    solve_stages(pb, *all, opt.refined.gate_chi2 > 0 ? 1 : 0, 3, est, pass, opt.refined.gate_chi2, pb.params.stop_decrease);
   }
   const std::vector<char>& rejected = all->rejected;
   const RefineVector<double>& p = est.p;
@@ -240,7 +240,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   Eigen::Matrix<double, 3, 4> sig;
   for (int i = 0; i < 12; ++i) sig(i / 4, i % 4) = std::sqrt(cov(i, i));
   r.S_sigma = sig;
-  if (opt.estimate_gyro_bias) {
+  if (opt.refined.estimate_gyro_bias) {
     r.gyro_bias = bias;
     r.gyro_bias_sigma = cov.bottomRightCorner<3, 3>().diagonal().cwiseSqrt();
   }
