@@ -18,8 +18,8 @@ using nlohmann::json;
 CaseRun run_case(const Log& log, const SimTruth& truth, Method method, const PaperCase& c) {
   CalibrateOptions opt;
   opt.method = method;
-  opt.heading0_deg = truth.config.heading0_deg + c.heading0_error_deg;
-  opt.inclination_deg = truth.config.inclination_deg + c.inclination_error_deg;
+  opt.heading0 = deg2rad(truth.config.heading0_deg + c.heading0_error_deg);
+  opt.inclination = deg2rad(truth.config.inclination_deg + c.inclination_error_deg);
   CaseRun run;
   run.calibration = calibrate(log, opt);
   run.heading = heading_test(run.calibration.S, truth);
@@ -83,8 +83,8 @@ struct Stat {
 /// The estimates over time of the paper's filters for one seed (Figs. 3–4).
 std::string filter_history_csv(const Log& log, const SimTruth& truth, Method method, const PaperCase& c) {
   CalibrateOptions opt;
-  opt.heading0_deg = truth.config.heading0_deg + c.heading0_error_deg;
-  opt.inclination_deg = truth.config.inclination_deg + c.inclination_error_deg;
+  opt.heading0 = deg2rad(truth.config.heading0_deg + c.heading0_error_deg);
+  opt.inclination = deg2rad(truth.config.inclination_deg + c.inclination_error_deg);
   const Alignment al = align_on_static_start(log, opt.attitude);
   const std::vector<Observation> obs = integrate_observations(log, al, al.gyro_bias, opt.attitude, nullptr);
   GlobalInitAccumulator<double> acc;
