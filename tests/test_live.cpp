@@ -35,22 +35,39 @@ struct Fed {
   double stopped_at = -1;  ///< log time at which the session was done (-1: never)
 };
 
+// Pushes `csv` into `lines` a line at a time, as `live` does, and hands each line's samples to
+// `use` until it returns false.
+template <class Use> void push_each_line(const std::string& csv, LogCsvLines& lines, Use use) {
+  for (size_t b = 0; b < csv.size();) {
+    const size_t e = std::min(csv.find('\n', b), csv.size());
+    if (!use(lines.push(std::string_view(csv).substr(b, e - b)))) return;
+    b = e + 1;
+  }
+}
+
 // Feeds a log's CSV a line at a time, as `live` does, until the session is done.
 Fed feed_csv(const std::string& csv, const LiveOptions& opt = {}) {
   LogCsvLines lines("sim", LogOptions{});
   Fed f{LiveSession(opt, "sim"), -1};
-  for (size_t b = 0; b < csv.size();) {
-    const size_t e = csv.find('\n', b);
-    const LineSamples got = lines.push(std::string_view(csv).substr(b, e - b));
-    b = e == std::string::npos ? csv.size() : e + 1;
+  push_each_line(csv, lines, [&](const LineSamples& got) {
     if (got.imu) f.session.add_imu(*got.imu);
     if (got.mag) f.session.add_mag(*got.mag);
-    if (f.session.done()) {
-      f.stopped_at = f.session.status().t;
-      break;
-    }
-  }
+    if (!f.session.done()) return true;
+    f.stopped_at = f.session.status().t;
+    return false;
+  });
   return f;
+}
+
+// Feeds a log's samples in time order, each IMU sample followed by the magnetometer samples up
+// to its time, calling `after` after each IMU sample until it returns false.
+template <class After> void feed_log(LiveSession& s, const Log& log, After after) {
+  size_t m = 0;
+  for (const ImuSample& i : log.imu) {
+    s.add_imu(i);
+    for (; m < log.mag.size() && log.mag[m].t <= i.t; ++m) s.add_mag(log.mag[m]);
+    if (!after()) return;
+  }
 }
 
 /// The samples LogCsvLines gives for `csv` pushed one line at a time.
@@ -58,13 +75,11 @@ std::pair<std::vector<ImuSample>, std::vector<MagSample>> push_lines(const std::
   LogCsvLines lines(name, LogOptions{});
   std::vector<ImuSample> imu;
   std::vector<MagSample> mag;
-  for (size_t b = 0; b < csv.size();) {
-    const size_t e = std::min(csv.find('\n', b), csv.size());
-    const LineSamples got = lines.push(std::string_view(csv).substr(b, e - b));
+  push_each_line(csv, lines, [&](const LineSamples& got) {
     if (got.imu) imu.push_back(*got.imu);
     if (got.mag) mag.push_back(*got.mag);
-    b = e + 1;
-  }
+    return true;
+  });
   return {imu, mag};
 }
 
@@ -143,13 +158,11 @@ TEST(LiveCsvLines, CheckRefusesWhatParseLogRefuses) {
   ASSERT_FALSE(from_file.empty());
   LogCsvLines lines("dev", LogOptions{});
   Log log;
-  for (size_t b = 0; b < csv.size();) {
-    const size_t e = csv.find('\n', b);
-    const LineSamples got = lines.push(std::string_view(csv).substr(b, e - b));
+  push_each_line(csv, lines, [&](const LineSamples& got) {
     if (got.imu) log.imu.push_back(*got.imu);
     if (got.mag) log.mag.push_back(*got.mag);
-    b = e + 1;
-  }
+    return true;
+  });
   try {
     lines.check(log);
     FAIL() << "no error";
@@ -183,13 +196,11 @@ TEST(LiveSession, EkfCarriesOnFromTheRefinement) {
   SimTruth truth;
   const Log log = simulate(cfg, &truth);
   LiveSession s(LiveOptions{}, "sim");
-  size_t m = 0;
   std::optional<double> at_stop;
-  for (const ImuSample& i : log.imu) {  // the whole log: the EKF runs on after the stop
-    s.add_imu(i);
-    for (; m < log.mag.size() && log.mag[m].t <= i.t; ++m) s.add_mag(log.mag[m]);
+  feed_log(s, log, [&] {  // the whole log: the EKF runs on after the stop
     if (s.done() && !at_stop) at_stop = heading_test(*s.ekf_calibration(), truth).worst_max_abs_deg();
-  }
+    return true;
+  });
   ASSERT_TRUE(at_stop);
   // Taken over at the stop, then updated through the rest of the tilted turn.
   EXPECT_LE(*at_stop, 1.0);
@@ -204,11 +215,8 @@ TEST(LiveSession, PhasesAndAdviceFollowTheProcedure) {
   SimTruth truth;
   const Log log = simulate(cfg, &truth);
   LiveSession s(LiveOptions{}, "sim");
-  size_t m = 0;
   bool saw_rest_advice = false, saw_level = false, saw_tilt_advice = false, saw_tilted = false;
-  for (const ImuSample& i : log.imu) {
-    s.add_imu(i);
-    for (; m < log.mag.size() && log.mag[m].t <= i.t; ++m) s.add_mag(log.mag[m]);
+  feed_log(s, log, [&] {
     const LiveStatus st = s.status();
     if (st.t < cfg.static_s - 1) {
       EXPECT_EQ(st.phase, LivePhase::Rest);
@@ -221,8 +229,8 @@ TEST(LiveSession, PhasesAndAdviceFollowTheProcedure) {
     if (st.t > cfg.static_s + cfg.turn_s + 0.5 && st.level_bins == kCoverageBins && st.phase == LivePhase::LevelTurn)
       saw_tilt_advice |= st.advice == "tilt about 30° and turn once more";
     saw_tilted |= st.phase == LivePhase::TiltedTurn;
-    if (s.done()) break;
-  }
+    return !s.done();
+  });
   EXPECT_TRUE(saw_rest_advice);
   EXPECT_TRUE(saw_level);
   EXPECT_TRUE(saw_tilt_advice);

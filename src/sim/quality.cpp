@@ -11,11 +11,6 @@
 
 namespace ironcal::app {
 
-namespace {
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-// Index of the IMU sample nearest in time to t (imu sorted by time, not empty).
 size_t nearest_imu(const std::vector<ImuSample>& imu, double t) {
   const auto it = std::lower_bound(imu.begin(), imu.end(), t, [](const ImuSample& s, double v) { return s.t < v; });
   if (it == imu.begin()) return 0;
@@ -26,6 +21,10 @@ size_t nearest_imu(const std::vector<ImuSample>& imu, double t) {
 bool quasi_static(const ImuSample& s, const QualityParams& p) {
   return std::abs(s.accel.norm() - p.gravity) < p.accel_tolerance && s.gyro.norm() < p.gyro_static;
 }
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 struct Moments {
   long n = 0;

@@ -36,6 +36,12 @@ struct LogQuality {
 };
 
 /// The three measures of S on `log` (NaN where no sample or window qualifies).
+/// Index of the IMU sample nearest in time to t (imu sorted by time, not empty).
+size_t nearest_imu(const std::vector<ImuSample>& imu, double t);
+
+/// The quality measures' quasi-static test: the accelerometer reads gravity and the gyro is still.
+bool quasi_static(const ImuSample& s, const QualityParams& p);
+
 LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p = {});
 
 /// Which method the evidence favours: the lowest heading inconsistency with the gyros, as long as

@@ -31,18 +31,6 @@ double heading_deg(double rad) {  // [0, 360)
   return d < 0 ? d + 360 : d;
 }
 
-size_t nearest_imu(const std::vector<ImuSample>& imu, double t) {
-  const auto it = std::lower_bound(imu.begin(), imu.end(), t, [](const ImuSample& s, double v) { return s.t < v; });
-  if (it == imu.begin()) return 0;
-  if (it == imu.end()) return imu.size() - 1;
-  return (it->t - t < t - std::prev(it)->t) ? it - imu.begin() : it - imu.begin() - 1;
-}
-
-/// The quasi-static test of the quality measures (sim/quality.hpp): the accelerometer reads gravity.
-bool reads_gravity(const ImuSample& s, const QualityParams& p) {
-  return std::abs(s.accel.norm() - p.gravity) < p.accel_tolerance && s.gyro.norm() < p.gyro_static;
-}
-
 double circular_mean(const std::vector<double>& a) {
   double s = 0, c = 0;
   for (double v : a) s += std::sin(v), c += std::cos(v);
@@ -155,7 +143,7 @@ json report_series(const Log& log, const CalibrationResult& r, const ReportOptio
     double dip_raw = NAN, dip_cal = NAN, mag_h = NAN, gyro_h = NAN, truth_h = NAN;
     if (!log.imu.empty()) {
       const ImuSample& s = log.imu[nearest_imu(log.imu, m.t)];
-      if (reads_gravity(s, qp)) {  // dip: the field's angle below the horizontal, up = specific force
+      if (quasi_static(s, qp)) {  // dip: the field's angle below the horizontal, up = specific force
         dip_raw = rad2deg(std::asin(std::clamp(-m.mag.normalized().dot(s.accel.normalized()), -1.0, 1.0)));
         dip_cal = rad2deg(std::asin(std::clamp(-c.normalized().dot(s.accel.normalized()), -1.0, 1.0)));
       }
