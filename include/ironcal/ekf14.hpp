@@ -257,4 +257,18 @@ template <typename Scalar> Scalar ekf14_inclination(const Ekf14State<Scalar>& s)
   return std::atan(s.x(kTanIncl));
 }
 
+// Compiled once for builds that define IRONCAL_CORE_INSTANCES (src/pipeline/filter_instances_*.cpp).
+#define IRONCAL_EKF14_INSTANCES(EXTERN, Scalar)                                                                  \
+  EXTERN template bool ekf14_set_covariance<Scalar>(Ekf14State<Scalar>&, const Ekf14Matrix<Scalar>&);            \
+  EXTERN template Ekf14State<Scalar> ekf14_init<Scalar>(const Ekf14Params<Scalar>&, Scalar, Scalar,              \
+                                                        const Mat34<Scalar>&);                                   \
+  EXTERN template UpdateStatus ekf14_update<Scalar>(Ekf14State<Scalar>&, const Ekf14Linearization<Scalar>&,      \
+                                                    const Vec3<Scalar>&, Scalar, Scalar, Scalar*);               \
+  EXTERN template UpdateStatus ekf14_step<Scalar>(Ekf14State<Scalar>&, const Ekf14Params<Scalar>&,               \
+                                                  const Quat<Scalar>&, const Vec3<Scalar>&, Scalar*);
+#ifdef IRONCAL_CORE_INSTANCES
+IRONCAL_EKF14_INSTANCES(extern, double)
+IRONCAL_EKF14_INSTANCES(extern, float)
+#endif
+
 }  // namespace ironcal

@@ -97,4 +97,15 @@ template <typename Scalar> Mat34<Scalar> kf12_calibration(const Kf12State<Scalar
   return s_from_state<Scalar>(s.x);
 }
 
+// Builds that link the application library define IRONCAL_CORE_INSTANCES and take the filter
+// compiled once there (src/pipeline/filter_instances_*.cpp); header-only users instantiate it.
+#define IRONCAL_KF12_INSTANCES(EXTERN, Scalar)                                                              \
+  EXTERN template Kf12State<Scalar> kf12_init<Scalar>(const Kf12Params<Scalar>&, const Mat34<Scalar>&);     \
+  EXTERN template UpdateStatus kf12_step<Scalar>(Kf12State<Scalar>&, const Kf12Params<Scalar>&,              \
+                                                 const Vec3<Scalar>&, const Quat<Scalar>&, const Vec3<Scalar>&);
+#ifdef IRONCAL_CORE_INSTANCES
+IRONCAL_KF12_INSTANCES(extern, double)
+IRONCAL_KF12_INSTANCES(extern, float)
+#endif
+
 }  // namespace ironcal

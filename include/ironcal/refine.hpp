@@ -240,4 +240,14 @@ GlobalInitResult<Scalar> solve_global_init(const GlobalInitAccumulator<Scalar>& 
   return out;
 }
 
+// Compiled once for builds that define IRONCAL_CORE_INSTANCES (src/pipeline/filter_instances_*.cpp).
+#define IRONCAL_REFINE_INSTANCES(EXTERN, Scalar)                                                                 \
+  EXTERN template GlobalInitResult<Scalar> solve_global_init<Scalar>(const GlobalInitAccumulator<Scalar>&, Scalar); \
+  EXTERN template bool solve_normal_step<Scalar, kRefSize, NormalEquations<Scalar, kRefSize>>(                   \
+      const NormalEquations<Scalar, kRefSize>&, Scalar, RefineVector<Scalar>&);
+#ifdef IRONCAL_CORE_INSTANCES
+IRONCAL_REFINE_INSTANCES(extern, double)
+IRONCAL_REFINE_INSTANCES(extern, float)
+#endif
+
 }  // namespace ironcal
