@@ -85,6 +85,20 @@ add_dependencies(ironcal_tests ironcal)
 include(GoogleTest)
 gtest_discover_tests(ironcal_tests DISCOVERY_TIMEOUT 60)
 
+# Tests only meaningful on logs of ../shared/data that may not be shipped (tests/shared/,
+# tests/data/README.md): built and registered, with the ctest label `shared`, only where that folder
+# exists when CMake runs and IRONCAL_NO_SHARED_TESTS is not set (a build of selected targets, as
+# make test-sanitize's, sets it). `make check-shared` runs them; `make test` leaves the label out.
+if(EXISTS ${CMAKE_SOURCE_DIR}/../shared/data AND NOT IRONCAL_NO_SHARED_TESTS)
+  file(GLOB IRONCAL_SHARED_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/shared/*.cpp)
+  add_executable(ironcal_shared_tests ${IRONCAL_SHARED_TEST_SOURCES})
+  target_link_libraries(ironcal_shared_tests PRIVATE ironcal_app GTest::gtest GTest::gtest_main)
+  target_compile_definitions(ironcal_shared_tests PRIVATE
+    IRONCAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" IRONCAL_CLI="$<TARGET_FILE:ironcal>")
+  add_dependencies(ironcal_shared_tests ironcal)
+  gtest_discover_tests(ironcal_shared_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS shared)
+endif()
+
 if(IRONCAL_PYTHON)
   # NO_EXTRAS: no LTO (one file over a static library gains nothing from it but link time), no strip.
   pybind11_add_module(ironcal_python NO_EXTRAS ${CMAKE_SOURCE_DIR}/python/ironcal_module.cpp)

@@ -4,7 +4,7 @@ JOBS  ?= 2
 DEB_PACKAGES := cmake g++ make libeigen3-dev libcli11-dev nlohmann-json3-dev libgtest-dev \
                 libbenchmark-dev libfast-float-dev python3-matplotlib python3-numpy \
                 pybind11-dev python3-dev python3-pytest chromium-headless-shell
-.PHONY: setup build python run test bench reproduce figures report-figure fuzz fuzz-corpus test-sanitize clean
+.PHONY: setup build python run test check-shared bench reproduce figures report-figure fuzz fuzz-corpus test-sanitize clean
 
 # Installs only the Debian packages that are missing (needs root or sudo).
 setup:
@@ -33,8 +33,14 @@ run: setup
 	$(BUILD)/ironcal calibrate out/sim.csv -o out/cal.json
 	$(BUILD)/ironcal evaluate out/cal.json --truth out/truth.json
 
+# Every test on the data the project ships (tests/data); not the `shared` label (check-shared).
 test: build
-	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+	cd $(BUILD) && ctest --output-on-failure -j $(JOBS) -LE shared
+
+# The tests that need ../shared/data's logs that may not be shipped (tests/shared/, tests/data/README.md).
+check-shared: build
+	@test -d ../shared/data || { echo "check-shared: ../shared/data not found"; exit 1; }
+	cd $(BUILD) && ctest --output-on-failure -j $(JOBS) -L shared
 
 bench: build
 	cmake --build $(BUILD) -j $(JOBS) --target ironcal-bench
@@ -104,11 +110,11 @@ fuzz-corpus: build
 # any UB fatal). Builds only what ctest runs (ironcal, ironcal_tests), not the benchmark.
 test-sanitize: setup
 	@# No Python module here: an instrumented module cannot load into an uninstrumented python3.
-	cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DIRONCAL_PYTHON=OFF \
+	cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DIRONCAL_PYTHON=OFF -DIRONCAL_NO_SHARED_TESTS=ON \
 	  -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" >/dev/null
 	cmake --build build-asan -j $(JOBS) --target ironcal ironcal_tests
 	cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	  ctest --output-on-failure -j $(JOBS) -E 'NoHeap|noheap|EmbeddedExample'  # own allocator / not built here
+	  ctest --output-on-failure -j $(JOBS) -LE shared -E 'NoHeap|noheap|EmbeddedExample'  # own allocator / not built here
 
 clean:
 	rm -rf $(BUILD) build-* out

@@ -1,6 +1,7 @@
-// Real data: BROAD trials 01 and 32 (Laidig et al., Data 2021, CC BY 4.0, optical ground truth)
-// with a known distortion injected into their factory-calibrated magnetometer (issue 3's
-// acceptance (b): within 1.05× the factory calibration's heading RMS). Skips without ../shared.
+// Real data: the shipped excerpts of BROAD trials 01 and 32 (Laidig et al., Data 2021, CC BY 4.0,
+// optical ground truth; tests/data/README.md) with a known distortion injected into their
+// factory-calibrated magnetometer (issue 3's acceptance (b): close to the factory calibration's
+// heading RMS).
 #include "io/ardupilot_compass.hpp"
 #include "io/dataflash_write.hpp"
 #include "io/export.hpp"
@@ -23,9 +24,9 @@ using namespace ironcal::app;
 
 namespace {
 
-const std::string kBroad = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/broad/";
-const std::string kBroad01 = kBroad + "01_undisturbed_slow_rotation_A.csv";
-const std::string kBroad32 = kBroad + "32_disturbed_attached_magnet_1cm.csv";
+// Trial 01, 25–95 s, and trial 32, 20–135 s (the rest, the magnet, the motion after it).
+const std::string kBroad01 = std::string(IRONCAL_SOURCE_DIR) + "/tests/data/broad01_excerpt.csv";
+const std::string kBroad32 = std::string(IRONCAL_SOURCE_DIR) + "/tests/data/broad32_excerpt.csv";
 
 /// k = R(4° about a skewed axis) · symmetric soft iron, b = (25, −18, 12) µT.
 void inject_distortion(Log& log) {
@@ -38,7 +39,6 @@ void inject_distortion(Log& log) {
 }  // namespace
 
 TEST(Broad, InjectedDistortionWithMisalignment) {
-  if (!std::filesystem::exists(kBroad01)) GTEST_SKIP() << "BROAD data not found at " << kBroad01;
   const Log clean = read_log(kBroad01, LogOptions{});
   const GroundTruthEvaluation factory = evaluate_against_ground_truth(identity_calibration<double>(), clean);
   Log distorted = clean;
@@ -53,13 +53,12 @@ TEST(Broad, InjectedDistortionWithMisalignment) {
   std::printf("heading RMS: factory %.3f°, distorted %.3f°, refined %.3f°, ellipsoid %.3f°\n", factory.rms_deg,
               raw.rms_deg, ours.rms_deg, theirs.rms_deg);
   EXPECT_GT(raw.rms_deg, 3 * factory.rms_deg);       // the injection matters
-  EXPECT_LT(ours.rms_deg, 1.05 * factory.rms_deg);   // measured 1.002× (1.36× before the weighting)
+  EXPECT_LT(ours.rms_deg, 1.05 * factory.rms_deg);   // measured 0.90×
   EXPECT_GT(theirs.rms_deg, 2 * ours.rms_deg);       // the ellipsoid fit cannot see the misalignment
 }
 
 // Trial 32 after the magnet was removed (the window its change warning suggests), as a second trial.
 TEST(Broad, Trial32WithoutTheMagnetInjectedDistortion) {
-  if (!std::filesystem::exists(kBroad32)) GTEST_SKIP() << "BROAD data not found at " << kBroad32;
   const double from = 98.5, to = 166.7;
   LogOptions window;
   window.window = TimeWindow{from, to};
@@ -134,8 +133,6 @@ void expect_covered(const CalibrationResult& r, const char* name) {
 }  // namespace
 
 TEST(Broad, PredictedErrorCoversTheDifferenceFromTheFactoryCalibration) {
-  if (!std::filesystem::exists(kBroad01) || !std::filesystem::exists(kBroad32))
-    GTEST_SKIP() << "BROAD data not found at " << kBroad;
   Log trial01 = read_log(kBroad01, LogOptions{});
   inject_distortion(trial01);
   expect_covered(calibrate(trial01, CalibrateOptions{}), "BROAD 01");
@@ -148,13 +145,12 @@ TEST(Broad, PredictedErrorCoversTheDifferenceFromTheFactoryCalibration) {
 
 // The rotating trials with their static start cut away, as read: no rest before the first turn.
 TEST(Broad, StaticStartCutAwayStaysCloseToTheFactoryCalibration) {
-  if (!std::filesystem::exists(kBroad01) || !std::filesystem::exists(kBroad32))
-    GTEST_SKIP() << "BROAD data not found at " << kBroad;
   struct Cut {
+    const char* name;
     const std::string& path;
     double from, to;
   };
-  for (const Cut& c : {Cut{kBroad01, 37, std::numeric_limits<double>::infinity()}, Cut{kBroad32, 100, 166.7}}) {
+  for (const Cut& c : {Cut{"01", kBroad01, 37, std::numeric_limits<double>::infinity()}, Cut{"32", kBroad32, 100, 166.7}}) {
     LogOptions window;
     window.window = TimeWindow{c.from, c.to};
     const Log clean = read_log(c.path, window);
@@ -164,25 +160,9 @@ TEST(Broad, StaticStartCutAwayStaysCloseToTheFactoryCalibration) {
     const double factory = evaluate_against_ground_truth(identity_calibration<double>(), clean).rms_deg;
     const double ours = evaluate_against_ground_truth(r.S, distorted).rms_deg;
     std::printf("%s from %.0f s: heading RMS factory %.3f°, refined %.3f° (%.2f×), static start %.1f s\n",
-                c.path.substr(c.path.rfind('/') + 1, 2).c_str(), c.from, factory, ours, ours / factory, r.static_period_s);
+                c.name, c.from, factory, ours, ours / factory, r.static_period_s);
     EXPECT_LT(ours, 1.15 * factory);
   }
-}
-
-// The excerpt shipped with the project (tests/data/README.md: BROAD trial 01, 25–95 s, every 4th
-// row, CC BY 4.0), so that a clone without ../shared runs a real log too.
-TEST(BroadExcerpt, InjectedDistortionStaysCloseToTheFactoryCalibration) {
-  const Log clean = read_log(std::string(IRONCAL_SOURCE_DIR) + "/tests/data/broad01_excerpt.csv", LogOptions{});
-  Log distorted = clean;
-  inject_distortion(distorted);
-  const CalibrationResult r = calibrate(distorted, CalibrateOptions{});
-  const double factory = evaluate_against_ground_truth(identity_calibration<double>(), clean).rms_deg;
-  const double ours = evaluate_against_ground_truth(r.S, distorted).rms_deg;
-  const double raw = evaluate_against_ground_truth(identity_calibration<double>(), distorted).rms_deg;
-  std::printf("BROAD 01 excerpt: heading RMS factory %.3f°, distorted %.3f°, refined %.3f° (%.3f×)\n", factory, raw, ours,
-              ours / factory);
-  EXPECT_GT(raw, 3 * factory);
-  EXPECT_LT(ours, 1.10 * factory);
 }
 
 // The issue's check on real motion: the excerpt with the injected distortion written as a PX4 ULog

@@ -1,12 +1,11 @@
 // ArduPilot DataFlash reader: a synthetic log written here (exact values, the un-applied offsets,
-// every truncation, bad formats) and the ArduCopter logs from ../shared (skipped when absent).
+// every truncation, bad formats, the diagnoses of a log at rest and of a dead compass). The real
+// ArduCopter logs, which may not be shipped, are read by tests/shared (make check-shared).
 #include "io/ardupilot_compass.hpp"
 #include "io/dataflash.hpp"
 #include "io/dataflash_reader.hpp"
 #include "io/log_csv.hpp"
 #include "util/errors.hpp"
-
-#include "fc_attitude_check.hpp"
 
 #include <gtest/gtest.h>
 #include <algorithm>
@@ -20,8 +19,6 @@
 using namespace ironcal::app;
 
 namespace {
-
-const std::string kDfDir = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/dataflash/";
 
 // A minimal DataFlash writer (little-endian host, as the machines that run these tests).
 struct Writer {
@@ -363,57 +360,6 @@ TEST(DataFlash, FormatCharacterSizesAndScaling) {
   for (size_t i = 0; i < fm->columns.size(); ++i) EXPECT_NEAR(df::value(m, fm->columns[i]), want[i], 1e-9 * std::abs(want[i])) << i;
 }
 
-#define DF_LOG(var, file)                                                        \
-  const std::string var = kDfDir + file;                                         \
-  if (!std::filesystem::exists(var)) GTEST_SKIP() << "DataFlash log not found at " << var
-
-TEST(DataFlash, ArduCopter2015Log) {
-  DF_LOG(path, "arducopter_2015_7.bin");
-  const Log log = read_log(path, LogOptions{});
-  // 2121 IMU and 426 MAG messages over about 62 s (TimeMS).
-  EXPECT_EQ(log.imu.size(), 2121u);
-  EXPECT_EQ(log.mag.size(), 426u);
-  const double imu_hz = (log.imu.size() - 1) / (log.imu.back().t - log.imu.front().t);
-  const double mag_hz = (log.mag.size() - 1) / (log.mag.back().t - log.mag.front().t);
-  EXPECT_GT(imu_hz, 25);
-  EXPECT_LT(imu_hz, 60);
-  EXPECT_GT(mag_hz, 5);
-  EXPECT_LT(mag_hz, 12);
-  std::vector<double> az;
-  for (const auto& s : log.imu) az.push_back(s.accel.z());
-  std::nth_element(az.begin(), az.begin() + az.size() / 2, az.end());
-  EXPECT_LT(az[az.size() / 2], -9.0);  // on the ground: (0, 0, -g) in FRD
-  EXPECT_GT(az[az.size() / 2], -10.5);
-  EXPECT_NEAR(log.mag.front().mag.norm(), 790, 60);  // mG; the logged offsets are all 0
-  EXPECT_TRUE(any_warning(log, "APM:Copter V3.3-dev"));
-}
-
-// ATT (Roll, Pitch, Yaw in centidegrees in this old layout) read as --attitude log's attitude,
-// and the battery current (CURR.Curr, int16 centiamps) and the GNSS fixes.
-TEST(DataFlash, ArduCopter2015AttitudeCurrentAndFixes) {
-  DF_LOG(path, "arducopter_2015_7.bin");
-  const Log log = read_log(path, LogOptions{});
-  ASSERT_GT(log.fc_attitude.size(), 400u);
-  const Eigen::Vector3d mean = ironcal::test::mean_specific_force_in_navigation(log);
-  EXPECT_NEAR(mean.z(), 9.7, 0.2);
-  EXPECT_LT(mean.head<2>().norm(), 0.1);
-  EXPECT_EQ(log.current.size(), 426u);
-  EXPECT_EQ(log.position.size(), 213u);
-  EXPECT_LT(std::abs(log.position.front().lat_rad), 1.6);
-  EXPECT_GT(log.position.front().unix_s, 1.4e9);  // 2014-15: GPS week and ms of week to UTC
-  EXPECT_LT(log.position.front().unix_s, 1.46e9);
-}
-
-TEST(DataFlash, ArduCopter2014LogHasNoCompassData) {
-  DF_LOG(path, "arducopter_2014_2.bin");
-  try {
-    read_log(path, LogOptions{});
-    ADD_FAILURE() << "expected DegenerateData";
-  } catch (const DegenerateData& e) {
-    EXPECT_NE(std::string(e.what()).find("every one of the 704 MAG messages reads (0, 0, 0)"), std::string::npos) << e.what();
-  }
-}
-
 // Current layout: TimeUS, an instance column I, MAG with MOX.. and Health; two compasses.
 TEST(DataFlash, NewLayoutInstancesAndHealth) {
   Writer w;
@@ -462,28 +408,73 @@ TEST(DataFlash, NewLayoutInstancesAndHealth) {
   EXPECT_THROW(parse_dataflash(w.b, "new.bin", second), InputError);
 }
 
-// The CLI on both ArduCopter logs: a diagnosis (exit 3) and no output file, never a crash.
-TEST(DataFlash, CalibrateOnTheArduCopterLogsIsADiagnosis) {
-  const std::pair<const char*, const char*> cases[] = {
-      {"arducopter_2015_7.bin", ": no rotation (0\xC2\xB0 of turn"},
-      {"arducopter_2014_2.bin", ": every one of the 704 MAG messages reads (0, 0, 0) mG"}};
-  for (const auto& [file, want] : cases) {
-    DF_LOG(path, file);
+
+namespace {
+
+// The old layout of synthetic() for `seconds` at rest on the ground (FRD: accel (0, 0, -g)), the
+// gyro at its noise floor, MAG at 10 Hz with a few mG of noise, or all (0, 0, 0) as a compass
+// that gave no data logs it.
+std::string at_rest(int seconds, bool dead_compass) {
+  Writer w;
+  w.fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+  w.fmt(129, 23, "PARM", "Nf", "Name,Value");
+  w.fmt(131, 31, "IMU", "Iffffff", "TimeMS,GyrX,GyrY,GyrZ,AccX,AccY,AccZ");
+  w.fmt(132, 25, "MAG", "Ihhhhhhhhh", "TimeMS,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOfsX,MOfsY,MOfsZ");
+  w.parm("COMPASS_USE", 1.f);
+  for (int k = 0; k < 50 * seconds; ++k) {
+    w.head(131);
+    w.put<uint32_t>(1000 + 20 * k);
+    for (int i = 0; i < 3; ++i) w.put<float>(static_cast<float>(1e-4 * std::sin(0.7 * k + i)));
+    for (float a : {0.02f * float(k % 3), -0.01f * float(k % 2), -9.81f}) w.put<float>(a);
+    if (k % 5 != 4) continue;
+    w.head(132);
+    w.put<uint32_t>(1000 + 20 * k + 3);
+    const int j = k / 5;
+    const std::array<int16_t, 3> m = {int16_t(210 + j % 4), int16_t(-35 + j % 3), int16_t(420 - j % 5)};
+    for (int16_t v : m) w.put<int16_t>(dead_compass ? 0 : v);
+    for (int i = 0; i < 6; ++i) w.put<int16_t>(0);
+  }
+  return w.b;
+}
+
+std::string slurp_file(const std::string& p) {
+  std::ifstream in(p);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+}  // namespace
+
+TEST(DataFlash, DeadCompassIsDegenerateData) {
+  try {
+    parse_dataflash(at_rest(60, true), "dead.bin", LogOptions{});
+    ADD_FAILURE() << "expected DegenerateData";
+  } catch (const DegenerateData& e) {
+    EXPECT_NE(std::string(e.what()).find("dead.bin: every one of the 600 MAG messages reads (0, 0, 0) mG"), std::string::npos)
+        << e.what();
+  }
+}
+
+// The CLI on a log at rest and on a dead compass: a diagnosis (exit 3) and no output file; `info`
+// describes the log, the refusal included, and exits 0.
+TEST(DataFlash, CalibrateAtRestOrWithADeadCompassIsADiagnosis) {
+  const std::pair<bool, const char*> cases[] = {{false, ": no rotation (0\xC2\xB0 of turn"},
+                                                {true, ": every one of the 600 MAG messages reads (0, 0, 0) mG"}};
+  for (const auto& [dead, want] : cases) {
+    const std::string path = ::testing::TempDir() + (dead ? "ironcal_df_dead.bin" : "ironcal_df_rest.bin");
+    { std::ofstream(path, std::ios::binary) << at_rest(60, dead); }
     const std::string out = ::testing::TempDir() + "ironcal_df_cal.json", err = ::testing::TempDir() + "ironcal_df.err";
     const int raw = std::system((std::string(IRONCAL_CLI) + " calibrate " + path + " -o " + out + " 2>" + err + " >/dev/null").c_str());
     ASSERT_TRUE(WIFEXITED(raw));
-    EXPECT_EQ(WEXITSTATUS(raw), 3) << file;
-    std::ifstream in(err);
-    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(WEXITSTATUS(raw), 3) << path;
+    const std::string text = slurp_file(err);
     EXPECT_NE(text.find("cannot calibrate: " + path + want), std::string::npos) << text;
     EXPECT_FALSE(std::filesystem::exists(out));
-    // info describes the log, the refusal included, and exits 0.
     const int info = std::system((std::string(IRONCAL_CLI) + " info " + path + " >" + err + " 2>&1").c_str());
     ASSERT_TRUE(WIFEXITED(info));
-    EXPECT_EQ(WEXITSTATUS(info), 0) << file;
-    std::ifstream in2(err);
-    const std::string described((std::istreambuf_iterator<char>(in2)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(WEXITSTATUS(info), 0) << path;
+    const std::string described = slurp_file(err);
     EXPECT_NE(described.find("calibrate will stop"), std::string::npos) << described;
     std::filesystem::remove(err);
+    std::filesystem::remove(path);
   }
 }

@@ -1,5 +1,5 @@
 // Log CSV reader/writer: bad-input corpus (tests/data/bad), tolerated variants, unit/sign/axis
-// conversions, multi-rate rows, round trip, real logs from ../shared/data.
+// conversions, multi-rate rows, round trip, the real excerpts of tests/data.
 #include "io/log_csv.hpp"
 #include "util/errors.hpp"
 
@@ -90,7 +90,7 @@ std::string message_of(F f) {
   return "(no InputError)";
 }
 
-std::string data_path(const std::string& rel) { return std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/" + rel; }
+std::string data_path(const std::string& rel) { return std::string(IRONCAL_SOURCE_DIR) + "/tests/data/" + rel; }
 
 }  // namespace
 
@@ -426,24 +426,20 @@ TEST(LogCsvWriter, RoundTripIsExact) {
   expect_same_samples(plain, parse(plain_csv));
 }
 
-// ---- real logs (../shared/data) --------------------------------------------------------------
-
-#define NEED_FILE(path) \
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "real log not available: " << (path)
+// ---- real logs: the excerpts of tests/data (its README) ------------------------------------
 
 TEST(LogCsvRealFiles, Broad) {
-  const std::string path = data_path("broad/01_undisturbed_slow_rotation_A.csv");
-  NEED_FILE(path);
+  const std::string path = data_path("broad01_excerpt.csv");
   const Log log = read_log(path, {});
-  EXPECT_EQ(log.data_rows, 56940);
-  EXPECT_EQ(log.imu.size(), 56940u);
-  EXPECT_EQ(log.held_mag_rows, 16586);
-  EXPECT_EQ(log.mag.size(), 56940u - 16586);
-  EXPECT_EQ(log.truth.size(), 56778u);  // markers lost on some rows
+  EXPECT_EQ(log.data_rows, 5000);
+  EXPECT_EQ(log.imu.size(), 5000u);
+  EXPECT_EQ(log.held_mag_rows, 3);  // every 4th row: few repeats are left
+  EXPECT_EQ(log.mag.size(), 5000u - 3);
+  EXPECT_EQ(log.truth.size(), 4983u);  // markers lost on some rows
   EXPECT_TRUE(log.has_moving_column);
-  EXPECT_DOUBLE_EQ(log.imu[0].accel.z(), 9.91931);
-  EXPECT_EQ(log.mag[0].mag, Eigen::Vector3d(0.2226, 15.8218, -38.3379));
-  EXPECT_NEAR(log.imu.back().t, 199.28, 0.01);
+  EXPECT_DOUBLE_EQ(log.imu[0].accel.z(), 9.89969);
+  EXPECT_EQ(log.mag[0].mag, Eigen::Vector3d(0.3727, 15.6709, -39.2316));
+  EXPECT_NEAR(log.imu.back().t, 94.997, 0.001);
   EXPECT_NEAR(log.truth[0].q_b2t.norm(), 1, 1e-15);
   const Log back = parse_log(format_log_csv(log), "again.csv", {});
   EXPECT_EQ(back.imu.size(), log.imu.size());
@@ -451,49 +447,12 @@ TEST(LogCsvRealFiles, Broad) {
   EXPECT_EQ(back.truth.size(), log.truth.size());
 }
 
-TEST(LogCsvRealFiles, Hmc5883lNeedsUnitsAndGravitySign) {
-  const std::string path = data_path("messy/hmc5883l_roll_and_tilt.csv");
-  NEED_FILE(path);
-  LogOptions opt;
-  EXPECT_THROW(read_log(path, opt), InputError);  // deg/s read as rad/s
-  opt.gyro_units = GyroUnits::DegPerSec;
-  opt.accel_units = AccelUnits::G;
-  opt.accel_sign = AccelSign::Gravity;
-  const Log log = read_log(path, opt);
-  EXPECT_EQ(log.data_rows, 6481);
-  EXPECT_EQ(log.imu.size(), 3645u);
-  EXPECT_EQ(log.mag.size(), 2752u);
-  EXPECT_EQ(log.held_mag_rows, 84);
-  EXPECT_NEAR(log.imu[0].accel.z(), 1.031982 * 9.80665, 1e-9);  // +g up at rest
-  EXPECT_NEAR(log.imu[0].gyro.x(), 4.549618 * M_PI / 180, 1e-12);
-  EXPECT_EQ(log.mag[0].line, 3);  // mag rows sit between IMU rows
-}
-
-TEST(LogCsvRealFiles, Hmc5883lFullSphereGyroSaturates) {
-  const std::string path = data_path("messy/hmc5883l_full_sphere.csv");
-  NEED_FILE(path);
-  LogOptions opt;
-  opt.gyro_units = GyroUnits::DegPerSec;
-  opt.accel_units = AccelUnits::G;
-  opt.accel_sign = AccelSign::Gravity;
-  // The MPU6050 gyro x pinned at 250.137 deg/s: a warning and one span to cut the attitude at.
-  const Log log = read_log(path, opt);
-  EXPECT_EQ(log.imu.size(), 10528u);
-  EXPECT_EQ(log.mag.size(), 7951u);
-  EXPECT_EQ(log.held_mag_rows, 239);
-  ASSERT_EQ(log.warnings.size(), 2u);
-  EXPECT_THAT(log.warnings[1], HasSubstr("hmc5883l_full_sphere.csv:11540:gx: saturated: 9 consecutive"));
-  ASSERT_EQ(log.gyro_saturated.size(), 1u);
-  EXPECT_NEAR(log.gyro_saturated[0].from, 65.4, 0.2);
-}
-
 TEST(LogCsvRealFiles, XioFusionHeaderAndHeldMagnetometer) {
-  const std::string path = data_path("messy/xio_fusion_sensor_data.csv");
-  NEED_FILE(path);
+  const std::string path = data_path("xio/xio_fusion_excerpt.csv");
   const Log log = read_log(path, {});
-  EXPECT_EQ(log.imu.size(), 13514u);
-  EXPECT_EQ(log.held_mag_rows, 10845);
-  EXPECT_EQ(log.mag.size(), 13514u - 10845);
+  EXPECT_EQ(log.imu.size(), 2200u);
+  EXPECT_EQ(log.held_mag_rows, 1765);
+  EXPECT_EQ(log.mag.size(), 2200u - 1765);
   EXPECT_NEAR(log.imu[0].gyro.x(), 0.01644619 * M_PI / 180, 1e-15);
   EXPECT_NEAR(log.imu[0].accel.z(), 0.9970807 * 9.80665, 1e-12);
   EXPECT_EQ(log.mag[2].line, 8);  // the values of line 3 are held on lines 4..7

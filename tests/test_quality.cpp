@@ -133,17 +133,3 @@ TEST_F(CompareCli, WithGroundTruthKeepsTheTrueErrorAndAddsQuality) {
   EXPECT_LT(j["refined"]["60"]["max_deg"].get<double>(), 0.5);
   EXPECT_LT(j["refined"]["quality"]["field_spread_pct"].get<double>(), 1.0);
 }
-
-TEST_F(CompareCli, RealHmc5883lLogRanksTheFits) {
-  const std::string log = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/messy/hmc5883l_full_sphere.csv";
-  if (!fs::exists(log)) GTEST_SKIP() << "real log not available: " << log;
-  std::string out;
-  const std::string flags = " --gyro-units deg/s --accel-units g --accel-sign gravity --allow-saturation --json";
-  ASSERT_EQ(run("compare " + log + flags + " --gyro-axes -x,-y,z", &out), 0) << out;
-  const nlohmann::json j = nlohmann::json::parse(out);
-  const double none = j["none"]["quality"]["field_spread_pct"], fit = j["ellipsoid"]["quality"]["field_spread_pct"];
-  EXPECT_LT(fit, none / 5) << out;
-  EXPECT_LT(j["ellipsoid"]["quality"]["heading_gyro_rms_deg"].get<double>(),
-            j["none"]["quality"]["heading_gyro_rms_deg"].get<double>() / 1.5) << out;
-  EXPECT_EQ(j["favoured"]["method"], "ellipsoid") << out;
-}

@@ -1,6 +1,6 @@
 // A distortion that changes mid-log (segments.hpp): a simulated magnet is found and left out,
-// the normal procedure gives no false change, and BROAD trial 32's real magnet (skips without
-// ../shared/data).
+// the normal procedure gives no false change, and BROAD trial 32's real magnet (the shipped
+// excerpts, tests/data/README.md).
 #include "io/log_csv.hpp"
 #include "ironcal/distortion.hpp"
 #include "pipeline/calibrate.hpp"
@@ -16,9 +16,8 @@ using namespace ironcal::app;
 
 namespace {
 
-const std::string kData = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/broad/";
-const std::string kBroad32 = kData + "32_disturbed_attached_magnet_1cm.csv";
-const std::string kBroad01 = kData + "01_undisturbed_slow_rotation_A.csv";
+const std::string kBroad32 = std::string(IRONCAL_SOURCE_DIR) + "/tests/data/broad32_excerpt.csv";
+const std::string kBroad01 = std::string(IRONCAL_SOURCE_DIR) + "/tests/data/broad01_excerpt.csv";
 
 /// The default procedure with a magnet on from 15 s to 30 s, during the level turn.
 SimConfig magnet_config(std::uint64_t seed) {
@@ -151,7 +150,6 @@ TEST(Segments, WindowGivenIsKeptButWarned) {
 }
 
 TEST(Segments, Broad32MagnetAttachedAndRemoved) {
-  if (!std::filesystem::exists(kBroad32)) GTEST_SKIP() << "BROAD data not found at " << kBroad32;
   const Log log = read_log(kBroad32, LogOptions{});
   const CalibrationResult r = calibrate(log, CalibrateOptions{});
   ASSERT_EQ(r.distortion.changes.size(), 2u);
@@ -185,7 +183,6 @@ TEST(Segments, Broad32MagnetAttachedAndRemoved) {
 }
 
 TEST(Segments, Broad01HasNoChange) {
-  if (!std::filesystem::exists(kBroad01)) GTEST_SKIP() << "BROAD data not found at " << kBroad01;
   const CalibrationResult r = calibrate(read_log(kBroad01, LogOptions{}), CalibrateOptions{});
   EXPECT_TRUE(r.change_detection_ran);
   EXPECT_TRUE(r.distortion.changes.empty());

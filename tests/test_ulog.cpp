@@ -1,5 +1,5 @@
 // PX4 ULog reader: a synthetic log written here (exact values, every truncation, flag bits,
-// appended data, inconsistent messages) and pyulog's sample logs from ../shared (skipped when absent).
+// appended data, inconsistent messages) and pyulog's sample logs shipped in tests/data/ulog.
 #include "io/files.hpp"
 #include "io/log_csv.hpp"
 #include "io/ulog.hpp"
@@ -17,8 +17,6 @@
 using namespace ironcal::app;
 
 namespace {
-
-const std::string kUlogDir = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/ulog/";
 
 // A minimal ULog writer (little-endian host, as the machines that run these tests).
 struct Writer {
@@ -320,31 +318,25 @@ TEST(Ulog, ReadLogRecognisesUlogByContentAndMagInstance) {
 
 // --- pyulog's sample logs (BSD-3-Clause) ---
 
-// The two small ones are shipped in tests/data/ulog (BSD-3-Clause, its LICENSE); the others are
-// read from ../shared/data/ulog where it exists.
-namespace {
-std::string ulog_sample(const std::string& file) {
-  const std::string shipped = std::string(IRONCAL_SOURCE_DIR) + "/tests/data/ulog/" + file;
-  return std::filesystem::exists(shipped) ? shipped : kUlogDir + file;
-}
-}  // namespace
-#define ULOG_SAMPLE(var, file)                 \
-  const std::string var = ulog_sample(file);   \
-  if (!std::filesystem::exists(var)) GTEST_SKIP() << "PX4 sample log not found at " << var
+// Shipped in tests/data/ulog (BSD-3-Clause, its LICENSE; tests/data/README.md): the two small ones
+// whole, the two large ones as excerpts (their first bytes, cut at a message boundary):
+// sample_excerpt.ulg is sample.ulg's 112.6–122.0 s, the rest and the one shake of that log;
+// sample_logging_tagged_excerpt.ulg ends with the log's first tagged message.
+#define ULOG_SAMPLE(var, file) const std::string var = std::string(IRONCAL_SOURCE_DIR) + "/tests/data/ulog/" + file
 
 TEST(UlogReal, OldLogUsesCalibratedMagnetometerGa) {
-  ULOG_SAMPLE(path, "sample.ulg");
+  ULOG_SAMPLE(path, "sample_excerpt.ulg");
   const Log log = read_log(path, LogOptions{});
-  EXPECT_GT(log.imu.size(), 16000u);
-  EXPECT_LT(log.imu.size(), 18000u);
+  EXPECT_GT(log.imu.size(), 2250u);  // 9.4 s of sensor_combined: 2325 messages
+  EXPECT_LT(log.imu.size(), 2400u);
   const double imu_hz = (log.imu.size() - 1) / (log.imu.back().t - log.imu.front().t);
   EXPECT_NEAR(imu_hz, 248, 5);
-  EXPECT_GT(log.mag.size(), 5000u);
+  EXPECT_GT(log.mag.size(), 750u);  // ~87 Hz of distinct values: 820
   EXPECT_TRUE(any_warning(log, "sensor_combined.magnetometer_ga (this log has no sensor_mag)"));
   EXPECT_TRUE(any_warning(log, "already calibrated by the firmware"));
   // What was applied, from the log's parameters (CAL_MAG_PRIME's slot).
   EXPECT_TRUE(any_warning(log, "CAL_MAG0_XOFF=0.0282473 CAL_MAG0_YOFF=-0.200208 CAL_MAG0_ZOFF=-0.136905 CAL_MAG0_XSCALE=1"));
-  EXPECT_TRUE(any_warning(log, "4 logging dropout(s)"));
+  EXPECT_TRUE(any_warning(log, "3 logging dropout(s)"));
   // At rest on the ground the accelerometer reads about -g on z (FRD): specific force, up = -z.
   EXPECT_LT(log.imu.front().accel.z(), -9.0);
 }
@@ -352,9 +344,9 @@ TEST(UlogReal, OldLogUsesCalibratedMagnetometerGa) {
 // vehicle_attitude read as the attitude of --attitude log: at rest and in flight, the specific
 // force it carries to the navigation frame points up with the length of g.
 TEST(UlogReal, FlightControllerAttitudeCarriesGravityUp) {
-  ULOG_SAMPLE(path, "sample.ulg");
+  ULOG_SAMPLE(path, "sample_excerpt.ulg");
   const Log log = read_log(path, LogOptions{});
-  ASSERT_GT(log.fc_attitude.size(), 1000u);
+  ASSERT_GT(log.fc_attitude.size(), 800u);  // vehicle_attitude at ~94 Hz: 878
   const Eigen::Vector3d mean = ironcal::test::mean_specific_force_in_navigation(log);
   EXPECT_NEAR(mean.z(), 9.7, 0.2);
   EXPECT_LT(mean.head<2>().norm(), 0.1);
@@ -382,18 +374,18 @@ TEST(UlogReal, SmallLogRefusesTheOneHertzMagnetometer) {
 }
 
 TEST(UlogReal, TaggedLogWithDefaultParameters) {
-  ULOG_SAMPLE(path, "sample_logging_tagged_and_default_params.ulg");
+  ULOG_SAMPLE(path, "sample_logging_tagged_excerpt.ulg");
   const InputFile file(path);
   const ulog::File f = ulog::read(file.text(), path);
   EXPECT_GT(f.default_parameters.size(), 10u);
-  EXPECT_GT(f.logged_strings, 0u);
+  EXPECT_EQ(f.logged_strings, 5u);  // 4 plain ('L') and the tagged one ('C') the excerpt ends with
   size_t mag = 0;
   for (const auto& s : f.subscriptions)
     if (s.name == "sensor_mag") {
       EXPECT_TRUE(s.fields.count("timestamp_sample"));
       mag += s.data.size();
     }
-  EXPECT_GT(mag, 10u);
+  EXPECT_EQ(mag, 6u);  // 3 s at 1 Hz, 2 instances
   EXPECT_THROW(read_log(path, LogOptions{}), DegenerateData);  // 1 Hz as well
 }
 
@@ -408,7 +400,7 @@ TEST(UlogReal, AppendedLogParses) {
 }
 
 TEST(UlogReal, CalibrateOnTheOldLogIsADiagnosisNotACrash) {
-  ULOG_SAMPLE(path, "sample.ulg");
+  ULOG_SAMPLE(path, "sample_excerpt.ulg");
   const std::string out = ::testing::TempDir() + "ironcal_ulog_cal.json", err = ::testing::TempDir() + "ironcal_ulog.err";
   const std::string cmd = std::string(IRONCAL_CLI) + " calibrate " + path + " -o " + out + " 2>" + err + " >/dev/null";
   const int raw = std::system(cmd.c_str());
