@@ -52,7 +52,7 @@ inline const PipelineData& pipeline_data() {
     p.log = app::simulate(app::SimConfig{}, nullptr);
     const app::AttitudeOptions ao;
     p.al = app::align_on_static_start(p.log, ao);
-    p.obs = app::integrate_observations(p.log, p.al, p.al.gyro_bias, ao, nullptr);
+    p.obs = app::integrate_observations(p.log, p.al, p.al.gyro_bias, ao).obs;
     GlobalInitAccumulator<double> acc;
     for (const auto& o : p.obs) acc.add(o.q_b2t.toRotationMatrix(), o.m_raw);
     p.gi = solve_global_init(acc, 1.0);

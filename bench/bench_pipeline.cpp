@@ -98,7 +98,7 @@ void BM_integrate_observations(benchmark::State& st) {
   const PipelineData& d = pipeline_data();
   const app::AttitudeOptions ao;
   for (auto _ : st) {
-    std::vector<app::Observation> obs = app::integrate_observations(d.log, d.al, d.al.gyro_bias, ao, nullptr);
+    std::vector<app::Observation> obs = app::integrate_observations(d.log, d.al, d.al.gyro_bias, ao).obs;
     benchmark::DoNotOptimize(obs.data());
   }
   const double n = double(d.log.mag.size());

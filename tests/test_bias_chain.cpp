@@ -25,7 +25,7 @@ Stream simulated_stream(unsigned seed) {
   Stream s;
   s.log = simulate(cfg, nullptr);
   s.al = align_on_static_start(s.log, AttitudeOptions{});
-  s.obs = integrate_observations(s.log, s.al, s.al.gyro_bias, AttitudeOptions{}, nullptr);
+  s.obs = integrate_observations(s.log, s.al, s.al.gyro_bias, AttitudeOptions{}).obs;
   return s;
 }
 
@@ -36,7 +36,7 @@ TEST(BiasChain, MatchesReintegrationWithTheChangedBias) {
   const std::vector<Observation>& base = st.obs;
   for (const Eigen::Vector3d db : {Eigen::Vector3d(2e-3, -1e-3, 3e-3), Eigen::Vector3d(-1e-2, 5e-3, 0)}) {
     const std::vector<Observation> exact =
-        integrate_observations(st.log, st.al, st.al.gyro_bias + db, AttitudeOptions{}, nullptr);
+        integrate_observations(st.log, st.al, st.al.gyro_bias + db, AttitudeOptions{}).obs;
     ASSERT_EQ(exact.size(), base.size());
     BiasCorrectionChain<double> chain(db);
     double worst_angle = 0, worst_g = 0, first_order = 0;

@@ -24,9 +24,7 @@ bool any_has(const std::vector<std::string>& ws, const std::string& part) {
 }  // namespace
 
 TEST(FieldPrior, NoneWithoutALocation) {
-  std::vector<std::string> w;
-  EXPECT_FALSE(field_prior(Log{}, FieldModelOptions{}, w).has_value());
-  EXPECT_TRUE(w.empty());
+  EXPECT_FALSE(field_prior(Log{}, FieldModelOptions{}).has_value());
 }
 
 TEST(FieldPrior, FromTheOptionInTheLogsUnits) {
@@ -35,16 +33,15 @@ TEST(FieldPrior, FromTheOptionInTheLogsUnits) {
   FieldModelOptions opt;
   opt.location = kMunich;
   opt.decimal_year = 2026.5;
-  std::vector<std::string> w;
-  const auto p = field_prior(log, opt, w);
+  const auto p = field_prior(log, opt);
   ASSERT_TRUE(p.has_value());
   const MagneticField f = magnetic_field(wmm2025(), kMunich, 2026.5);
   EXPECT_DOUBLE_EQ(p->field.inclination_rad, f.inclination_rad);
   ASSERT_TRUE(p->horizontal_in_log_units.has_value());
   EXPECT_NEAR(*p->horizontal_in_log_units, f.horizontal_tesla * 1e7, 1e-9);
-  EXPECT_TRUE(w.empty());
+  EXPECT_TRUE(p->warnings.empty());
   log.field_units = "log";  // a unit the log does not say: no m0
-  EXPECT_FALSE(field_prior(log, opt, w)->horizontal_in_log_units.has_value());
+  EXPECT_FALSE(field_prior(log, opt)->horizontal_in_log_units.has_value());
 }
 
 TEST(FieldPrior, FromTheLogsFixesAndTheirTime) {
@@ -54,8 +51,7 @@ TEST(FieldPrior, FromTheLogsFixesAndTheirTime) {
   for (int k = 0; k < 5; ++k)
     log.position.push_back({double(k), kMunich.latitude_rad + 1e-5 * k, kMunich.longitude_rad, 500, unix_2027_07_02 + k});
   log.position.push_back({9, 0.5, 0.5, 9000, 0});  // an outlier the median ignores
-  std::vector<std::string> w;
-  const auto p = field_prior(log, FieldModelOptions{}, w);
+  const auto p = field_prior(log, FieldModelOptions{});
   ASSERT_TRUE(p.has_value());
   EXPECT_NE(p->source.find("6 fixes"), std::string::npos);
   EXPECT_NEAR(p->where.latitude_rad, kMunich.latitude_rad + 2e-5, 1e-5);
@@ -66,21 +62,18 @@ TEST(FieldPrior, OutsideTheValidityOrWithoutADateWarns) {
   FieldModelOptions opt;
   opt.location = kMunich;
   opt.decimal_year = 2031.5;
-  std::vector<std::string> w;
-  field_prior(Log{}, opt, w);
-  EXPECT_TRUE(any_has(w, "outside WMM2025's validity"));
+  EXPECT_TRUE(any_has(field_prior(Log{}, opt)->warnings, "outside WMM2025's validity"));
   opt.decimal_year.reset();
-  w.clear();
-  EXPECT_DOUBLE_EQ(field_prior(Log{}, opt, w)->decimal_year, 2025.0);
-  EXPECT_TRUE(any_has(w, "no date"));
+  const FieldPrior undated = *field_prior(Log{}, opt);
+  EXPECT_DOUBLE_EQ(undated.decimal_year, 2025.0);
+  EXPECT_TRUE(any_has(undated.warnings, "no date"));
 }
 
 TEST(FieldPrior, DisagreementNeedsMoreThanBothSigmasAndTwoDegrees) {
   FieldModelOptions opt;
   opt.location = kMunich;
   opt.decimal_year = 2026;
-  std::vector<std::string> w;
-  const FieldPrior p = *field_prior(Log{}, opt, w);
+  const FieldPrior p = *field_prior(Log{}, opt);
   const double I = p.field.inclination_rad;
   EXPECT_FALSE(inclination_disagreement(p, I + deg2rad(1.9), deg2rad(0.01)));
   EXPECT_TRUE(inclination_disagreement(p, I + deg2rad(2.1), deg2rad(0.01)));

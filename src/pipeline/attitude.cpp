@@ -65,12 +65,12 @@ namespace {
 
 /// The quasi-static samples whose specific force is taken for gravity when a chain has no rest.
 
-/// One chain of the integration (see integrate_observations_into).
+/// One chain of the integration (integrate_observations).
 struct ChainRun {
   const Log& log;
   const AttitudeOptions& opt;
   const Eigen::Vector3d& gyro_bias;
-  std::vector<std::string>* warnings;
+  std::vector<std::string>& warnings;
   std::vector<Observation>& out;
 
   /// Integrates `c` from q_start; with `relative`, also returns the correction C that makes the
@@ -116,14 +116,12 @@ struct ChainRun {
     for (++i; i < log.imu.size() && log.imu[i].t <= c.t_to; ++i) {
       const ImuSample& s = log.imu[i];
       if (s.t - sd.t > opt.max_gap_s) {
-        if (warnings) {
-          char msg[256];
-          std::snprintf(msg, sizeof msg,
-                        "%s:%d: gap of %.3f s in the IMU stream at t = %.3f s (more than %.2f s cannot be "
-                        "integrated): samples after it are not used",
-                        log.path.c_str(), s.line, s.t - sd.t, sd.t, opt.max_gap_s);
-          warnings->push_back(msg);
-        }
+        char msg[256];
+        std::snprintf(msg, sizeof msg,
+                      "%s:%d: gap of %.3f s in the IMU stream at t = %.3f s (more than %.2f s cannot be "
+                      "integrated): samples after it are not used",
+                      log.path.c_str(), s.line, s.t - sd.t, sd.t, opt.max_gap_s);
+        warnings.push_back(msg);
         break;
       }
       q_prev = sd.q_b2t;
@@ -157,17 +155,17 @@ struct ChainRun {
 
 }  // namespace
 
-std::vector<Observation> integrate_observations(const Log& log, const Alignment& al,
-                                                const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
-                                                std::vector<std::string>* warnings) {
-  std::vector<Observation> out;
+IntegratedObservations integrate_observations(const Log& log, const Alignment& al, const Eigen::Vector3d& gyro_bias,
+                                              const AttitudeOptions& opt) {
+  IntegratedObservations result;
+  std::vector<Observation>& out = result.obs;
   reserve_huge(out, log.mag.size() + 1, true);
-  ChainRun run{log, opt, gyro_bias, warnings, out};
+  ChainRun run{log, opt, gyro_bias, result.warnings, out};
   if (al.chains.empty()) {  // the paper's case: one chain from the static start
     AttitudeChain c;
     c.t_from = c.t_anchor = al.t_start;
     run.run(c, 0, al.q0, false);
-    return out;
+    return result;
   }
   for (size_t k = 0; k < al.chains.size(); ++k) {
     const AttitudeChain& c = al.chains[k];
@@ -177,7 +175,7 @@ std::vector<Observation> integrate_observations(const Log& log, const Alignment&
     else
       run.run(c, static_cast<int>(k), Eigen::Quaterniond::Identity(), true);
   }
-  return out;
+  return result;
 }
 
 bool quasi_static(const ImuSample& s, const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt) {

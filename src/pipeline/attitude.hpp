@@ -57,6 +57,7 @@ struct Alignment {
   bool static_start = false;  ///< the rest is at the log's start (the paper's procedure)
   bool bias_from_rest = false;  ///< else from the gyro–gravity fit (gyro_gravity.hpp), or zero
   std::vector<AttitudeChain> chains;  ///< in time order; empty = one chain from t_start anchored at q0
+  std::vector<std::string> warnings;  ///< what the plan had to do without (plan_attitude)
 };
 
 /// Detects the static period at the start of the log and aligns on it. Throws DegenerateData
@@ -65,16 +66,20 @@ Alignment align_on_static_start(const Log& log, const AttitudeOptions& opt);
 
 /// Any log (pipeline/attitude_plan.cpp): chains cut at gaps and saturated gyro samples, each
 /// anchored on a rest where it has one, else on gravity averaged over it; the gyro bias from the
-/// longest rest, else from the gyro–gravity fit. The static start stays the best case. Adds what
-/// it had to do without to `warnings`.
-Alignment plan_attitude(const Log& log, const AttitudeOptions& opt, std::vector<std::string>* warnings);
+/// longest rest, else from the gyro–gravity fit. The static start stays the best case. What it
+/// had to do without is in Alignment::warnings.
+Alignment plan_attitude(const Log& log, const AttitudeOptions& opt);
 
-/// Integrates the attitude with the gyro bias `gyro_bias` from the alignment's start and returns
-/// one Observation per magnetometer sample inside the integrated span. Reports a gap that stops
-/// the stream in `warnings`.
-std::vector<Observation> integrate_observations(const Log& log, const Alignment& al,
-                                                const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt,
-                                                std::vector<std::string>* warnings);
+/// The observations of integrate_observations, and a gap that stopped the stream.
+struct IntegratedObservations {
+  std::vector<Observation> obs;
+  std::vector<std::string> warnings;
+};
+
+/// Integrates the attitude with the gyro bias `gyro_bias` from the alignment's start: one
+/// Observation per magnetometer sample inside the integrated span.
+IntegratedObservations integrate_observations(const Log& log, const Alignment& al, const Eigen::Vector3d& gyro_bias,
+                                              const AttitudeOptions& opt);
 
 /// True for an IMU sample taken to measure gravity (AttitudeOptions).
 bool quasi_static(const ImuSample& s, const Eigen::Vector3d& gyro_bias, const AttitudeOptions& opt);

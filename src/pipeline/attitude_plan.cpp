@@ -75,16 +75,21 @@ std::string fmt_s(const char* f, double a, double b = 0) {
   return buf;
 }
 
-/// The spans the gyro integration can cross, each ended by a gap or a saturated sample.
-std::vector<AttitudeChain> cut_chains(const Log& log, const AttitudeOptions& opt, std::vector<std::string>* warnings) {
+/// The spans the gyro integration can cross, each ended by a gap or a saturated sample, and the
+/// pieces too short to use.
+struct CutChains {
   std::vector<AttitudeChain> chains;
-  double dropped_s = 0;
   int dropped = 0;
+  double dropped_s = 0;
+};
+
+CutChains cut_chains(const Log& log, const AttitudeOptions& opt) {
+  CutChains out;
   auto close = [&](AttitudeChain c, double t_last, std::string why) {
     c.t_to = t_last;
     c.ends = std::move(why);
-    if (c.t_to - c.t_from >= kMinChainS) chains.push_back(c);
-    else dropped_s += c.t_to - c.t_from, ++dropped;
+    if (c.t_to - c.t_from >= kMinChainS) out.chains.push_back(c);
+    else out.dropped_s += c.t_to - c.t_from, ++out.dropped;
   };
   bool open = false;
   AttitudeChain cur;
@@ -105,10 +110,7 @@ std::vector<AttitudeChain> cut_chains(const Log& log, const AttitudeOptions& opt
     }
   }
   if (open) close(cur, log.imu.back().t, "");
-  if (dropped > 0 && warnings)
-    warnings->push_back(log.path + ": " + std::to_string(dropped) + " piece(s) of the log between gaps or saturated gyro samples, " +
-                        fmt_s("%.1f s in all, are shorter than %.0f s and not used", dropped_s, kMinChainS));
-  return chains;
+  return out;
 }
 
 /// Where chain `c` takes its tilt: the static start when it holds it (the paper's alignment), else
@@ -136,11 +138,16 @@ void anchor_chain(AttitudeChain& c, const Log& log, const std::vector<Rest>& res
 
 }  // namespace
 
-Alignment plan_attitude(const Log& log, const AttitudeOptions& opt, std::vector<std::string>* warnings) {
+Alignment plan_attitude(const Log& log, const AttitudeOptions& opt) {
   Alignment al;
   if (log.imu.empty()) return al;
   const std::vector<Rest> rests = find_rests(log, opt);
-  al.chains = cut_chains(log, opt, warnings);
+  CutChains cut = cut_chains(log, opt);
+  al.chains = std::move(cut.chains);
+  if (cut.dropped > 0)
+    al.warnings.push_back(log.path + ": " + std::to_string(cut.dropped) +
+                          " piece(s) of the log between gaps or saturated gyro samples, " +
+                          fmt_s("%.1f s in all, are shorter than %.0f s and not used", cut.dropped_s, kMinChainS));
   if (al.chains.empty())
     throw DegenerateData(log.path + ": no piece of the IMU stream of " + fmt_s("%.0f s", kMinChainS) +
                          " or more between gaps and saturated gyro samples: log the IMU without gaps");
@@ -169,25 +176,23 @@ Alignment plan_attitude(const Log& log, const AttitudeOptions& opt, std::vector<
     const BiasFit fit = fit_gyro_bias_to_gravity(log, opt);
     if (fit.ok) al.gyro_bias = fit.bias;
     al.gyro_bias_sigma = fit.ok ? fit.sigma : Eigen::Vector3d::Constant(kUnmeasuredBiasSigma);
-    if (warnings) {
-      const std::string from = fit.ok ? fmt_s("from how the gyro carries gravity over %.0f half-second windows "
-                                              "(%.2f °/s", fit.windows, rad2deg(fit.bias.norm())) + ")"
-                                      : std::string("unmeasured (taken as zero)");
-      warnings->push_back(log.path + ": no rest of " + fmt_s("%.0f s", opt.static_detector.min_duration) +
+    const std::string from = fit.ok ? fmt_s("from how the gyro carries gravity over %.0f half-second windows "
+                                            "(%.2f °/s", fit.windows, rad2deg(fit.bias.norm())) + ")"
+                                    : std::string("unmeasured (taken as zero)");
+    al.warnings.push_back(log.path + ": no rest of " + fmt_s("%.0f s", opt.static_detector.min_duration) +
                           " or more in the log: the gyro bias is " + from +
                           " and the tilt comes from gravity averaged over the motion; a few seconds still before the "
                           "first turn give the best calibration");
-    }
   }
-  if (!al.static_start && bias_rest && warnings)
-    warnings->push_back(log.path + ": no rest at the start: the gyro bias and the tilt come from the rest at " +
-                        fmt_s("%.1f–%.1f s", bias_rest->t_first, bias_rest->t_last));
+  if (!al.static_start && bias_rest)
+    al.warnings.push_back(log.path + ": no rest at the start: the gyro bias and the tilt come from the rest at " +
+                          fmt_s("%.1f–%.1f s", bias_rest->t_first, bias_rest->t_last));
   for (AttitudeChain& c : al.chains) anchor_chain(c, log, rests, al.static_start, al.gyro_bias, opt);
-  if (al.chains.size() > 1 && warnings) {
+  if (al.chains.size() > 1) {
     std::string cuts;
     for (size_t k = 0; k + 1 < al.chains.size(); ++k) cuts += (k ? "; " : "") + al.chains[k].ends;
-    warnings->push_back(log.path + ": the attitude is integrated in " + std::to_string(al.chains.size()) +
-                        " pieces (" + cuts + "), each with its own heading");
+    al.warnings.push_back(log.path + ": the attitude is integrated in " + std::to_string(al.chains.size()) +
+                          " pieces (" + cuts + "), each with its own heading");
   }
   return al;
 }

@@ -11,8 +11,6 @@
 #include "pipeline/motion.hpp"
 #include "util/errors.hpp"
 
-#include <cstdio>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -113,6 +111,10 @@ using namespace detail;
 
 namespace {
 
+void append(std::vector<std::string>& to, const std::vector<std::string>& from) {
+  to.insert(to.end(), from.begin(), from.end());
+}
+
 GlobalInitResult<double> global_init(const std::string& path, const std::vector<Observation>& obs,
                                      const CalibrateOptions& opt) {
   GlobalInitAccumulator<double> acc;
@@ -158,18 +160,23 @@ struct SegmentChoice {
   std::vector<std::string> warnings;
 };
 
+/// The detection and, when it had to calibrate the whole log to confirm it, that calibration.
+struct ConfirmedChanges {
+  SegmentDetection detection;
+  std::optional<CalibrationResult> whole;
+};
+
 /// The detection, confirmed against a drifting strapdown: a wrong gyro bias also looks like a
 /// change, so keep only what survives the attitude re-expressed at the bias the refinement
-/// estimates. `whole` receives that refinement.
-SegmentDetection confirmed_changes(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
-                                   const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
-                                   std::optional<CalibrationResult>& whole) {
+/// estimates on the whole log.
+ConfirmedChanges confirmed_changes(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
+                                   const CalibrateOptions& opt, const GlobalInitResult<double>& gi) {
+  ConfirmedChanges out;
   SegmentDetection found = detect_distortion_changes(obs);
-  if (!found.found() || opt.attitude_source != AttitudeSource::Strapdown) return found;
-  std::vector<std::string> whole_warnings;
-  CalibrationResult& w = whole.emplace(run_refined(log, al, obs, opt, gi, whole_warnings));
-  w.warnings = std::move(whole_warnings);  // the pipeline's own, added to the caller's if reused
-  if (!w.gyro_bias) return found;
+  out.detection = found;
+  if (!found.found() || opt.attitude_source != AttitudeSource::Strapdown) return out;
+  const CalibrationResult& w = out.whole.emplace(run_refined(log, al, obs, opt, gi));
+  if (!w.gyro_bias) return out;
   // The attitude at the refined bias, re-expressed without re-integrating (strapdown.hpp).
   const std::vector<Eigen::Quaterniond> again = attitude_at_bias(obs, *w.gyro_bias - al.gyro_bias);
   SegmentDetection confirmed = detect_distortion_changes(obs, SegmentOptions{}, &again);
@@ -184,7 +191,8 @@ SegmentDetection confirmed_changes(const Log& log, const Alignment& al, const st
     }
     return true;
   };
-  return !covers(confirmed, found) && covers(found, confirmed) ? confirmed : found;
+  if (!covers(confirmed, found) && covers(found, confirmed)) out.detection = std::move(confirmed);
+  return out;
 }
 
 /// A distortion that changes mid-log: blending two hard irons ruins the calibration, so without
@@ -192,7 +200,9 @@ SegmentDetection confirmed_changes(const Log& log, const Alignment& al, const st
 SegmentChoice split_on_change(const Log& log, const Alignment& al, std::vector<Observation> obs, const CalibrateOptions& opt,
                               GlobalInitResult<double> gi) {
   SegmentChoice c;
-  c.distortion = confirmed_changes(log, al, obs, opt, gi, c.whole);
+  ConfirmedChanges confirmed = confirmed_changes(log, al, obs, opt, gi);
+  c.distortion = std::move(confirmed.detection);
+  c.whole = std::move(confirmed.whole);
   const SegmentDetection& d = c.distortion;
   c.obs = std::move(obs);
   c.gi = gi;
@@ -237,17 +247,24 @@ constexpr double kMarginalDeg = 2;
 /// Residuals up to this many times the noise at rest count as fitting (real sensors: 1–3×).
 constexpr double kFitsNoiseRatio = 3;
 
-void judge_precision(CalibrationResult& r, const CalibrateOptions& opt, std::vector<std::string>& warnings) {
+struct PrecisionVerdict {
+  std::string limited_by;  ///< CalibrationResult::limited_by
+  bool poor = false;       ///< CalibrationResult::poor
+  std::optional<std::string> warning;
+};
+
+PrecisionVerdict judge_precision(const CalibrationResult& r, const CalibrateOptions& opt) {
+  PrecisionVerdict v;
   const HeadingPrediction& p = r.prediction;
-  if (!p.available) return;
+  if (!p.available) return v;
   int t = 0;
   for (int i = 1; i < 3; ++i) t = p.rms_deg[i] > p.rms_deg[t] ? i : t;
-  if (!(p.rms_deg[t] > kMarginalDeg)) return;  // NaN counts as beyond
+  if (!(p.rms_deg[t] > kMarginalDeg)) return v;  // NaN counts as beyond
   const double ratio = r.residual_rms / r.noise_at_rest;  // NaN without a rest
   // The prediction scales with the residual: with residuals at the noise it would be this.
   const double if_fitting = std::isfinite(ratio) && ratio > 1 ? p.rms_deg[t] / ratio : p.rms_deg[t];
   const bool fit_limits = std::isfinite(ratio) && ratio > kFitsNoiseRatio && !(if_fitting > kMarginalDeg);
-  r.limited_by = fit_limits ? "fit" : "motion";
+  v.limited_by = fit_limits ? "fit" : "motion";
   const bool tilt_matters = p.rms_deg[2] > 1.5 * p.rms_deg[0];
   char cause[480];
   if (fit_limits)
@@ -267,14 +284,15 @@ void judge_precision(CalibrationResult& r, const CalibrateOptions& opt, std::vec
   std::snprintf(msg, sizeof msg, "predicted heading error (1σ) %.2f / %.2f / %.2f° at tilt 0/30/60°: %s",
                 p.rms_deg[0], p.rms_deg[1], p.rms_deg[2], cause);
   if (p.rms_deg[1] <= rad2deg(opt.max_predicted_error)) {
-    warnings.push_back(std::string("marginal: ") + msg);
-    return;
+    v.warning = std::string("marginal: ") + msg;
+    return v;
   }
   char limit[160];
   std::snprintf(limit, sizeof limit, "beyond the %.1f° limit at 30° tilt (--max-predicted-error)", rad2deg(opt.max_predicted_error));
   if (!opt.accept_poor) throw DegenerateData(r.log_path + ": no trustworthy calibration: " + msg + "; " + limit + "; --accept-poor writes it anyway");
-  r.poor = true;
-  warnings.push_back(std::string("poor (written because of --accept-poor): ") + msg + "; " + limit);
+  v.poor = true;
+  v.warning = std::string("poor (written because of --accept-poor): ") + msg + "; " + limit;
+  return v;
 }
 
 }  // namespace
@@ -286,8 +304,8 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
 CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   check_time_window(opt_in.window);
   CalibrateOptions opt = opt_in;
-  std::vector<std::string> model_warnings;
-  const std::optional<FieldPrior> prior = field_prior(log, opt.field_model, model_warnings);
+  const std::optional<FieldPrior> prior = field_prior(log, opt.field_model);
+  std::vector<std::string> model_warnings = prior ? prior->warnings : std::vector<std::string>();
   if (prior) {
     if (!opt.inclination) {
       opt.inclination = prior->field.inclination_rad;
@@ -335,10 +353,11 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
 namespace {
 
 /// The refinement with current compensation (current_comp.hpp): alternate the linear step for
-/// c with the attitude held and the refinement on the field corrected by c.
+/// c with the attitude held and the refinement on the field corrected by c. The warnings are the
+/// last refinement's.
 CalibrationResult refine_with_current(const Log& log, const Alignment& al, std::vector<Observation> obs,
                                       const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
-                                      CalibrationResult r, std::vector<std::string>& warnings) {
+                                      CalibrationResult r) {
   constexpr int kMaxRefinements = 8;
   constexpr double kStepTolerance = 1e-3;  // of |c|: the field it leaves is far below the noise
   const std::vector<double> amps = current_at(log, obs);
@@ -348,7 +367,6 @@ CalibrationResult refine_with_current(const Log& log, const Alignment& al, std::
   CurrentCoupling cc;
   cc.amps_min = *std::min_element(amps.begin(), amps.end());
   cc.amps_max = *std::max_element(amps.begin(), amps.end());
-  std::vector<std::string> last_warnings;
   for (int it = 1; it <= kMaxRefinements; ++it) {
     const Eigen::Vector3d db = r.gyro_bias ? Eigen::Vector3d(*r.gyro_bias - al.gyro_bias) : Eigen::Vector3d::Zero();
     const std::vector<Eigen::Quaterniond> q = attitude_at_bias(obs, db);
@@ -360,12 +378,10 @@ CalibrationResult refine_with_current(const Log& log, const Alignment& al, std::
     cc.per_ampere += step.c;
     cc.sigma = step.sigma;
     for (size_t i = 0; i < obs.size(); ++i) obs[i].m_raw = raw[i] - cc.per_ampere * amps[i];
-    last_warnings.clear();
-    r = run_refined(log, al, obs, opt, gi, last_warnings);
+    r = run_refined(log, al, obs, opt, gi);
     cc.iterations = it;
     if (step.c.norm() <= kStepTolerance * cc.per_ampere.norm()) break;
   }
-  warnings.insert(warnings.end(), last_warnings.begin(), last_warnings.end());
   r.current = cc;
   return r;
 }
@@ -384,12 +400,20 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   Alignment al;
   if (!use_truth) {
     require_gyro_follows_gravity(log, opt.attitude);
-    al = plan_attitude(log, opt.attitude, &warnings);
+    al = plan_attitude(log, opt.attitude);
+    append(warnings, al.warnings);
   }
   // A flight controller logs its attitude at 10-50 Hz: slerp across up to half a second.
-  std::vector<Observation> obs = use_fc      ? given_attitude_observations(log, log.fc_attitude, 0.5)
-                                 : use_truth ? ground_truth_observations(log)
-                                             : integrate_observations(log, al, al.gyro_bias, opt.attitude, &warnings);
+  std::vector<Observation> obs;
+  if (use_fc) {
+    obs = given_attitude_observations(log, log.fc_attitude, 0.5);
+  } else if (use_truth) {
+    obs = ground_truth_observations(log);
+  } else {
+    IntegratedObservations integrated = integrate_observations(log, al, al.gyro_bias, opt.attitude);
+    obs = std::move(integrated.obs);
+    append(warnings, integrated.warnings);
+  }
   if (opt.window) keep_time_window(obs, *opt.window);
   const int main = main_chain(obs);
   require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs);
@@ -401,7 +425,7 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     seg = split_on_change(log, al, std::move(obs), opt, gi);
     obs = std::move(seg.obs);
     gi = seg.gi;
-    warnings.insert(warnings.end(), seg.warnings.begin(), seg.warnings.end());
+    append(warnings, seg.warnings);
   }
   std::optional<CalibrationResult>& whole = seg.whole;
 
@@ -410,19 +434,17 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     throw InputError("--current: only the refined method estimates the current's field");
   if (whole && opt.method == Method::Refined) {  // the confirmation already calibrated the whole log
     r = std::move(*whole);
-    std::vector<std::string> w;
-    w.swap(r.warnings);
-    if (opt.refined.current_compensation) r = refine_with_current(log, al, obs, opt, gi, std::move(r), w);
-    warnings.insert(warnings.end(), w.begin(), w.end());
+    if (opt.refined.current_compensation) {
+      append(warnings, std::exchange(r.warnings, {}));
+      r = refine_with_current(log, al, obs, opt, gi, std::move(r));
+    }
+    append(warnings, std::exchange(r.warnings, {}));
   } else if (opt.method == Method::Refined) {
     CalibrateOptions refined_opt = opt;
     if (use_truth) refined_opt.refined.estimate_gyro_bias = false;  // no gyro in the loop
-    if (opt.refined.current_compensation) {
-      std::vector<std::string> w;
-      r = refine_with_current(log, al, obs, refined_opt, gi, run_refined(log, al, obs, refined_opt, gi, w), warnings);
-    } else {
-      r = run_refined(log, al, obs, refined_opt, gi, warnings);
-    }
+    r = run_refined(log, al, obs, refined_opt, gi);
+    if (opt.refined.current_compensation) r = refine_with_current(log, al, obs, refined_opt, gi, std::move(r));
+    append(warnings, std::exchange(r.warnings, {}));
   } else {
     if (chain_count(obs) > 1) {  // the paper's filters follow one continuous attitude
       obs = chain_subset(obs, main);
@@ -449,8 +471,12 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   fill_soft_hard(r);
   if (!use_truth) r.noise_at_rest = magnetometer_noise_at_rest(log, al);
   r.prediction = predict_heading_error(r);
-  judge_precision(r, opt, warnings);
-  r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
+  PrecisionVerdict verdict = judge_precision(r, opt);
+  r.limited_by = std::move(verdict.limited_by);
+  r.poor = verdict.poor;
+  if (verdict.warning) warnings.push_back(std::move(*verdict.warning));
+  append(warnings, r.warnings);
+  r.warnings = std::move(warnings);
   return r;
 }
 

@@ -23,9 +23,9 @@ Ekf14State<double> run_ekf14_pass(const std::vector<Observation>& obs, const Fil
 CalibrationResult ekf14_result(const Ekf14State<double>& s, const FilterSetup& f);
 
 /// The default method: closed-form start, EKF pass, Gauss–Newton with the gyro bias (refined.cpp).
+/// Its own warnings (the χ² gate's) are in the result's.
 CalibrationResult run_refined(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
-                              const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
-                              std::vector<std::string>& warnings);
+                              const CalibrateOptions& opt, const GlobalInitResult<double>& gi);
 
 /// The attitude-independent baselines, sphere and ellipsoid (fits.cpp).
 CalibrationResult run_attitude_free_fit(const Log& log, Method method, const CalibrateOptions& opt);

@@ -31,7 +31,7 @@ double tesla_per_field_unit(const std::string& u) {
   return std::numeric_limits<double>::quiet_NaN();
 }
 
-std::optional<FieldPrior> field_prior(const Log& log, const FieldModelOptions& opt, std::vector<std::string>& warnings) {
+std::optional<FieldPrior> field_prior(const Log& log, const FieldModelOptions& opt) {
   FieldPrior p;
   std::vector<double> utc;
   for (const PositionFix& f : log.position)
@@ -57,12 +57,12 @@ std::optional<FieldPrior> field_prior(const Log& log, const FieldModelOptions& o
   else p.decimal_year = opt.fallback_year;
   if (!std::isfinite(p.decimal_year)) {
     p.decimal_year = wmm2025().epoch_year;
-    warnings.push_back("World Magnetic Model: no date (no --date, no GNSS time in the log): the model's epoch " +
+    p.warnings.push_back("World Magnetic Model: no date (no --date, no GNSS time in the log): the model's epoch " +
                        std::to_string(p.decimal_year).substr(0, 6) + " is used");
   }
   p.field = magnetic_field(wmm2025(), p.where, p.decimal_year);
   if (!p.field.date_in_validity)
-    warnings.push_back("World Magnetic Model: the date " + std::to_string(p.decimal_year).substr(0, 7) +
+    p.warnings.push_back("World Magnetic Model: the date " + std::to_string(p.decimal_year).substr(0, 7) +
                        " is outside WMM2025's validity (2025.0-2030.0); its field is extrapolated");
   const double per_unit = tesla_per_field_unit(log.field_units);
   if (std::isfinite(per_unit)) p.horizontal_in_log_units = p.field.horizontal_tesla / per_unit;

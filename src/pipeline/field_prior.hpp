@@ -31,14 +31,16 @@ struct FieldPrior {
   std::string source;  ///< "--location" or "the log's GNSS (N fixes)"
   /// The horizontal intensity in the log's field units; empty when the log does not say its unit.
   std::optional<double> horizontal_in_log_units;
+  /// The date outside the model's validity, or no date known.
+  std::vector<std::string> warnings;
 };
 
 /// Tesla per unit of Log::field_units (uT, gauss, mGauss, nT); NaN for "log" or an unknown one.
 double tesla_per_field_unit(const std::string& field_units);
 
 /// The model's field for the log, or nothing without a location (no --location, no fix).
-/// Adds a warning when the date is outside the model's validity or no date is known.
-std::optional<FieldPrior> field_prior(const Log& log, const FieldModelOptions& opt, std::vector<std::string>& warnings);
+/// Warns (FieldPrior::warnings) when the date is outside the model's validity or not known.
+std::optional<FieldPrior> field_prior(const Log& log, const FieldModelOptions& opt);
 
 /// A warning when the estimated inclination (rad, with its 1σ) is further from the model's than
 /// the two can explain (3σ of both, and at least 2°): a disturbed site or the wrong location.

@@ -49,10 +49,11 @@ LogInfo describe_log(const Log& log, const AttitudeOptions& opt) {
   try {
     info.axes = check_gyro_axes(log, opt);
     info.axes_flag = gyro_axes_flag(log, info.axes.best);
-    info.plan = plan_attitude(log, opt, &info.warnings);
+    info.plan = plan_attitude(log, opt);
+    info.warnings.insert(info.warnings.end(), info.plan.warnings.begin(), info.plan.warnings.end());
     // What calibrate checks next: the motion of the main attitude piece, and that the
     // magnetometer follows it.
-    const std::vector<Observation> obs = integrate_observations(log, info.plan, info.plan.gyro_bias, opt, nullptr);
+    const std::vector<Observation> obs = integrate_observations(log, info.plan, info.plan.gyro_bias, opt).obs;
     require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main_chain(obs)) : obs);
     require_magnetometer_follows(log, info.plan, obs);
   } catch (const DegenerateData& e) {

@@ -155,8 +155,7 @@ RefineParams<double> refine_params(const CalibrateOptions& opt) {
 }  // namespace
 
 CalibrationResult run_refined(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
-                              const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
-                              std::vector<std::string>& warnings) {
+                              const CalibrateOptions& opt, const GlobalInitResult<double>& gi) {
   // A long log: solve on every stride-th sample first, then finish on all samples.
   const size_t stride = obs.size() > 2 * kCoarseSamples ? obs.size() / kCoarseSamples : 1;
   std::vector<Observation> coarse = stride > 1 ? every_kth(obs, stride) : std::vector<Observation>();
@@ -268,7 +267,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     else
       std::snprintf(msg, sizeof msg, "%ld of %zu samples rejected by the χ² gate (disturbed field) in %zu time range(s)",
                     r.samples_rejected, obs.size(), r.rejected_ranges.size());
-    warnings.push_back(msg);
+    r.warnings.push_back(msg);
   }
   return r;
 }

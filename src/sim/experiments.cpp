@@ -86,7 +86,7 @@ std::string filter_history_csv(const Log& log, const SimTruth& truth, Method met
   opt.heading0 = deg2rad(truth.config.heading0_deg + c.heading0_error_deg);
   opt.inclination = deg2rad(truth.config.inclination_deg + c.inclination_error_deg);
   const Alignment al = align_on_static_start(log, opt.attitude);
-  const std::vector<Observation> obs = integrate_observations(log, al, al.gyro_bias, opt.attitude, nullptr);
+  const std::vector<Observation> obs = integrate_observations(log, al, al.gyro_bias, opt.attitude).obs;
   GlobalInitAccumulator<double> acc;
   const detail::FilterSetup f = detail::filter_setup(obs, opt, solve_global_init(acc, 1.0));
   std::string out = "t,s11,s12,s13,s14,s21,s22,s23,s24,s31,s32,s33,s34,heading0_deg,inclination_deg\n";

@@ -49,10 +49,9 @@ struct GyroAttitude {
 GyroAttitude gyro_attitude(const Log& log, const CalibrationResult& r, const AttitudeOptions& opt, std::optional<double> heading0) {
   GyroAttitude g;
   g.q_nav.resize(log.mag.size());
-  std::vector<std::string> warnings;
   try {
-    const Alignment al = plan_attitude(log, opt, &warnings);
-    g.obs = integrate_observations(log, al, r.gyro_bias.value_or(al.gyro_bias), opt, &warnings);
+    const Alignment al = plan_attitude(log, opt);
+    g.obs = integrate_observations(log, al, r.gyro_bias.value_or(al.gyro_bias), opt).obs;
   } catch (const DegenerateData& e) {
     g.note = e.what();
     return g;
