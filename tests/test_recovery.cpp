@@ -6,6 +6,8 @@
 #include "sim/simulate.hpp"
 
 #include <gtest/gtest.h>
+#include <cstdio>
+#include <limits>
 
 using namespace ironcal;
 using namespace ironcal::app;
@@ -93,6 +95,30 @@ TEST(Recovery, RefinedEstimatesTheGyroBias) {
   ASSERT_TRUE(r.gyro_bias.has_value());
   EXPECT_LT((*r.gyro_bias - truth.gyro_bias).norm(), 2e-4);
   EXPECT_LT(heading_test(r.S, truth).worst_max_abs_deg(), 0.3);
+}
+
+// A long log's coarse phases (refined.cpp, solve_schedule) only save time: the plain schedule,
+// every stage on every sample, reaches the same calibration.
+TEST(Recovery, LongLogCoarsePhasesAgreeWithThePlainSchedule) {
+  SimConfig cfg;
+  cfg.seed = 2;
+  cfg.rate_hz = 1500;
+  const Log log = simulate(cfg, nullptr);
+  ASSERT_GT(log.mag.size(), CalibrateOptions{}.refined.coarse_phase_above);
+  const CalibrationResult coarse = calibrate(log, CalibrateOptions{});
+  CalibrateOptions plain_opt;
+  plain_opt.refined.coarse_phase_above = std::numeric_limits<std::size_t>::max();
+  const CalibrationResult plain = calibrate(log, plain_opt);
+  ASSERT_TRUE(plain.S_sigma && plain.heading0_sigma && plain.inclination_sigma);
+  EXPECT_FALSE(coarse.S == plain.S);  // two different paths
+  const double worst_s = ((coarse.S - plain.S).cwiseAbs().array() / plain.S_sigma->array()).maxCoeff();
+  const double heading0 = std::abs(wrap_pi(coarse.heading0 - plain.heading0)) / *plain.heading0_sigma;
+  const double inclination = std::abs(coarse.inclination - plain.inclination) / *plain.inclination_sigma;
+  std::printf("coarse against plain, in the plain σ: S %.2e, ψ0 %.2e, θ %.2e; rejected %ld / %ld\n", worst_s, heading0,
+              inclination, coarse.samples_rejected, plain.samples_rejected);
+  EXPECT_LT(worst_s, 0.05);
+  EXPECT_LT(heading0, 0.05);
+  EXPECT_LT(inclination, 0.05);
 }
 
 TEST(Uncertainty, NeesIsConsistentWithAPerfectGyro) {

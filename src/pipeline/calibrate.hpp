@@ -36,6 +36,9 @@ struct RefinedOptions {
   /// Turn current_compensation on by itself when the log's current varies (σ ≥ 1 A over the
   /// magnetometer samples), since a drone's wires then move the field (--no-current: off).
   bool current_auto = true;
+  /// Logs with more magnetometer samples than this are first solved on a subsample (the coarse
+  /// phases of solve_schedule, refined.cpp); fewer take the plain schedule.
+  std::size_t coarse_phase_above = 100000;
 };
 
 /// The paper's filters' options (Method::Ekf14, Method::Kf12).

@@ -27,9 +27,8 @@ constexpr double kBiasPriorMaxSigma = 0.005;  // rad/s
 // accelerations and timing jitter of hand-held motion; up to a cheap MEMS gyro's ~3°/s.
 constexpr double kFittedBiasMinSigma = 0.002, kFittedBiasMaxSigma = 0.05;  // rad/s
 
-// Logs longer than this are first solved on every k-th sample (the coarse phase), then
-// finished on all of them from that start: the full-data iterations are few. The coarse phases
-// only bring the start near, so they stop at 1 σ (docs/performance.md).
+// A long log's coarse phases run on about this many samples (every k-th) and only bring the
+// start near, so they stop at a decrease of 1 χ² (docs/performance.md).
 constexpr size_t kCoarseSamples = 50000;
 constexpr double kCoarseStopDecrease = 1.0;
 
@@ -110,6 +109,34 @@ std::vector<TimeRange> ranges_of(const std::vector<Observation>& obs, const std:
   return out;
 }
 
+/// One phase of the solve: the samples it runs on, its stages (refine_solve_stages) and its stop.
+struct SolvePhase {
+  size_t stride;       ///< every stride-th sample
+  int first_stage, max_stages;
+  bool gated_from_start;  ///< the first pass already gated, with the σ² of the phase before
+  double stop_decrease;
+  bool noise_after;  ///< re-estimates σ² from the phase's last pass for the next phase
+};
+
+/// The order of work: which samples start the EKF, then the phases; the last runs on all samples.
+struct SolveSchedule {
+  size_t start_stride = 1;
+  std::vector<SolvePhase> phases;
+};
+
+/// The plain schedule: the EKF and the stages on every sample. A long log instead solves on a
+/// subsample first, whose first two stages (ungated, then one gate) run on every 4th of it, and
+/// ends gated from the first full pass, so that the full data take 2–3 passes (docs/performance.md).
+SolveSchedule solve_schedule(size_t samples, const RefinedOptions& opt, const RefineParams<double>& par) {
+  const int gated = opt.gate_chi2 > 0 ? 1 : 0;
+  if (samples <= opt.coarse_phase_above) return {1, {{1, 0, 3, false, par.stop_decrease, false}}};
+  const size_t k = samples / kCoarseSamples;
+  return {k,
+          {{4 * k, 0, 2, false, kCoarseStopDecrease, true},
+           {k, gated, 8, true, kCoarseStopDecrease, false},
+           {1, gated, 3, true, par.stop_decrease, false}}};
+}
+
 /// What every stage of a solve shares.
 struct Problem {
   const Log& log;
@@ -156,24 +183,28 @@ RefineParams<double> refine_params(const CalibrateOptions& opt) {
 
 CalibrationResult run_refined(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
                               const CalibrateOptions& opt, const GlobalInitResult<double>& gi) {
-  // A long log: solve on every stride-th sample first, then finish on all samples.
-  const size_t stride = obs.size() > 2 * kCoarseSamples ? obs.size() / kCoarseSamples : 1;
-  std::vector<Observation> coarse = stride > 1 ? every_kth(obs, stride) : std::vector<Observation>();
-  const std::vector<Observation>& start = stride > 1 ? coarse : obs;
-
-  FilterSetup f = filter_setup(start, CalibrateOptions{}, gi);  // the closed form, not the guesses, starts it
-  if (opt.horizontal_field) f.m0 = *opt.horizontal_field;
-  const Eigen::Matrix<double, 3, 4> S_gi = f.m0 * gi.S;
+  const RefineParams<double> params = refine_params(opt);
+  const SolveSchedule schedule = solve_schedule(obs.size(), opt.refined, params);
+  // The closed form, not the guesses, starts the EKF; it runs on the schedule's start samples.
+  FilterSetup f;
   RefineEstimate<double> est;
-  est.p.head<12>() = s_to_state<double>(S_gi);
-  est.p(kRefHeading0) = gi.heading0;
-  est.p(kRefTanIncl) = gi.tan_incl;
-  if (std::abs(gi.tan_incl) > 0.1) {  // eq. (17) divides by tan θ: near the magnetic equator skip the EKF
-    const Ekf14State<double> ekf = run_ekf14_pass(start, f, S_gi, gi.heading0, std::atan(gi.tan_incl));
-    const double rms_ekf = model_residual_rms(start, ekf14_calibration(ekf), ekf.x(kHeading0),
-                                              std::atan(ekf.x(kTanIncl)), f.m0);
-    const double rms_gi = model_residual_rms(start, S_gi, gi.heading0, std::atan(gi.tan_incl), f.m0);
-    if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) est.p.head<14>() = ekf.x;
+  {
+    const std::vector<Observation> subsample =
+        schedule.start_stride > 1 ? every_kth(obs, schedule.start_stride) : std::vector<Observation>();
+    const std::vector<Observation>& start = schedule.start_stride > 1 ? subsample : obs;
+    f = filter_setup(start, CalibrateOptions{}, gi);
+    if (opt.horizontal_field) f.m0 = *opt.horizontal_field;
+    const Eigen::Matrix<double, 3, 4> S_gi = f.m0 * gi.S;
+    est.p.head<12>() = s_to_state<double>(S_gi);
+    est.p(kRefHeading0) = gi.heading0;
+    est.p(kRefTanIncl) = gi.tan_incl;
+    if (std::abs(gi.tan_incl) > 0.1) {  // eq. (17) divides by tan θ: near the magnetic equator skip the EKF
+      const Ekf14State<double> ekf = run_ekf14_pass(start, f, S_gi, gi.heading0, std::atan(gi.tan_incl));
+      const double rms_ekf = model_residual_rms(start, ekf14_calibration(ekf), ekf.x(kHeading0),
+                                                std::atan(ekf.x(kTanIncl)), f.m0);
+      const double rms_gi = model_residual_rms(start, S_gi, gi.heading0, std::atan(gi.tan_incl), f.m0);
+      if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) est.p.head<14>() = ekf.x;
+    }
   }
   // Chains start in the reference chain's frame (calibrate.cpp aligns them), so at its heading.
   const int chains = chain_count(obs), ref = main_chain(obs);
@@ -182,31 +213,22 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   const Eigen::Vector3d bias_sigma = al.bias_from_rest
                                          ? al.gyro_bias_sigma.cwiseMax(kBiasInstability).cwiseMin(kBiasPriorMaxSigma)
                                          : al.gyro_bias_sigma.cwiseMax(kFittedBiasMinSigma).cwiseMin(kFittedBiasMaxSigma);
-  const Problem pb{log, f.m0, refine_priors(opt, bias_sigma), refine_params(opt)};
+  const Problem pb{log, f.m0, refine_priors(opt, bias_sigma), params};
   RefinePass<double> pass;
-  std::unique_ptr<SampleSet> all;
-  {
-    // A long log's first two stages (ungated, then one gate) only bring the start near and σ²
-    // down, so they run on every 4th coarse sample (docs/performance.md).
-    const std::vector<Observation> coarser = stride > 1 ? every_kth(coarse, 4) : std::vector<Observation>();
-    auto first = std::make_unique<SampleSet>(stride > 1 ? coarser : obs, chain_state, ref, pb.params, opt.refined.weight_by_attitude);
-    refine_accumulate(pass, first->ws, span_of(first->obs), est, f.m0, 1.0, false, 0.0, pb.params, ThreadedParts{});
-    est.sigma2 = refine_residual_variance(first->ws);
-    solve_stages(pb, *first, 0, stride > 1 ? 2 : 3, est, pass, 0, stride > 1 ? kCoarseStopDecrease : pb.params.stop_decrease);
-    if (stride > 1) est.sigma2 = refine_residual_variance(first->ws);  // of the gated stage, for the next gate
-    else all = std::move(first);
-  }
-  if (stride > 1) {
-    // The coarse phase gates until the gate settles (its passes are cheap), so that the full
-    // data start from a settled σ² and gate (docs/performance.md).
-    {
-      const SampleSet mid(coarse, chain_state, ref, pb.params, opt.refined.weight_by_attitude);
-      solve_stages(pb, mid, opt.refined.gate_chi2 > 0 ? 1 : 0, 8, est, pass, opt.refined.gate_chi2, kCoarseStopDecrease);
+  std::unique_ptr<SampleSet> all;  // the last phase's, on every sample: the result reads it
+  for (size_t i = 0; i < schedule.phases.size(); ++i) {
+    const SolvePhase& ph = schedule.phases[i];
+    const std::vector<Observation> sub = ph.stride > 1 ? every_kth(obs, ph.stride) : std::vector<Observation>();
+    auto set = std::make_unique<SampleSet>(ph.stride > 1 ? sub : obs, chain_state, ref, pb.params,
+                                           opt.refined.weight_by_attitude);
+    if (i == 0) {  // σ² of the start's residuals weights the first stage
+      refine_accumulate(pass, set->ws, span_of(set->obs), est, f.m0, 1.0, false, 0.0, pb.params, ThreadedParts{});
+      est.sigma2 = refine_residual_variance(set->ws);
     }
-    std::vector<Observation>().swap(coarse);
-    // Gated from the first full pass on, with the coarse phase's σ².
-    all = std::make_unique<SampleSet>(obs, chain_state, ref, pb.params, opt.refined.weight_by_attitude);
-    solve_stages(pb, *all, opt.refined.gate_chi2 > 0 ? 1 : 0, 3, est, pass, opt.refined.gate_chi2, pb.params.stop_decrease);
+    solve_stages(pb, *set, ph.first_stage, ph.max_stages, est, pass, ph.gated_from_start ? opt.refined.gate_chi2 : 0.0,
+                 ph.stop_decrease);
+    if (ph.noise_after) est.sigma2 = refine_residual_variance(set->ws);
+    if (i + 1 == schedule.phases.size()) all = std::move(set);
   }
   const std::vector<char>& rejected = all->rejected;
   const RefineVector<double>& p = est.p;
