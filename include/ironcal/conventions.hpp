@@ -25,6 +25,8 @@ template <typename Scalar> using Mat34 = Eigen::Matrix<Scalar, 3, 4>;
 template <typename Scalar> using Quat = Eigen::Quaternion<Scalar>;
 
 template <typename Scalar> constexpr Scalar kPi = Scalar(3.14159265358979323846);
+/// Standard gravity, m/s²: the g of accelerometers that log in g, and the simulator's.
+template <typename Scalar> constexpr Scalar kStandardGravity = Scalar(9.80665);
 template <typename Scalar> constexpr Scalar deg2rad(Scalar deg) { return deg * kPi<Scalar> / Scalar(180); }
 template <typename Scalar> constexpr Scalar rad2deg(Scalar rad) { return rad * Scalar(180) / kPi<Scalar>; }
 

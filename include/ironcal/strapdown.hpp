@@ -153,7 +153,7 @@ template <typename Scalar> struct BiasCorrectionChain {
                                   ? Quat<Scalar>(Scalar(1) - e.squaredNorm() / Scalar(8), e.x() / 2, e.y() / 2, e.z() / 2)
                                   : quat_exp<Scalar>(e);
       // q stays unit to rounding: one Newton step toward |q| = 1 replaces normalized()'s sqrt
-      // and division (bias_chain_double: 88 → 82 ns a sample).
+      // and division in this per-sample loop (docs/performance.md).
       const Quat<Scalar> inc = (q0_prev.conjugate() * q0) * dq;  // independent of q: overlaps
       q = q * inc;
       q.coeffs() *= Scalar(1.5) - Scalar(0.5) * q.coeffs().squaredNorm();

@@ -1,6 +1,7 @@
 // Validation around the log reader: the option strings (flags), and the parsed samples (enough of
 // them, units that are physically plausible, no saturated axis). Parsing itself is log_csv.cpp.
 #include "io/log_csv.hpp"
+#include "io/text.hpp"
 #include "util/errors.hpp"
 
 #include <algorithm>
@@ -11,18 +12,7 @@ namespace ironcal::app {
 
 namespace {
 
-constexpr const char* kCanonical[] = {"t",     "gx",    "gy",    "gz",    "ax", "ay", "az", "mx",
-                                      "my",    "mz",    "gt_qw", "gt_qx", "gt_qy", "gt_qz", "moving"};
-
-std::string trimmed(const std::string& s) {
-  const size_t b = s.find_first_not_of(" \t");
-  if (b == std::string::npos) return {};
-  return s.substr(b, s.find_last_not_of(" \t") - b + 1);
-}
-std::string lower(std::string s) {
-  for (char& c : s) c = (c >= 'A' && c <= 'Z') ? static_cast<char>(c - 'A' + 'a') : c;
-  return s;
-}
+std::string trimmed(std::string_view s) { return std::string(trim_blanks(s)); }
 // Quoted, one line, bounded: flag values may be anything.
 std::string q(const std::string& s) {
   std::string out = "\"";
@@ -35,8 +25,8 @@ std::string num(double x) {
   return b;
 }
 bool is_canonical(const std::string& k) {
-  return std::find_if(std::begin(kCanonical), std::end(kCanonical), [&](const char* c) { return k == c; }) !=
-         std::end(kCanonical);
+  return std::find_if(std::begin(kLogColumns), std::end(kLogColumns), [&](const char* c) { return k == c; }) !=
+         std::end(kLogColumns);
 }
 
 void check_axis_map(const AxisMap& m, const char* flag) {
@@ -68,7 +58,7 @@ AxisMap parse_axis_map(const std::string& spec, const std::string& flag) {
   for (int i = 0; i < 3; ++i) {
     const size_t comma = spec.find(',', pos);
     if ((i < 2) != (comma != std::string::npos)) throw bad();
-    std::string tok = lower(trimmed(spec.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos)));
+    std::string tok = lower_ascii(trimmed(spec.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos)));
     pos = comma == std::string::npos ? spec.size() : comma + 1;
     double sign = 1;
     if (!tok.empty() && (tok[0] == '-' || tok[0] == '+')) {
@@ -122,26 +112,26 @@ std::map<std::string, std::string> parse_column_map(const std::string& spec) {
 }
 
 GyroUnits parse_gyro_units(const std::string& s) {
-  const std::string u = lower(trimmed(s));
+  const std::string u = lower_ascii(trimmed(s));
   if (u == "rad/s" || u == "rad") return GyroUnits::RadPerSec;
   if (u == "deg/s" || u == "deg" || u == "dps") return GyroUnits::DegPerSec;
   throw InputError("--gyro-units: unknown unit " + q(s) + " (expected rad/s or deg/s)");
 }
 AccelUnits parse_accel_units(const std::string& s) {
-  const std::string u = lower(trimmed(s));
+  const std::string u = lower_ascii(trimmed(s));
   if (u == "m/s2" || u == "m/s^2" || u == "m/s\xC2\xB2" || u == "mps2") return AccelUnits::MetersPerSec2;
   if (u == "g") return AccelUnits::G;
   throw InputError("--accel-units: unknown unit " + q(s) + " (expected m/s2 or g)");
 }
 TimeUnits parse_time_units(const std::string& s) {
-  const std::string u = lower(trimmed(s));
+  const std::string u = lower_ascii(trimmed(s));
   if (u == "s" || u == "sec") return TimeUnits::Seconds;
   if (u == "ms") return TimeUnits::Milliseconds;
   if (u == "us" || u == "\xC2\xB5s") return TimeUnits::Microseconds;
   throw InputError("--time-units: unknown unit " + q(s) + " (expected s, ms or us)");
 }
 AccelSign parse_accel_sign(const std::string& s) {
-  const std::string u = lower(trimmed(s));
+  const std::string u = lower_ascii(trimmed(s));
   if (u == "specific-force" || u == "specific_force" || u == "specificforce") return AccelSign::SpecificForce;
   if (u == "gravity") return AccelSign::Gravity;
   throw InputError("--accel-sign: unknown value " + q(s) + " (expected specific-force or gravity)");

@@ -5,7 +5,9 @@
 
 #include "io/dataflash.hpp"
 #include "io/files.hpp"
+#include "io/text.hpp"
 #include "io/ulog.hpp"
+#include "ironcal/conventions.hpp"
 #include "util/errors.hpp"
 #include "util/memory.hpp"
 #include "util/parallel.hpp"
@@ -25,26 +27,16 @@ namespace {
 
 // Slots: the canonical columns, in the order of their bits in a row's `present` mask.
 enum Slot { kT, kGx, kGy, kGz, kAx, kAy, kAz, kMx, kMy, kMz, kQw, kQx, kQy, kQz, kMoving, kSlots };
-constexpr const char* kSlotNames[kSlots] = {"t",  "gx", "gy", "gz",    "ax",    "ay",    "az",    "mx",
-                                            "my", "mz", "gt_qw", "gt_qx", "gt_qy", "gt_qz", "moving"};
+constexpr const char* const* kSlotNames = kLogColumns;
+static_assert(std::size(kLogColumns) == kSlots, "one slot per column of the log CSV");
 constexpr unsigned kGyroBits = 0x7u << kGx, kAccelBits = 0x7u << kAx, kMagBits = 0x7u << kMx,
                    kQuatBits = 0xFu << kQw;
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
-constexpr double kG = 9.80665;  // standard gravity, m/s² per g
+constexpr double kG = kStandardGravity<double>;  // m/s² per g
 
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
-  return s;
-}
 std::string_view unquote(std::string_view s) {
-  if (s.size() >= 2 && s.front() == '"' && s.back() == '"') return trim(s.substr(1, s.size() - 2));
+  if (s.size() >= 2 && s.front() == '"' && s.back() == '"') return trim_blanks(s.substr(1, s.size() - 2));
   return s;
-}
-std::string lower(std::string_view s) {
-  std::string out(s);
-  for (char& c : out) c = (c >= 'A' && c <= 'Z') ? static_cast<char>(c - 'A' + 'a') : c;
-  return out;
 }
 // Messages are one line: control bytes become '?', long text is cut.
 std::string sanitize(std::string_view s, size_t max = 40) {
@@ -100,9 +92,9 @@ bool looks_numeric(const std::string& s) {
 }
 // Foreign headers: "Time (s)", "Gyroscope X (deg/s)", "accel_y", "Mag Z [uT]", ...
 int alias_slot(const std::string& header) {
-  std::string base = lower(header);
+  std::string base = lower_ascii(header);
   const size_t paren = base.find_first_of("([");
-  if (paren != std::string::npos) base = std::string(trim(base.substr(0, paren)));
+  if (paren != std::string::npos) base = std::string(trim_blanks(base.substr(0, paren)));
   if (base == "time" || base == "timestamp") return kT;
   if (base.size() < 2) return -1;
   const char axis = base.back();
@@ -116,7 +108,7 @@ int alias_slot(const std::string& header) {
   return -1;
 }
 std::optional<GyroUnits> gyro_units_in(const std::string& header) {
-  const std::string s = lower(header);
+  const std::string s = lower_ascii(header);
   if (s.find("deg/s") != std::string::npos || s.find("dps") != std::string::npos ||
       s.find("\xC2\xB0/s") != std::string::npos)
     return GyroUnits::DegPerSec;
@@ -124,13 +116,13 @@ std::optional<GyroUnits> gyro_units_in(const std::string& header) {
   return std::nullopt;
 }
 std::optional<AccelUnits> accel_units_in(const std::string& header) {
-  const std::string s = lower(header);
+  const std::string s = lower_ascii(header);
   if (s.find("(g)") != std::string::npos || s.find("[g]") != std::string::npos) return AccelUnits::G;
   if (s.find("m/s") != std::string::npos) return AccelUnits::MetersPerSec2;
   return std::nullopt;
 }
 bool header_time_not_seconds(const std::string& header) {
-  const std::string s = lower(header);
+  const std::string s = lower_ascii(header);
   for (const char* u : {"(ms)", "[ms]", "(us)", "[us]", "(\xC2\xB5s)", "[\xC2\xB5s]", "(ns)"})
     if (s.find(u) != std::string::npos) return true;
   return false;
@@ -154,13 +146,13 @@ std::vector<std::string> split_header(std::string_view line) {
       if (quoted && i + 1 < line.size() && line[i + 1] == '"') { cell += '"'; ++i; }
       else quoted = !quoted;
     } else if (c == ',' && !quoted) {
-      out.push_back(std::string(trim(cell)));
+      out.push_back(std::string(trim_blanks(cell)));
       cell.clear();
     } else {
       cell += c;
     }
   }
-  out.push_back(std::string(trim(cell)));
+  out.push_back(std::string(trim_blanks(cell)));
   return out;
 }
 
@@ -227,8 +219,7 @@ Header resolve_header(std::string_view line, long line_no, const std::string& na
 
 /// The magnetometer's unit from its header text ("Magnetometer X (uT)", "mag_x [mGauss]"), or "log".
 std::string field_units_in_header(const std::string& header) {
-  std::string h;
-  for (char c : header) h += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  const std::string h = lower_ascii(header);
   for (const char* u : {"(ut)", "[ut]", "(µt)", "[µt]", "_ut"}) if (h.find(u) != std::string::npos) return "uT";
   for (const char* u : {"mgauss", "(mg)", "[mg]", "_mg"}) if (h.find(u) != std::string::npos) return "mGauss";
   for (const char* u : {"gauss", "(ga)", "[ga]", "_ga"}) if (h.find(u) != std::string::npos) return "gauss";
@@ -345,7 +336,7 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
       if (!ce) ce = lend;
       const int slot = col < h.slot_of_col.size() ? h.slot_of_col[col] : -1;
       if (slot >= 0) {
-        std::string_view cell = unquote(trim(std::string_view(c, ce - c)));
+        std::string_view cell = unquote(trim_blanks(std::string_view(c, ce - c)));
         if (!cell.empty()) {
           const char* cb = cell.data();
           const char* ceb = cb + cell.size();

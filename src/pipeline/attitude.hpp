@@ -28,7 +28,7 @@ struct AttitudeOptions {
   Eigen::Vector3d forward_body = Eigen::Vector3d::UnitY();
   /// A sample whose specific force is within quasi_static_accel of gravity while the gyro turns
   /// slower than quasi_static_rate is taken to measure gravity (hand-held motion: ~0.3 m/s²).
-  double gravity = 9.80665, quasi_static_accel = 0.5, quasi_static_rate = 1.0;  ///< m/s², m/s², rad/s
+  double gravity = kStandardGravity<double>, quasi_static_accel = 0.5, quasi_static_rate = 1.0;  ///< m/s², m/s², rad/s
 };
 
 /// A span of the log the gyro integration can cross: it ends at an IMU gap or a saturated gyro

@@ -19,6 +19,10 @@
 namespace ironcal::app::detail {
 namespace {
 
+// The EKF's state starts the refinement as its first 14 parameters (run_refined).
+static_assert(kRefHeading0 == kHeading0 && kRefTanIncl == kTanIncl && kRefGyroBias == kEkf14Size,
+              "the refinement's parameters begin with the 14-state EKF's state, in its order");
+
 // The gyro-bias prior: what the static period knows, the std of its mean, but no tighter than the
 // in-run bias instability of a consumer MEMS gyro (~20°/h) nor looser than kBiasPriorMaxSigma.
 constexpr double kBiasInstability = 1e-4;  // rad/s
@@ -242,8 +246,8 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
     throw DegenerateData(log.path + ": " + describe_unobservable(info));
-  // Batch-means inflation of the covariance (correlation_inflation). A cluster-robust sandwich
-  // over 25 time blocks was tried instead and predicted 3–4× too small an error on BROAD 01 and 32
+  // Batch-means inflation of the covariance (refine_correlation_inflation): consecutive residuals
+  // are correlated; a cluster-robust sandwich predicts far too small an error on real logs
   // (docs/accuracy.md §3).
   const RefineMatrix<double> cov =
       refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(rejected)) *

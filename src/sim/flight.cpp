@@ -1,5 +1,6 @@
 #include "sim/flight.hpp"
 
+#include "ironcal/conventions.hpp"
 #include "sim/ramp.hpp"
 
 #include <algorithm>
@@ -9,8 +10,7 @@ namespace ironcal::app {
 
 namespace {
 
-constexpr double kGravity = 9.80665;
-constexpr double kPi = M_PI;
+constexpr double kGravity = kStandardGravity<double>;
 
 enum class Motors { Stopped, Spinning, Flying };
 
@@ -26,15 +26,15 @@ Segment climb(double s, double height) { return {s, 0, 0, height, Motors::Flying
 Segment speed_to(double s, double d_speed) { return {s, d_speed, 0, 0, Motors::Flying}; }
 // A coordinated turn whose bank peaks at `bank_deg`: the ramp's peak rate is twice its mean.
 Segment turn(const FlightParams& p, double angle_deg, double bank_deg) {
-  const double peak_rate = kGravity * std::tan(bank_deg * kPi / 180) / p.cruise_speed;
-  const double angle = angle_deg * kPi / 180;
+  const double peak_rate = kGravity * std::tan(bank_deg * kPi<double> / 180) / p.cruise_speed;
+  const double angle = angle_deg * kPi<double> / 180;
   return {2 * std::abs(angle) / peak_rate, 0, angle, 0, Motors::Flying};
 }
 
 std::vector<Segment> plan(const FlightParams& p) {
   const double v = p.cruise_speed;
   return {still(5, Motors::Stopped), still(3, Motors::Spinning), climb(6, 10), still(3, Motors::Flying),
-          {12, 0, 2 * kPi, 0, Motors::Flying},  // a level yaw turn in the hover
+          {12, 0, 2 * kPi<double>, 0, Motors::Flying},  // a level yaw turn in the hover
           speed_to(5, v), still(6, Motors::Flying), turn(p, 360, 20), {6, 0, 0, 5, Motors::Flying},
           turn(p, -360, 25), still(6, Motors::Flying), turn(p, 180, 12), {6, 0, 0, -5, Motors::Flying},
           turn(p, -180, 18), speed_to(5, -v), still(3, Motors::Flying), climb(10, -10), still(2, Motors::Spinning),

@@ -13,7 +13,7 @@
 namespace ironcal::app {
 namespace {
 
-constexpr double kGravity = 9.80665;
+constexpr double kGravity = kStandardGravity<double>;
 
 struct Pose {
   Eigen::Quaterniond q;    // R_b2t
