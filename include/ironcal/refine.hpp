@@ -240,14 +240,18 @@ GlobalInitResult<Scalar> solve_global_init(const GlobalInitAccumulator<Scalar>& 
   return out;
 }
 
-// Compiled once for builds that define IRONCAL_CORE_INSTANCES (src/pipeline/filter_instances_*.cpp).
-#define IRONCAL_REFINE_INSTANCES(EXTERN, Scalar)                                                                 \
-  EXTERN template GlobalInitResult<Scalar> solve_global_init<Scalar>(const GlobalInitAccumulator<Scalar>&, Scalar); \
-  EXTERN template bool solve_normal_step<Scalar, kRefSize, NormalEquations<Scalar, kRefSize>>(                   \
+// Compiled once for builds that define IRONCAL_CORE_INSTANCES (src/pipeline/filter_instances_*.cpp):
+// the solver's step in double and float, the closed-form start in double, the scalar the
+// application runs it in (float users instantiate it from this header).
+#define IRONCAL_REFINE_STEP_INSTANCES(EXTERN, Scalar)                                          \
+  EXTERN template bool solve_normal_step<Scalar, kRefSize, NormalEquations<Scalar, kRefSize>>( \
       const NormalEquations<Scalar, kRefSize>&, Scalar, RefineVector<Scalar>&);
+#define IRONCAL_GLOBAL_INIT_INSTANCES(EXTERN, Scalar) \
+  EXTERN template GlobalInitResult<Scalar> solve_global_init<Scalar>(const GlobalInitAccumulator<Scalar>&, Scalar);
 #ifdef IRONCAL_CORE_INSTANCES
-IRONCAL_REFINE_INSTANCES(extern, double)
-IRONCAL_REFINE_INSTANCES(extern, float)
+IRONCAL_REFINE_STEP_INSTANCES(extern, double)
+IRONCAL_REFINE_STEP_INSTANCES(extern, float)
+IRONCAL_GLOBAL_INIT_INSTANCES(extern, double)
 #endif
 
 }  // namespace ironcal

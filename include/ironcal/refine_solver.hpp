@@ -406,19 +406,23 @@ template <typename Scalar> WeakestDirection<Scalar> refine_weakest_direction(con
   return w;
 }
 
-// Compiled once for builds that define IRONCAL_CORE_INSTANCES (src/pipeline/filter_instances_*.cpp);
-// the functions templated on the sample type are instantiated where they are used.
+// Compiled once for builds that define IRONCAL_CORE_INSTANCES (src/pipeline/filter_instances_*.cpp):
+// the stages' steps in double and float, the result's diagnostics in double (float users
+// instantiate them from this header). Functions templated on the sample type are instantiated
+// where they are used.
 #define IRONCAL_REFINE_SOLVER_INSTANCES(EXTERN, Scalar)                                                          \
   EXTERN template Scalar robust_axis_variance<Scalar>(Span<Scalar>);                                             \
   EXTERN template void refine_add_priors<Scalar>(const RefinePriors<Scalar>&, const RefineEstimate<Scalar>&,     \
                                                  NormalEquations<Scalar, kRefSize>&);                            \
   EXTERN template Scalar refine_update_gate<Scalar>(const RefineWorkspace<Scalar>&, const RefineParams<Scalar>&, \
-                                                    RefineEstimate<Scalar>&);                                    \
-  EXTERN template Scalar refine_correlation_inflation<Scalar>(Span<const Vec3<Scalar>>, Span<const char>);       \
+                                                    RefineEstimate<Scalar>&);
+#define IRONCAL_REFINE_DIAGNOSTIC_INSTANCES(EXTERN, Scalar)                                                \
+  EXTERN template Scalar refine_correlation_inflation<Scalar>(Span<const Vec3<Scalar>>, Span<const char>); \
   EXTERN template WeakestDirection<Scalar> refine_weakest_direction<Scalar>(const RefineMatrix<Scalar>&);
 #ifdef IRONCAL_CORE_INSTANCES
 IRONCAL_REFINE_SOLVER_INSTANCES(extern, double)
 IRONCAL_REFINE_SOLVER_INSTANCES(extern, float)
+IRONCAL_REFINE_DIAGNOSTIC_INSTANCES(extern, double)
 #endif
 
 }  // namespace ironcal

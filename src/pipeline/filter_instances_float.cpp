@@ -1,4 +1,5 @@
-// The filters and the refinement's sample-independent steps in float, compiled once for everything
+// The filters and the refinement's sample-independent steps in float (not the closed-form start and
+// the diagnostics, which the application runs in double), compiled once for everything
 // that links the application library (IRONCAL_CORE_INSTANCES in the core headers).
 #include "ironcal/ekf14.hpp"
 #include "ironcal/kf12.hpp"
@@ -8,7 +9,7 @@ namespace ironcal {
 
 IRONCAL_KF12_INSTANCES(, float)
 IRONCAL_EKF14_INSTANCES(, float)
-IRONCAL_REFINE_INSTANCES(, float)
+IRONCAL_REFINE_STEP_INSTANCES(, float)
 IRONCAL_REFINE_SOLVER_INSTANCES(, float)
 
 }  // namespace ironcal

@@ -16,7 +16,7 @@ namespace ironcal::app {
 
 /// Thresholds of the quality measures (SI units, radians).
 struct QualityParams {
-  double gravity = 9.81;          ///< m/s²
+  double gravity = 9.81;  ///< m/s²; not kStandardGravity: compare's quality figures are defined with 9.81
   double accel_tolerance = 0.5;   ///< quasi-static: | |a| − g | below this (m/s²)
   double gyro_static = 0.5;       ///< quasi-static: |ω| below this (rad/s)
   double window_s = 2;            ///< heading windows: length (s)
