@@ -403,9 +403,8 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     al = plan_attitude(log, opt.attitude);
     append(warnings, al.warnings);
   }
-  // A flight controller logs its attitude at 10-50 Hz: slerp across up to half a second.
   std::vector<Observation> obs;
-  if (use_fc) {
+  if (use_fc) {  // a flight controller logs its attitude at 10-50 Hz: slerp across up to half a second
     obs = given_attitude_observations(log, log.fc_attitude, 0.5);
   } else if (use_truth) {
     obs = ground_truth_observations(log);
