@@ -1,5 +1,5 @@
 // Quality of a calibration from the log alone (src/sim/quality.hpp) and `compare` without
-// ground truth: in memory on simulations, through the CLI, and on a real log of ../shared/data.
+// ground truth: in memory on simulations and through the CLI (the real HMC5883L log: tests/shared).
 #include "sim/quality.hpp"
 #include "sim/simulate.hpp"
 

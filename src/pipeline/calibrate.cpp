@@ -433,10 +433,8 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     throw InputError("--current: only the refined method estimates the current's field");
   if (whole && opt.method == Method::Refined) {  // the confirmation already calibrated the whole log
     r = std::move(*whole);
-    if (opt.refined.current_compensation) {
-      append(warnings, std::exchange(r.warnings, {}));
-      r = refine_with_current(log, al, obs, opt, gi, std::move(r));
-    }
+    append(warnings, std::exchange(r.warnings, {}));
+    if (opt.refined.current_compensation) r = refine_with_current(log, al, obs, opt, gi, std::move(r));
     append(warnings, std::exchange(r.warnings, {}));
   } else if (opt.method == Method::Refined) {
     CalibrateOptions refined_opt = opt;

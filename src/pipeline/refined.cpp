@@ -190,11 +190,12 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   const RefineParams<double> params = refine_params(opt);
   const SolveSchedule schedule = solve_schedule(obs.size(), opt.refined, params);
   // The closed form, not the guesses, starts the EKF; it runs on the schedule's start samples.
+  // The start's subsample also serves the phase of the same stride.
+  std::vector<Observation> subsample =
+      schedule.start_stride > 1 ? every_kth(obs, schedule.start_stride) : std::vector<Observation>();
   FilterSetup f;
   RefineEstimate<double> est;
   {
-    const std::vector<Observation> subsample =
-        schedule.start_stride > 1 ? every_kth(obs, schedule.start_stride) : std::vector<Observation>();
     const std::vector<Observation>& start = schedule.start_stride > 1 ? subsample : obs;
     f = filter_setup(start, CalibrateOptions{}, gi);
     if (opt.horizontal_field) f.m0 = *opt.horizontal_field;
@@ -222,9 +223,11 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   std::unique_ptr<SampleSet> all;  // the last phase's, on every sample: the result reads it
   for (size_t i = 0; i < schedule.phases.size(); ++i) {
     const SolvePhase& ph = schedule.phases[i];
-    const std::vector<Observation> sub = ph.stride > 1 ? every_kth(obs, ph.stride) : std::vector<Observation>();
-    auto set = std::make_unique<SampleSet>(ph.stride > 1 ? sub : obs, chain_state, ref, pb.params,
-                                           opt.refined.weight_by_attitude);
+    if (ph.stride == 1) std::vector<Observation>().swap(subsample);  // not needed any more
+    const bool own = ph.stride > 1 && ph.stride != schedule.start_stride;
+    const std::vector<Observation> sub = own ? every_kth(obs, ph.stride) : std::vector<Observation>();
+    const std::vector<Observation>& samples = ph.stride == 1 ? obs : own ? sub : subsample;
+    auto set = std::make_unique<SampleSet>(samples, chain_state, ref, pb.params, opt.refined.weight_by_attitude);
     if (i == 0) {  // σ² of the start's residuals weights the first stage
       refine_accumulate(pass, set->ws, span_of(set->obs), est, f.m0, 1.0, false, 0.0, pb.params, ThreadedParts{});
       est.sigma2 = refine_residual_variance(set->ws);
