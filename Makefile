@@ -3,30 +3,38 @@ BUILD ?= build
 JOBS  ?= 2
 DEB_PACKAGES := cmake g++ make libeigen3-dev libcli11-dev nlohmann-json3-dev libgtest-dev \
                 libbenchmark-dev libfast-float-dev python3-matplotlib python3-numpy \
-                pybind11-dev python3-dev python3-pytest chromium-headless-shell
+                pybind11-dev python3-dev python3-pytest chromium-headless-shell clang-14
+# The compiler of build/: clang 14 compiles the project in about half of g++ 12's CPU time and
+# gives the same outputs (docs/performance.md, "Build time"). `make COMPILER=g++ test` uses g++.
+COMPILER ?= clang++-14
+CONFIGURE = cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=$(COMPILER)
 .PHONY: setup build python run test check-shared bench reproduce figures report-figure fuzz fuzz-corpus test-sanitize clean
 
-# Installs only the Debian packages that are missing (needs root or sudo).
-setup:
-	@missing=""; for p in $(DEB_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+# Installs only the Debian packages of $(1) that are missing (needs root or sudo).
+define install_missing
+@missing=""; for p in $(1); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then \
 	  echo "installing:$$missing"; SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing; \
 	fi
+endef
+
+setup:
+	$(call install_missing,$(DEB_PACKAGES))
 
 build: setup
-	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
+	$(CONFIGURE) >/dev/null
 	cmake --build $(BUILD) -j $(JOBS)
 
 # The Python module build/ironcal*.so (docs/python.md): PYTHONPATH=$(BUILD) python3 -c "import ironcal".
 python: setup
-	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DIRONCAL_PYTHON=ON >/dev/null
+	$(CONFIGURE) -DIRONCAL_PYTHON=ON >/dev/null
 	cmake --build $(BUILD) -j $(JOBS) --target ironcal_python ironcal
 
 # Simulates the paper's procedure, calibrates it with the default method, prints the heading test.
 # Builds only the CLI it runs.
 run: setup
-	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
+	$(CONFIGURE) >/dev/null
 	cmake --build $(BUILD) -j $(JOBS) --target ironcal
 	@mkdir -p out
 	$(BUILD)/ironcal simulate --seed 1 --heading0 37 -o out/sim.csv --truth out/truth.json
@@ -68,11 +76,7 @@ FUZZ_FLAGS := -fsanitize=fuzzer,address,undefined -pthread -std=c++17 -O1 -g -Ii
 FUZZ_APP_SOURCES := $(filter-out src/sim/html_report.cpp,$(sort $(shell find src -name '*.cpp')))
 FUZZ_TARGETS := fuzz_log_csv fuzz_calibration_json fuzz_ulog fuzz_dataflash
 fuzz: setup
-	@missing=""; for p in clang libclang-rt-14-dev; do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
-	if [ -n "$$missing" ]; then \
-	  echo "installing:$$missing"; SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing; \
-	fi
+	$(call install_missing,clang libclang-rt-14-dev)
 	@mkdir -p build-fuzz/obj
 	@# One object per source, rebuilt when it or any header is newer than the start of its last
 	@# compile (so an edit during a compile is caught next time); $(JOBS) compilers at a time.
@@ -108,10 +112,17 @@ fuzz-corpus: build
 
 # The test suite under AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/ (leaks fatal,
 # any UB fatal). Builds only what ctest runs (ironcal, ironcal_tests), not the benchmark.
+# Compiled by clang 14, with line tables only (-g1, enough for the sanitizers' stack traces): about
+# a third of g++'s CPU time for the same instrumented objects; -O2 compiles as fast as -O1 here and
+# runs the tests 1.4x faster (docs/performance.md, "Build time").
+SANITIZE_CXX := clang++-14
+SANITIZE_FLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
 test-sanitize: setup
+	$(call install_missing,clang-14 libclang-rt-14-dev)
 	@# No Python module here: an instrumented module cannot load into an uninstrumented python3.
-	cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DIRONCAL_PYTHON=OFF -DIRONCAL_NO_SHARED_TESTS=ON \
-	  -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" >/dev/null
+	cmake -S . -B build-asan -DCMAKE_CXX_COMPILER=$(SANITIZE_CXX) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" -DIRONCAL_PYTHON=OFF -DIRONCAL_NO_SHARED_TESTS=ON \
+	  -DCMAKE_CXX_FLAGS="$(SANITIZE_FLAGS)" >/dev/null
 	cmake --build build-asan -j $(JOBS) --target ironcal ironcal_tests
 	cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
 	  ctest --output-on-failure -j $(JOBS) -LE shared -E 'NoHeap|noheap|EmbeddedExample'  # own allocator / not built here

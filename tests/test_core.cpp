@@ -4,8 +4,8 @@
 #include "ironcal/kf12.hpp"
 #include "ironcal/refine.hpp"
 #include "ironcal/strapdown.hpp"
+#include "ironcal/symmetric_eigen.hpp"
 
-#include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 #include <limits>
 #include <random>
@@ -257,7 +257,7 @@ TEST(Ekf14, FloatSquareRootFormFollowsTheDoubleFilter) {
   EXPECT_LT((sf.x.cast<double>() - s.x).cwiseAbs().maxCoeff(), 1e-3);
   const Ekf14Matrix<double> P = ekf14_covariance(s), Pf = ekf14_covariance(sf).cast<double>();
   EXPECT_LT((Pf - P).cwiseAbs().maxCoeff(), 1e-3 * P.cwiseAbs().maxCoeff());
-  EXPECT_GT(Eigen::SelfAdjointEigenSolver<Ekf14Matrix<double>>(P).eigenvalues().minCoeff(), 0.0);
+  EXPECT_GT((symmetric_eigen<double, 14>(P).values(0)), 0.0);
 }
 
 TEST(Refine, JacobianMatchesNumericDifferentiation) {

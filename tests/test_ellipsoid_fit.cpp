@@ -95,7 +95,7 @@ TEST(EllipsoidFit, RecoversSoftAndHardIronOver20Seeds) {
     EXPECT_GT(r.condition, 1e-3);
     EXPECT_LT(r.ambiguity, 0.01);
     // Semi-axes: F times the eigenvalues of k, largest first.
-    const V3 axes = kField * Eigen::SelfAdjointEigenSolver<M3>(d.k).eigenvalues().reverse();
+    const V3 axes = kField * symmetric_eigen<double, 3>(d.k).values.reverse();
     EXPECT_LT((r.radii - axes).cwiseAbs().maxCoeff(), 0.3);
   }
 }
@@ -107,6 +107,7 @@ TEST(EllipsoidFit, ExactOnNoiseFreeData) {
     const Distortion d = random_distortion(rng);
     const auto r = fit(sphere_samples(rng, d, 100, 0));
     ASSERT_EQ(r.status, FitStatus::Ok);
+    EXPECT_EQ(r.method, EllipsoidMethod::LiGriffiths);  // M is singular to rounding: its floor
     EXPECT_LT((r.hard_iron - d.b).norm(), 1e-9);
     EXPECT_LT(max_abs(r.S.rightCols<3>() * d.k - M3::Identity()), 1e-10);
     EXPECT_LT(r.rms_residual, 1e-5);  // floor √ε·F: a small quadratic form from the sums

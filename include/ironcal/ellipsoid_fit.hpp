@@ -34,9 +34,9 @@
 #pragma once
 
 #include "ironcal/distortion.hpp"
+#include "ironcal/symmetric_eigen.hpp"
 
 #include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -149,8 +149,8 @@ template <typename Scalar, int N> Normalised<Scalar, N> normalise(const ScatterA
   const Scalar sig = out.ok ? std::sqrt(cov.trace()) : Scalar(1);
   out.origin = acc.shift + acc.scale * mu;
   out.length = acc.scale * sig;
-  const Eigen::SelfAdjointEigenSolver<Mat3<Scalar>> ce(cov, Eigen::EigenvaluesOnly);
-  out.spread = out.ok ? ce.eigenvalues()(0) / ce.eigenvalues()(2) : Scalar(0);
+  const SymmetricEigen<Scalar, 3> ce = symmetric_eigen<Scalar, 3>(cov);
+  out.spread = out.ok ? ce.values(0) / ce.values(2) : Scalar(0);
   // T with d(z) = T·d(y): expand the monomials of z = (y − μ)/σ.
   Eigen::Matrix<Scalar, N, N> t = Eigen::Matrix<Scalar, N, N>::Zero();
   const Scalar i1 = 1 / sig, i2 = i1 * i1;
@@ -200,8 +200,8 @@ template <typename Scalar> Scalar quadric_ambiguity(const Eigen::Matrix<Scalar, 
   if (lg.info() != Eigen::Success) return 1;
   Mat9 c = lg.matrixL().solve(s9);  // L⁻¹·S9·L⁻ᵀ: same eigenvalues μ
   c = lg.matrixL().solve(c.transpose()).eval();
-  const Eigen::SelfAdjointEigenSolver<Mat9> ce(c, Eigen::EigenvaluesOnly);
-  const Scalar mu1 = std::max(Scalar(0), ce.eigenvalues()(0)), mu2 = ce.eigenvalues()(1);
+  const SymmetricEigen<Scalar, 9> ce = symmetric_eigen<Scalar, 9>(c);
+  const Scalar mu1 = std::max(Scalar(0), ce.values(0)), mu2 = ce.values(1);
   return mu2 > 0 ? std::min(Scalar(1), mu1 / mu2) : Scalar(1);
 }
 
@@ -259,8 +259,8 @@ SphereFitResult<Scalar> solve_sphere(const SphereFitAccumulator<Scalar>& acc, co
   const V4 g(2, 2, 2, 1);
   const Mat4 nm = g.asDiagonal() * nz.scatter.template topLeftCorner<4, 4>() * g.asDiagonal();
   const V4 rhs = g.asDiagonal() * nz.scatter.template block<4, 1>(0, 4);
-  const Eigen::SelfAdjointEigenSolver<Mat4> ne(nm, Eigen::EigenvaluesOnly);
-  r.condition = ne.eigenvalues()(0) / ne.eigenvalues()(3);
+  const SymmetricEigen<Scalar, 4> ne = symmetric_eigen<Scalar, 4>(nm);
+  r.condition = ne.values(0) / ne.values(3);
   if (!(r.spread >= opt.min_spread) || !(r.condition >= opt.min_condition)) return r;
   const V4 th = nm.ldlt().solve(rhs);
   const Vec3<Scalar> cz = th.template head<3>();
@@ -292,8 +292,8 @@ EllipsoidFitResult<Scalar> solve_ellipsoid(const EllipsoidFitAccumulator<Scalar>
   if (!nz.ok) return r;
   r.spread = nz.spread;
   const auto& sz = nz.scatter;
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Scalar, 10, 10>> se(sz);
-  r.condition = se.eigenvalues()(1) / se.eigenvalues()(9);
+  const SymmetricEigen<Scalar, 10> se = symmetric_eigen<Scalar, 10>(sz);
+  r.condition = se.values(1) / se.values(9);
   if (!(r.spread >= opt.min_spread) || !(r.condition >= opt.min_condition)) return r;
   r.ambiguity = detail::quadric_ambiguity<Scalar>(sz);
   if (!(r.ambiguity <= opt.max_ambiguity)) return r;
@@ -302,15 +302,15 @@ EllipsoidFitResult<Scalar> solve_ellipsoid(const EllipsoidFitAccumulator<Scalar>
   Mat3<Scalar> a;
   Vec3<Scalar> cz;
   Scalar rho = 0;
-  Eigen::SelfAdjointEigenSolver<Mat3<Scalar>> ae;
+  SymmetricEigen<Scalar, 3> ae;
   auto accept = [&](V10 v) {
     if (!v.allFinite()) return false;
     a << v(0), v(5), v(4), v(5), v(1), v(3), v(4), v(3), v(2);
     if (a.trace() < 0) v = -v, a = -a;
-    ae.compute(a);
-    const Vec3<Scalar> ev = ae.eigenvalues();
+    ae = symmetric_eigen<Scalar, 3>(a);
+    const Vec3<Scalar> ev = ae.values;
     if (!(ev(0) > opt.min_condition * ev(2))) return false;
-    const Mat3<Scalar>& u = ae.eigenvectors();
+    const Mat3<Scalar>& u = ae.vectors;
     cz = -u * (u.transpose() * v.template segment<3>(6)).cwiseQuotient(ev);
     rho = cz.dot(a * cz) - v(9);
     if (!(rho > 0)) return false;
@@ -319,45 +319,45 @@ EllipsoidFitResult<Scalar> solve_ellipsoid(const EllipsoidFitAccumulator<Scalar>
     return true;
   };
 
-  // Li–Griffiths, with C1⁻¹ = blockdiag((11ᵀ − I)/2, −I/4) in closed form.
+  // Li–Griffiths, M·v1 = λ·C1·v1, as a symmetric problem: with M = QΛQᵀ and w = Λ^½·Qᵀ·v1,
+  // K·w = μ·w, K = Λ^-½·Qᵀ·C1·Q·Λ^-½, μ = 1/λ. K has the inertia of C1, one positive eigenvalue:
+  // its eigenvector is the ellipsoid. Λ is floored at ε·max Λ: an exact fit makes M singular.
   const Eigen::LLT<Eigen::Matrix<Scalar, 4, 4>> s22(sz.template bottomRightCorner<4, 4>());
   bool ok = false;
   if (s22.info() == Eigen::Success) {
     const Eigen::Matrix<Scalar, 4, 6> s22i_s21 = s22.solve(sz.template bottomLeftCorner<4, 6>());
     const Mat6 m = sz.template topLeftCorner<6, 6>() - sz.template topRightCorner<6, 4>() * s22i_s21;
     const Mat3<Scalar> ones = Mat3<Scalar>::Ones(), eye = Mat3<Scalar>::Identity();
-    Mat6 c1 = Mat6::Zero(), c1i = Mat6::Zero();
+    Mat6 c1 = Mat6::Zero();
     c1 << ones - 2 * eye, Mat3<Scalar>::Zero(), Mat3<Scalar>::Zero(), -4 * eye;
-    c1i << (ones - eye) / 2, Mat3<Scalar>::Zero(), Mat3<Scalar>::Zero(), -eye / 4;
-    const Eigen::EigenSolver<Mat6> es(c1i * m);
-    // The eigenvector with v1ᵀC1v1 > 0 (one in exact arithmetic; else the least residual).
-    Scalar best = std::numeric_limits<Scalar>::infinity();
-    V6 v1 = V6::Zero();
-    for (int i = 0; es.info() == Eigen::Success && i < 6; ++i) {
-      const V6 u = es.eigenvectors().col(i).real();
-      const Scalar q = u.dot(c1 * u);
-      const Scalar cost = u.dot(m * u) / q;
-      if (q > 0 && cost < best) best = cost, v1 = u / std::sqrt(q);
-    }
-    if (best < std::numeric_limits<Scalar>::infinity()) {
-      V10 v;
-      v << v1, -s22i_s21 * v1;
-      ok = accept(v);
-      if (ok) r.method = EllipsoidMethod::LiGriffiths;
+    const SymmetricEigen<Scalar, 6> me = symmetric_eigen<Scalar, 6>(m);
+    const Scalar lmax = me.values(5);
+    if (lmax > 0 && std::isfinite(lmax)) {
+      const V6 inv_root = me.values.cwiseMax(std::numeric_limits<Scalar>::epsilon() * lmax).cwiseSqrt().cwiseInverse();
+      const Mat6 q_inv_root = me.vectors * inv_root.asDiagonal();
+      const SymmetricEigen<Scalar, 6> ke = symmetric_eigen<Scalar, 6>(q_inv_root.transpose() * c1 * q_inv_root);
+      const Scalar mu = ke.values(5);
+      if (mu > 0) {
+        const V6 v1 = q_inv_root * ke.vectors.col(5) / std::sqrt(mu);  // v1ᵀ·C1·v1 = 1
+        V10 v;
+        v << v1, -s22i_s21 * v1;
+        ok = accept(v);
+        if (ok) r.method = EllipsoidMethod::LiGriffiths;
+      }
     }
   }
-  if (!ok && (ok = accept(se.eigenvectors().col(0)))) r.method = EllipsoidMethod::Unconstrained;
+  if (!ok && (ok = accept(se.vectors.col(0)))) r.method = EllipsoidMethod::Unconstrained;
   if (!ok) {
     r.status = FitStatus::NotEllipsoid;
     return r;
   }
 
   // Surface in z: (z−cz)ᵀ(A/ρ)(z−cz) = 1, z = (m − origin)/length. eig(A) ascending → radii descending.
-  const Vec3<Scalar> ez = ae.eigenvalues() / rho;
+  const Vec3<Scalar> ez = ae.values / rho;
   r.radii = nz.length * ez.cwiseSqrt().cwiseInverse();
   const Scalar f = target_field > 0 ? target_field : std::cbrt(r.radii.prod());
   const Vec3<Scalar> w_ev = (f / nz.length) * ez.cwiseSqrt();  // eigenvalues of W
-  const Mat3<Scalar>& u = ae.eigenvectors();
+  const Mat3<Scalar>& u = ae.vectors;
   const Mat3<Scalar> w = u * w_ev.asDiagonal() * u.transpose();
   r.soft_iron = u * w_ev.cwiseInverse().asDiagonal() * u.transpose();
   r.hard_iron = nz.origin + nz.length * cz;

@@ -293,7 +293,7 @@ ExportResult c_header_text(const Eigen::Matrix<double, 3, 4>& S, const ExportOpt
       << "}\n";
   }
   o << "\n#endif /* IRONCAL_CALIBRATION_H */\n";
-  return {o.str(), {}};
+  return {o.str(), {}, {}};
 }
 
 }  // namespace

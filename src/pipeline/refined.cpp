@@ -20,7 +20,8 @@ namespace ironcal::app::detail {
 namespace {
 
 // The EKF's state starts the refinement as its first 14 parameters (run_refined).
-static_assert(kRefHeading0 == kHeading0 && kRefTanIncl == kTanIncl && kRefGyroBias == kEkf14Size,
+static_assert(int(kRefHeading0) == int(kHeading0) && int(kRefTanIncl) == int(kTanIncl) &&
+                  int(kRefGyroBias) == int(kEkf14Size),
               "the refinement's parameters begin with the 14-state EKF's state, in its order");
 
 // The gyro-bias prior: what the static period knows, the std of its mean, but no tighter than the

@@ -2,6 +2,7 @@
 
 #include "io/files.hpp"
 #include "ironcal/kf12.hpp"
+#include "ironcal/symmetric_eigen.hpp"
 #include "pipeline/calibrate_internal.hpp"
 #include "util/errors.hpp"
 
@@ -60,8 +61,7 @@ std::vector<AxisUpCurve> axis_up_curves(const Eigen::Matrix<double, 3, 4>& S, co
     Eigen::Matrix2d A;
     A << k(0), k(1) / 2, k(1) / 2, k(2);
     c.center = -0.5 * A.ldlt().solve(Eigen::Vector2d(k(3), k(4)));
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(A);
-    const Eigen::Vector2d ev = eig.eigenvalues().cwiseAbs();
+    const Eigen::Vector2d ev = symmetric_eigen<double, 2>(A).values.cwiseAbs();
     c.axis_ratio = std::sqrt(ev.minCoeff() / ev.maxCoeff());
     for (const Eigen::Vector2d& p : c.points) radius_sum += (p - c.center).norm();
     c.mean_radius = radius_sum / points;

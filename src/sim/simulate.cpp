@@ -71,7 +71,10 @@ Eigen::Matrix3d draw_soft_iron(const SimConfig& c, std::mt19937_64& rng) {
   for (int i = 0; i < 3; ++i) sym(i, i) += c.soft_scale_max * u(rng);
   for (int i = 0; i < 3; ++i)
     for (int j = i + 1; j < 3; ++j) sym(i, j) = sym(j, i) = c.soft_cross_max * u(rng);
-  Eigen::Vector3d axis(u(rng), u(rng), u(rng));
+  // Drawn in sequence (z, y, x): the order of a call's arguments is the compiler's choice, so draws
+  // inside one argument list would make the log depend on it.
+  const double axis_z = u(rng), axis_y = u(rng), axis_x = u(rng);
+  Eigen::Vector3d axis(axis_x, axis_y, axis_z);
   if (axis.norm() < 1e-6) axis = Eigen::Vector3d::UnitZ();
   const double angle = c.misalignment_max_deg * M_PI / 180 * std::abs(u(rng));
   return Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix() * sym;
