@@ -66,11 +66,16 @@ if(IRONCAL_PYTHON)
   endif()
 endif()
 
+# The CLI's and the tests' sources compiled five to a translation unit: each of them otherwise
+# compiles CLI11's or gtest's inline functions again (docs/performance.md, "Build time").
+# -DIRONCAL_UNITY=OFF compiles them one by one, for the quickest rebuild after an edit.
+option(IRONCAL_UNITY "compile the CLI and the tests five sources to a translation unit" ON)
 file(GLOB IRONCAL_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/app/*.cpp)
 add_executable(ironcal ${IRONCAL_CLI_SOURCES})
 target_link_libraries(ironcal PRIVATE ironcal_app)
 # CLI11 is header-only and every subcommand's source includes it: parsed once.
 target_precompile_headers(ironcal PRIVATE <CLI/CLI.hpp>)
+set_target_properties(ironcal PROPERTIES UNITY_BUILD ${IRONCAL_UNITY} UNITY_BUILD_BATCH_SIZE 5)
 target_compile_options(ironcal PRIVATE -Wall -Wextra)
 
 enable_testing()
@@ -78,6 +83,7 @@ find_package(GTest REQUIRED)
 file(GLOB IRONCAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
 add_executable(ironcal_tests ${IRONCAL_TEST_SOURCES})
 target_precompile_headers(ironcal_tests PRIVATE <gtest/gtest.h> <Eigen/Dense>)
+set_target_properties(ironcal_tests PROPERTIES UNITY_BUILD ${IRONCAL_UNITY} UNITY_BUILD_BATCH_SIZE 5)
 target_link_libraries(ironcal_tests PRIVATE ironcal_app GTest::gtest GTest::gtest_main)
 target_compile_definitions(ironcal_tests PRIVATE
   IRONCAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" IRONCAL_CLI="$<TARGET_FILE:ironcal>")
@@ -86,17 +92,19 @@ include(GoogleTest)
 gtest_discover_tests(ironcal_tests DISCOVERY_TIMEOUT 60)
 
 # Tests only meaningful on logs of ../shared/data that may not be shipped (tests/shared/,
-# tests/data/README.md): built and registered, with the ctest label `shared`, only where that folder
-# exists when CMake runs and IRONCAL_NO_SHARED_TESTS is not set (a build of selected targets, as
-# make test-sanitize's, sets it). `make check-shared` runs them; `make test` leaves the label out.
+# tests/data/README.md): registered, as one ctest test with the label `shared`, only where that
+# folder exists when CMake runs and IRONCAL_NO_SHARED_TESTS is not set (a build of selected targets,
+# as make test-sanitize's, sets it). Not part of `all`: `make check-shared` builds and runs them;
+# `make test` neither builds them nor runs the label.
 if(EXISTS ${CMAKE_SOURCE_DIR}/../shared/data AND NOT IRONCAL_NO_SHARED_TESTS)
   file(GLOB IRONCAL_SHARED_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/shared/*.cpp)
-  add_executable(ironcal_shared_tests ${IRONCAL_SHARED_TEST_SOURCES})
+  add_executable(ironcal_shared_tests EXCLUDE_FROM_ALL ${IRONCAL_SHARED_TEST_SOURCES})
   target_link_libraries(ironcal_shared_tests PRIVATE ironcal_app GTest::gtest GTest::gtest_main)
   target_compile_definitions(ironcal_shared_tests PRIVATE
     IRONCAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" IRONCAL_CLI="$<TARGET_FILE:ironcal>")
   add_dependencies(ironcal_shared_tests ironcal)
-  gtest_discover_tests(ironcal_shared_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS shared)
+  add_test(NAME SharedLogs COMMAND ironcal_shared_tests)
+  set_tests_properties(SharedLogs PROPERTIES LABELS shared)
 endif()
 
 if(IRONCAL_PYTHON)

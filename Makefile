@@ -48,6 +48,7 @@ test: build
 # The tests that need ../shared/data's logs that may not be shipped (tests/shared/, tests/data/README.md).
 check-shared: build
 	@test -d ../shared/data || { echo "check-shared: ../shared/data not found"; exit 1; }
+	cmake --build $(BUILD) -j $(JOBS) --target ironcal_shared_tests
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS) -L shared
 
 bench: build

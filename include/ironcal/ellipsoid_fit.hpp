@@ -376,9 +376,9 @@ template <typename Scalar, typename It> Scalar field_residual_rms(const Mat34<Sc
   return n > 0 ? std::sqrt(sum / n) : Scalar(0);
 }
 
-// The two solvers are the costliest code to compile in the project (Eigen's fixed-size eigen
-// solvers, unrolled). Builds that link the application library define IRONCAL_CORE_INSTANCES and
-// take them compiled once there (src/pipeline/fit_instances_*.cpp); header-only users instantiate them.
+// The two solvers are among the costlier code to compile (fixed-size products and factorisations
+// of up to 10×10, unrolled). Builds that link the application library define IRONCAL_CORE_INSTANCES
+// and take them compiled once there (src/pipeline/fit_instances_*.cpp); header-only users instantiate them.
 #define IRONCAL_FIT_INSTANCES(EXTERN, Scalar)                                                                   \
   EXTERN template SphereFitResult<Scalar> solve_sphere<Scalar>(const SphereFitAccumulator<Scalar>&,            \
                                                                const FitOptions<Scalar>&);                      \
