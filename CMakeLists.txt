@@ -84,6 +84,9 @@ file(GLOB IRONCAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp
 add_executable(ironcal_tests ${IRONCAL_TEST_SOURCES})
 target_precompile_headers(ironcal_tests PRIVATE <gtest/gtest.h> <Eigen/Dense>)
 set_target_properties(ironcal_tests PROPERTIES UNITY_BUILD ${IRONCAL_UNITY} UNITY_BUILD_BATCH_SIZE 5)
+# g++ warns when a fixture of a test's anonymous namespace is the base of a test defined in a file
+# other than the unit's own, as every source of a unity unit is: harmless here.
+target_compile_options(ironcal_tests PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-subobject-linkage>)
 target_link_libraries(ironcal_tests PRIVATE ironcal_app GTest::gtest GTest::gtest_main)
 target_compile_definitions(ironcal_tests PRIVATE
   IRONCAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" IRONCAL_CLI="$<TARGET_FILE:ironcal>")
