@@ -1,8 +1,9 @@
 # ironcal — top-level commands. `make run` and `make test` work on a fresh Debian machine.
 BUILD ?= build
 JOBS  ?= 2
+# What `make run` and `make test` need; `make figures` adds python3-matplotlib.
 DEB_PACKAGES := cmake g++ make libeigen3-dev libcli11-dev nlohmann-json3-dev libgtest-dev \
-                libbenchmark-dev libfast-float-dev python3-matplotlib python3-numpy \
+                libbenchmark-dev libfast-float-dev python3-numpy \
                 pybind11-dev python3-dev python3-pytest chromium-headless-shell clang-14
 # The compiler of build/: clang 14 compiles the project in about half of g++ 12's CPU time and
 # gives the same outputs (docs/performance.md, "Build time"). `make COMPILER=g++ test` uses g++.
@@ -10,12 +11,13 @@ COMPILER ?= clang++-14
 CONFIGURE = cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=$(COMPILER)
 .PHONY: setup build python run test check-shared bench reproduce figures report-figure fuzz fuzz-corpus test-sanitize clean
 
-# Installs only the Debian packages of $(1) that are missing (needs root or sudo).
+# Installs only the Debian packages of $(1) that are missing (needs root or sudo), without the
+# packages they only recommend (a fifth as many; docs/performance.md, "Build time").
 define install_missing
 @missing=""; for p in $(1); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then \
 	  echo "installing:$$missing"; SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
 	fi
 endef
 
@@ -59,6 +61,7 @@ reproduce: build
 	$(BUILD)/ironcal reproduce --seeds 20 --json out/reproduce.json --out out/reproduce
 
 figures: reproduce
+	$(call install_missing,python3-matplotlib)
 	/usr/bin/python3 scripts/figures.py out/reproduce docs/figures
 
 # The README's screenshot of the report (docs/report.md): the browser test of the real log writes
