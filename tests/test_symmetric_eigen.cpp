@@ -6,45 +6,79 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <vector>
 
 namespace {
 
 using ironcal::symmetric_eigen;
 using ironcal::SymmetricEigen;
 
+// Only the solver is instantiated per size and scalar. The matrices around it are dynamic, in
+// double, and multiplied by plain loops: Eigen's products, unrolled for 14 sizes or instantiated as
+// its general kernels, took most of this file's compile time.
+using Matrix = Eigen::MatrixXd;
+
 /// A random orthogonal matrix: Gram–Schmidt (twice, for orthogonality to rounding) of a Gaussian one.
-template <typename Scalar, int N> Eigen::Matrix<Scalar, N, N> random_orthogonal(std::mt19937& rng) {
+Matrix random_orthogonal(int n, std::mt19937& rng) {
   std::normal_distribution<double> g(0, 1);
-  Eigen::Matrix<double, N, N> q;
-  for (int i = 0; i < N; ++i)
-    for (int j = 0; j < N; ++j) q(i, j) = g(rng);
+  Matrix q(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) q(i, j) = g(rng);
   for (int pass = 0; pass < 2; ++pass)
-    for (int j = 0; j < N; ++j) {
+    for (int j = 0; j < n; ++j) {
       for (int k = 0; k < j; ++k) q.col(j) -= q.col(k).dot(q.col(j)) * q.col(k);
       q.col(j).normalize();
     }
-  return q.template cast<Scalar>();
+  return q;
 }
 
-/// A = Q·diag(λ)·Qᵀ for a random Q; λ spread over [−1, 1]·scale, the k-th repeated if `repeat`.
+/// Q·diag(λ)·Qᵀ.
+Matrix with_spectrum(const Matrix& q, const std::vector<double>& lambda) {
+  const Eigen::Index n = q.rows();
+  Matrix a = Matrix::Zero(n, n);
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = 0; j < n; ++j)
+      for (Eigen::Index k = 0; k < n; ++k) a(i, j) += q(i, k) * lambda[size_t(k)] * q(j, k);
+  return a;
+}
+
+/// The decomposition (values, vectors) of `a` (already rounded to the solver's scalar) against its
+/// known spectrum `lambda`: the eigenvalues, their order, ‖A·V − V·Λ‖ and ‖VᵀV − I‖.
+void expect_decomposition_of(const Matrix& a, std::vector<double> lambda, const Matrix& values, const Matrix& vectors,
+                             double eps) {
+  const Eigen::Index n = a.rows();
+  std::sort(lambda.begin(), lambda.end());
+  const double scale = std::max(std::abs(lambda.front()), std::abs(lambda.back()));
+  const double tol = 40.0 * double(n) * eps * scale;
+  for (Eigen::Index i = 0; i < n; ++i) EXPECT_NEAR(values(i), lambda[size_t(i)], tol) << "eigenvalue " << i << " of " << n;
+  for (Eigen::Index i = 0; i + 1 < n; ++i) EXPECT_LE(values(i), values(i + 1));
+  double residual = 0, gram = 0;
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = 0; j < n; ++j) {
+      double av = 0, vv = 0;
+      for (Eigen::Index k = 0; k < n; ++k) {
+        av += a(i, k) * vectors(k, j);
+        vv += vectors(k, i) * vectors(k, j);
+      }
+      residual = std::max(residual, std::abs(av - vectors(i, j) * values(j)));
+      gram = std::max(gram, std::abs(vv - (i == j ? 1.0 : 0.0)));
+    }
+  EXPECT_LE(residual, tol);
+  EXPECT_LE(gram, 40.0 * double(n) * eps);
+}
+
+/// A = Q·diag(λ)·Qᵀ for a random Q; λ spread over [−1, 1]·scale, the first two equal if `repeat`.
 template <typename Scalar, int N> void expect_decomposes(int seed, double scale, bool repeat) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-1, 1);
-  Eigen::Matrix<Scalar, N, 1> lambda;
-  for (int i = 0; i < N; ++i) lambda(i) = Scalar(scale * u(rng));
-  if (repeat && N > 2) lambda(1) = lambda(0);
-  const Eigen::Matrix<Scalar, N, N> q = random_orthogonal<Scalar, N>(rng);
-  const Eigen::Matrix<Scalar, N, N> a = q * lambda.asDiagonal() * q.transpose();
+  std::vector<double> lambda(N);
+  for (double& l : lambda) l = double(Scalar(scale * u(rng)));
+  if (repeat && N > 2) lambda[1] = lambda[0];
+  const Eigen::Matrix<Scalar, N, N> a = with_spectrum(random_orthogonal(N, rng), lambda).cast<Scalar>();
   const SymmetricEigen<Scalar, N> e = symmetric_eigen<Scalar, N>(a);
   ASSERT_TRUE(e.converged);
-  std::sort(lambda.data(), lambda.data() + N);
-  const Scalar tol = Scalar(40 * N) * std::numeric_limits<Scalar>::epsilon() * lambda.cwiseAbs().maxCoeff();
-  for (int i = 0; i < N; ++i) EXPECT_NEAR(e.values(i), lambda(i), tol) << "eigenvalue " << i << " of " << N;
-  for (int i = 0; i + 1 < N; ++i) EXPECT_LE(e.values(i), e.values(i + 1));
-  const Eigen::Matrix<Scalar, N, N> residual = a * e.vectors - e.vectors * e.values.asDiagonal();
-  EXPECT_LE(residual.cwiseAbs().maxCoeff(), tol);
-  const Eigen::Matrix<Scalar, N, N> gram = e.vectors.transpose() * e.vectors - Eigen::Matrix<Scalar, N, N>::Identity();
-  EXPECT_LE(gram.cwiseAbs().maxCoeff(), Scalar(40 * N) * std::numeric_limits<Scalar>::epsilon());
+  expect_decomposition_of(a.template cast<double>(), lambda, e.values.template cast<double>(),
+                          e.vectors.template cast<double>(), double(std::numeric_limits<Scalar>::epsilon()));
 }
 
 template <typename Scalar> void expect_every_size(double scale, bool repeat) {

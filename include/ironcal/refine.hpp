@@ -17,9 +17,9 @@
 #pragma once
 
 #include "ironcal/distortion.hpp"
+#include "ironcal/symmetric_eigen.hpp"
 
 #include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 
 namespace ironcal {
 
@@ -222,10 +222,10 @@ GlobalInitResult<Scalar> solve_global_init(const GlobalInitAccumulator<Scalar>& 
   if (!(M(2, 2) > Scalar(1e-9) * n)) return out;
   const Eigen::Matrix<Scalar, 2, 2> Mh =
       M.template topLeftCorner<2, 2>() - M.template topRightCorner<2, 1>() * M.template bottomLeftCorner<1, 2>() / M(2, 2);
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Scalar, 2, 2>> eig(Mh);
-  out.heading_observability = (eig.eigenvalues()(1) - eig.eigenvalues()(0)) / n;
+  const SymmetricEigen<Scalar, 2> eig = symmetric_eigen<Scalar, 2>(Mh);
+  out.heading_observability = (eig.values(1) - eig.values(0)) / n;
   Vec3<Scalar> e;
-  e.template head<2>() = eig.eigenvectors().col(0).normalized();
+  e.template head<2>() = eig.vectors.col(0).normalized();
   e(2) = -(M(2, 0) * e(0) + M(2, 1) * e(1)) / M(2, 2);
   Mat34<Scalar> Y = m0 * (e(0) * BPinv[0] + e(1) * BPinv[1] + e(2) * BPinv[2]);
   if (Y.template rightCols<3>().determinant() < 0) {  // ±e fit equally; k must keep the axes' handedness

@@ -399,10 +399,10 @@ template <typename Scalar> WeakestDirection<Scalar> refine_weakest_direction(con
   const Scalar tiny = std::is_same<Scalar, float>::value ? Scalar(1e-30) : Scalar(1e-300);
   const RefineVector<Scalar> d = info.diagonal().cwiseMax(tiny).cwiseSqrt().cwiseInverse();
   const RefineMatrix<Scalar> corr = d.asDiagonal() * info * d.asDiagonal();
-  const Eigen::SelfAdjointEigenSolver<RefineMatrix<Scalar>> eig(corr);
+  const SymmetricEigen<Scalar, kRefSize> eig = symmetric_eigen<Scalar, kRefSize>(corr);
   WeakestDirection<Scalar> w;
-  eig.eigenvectors().col(0).cwiseAbs().maxCoeff(&w.parameter);
-  w.condition = eig.eigenvalues()(kRefSize - 1) / std::max(eig.eigenvalues()(0), tiny);
+  eig.vectors.col(0).cwiseAbs().maxCoeff(&w.parameter);
+  w.condition = eig.values(kRefSize - 1) / std::max(eig.values(0), tiny);
   return w;
 }
 
