@@ -28,6 +28,14 @@ target_link_libraries(ironcal_app PUBLIC ironcal_core nlohmann_json::nlohmann_js
 # Core templates compiled once in the library rather than in each source (ironcal/ellipsoid_fit.hpp).
 target_compile_definitions(ironcal_app PUBLIC IRONCAL_CORE_INSTANCES)
 target_compile_options(ironcal_app PRIVATE -Wall -Wextra)
+# Eight sources to a translation unit: they include the same headers (Eigen, nlohmann/json),
+# parsed once per unit (docs/performance.md, "Build time"). The core's explicit
+# instances stay one to a unit: each is among the longest compiles, and two cores share them out.
+# -DIRONCAL_UNITY=OFF compiles every source on its own, for the quickest rebuild after an edit.
+option(IRONCAL_UNITY "compile the library, the CLI and the tests several sources to a translation unit" ON)
+set_target_properties(ironcal_app PROPERTIES UNITY_BUILD ${IRONCAL_UNITY} UNITY_BUILD_BATCH_SIZE 8)
+file(GLOB IRONCAL_APP_INSTANCE_SOURCES ${CMAKE_SOURCE_DIR}/src/pipeline/*_instances_*.cpp)
+set_source_files_properties(${IRONCAL_APP_INSTANCE_SOURCES} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 # The HTML report's chart library (uPlot, vendored: third_party/uplot/README.md) and page script,
 # compiled into the binary as byte arrays: the page needs nothing beside it and fetches nothing.
 set(IRONCAL_REPORT_ASSET_NAMES kUplotJs kUplotCss kPageJs kPageCss)
@@ -66,10 +74,8 @@ if(IRONCAL_PYTHON)
   endif()
 endif()
 
-# The CLI's and the tests' sources compiled five to a translation unit: each of them otherwise
-# compiles CLI11's or gtest's inline functions again (docs/performance.md, "Build time").
-# -DIRONCAL_UNITY=OFF compiles them one by one, for the quickest rebuild after an edit.
-option(IRONCAL_UNITY "compile the CLI and the tests five sources to a translation unit" ON)
+# The CLI's and the tests' sources five to a translation unit: each of them otherwise compiles
+# CLI11's or gtest's inline functions again.
 file(GLOB IRONCAL_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/app/*.cpp)
 add_executable(ironcal ${IRONCAL_CLI_SOURCES})
 target_link_libraries(ironcal PRIVATE ironcal_app)

@@ -14,6 +14,7 @@
 #include "io/dataflash_aux.hpp"
 #include "io/dataflash_reader.hpp"
 #include "io/ulog.hpp"  // kMinMagRateHz
+#include "io/text.hpp"
 #include "util/errors.hpp"
 
 #include <algorithm>
@@ -28,28 +29,16 @@ namespace {
 
 namespace df = dataflash;
 
-std::string fmt(double x, const char* f = "%.3g") {
-  char b[32];
-  std::snprintf(b, sizeof b, f, x);
-  return b;
-}
-int line_of(size_t offset) { return static_cast<int>(std::min<size_t>(offset, INT_MAX)); }
-double rate_hz(size_t n, double t0, double t1) { return n > 1 && t1 > t0 ? double(n - 1) / (t1 - t0) : 0; }
-
-Eigen::Vector3d apply_map(const AxisMap& m, const Eigen::Vector3d& raw) {
-  return {m.sign[0] * raw[m.source[0]], m.sign[1] * raw[m.source[1]], m.sign[2] * raw[m.source[2]]};
-}
-
 // One sensor's messages: IMU, IMU2, .. (old layout) or one value of the instance column I.
-struct Stream {
+struct SensorStream {
   const df::Format* fmt = nullptr;
   int instance = 0;  // 0-based: IMU = 0, IMU2 = 1, or the value of I
   std::string label;
   std::vector<const df::Message*> msgs;
 };
 
-std::vector<Stream> streams(const df::File& f, const std::string& base, const std::string& fname) {
-  std::vector<Stream> out;
+std::vector<SensorStream> streams(const df::File& f, const std::string& base, const std::string& fname) {
+  std::vector<SensorStream> out;
   for (int k = 0; k < 9; ++k) {
     const df::Format* fmt = df::find(f, k ? base + std::to_string(k + 1) : base);
     const auto it = fmt ? f.messages.find(fmt->type) : f.messages.end();
@@ -64,7 +53,7 @@ std::vector<Stream> streams(const df::File& f, const std::string& base, const st
                          " is not an instance number (0 to 255)");
       }
       const int i = static_cast<int>(v);
-      auto s = std::find_if(out.begin(), out.end(), [&](const Stream& x) { return x.fmt == fmt && x.instance == i; });
+      auto s = std::find_if(out.begin(), out.end(), [&](const SensorStream& x) { return x.fmt == fmt && x.instance == i; });
       if (s == out.end()) {
         out.push_back({fmt, i, inst ? fmt->name + " I=" + std::to_string(i) : fmt->name, {}});
         s = out.end() - 1;
@@ -75,7 +64,7 @@ std::vector<Stream> streams(const df::File& f, const std::string& base, const st
   return out;
 }
 
-std::string list(const std::vector<Stream>& ss) {
+std::string list(const std::vector<SensorStream>& ss) {
   std::string out;
   for (const auto& s : ss) out += (out.empty() ? "" : ", ") + s.label + " (" + std::to_string(s.msgs.size()) + ")";
   return out;
@@ -126,16 +115,16 @@ size_t read_imu(const df::File& f, const std::string& fname, const LogOptions& o
     const double t = df::value(*m, *clk.col) * clk.scale;
     if (t < last_t)
       throw InputError(fname + ":" + std::to_string(m->offset) + ": " + fm.name + " time goes backwards (" +
-                       fmt(t, "%.6f") + " s after " + fmt(last_t, "%.6f") + " s)");
+                       format_number(t, "%.6f") + " s after " + format_number(last_t, "%.6f") + " s)");
     last_t = t;
     const Eigen::Vector3d g = vec3(*m, gyr.data()), a = vec3(*m, acc.data());
     if (!g.allFinite() || !a.allFinite()) { ++nonfinite; continue; }
     if (!opt.keeps(t)) { ++outside; continue; }
-    log.imu.push_back({t, apply_map(opt.gyro_axes, g), apply_map(opt.accel_axes, a) * sign, line_of(m->offset)});
+    log.imu.push_back({t, opt.gyro_axes.apply(g), opt.accel_axes.apply(a) * sign, line_of_offset(m->offset)});
   }
   const double t0 = log.imu.empty() ? 0 : log.imu.front().t, t1 = log.imu.empty() ? 0 : log.imu.back().t;
   log.warnings.push_back(fname + ": IMU: " + best->label + ", " + std::to_string(log.imu.size()) + " samples, " +
-                         fmt(rate_hz(log.imu.size(), t0, t1)) + " Hz (GyrX..Z rad/s, AccX..Z m/s², " +
+                         format_number(mean_rate_hz(log.imu.size(), t0, t1)) + " Hz (GyrX..Z rad/s, AccX..Z m/s², " +
                          (clk.scale == 1e-3 ? "TimeMS" : "TimeUS") + "); streams in the log: " + list(ss));
   if (nonfinite) log.warnings.push_back(fname + ": " + std::to_string(nonfinite) + " IMU messages with a non-finite value were dropped");
   return outside;
@@ -206,13 +195,13 @@ Eigen::Vector3d raw_field(Unapply& u, const df::Message& m, const Eigen::Vector3
 std::string describe(const Unapply& u, const std::string& sfx) {
   std::string r;
   for (int i = 0; i < 3; ++i)
-    r += (i ? ", " : "") + (u.ofs_min[i] == u.ofs_max[i] ? fmt(u.ofs_min[i], "%.6g") : fmt(u.ofs_min[i], "%.6g") + ".." + fmt(u.ofs_max[i], "%.6g"));
+    r += (i ? ", " : "") + (u.ofs_min[i] == u.ofs_max[i] ? format_number(u.ofs_min[i], "%.6g") : format_number(u.ofs_min[i], "%.6g") + ".." + format_number(u.ofs_max[i], "%.6g"));
   std::string src = u.ofs[0] ? "the logged OfsX..Z" : "COMPASS_OFS" + sfx + "_X..Z (the message logs no offsets)";
   if (u.ofs[0] && u.param_used) src += " (COMPASS_OFS" + sfx + "_* where it rounds to them)";
   std::string w = "un-applied the firmware's calibration: offsets (" + src + ": " + r + " mG)";
   if (!u.soft_params.empty()) w += ", soft iron" + u.soft_params;
   if (u.mot[0]) w += ", motor compensation (the logged " + u.mot[0]->name.substr(0, u.mot[0]->name.size() - 1) +
-                     "X..Z, up to " + fmt(u.mot_max, "%.6g") + " mG)";
+                     "X..Z, up to " + format_number(u.mot_max, "%.6g") + " mG)";
   w += u.cal.motor_after_iron ? ": raw = IRON^-1 (logged - motor) / SCALE - offsets"
                               : ": raw = IRON^-1 logged - offsets - motor (ArduCopter < 3.5 order)";
   return w + " (AP_Compass_Backend::correct_field)";
@@ -232,8 +221,8 @@ Unapply plan_unapply(const df::File& f, const df::Format& fm, int priority, cons
     for (const char* n : {"DIA", "ODI"})
       for (const char* a : {"X", "Y", "Z"})
         if (const auto it = f.parameters.find(ardupilot_compass_param(n, s, a)); it != f.parameters.end())
-          u.soft_params += " " + it->first + "=" + fmt(it->second, "%.6g");
-    if (u.cal.scale != 1) u.soft_params += " " + ardupilot_compass_param("SCALE", s, "") + "=" + fmt(u.cal.scale, "%.6g");
+          u.soft_params += " " + it->first + "=" + format_number(it->second, "%.6g");
+    if (u.cal.scale != 1) u.soft_params += " " + ardupilot_compass_param("SCALE", s, "") + "=" + format_number(u.cal.scale, "%.6g");
   }
   if (std::abs(u.cal.iron.determinant()) < 1e-3)
     throw InputError(fname + ": PARM: the COMPASS DIA/ODI matrix of compass " + std::to_string(s + 1) + " is singular (" +
@@ -242,7 +231,7 @@ Unapply plan_unapply(const df::File& f, const df::Format& fm, int priority, cons
   bool mot_param = false;
   for (const char* a : {"_X", "_Y", "_Z"}) mot_param |= param(f, "COMPASS_MOT" + sfx + a, 0) != 0;
   if (!u.mot[0] && param(f, "COMPASS_MOTCT", 0) != 0 && mot_param)
-    log.warnings.push_back(fname + ": MAG: COMPASS_MOTCT = " + fmt(param(f, "COMPASS_MOTCT", 0), "%.0f") + " with non-zero COMPASS_MOT" +
+    log.warnings.push_back(fname + ": MAG: COMPASS_MOTCT = " + format_number(param(f, "COMPASS_MOTCT", 0), "%.0f") + " with non-zero COMPASS_MOT" +
                            sfx + "_*, but the message logs no motor offsets: the motor compensation is NOT un-applied");
   return u;
 }
@@ -250,7 +239,7 @@ Unapply plan_unapply(const df::File& f, const df::Format& fm, int priority, cons
 // Returns the check_log column names of the magnetometer axes.
 std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname, const LogOptions& opt, Log& log) {
   const auto ss = streams(f, "MAG", fname);
-  const Stream* s = nullptr;
+  const SensorStream* s = nullptr;
   for (const auto& x : ss)
     if (opt.mag_instance >= 0 ? x.instance == opt.mag_instance : (!s || x.msgs.size() > s->msgs.size())) s = &x;
   if (opt.mag_instance >= 0 && !s && !ss.empty())
@@ -269,29 +258,29 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
     const double t = df::value(*m, *clk.col) * clk.scale;
     if (t < last_t)
       throw InputError(fname + ":" + std::to_string(m->offset) + ": " + fm.name + " time goes backwards (" +
-                       fmt(t, "%.6f") + " s after " + fmt(last_t, "%.6f") + " s)");
+                       format_number(t, "%.6f") + " s after " + format_number(last_t, "%.6f") + " s)");
     last_t = t;
     const Eigen::Vector3d logged = vec3(*m, mag.data());
     if (health && df::value(*m, *health) == 0) { ++unhealthy; continue; }
     if (logged.isZero(0)) { ++zero; continue; }  // int16 (0, 0, 0): the compass gave nothing
     if (!opt.keeps(t)) continue;
-    log.mag.push_back({t, apply_map(opt.mag_axes, raw_field(u, *m, logged)), line_of(m->offset)});
+    log.mag.push_back({t, opt.mag_axes.apply(raw_field(u, *m, logged)), line_of_offset(m->offset)});
   }
   if (zero == s->msgs.size())
     throw DegenerateData(fname + ": every one of the " + std::to_string(zero) + " " + s->label +
                          " messages reads (0, 0, 0) mG: the compass gave no data in this log (COMPASS_USE" + sfx + " = " +
-                         fmt(param(f, "COMPASS_USE" + sfx, NAN), "%.0f") + "); record again with the compass working");
+                         format_number(param(f, "COMPASS_USE" + sfx, NAN), "%.0f") + "); record again with the compass working");
   log.field_units = "mGauss";  // MAG.MagX..Z: int16 milligauss
   log.source = "dataflash " + s->label;
   const double t0 = log.mag.empty() ? 0 : log.mag.front().t, t1 = log.mag.empty() ? 0 : log.mag.back().t;
   log.warnings.push_back(fname + ": magnetometer: " + s->label + " (MagX..Z in milligauss), " + std::to_string(log.mag.size()) +
-                         " samples, " + fmt(rate_hz(log.mag.size(), t0, t1)) + " Hz; streams in the log: " + list(ss));
+                         " samples, " + format_number(mean_rate_hz(log.mag.size(), t0, t1)) + " Hz; streams in the log: " + list(ss));
   log.warnings.push_back(fname + ": MAG: " + describe(u, sfx));
   if (zero) log.warnings.push_back(fname + ": " + std::to_string(zero) + " MAG messages reading (0, 0, 0) were dropped (no compass data)");
   if (unhealthy) log.warnings.push_back(fname + ": " + std::to_string(unhealthy) + " MAG messages marked unhealthy (Health = 0) were dropped");
   for (const auto& [n, v] : f.parameter_changes)
     if (n.rfind("COMPASS_", 0) == 0)
-      log.warnings.push_back(fname + ": PARM " + n + " changes during the log (to " + fmt(v, "%.6g") + "); the first value is used");
+      log.warnings.push_back(fname + ": PARM " + n + " changes during the log (to " + format_number(v, "%.6g") + "); the first value is used");
   std::array<std::string, 3> cols;
   for (int i = 0; i < 3; ++i) cols[i] = fm.name + "." + mag[i]->name;
   return cols;
@@ -299,11 +288,11 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
 
 void check_mag_rate(const std::string& fname, const Log& log) {
   if (log.mag.size() < 2) return;  // check_log reports too few samples
-  const double hz = rate_hz(log.mag.size(), log.mag.front().t, log.mag.back().t);
+  const double hz = mean_rate_hz(log.mag.size(), log.mag.front().t, log.mag.back().t);
   if (hz >= kMinMagRateHz) return;
-  throw DegenerateData(fname + ": the magnetometer (MAG) is logged at " + fmt(hz) + " Hz (" + std::to_string(log.mag.size()) +
-                       " samples over " + fmt(log.mag.back().t - log.mag.front().t) + " s), too slow to follow a turn (" +
-                       fmt(kMinMagRateHz) + " Hz needed)");
+  throw DegenerateData(fname + ": the magnetometer (MAG) is logged at " + format_number(hz) + " Hz (" + std::to_string(log.mag.size()) +
+                       " samples over " + format_number(log.mag.back().t - log.mag.front().t) + " s), too slow to follow a turn (" +
+                       format_number(kMinMagRateHz) + " Hz needed)");
 }
 
 }  // namespace

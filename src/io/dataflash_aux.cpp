@@ -11,10 +11,6 @@ namespace {
 
 namespace df = dataflash;
 
-// Seconds since 1980-01-06 (the GPS epoch) to the Unix epoch; GPS time runs ahead of UTC by the
-// leap seconds since then (18 from 2017 on), which a field model does not notice.
-constexpr double kGpsEpochUnix = 315964800, kGpsLeapSeconds = 18;
-
 const std::vector<df::Message>* messages(const df::File& f, const df::Format* fmt) {
   if (!fmt) return nullptr;
   const auto it = f.messages.find(fmt->type);
@@ -67,7 +63,7 @@ void read_position(const df::File& f, Log& log) {
     const double la = df::value(m, *lat), lo = df::value(m, *lng);  // 'L': ×1e-7 by the reader
     if (!std::isfinite(la) || !std::isfinite(lo) || std::abs(la) > 90 || (la == 0 && lo == 0)) continue;
     const double w = get(m, week), ms_of_week = get(m, tow);
-    const double utc = week && tow && w > 0 ? kGpsEpochUnix + w * 604800 + ms_of_week * 1e-3 - kGpsLeapSeconds : NAN;
+    const double utc = week && tow && w > 0 ? df::kGpsEpochUnixS + w * df::kGpsWeekS + ms_of_week * 1e-3 - df::kGpsLeapS : NAN;
     const double h = get(m, alt);
     log.position.push_back({get(m, clk.col, clk.scale), deg2rad(la), deg2rad(lo), std::isfinite(h) ? h : 0, utc});
   }

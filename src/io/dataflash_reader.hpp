@@ -16,6 +16,9 @@ constexpr unsigned char kHead1 = 0xA3, kHead2 = 0x95;  // LogStructure.h HEAD_BY
 constexpr uint8_t kFmtType = 128;                      // LOG_FORMAT_MSG
 constexpr size_t kHeaderBytes = 3;                     // LOG_PACKET_HEADER_LEN
 constexpr size_t kFmtBytes = 89;                       // header + type, length, name[4], format[16], labels[64]
+// GPS time (weeks and ms of the week since the GPS epoch, 1980-01-06) runs ahead of UTC by the leap
+// seconds since then, 18 from 2017 on (which a field model does not notice).
+constexpr double kGpsEpochUnixS = 315964800, kGpsLeapS = 18, kGpsWeekS = 604800;
 
 struct Column {
   std::string name;

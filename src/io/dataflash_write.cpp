@@ -54,8 +54,6 @@ constexpr std::pair<char, double> kMults[] = {{'-', 0}, {'?', 1}, {'0', 1e0}, {'
 
 constexpr double kBatteryResistance = 0.02;  // Ω: a 4S pack sagging from 16.8 V with the current
 constexpr double kBatteryFull = 16.8, kBatteryCapacityMah = 5000;
-// GPS time (weeks and ms of the week since 1980-01-06) runs ahead of UTC by 18 leap seconds since 2017.
-constexpr double kGpsEpochUnix = 315964800, kGpsLeapSeconds = 18, kWeekS = 604800;
 
 // One message of a layout, its columns given in order: numbers as the C type stores them (the
 // scaled characters c, C, e, E, L take the stored integer), text for n, N, Z.
@@ -174,9 +172,9 @@ double int32_of(double v) { return std::clamp(std::round(v), -2147483648.0, 2147
 
 std::string gps_message(const PositionFix& p) {
   // GWk 0 and GMS 0 until the receiver knows the time, as AP_GPS logs them.
-  const double gps_s = std::isfinite(p.unix_s) ? p.unix_s - kGpsEpochUnix + kGpsLeapSeconds : -1;
-  const double week = gps_s > 0 && gps_s < 65536 * kWeekS ? std::floor(gps_s / kWeekS) : 0;
-  const double week_ms = week > 0 ? std::round((gps_s - week * kWeekS) * 1e3) : 0;
+  const double gps_s = std::isfinite(p.unix_s) ? p.unix_s - dataflash::kGpsEpochUnixS + dataflash::kGpsLeapS : -1;
+  const double week = gps_s > 0 && gps_s < 65536 * dataflash::kGpsWeekS ? std::floor(gps_s / dataflash::kGpsWeekS) : 0;
+  const double week_ms = week > 0 ? std::round((gps_s - week * dataflash::kGpsWeekS) * 1e3) : 0;
   Message m(kGps);
   m << us(p.t) << 0.0 << 3.0 << std::min(week_ms, 604799999.0) << week << 14.0 << 80.0  // I, Status 3D fix, GMS, GWk, NSats, HDop
     << int32_of(p.lat_rad * 180 / M_PI * 1e7) << int32_of(p.lon_rad * 180 / M_PI * 1e7) << int32_of(p.alt_m * 100)

@@ -29,6 +29,9 @@ inline std::optional<TimeWindow> time_window(std::optional<double> from, std::op
                     to.value_or(std::numeric_limits<double>::infinity())};
 }
 
+/// The mean rate (Hz) of n samples from t0 to t1 (s); 0 when it is undefined.
+inline double mean_rate_hz(size_t n, double t0, double t1) { return n > 1 && t1 > t0 ? double(n - 1) / (t1 - t0) : 0; }
+
 struct ImuSample {
   double t = 0;                                   ///< s
   Eigen::Vector3d gyro = Eigen::Vector3d::Zero();   ///< rad/s, body axes
@@ -67,6 +70,9 @@ struct PositionFix {
 struct AxisMap {
   std::array<int, 3> source{0, 1, 2};
   std::array<double, 3> sign{1, 1, 1};
+  Eigen::Vector3d apply(const Eigen::Vector3d& raw) const {
+    return {sign[0] * raw[source[0]], sign[1] * raw[source[1]], sign[2] * raw[source[2]]};
+  }
 };
 
 /// A closed time range (s).

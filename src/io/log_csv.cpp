@@ -241,10 +241,6 @@ std::optional<Units> header_units(const Header& h, int first, const std::string&
   return u;
 }
 
-Eigen::Vector3d apply_map(const AxisMap& m, const Eigen::Vector3d& raw) {
-  return {m.sign[0] * raw[m.source[0]], m.sign[1] * raw[m.source[1]], m.sign[2] * raw[m.source[2]]};
-}
-
 struct Scales {
   double t = 1, gyro = 1, accel = 1;
 };
@@ -384,7 +380,7 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
       moving = v[kMoving] == 1;
     }
     if (present & kAccelBits) {
-      out.last_accel = apply_map(opt.accel_axes, Eigen::Vector3d(v[kAx], v[kAy], v[kAz]) * sc.accel);
+      out.last_accel = opt.accel_axes.apply(Eigen::Vector3d(v[kAx], v[kAy], v[kAz]) * sc.accel);
       out.have_accel = true;
       if (keep && !(present & kGyroBits)) out.store_readings();
       if (keep && !out.readings_are_imu) out.accel_readings.push_back({out.last_accel, li}), accel_ahead(out.accel_readings);
@@ -392,7 +388,7 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
     // A gyro row that reuses an earlier reading (or waits for one) breaks the one-to-one match.
     if (keep && (present & kGyroBits) && !(present & kAccelBits) && (out.have_accel || !first_part)) out.store_readings();
     if ((present & kGyroBits) && keep) {
-      const Eigen::Vector3d g = apply_map(opt.gyro_axes, Eigen::Vector3d(v[kGx], v[kGy], v[kGz]) * sc.gyro);
+      const Eigen::Vector3d g = opt.gyro_axes.apply(Eigen::Vector3d(v[kGx], v[kGy], v[kGz]) * sc.gyro);
       if (out.have_accel) out.imu.push_back({t, g, out.last_accel, li}), imu_ahead(out.imu);
       else if (first_part) ++out.dropped;
       else out.imu.push_back({t, g, Eigen::Vector3d::Zero(), li}), ++out.imu_waiting_for_accel, imu_ahead(out.imu);
@@ -404,7 +400,7 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
       out.last_mag = m;
       out.have_mag = true;
       if (keep && repeat) ++out.held;
-      else if (keep) out.mag.push_back({t, apply_map(opt.mag_axes, m), li}), mag_ahead(out.mag);
+      else if (keep) out.mag.push_back({t, opt.mag_axes.apply(m), li}), mag_ahead(out.mag);
     }
     if (present & kQuatBits) {
       const Eigen::Vector4d qv(v[kQw], v[kQx], v[kQy], v[kQz]);

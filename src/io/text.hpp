@@ -1,7 +1,12 @@
 // Text helpers shared by the log readers: the canonical column names, blanks trimmed, ASCII lower
-// case (column names and units are ASCII; a locale must not change how they compare).
+// case (column names and units are ASCII; a locale must not change how they compare), numbers for
+// messages, and the `line` of a sample read from a binary log.
 #pragma once
 
+#include <algorithm>
+#include <climits>
+#include <cstddef>
+#include <cstdio>
 #include <string>
 #include <string_view>
 
@@ -23,5 +28,18 @@ inline std::string lower_ascii(std::string_view s) {
   for (char& c : out) c = (c >= 'A' && c <= 'Z') ? static_cast<char>(c - 'A' + 'a') : c;
   return out;
 }
+
+/// snprintf into a string (up to 127 characters: a message's numbers, not its text).
+template <typename... Numbers> std::string printf_to_string(const char* format, Numbers... numbers) {
+  char b[128];
+  std::snprintf(b, sizeof b, format, numbers...);
+  return b;
+}
+
+/// `x` for a message, by the printf format `f`.
+inline std::string format_number(double x, const char* f = "%.3g") { return printf_to_string(f, x); }
+
+/// A binary log's byte offset as a sample's `line` (messages name it), saturated to int.
+inline int line_of_offset(std::size_t offset) { return static_cast<int>(std::min<std::size_t>(offset, INT_MAX)); }
 
 }  // namespace ironcal::app

@@ -9,6 +9,7 @@
 
 #include "io/ulog_aux.hpp"
 #include "io/ulog_reader.hpp"
+#include "io/text.hpp"
 #include "util/errors.hpp"
 
 #include <algorithm>
@@ -23,16 +24,7 @@ namespace {
 
 constexpr int32_t kRelativeTimestampInvalid = 2147483647;  // msg/SensorCombined.msg
 
-std::string fmt(double x, const char* f = "%.3g") {
-  char b[32];
-  std::snprintf(b, sizeof b, f, x);
-  return b;
-}
-int line_of(size_t offset) { return static_cast<int>(std::min<size_t>(offset, INT_MAX)); }
 
-Eigen::Vector3d apply_map(const AxisMap& m, const Eigen::Vector3d& raw) {
-  return {m.sign[0] * raw[m.source[0]], m.sign[1] * raw[m.source[1]], m.sign[2] * raw[m.source[2]]};
-}
 
 // A top-level field of the expected basic type and length, or nullptr when `optional`.
 const ulog::FieldRef* field(const ulog::Subscription& s, const std::string& name, ulog::Basic type, size_t count,
@@ -72,8 +64,6 @@ std::string instances_of(const ulog::File& f, const std::string& topic) {
   return out;
 }
 
-double rate_hz(size_t n, double t0, double t1) { return n > 1 && t1 > t0 ? double(n - 1) / (t1 - t0) : 0; }
-
 struct ImuRead {
   std::vector<detail::Reading> readings;  // valid accelerometer readings
   bool readings_are_imu = true;
@@ -98,14 +88,14 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
     const double t = ulog::value_at(d.payload, *ts, 0) * 1e-6;
     if (t < last_t)
       throw InputError(fname + ":" + std::to_string(d.offset) + ": sensor_combined timestamp goes backwards (" +
-                       fmt(t, "%.6f") + " s after " + fmt(last_t, "%.6f") + " s)");
+                       format_number(t, "%.6f") + " s after " + format_number(last_t, "%.6f") + " s)");
     last_t = t;
     const Eigen::Vector3d g = vec3(d.payload, *gyro), a = vec3(d.payload, *acc);
     const double r = rel ? ulog::value_at(d.payload, *rel, 0) : 0;
     const bool accel_valid = r != kRelativeTimestampInvalid && a.allFinite();
     if (!g.allFinite()) { ++nonfinite; continue; }
     if (accel_valid) {
-      accel = apply_map(opt.accel_axes, a) * sign;
+      accel = opt.accel_axes.apply(a) * sign;
       have_accel = true;
       rel_max = std::max(rel_max, std::abs(r));
     } else {
@@ -118,14 +108,14 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
       out.readings_are_imu = false;
       for (const auto& p : log.imu) out.readings.push_back({p.accel, p.line});
     }
-    if (accel_valid && !out.readings_are_imu) out.readings.push_back({accel, line_of(d.offset)});
-    log.imu.push_back({t, apply_map(opt.gyro_axes, g), accel, line_of(d.offset)});
+    if (accel_valid && !out.readings_are_imu) out.readings.push_back({accel, line_of_offset(d.offset)});
+    log.imu.push_back({t, opt.gyro_axes.apply(g), accel, line_of_offset(d.offset)});
   }
   std::string w = fname + ": IMU: sensor_combined instance " + std::to_string(s->multi_id) + ", " +
                   std::to_string(log.imu.size()) + " samples, " +
-                  fmt(rate_hz(log.imu.size(), log.imu.empty() ? 0 : log.imu.front().t, log.imu.empty() ? 0 : log.imu.back().t)) +
+                  format_number(mean_rate_hz(log.imu.size(), log.imu.empty() ? 0 : log.imu.front().t, log.imu.empty() ? 0 : log.imu.back().t)) +
                   " Hz (gyro_rad, accelerometer_m_s2";
-  w += rel ? " at up to " + fmt(rel_max * 1e-3) + " ms from the gyro)" : ")";
+  w += rel ? " at up to " + format_number(rel_max * 1e-3) + " ms from the gyro)" : ")";
   log.warnings.push_back(w);
   if (invalid)
     log.warnings.push_back(fname + ": " + std::to_string(invalid) +
@@ -141,7 +131,7 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
 void add_mag(Log& log, const LogOptions& opt, double t, const Eigen::Vector3d& m, size_t offset, Eigen::Vector3d* last,
              bool& have_last) {
   if (!last) {
-    if (opt.keeps(t)) log.mag.push_back({t, apply_map(opt.mag_axes, m), line_of(offset)});
+    if (opt.keeps(t)) log.mag.push_back({t, opt.mag_axes.apply(m), line_of_offset(offset)});
     return;
   }
   Eigen::Vector3d& held = *last;
@@ -150,7 +140,7 @@ void add_mag(Log& log, const LogOptions& opt, double t, const Eigen::Vector3d& m
   have_last = true;
   if (!opt.keeps(t)) return;
   if (repeat) ++log.held_mag_rows;
-  else log.mag.push_back({t, apply_map(opt.mag_axes, m), line_of(offset)});
+  else log.mag.push_back({t, opt.mag_axes.apply(m), line_of_offset(offset)});
 }
 
 /// What the firmware applied to magnetometer_ga: the CAL_MAG_PRIME slot's (else slot 0's) offsets,
@@ -190,8 +180,8 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     for (const auto& d : s->data) {
       const double t = ulog::value_at(d.payload, sample ? *sample : *ts, 0) * 1e-6;
       if (t < last_t)
-        throw InputError(fname + ":" + std::to_string(d.offset) + ": sensor_mag time goes backwards (" + fmt(t, "%.6f") +
-                         " s after " + fmt(last_t, "%.6f") + " s)");
+        throw InputError(fname + ":" + std::to_string(d.offset) + ": sensor_mag time goes backwards (" + format_number(t, "%.6f") +
+                         " s after " + format_number(last_t, "%.6f") + " s)");
       last_t = t;
       const Eigen::Vector3d m(ulog::value_at(d.payload, *xyz[0], 0), ulog::value_at(d.payload, *xyz[1], 0),
                               ulog::value_at(d.payload, *xyz[2], 0));
@@ -232,21 +222,21 @@ void warn_dropouts(const ulog::File& f, const std::string& fname, Log& log) {
   std::string list;
   for (size_t i = 0; i < f.dropouts.size(); ++i) {
     total += f.dropouts[i].duration;
-    if (i < 5) list += (i ? ", " : "") + fmt(f.dropouts[i].duration * 1e3, "%.0f") + " ms at " + fmt(f.dropouts[i].t, "%.3f") + " s";
+    if (i < 5) list += (i ? ", " : "") + format_number(f.dropouts[i].duration * 1e3, "%.0f") + " ms at " + format_number(f.dropouts[i].t, "%.3f") + " s";
   }
-  log.warnings.push_back(fname + ": " + std::to_string(f.dropouts.size()) + " logging dropout(s), " + fmt(total, "%.3f") +
+  log.warnings.push_back(fname + ": " + std::to_string(f.dropouts.size()) + " logging dropout(s), " + format_number(total, "%.3f") +
                          " s in all (messages lost): " + list + (f.dropouts.size() > 5 ? ", ..." : ""));
 }
 
 void check_mag_rate(const ulog::File& f, const std::string& fname, const Log& log, const std::string& source) {
   if (log.mag.size() < 2) return;  // check_log reports too few samples
-  const double hz = rate_hz(log.mag.size(), log.mag.front().t, log.mag.back().t);
+  const double hz = mean_rate_hz(log.mag.size(), log.mag.front().t, log.mag.back().t);
   if (hz >= kMinMagRateHz) return;
   const auto p = f.parameters.find("SDLOG_PROFILE");
-  const std::string now = p != f.parameters.end() ? " (this log: SDLOG_PROFILE = " + fmt(p->second, "%.0f") + ")" : "";
-  throw DegenerateData(fname + ": the magnetometer (" + source + ") is logged at " + fmt(hz) + " Hz (" +
-                       std::to_string(log.mag.size()) + " samples over " + fmt(log.mag.back().t - log.mag.front().t) +
-                       " s), too slow to follow a turn (" + fmt(kMinMagRateHz) + " Hz needed). PX4 logs sensor_mag at 1 Hz "
+  const std::string now = p != f.parameters.end() ? " (this log: SDLOG_PROFILE = " + format_number(p->second, "%.0f") + ")" : "";
+  throw DegenerateData(fname + ": the magnetometer (" + source + ") is logged at " + format_number(hz) + " Hz (" +
+                       std::to_string(log.mag.size()) + " samples over " + format_number(log.mag.back().t - log.mag.front().t) +
+                       " s), too slow to follow a turn (" + format_number(kMinMagRateHz) + " Hz needed). PX4 logs sensor_mag at 1 Hz "
                        "by default: set the SDLOG_PROFILE bit 6 (sensor comparison, 10 Hz) or, where the firmware has "
                        "it, bit 11 (high rate sensors, 100 Hz)" + now + ", reboot and record again");
 }
@@ -274,7 +264,7 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   read_ulog_extra_streams(f, fname, log);
   const auto rot = f.parameters.find("SENS_BOARD_ROT");
   if (source.rfind("sensor_mag", 0) == 0 && rot != f.parameters.end() && rot->second != 0)
-    log.warnings.push_back(fname + ": SENS_BOARD_ROT = " + fmt(rot->second, "%.0f") + ": sensor_mag is in the board frame, "
+    log.warnings.push_back(fname + ": SENS_BOARD_ROT = " + format_number(rot->second, "%.0f") + ": sensor_mag is in the board frame, "
                            "sensor_combined in the body frame (PX4 msg/SensorMag.msg, SensorCombined.msg): S takes the "
                            "rotation between them in, so apply it to sensor_mag as logged");
   log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));

@@ -2,6 +2,7 @@
 
 #include "util/memory.hpp"
 
+#include "io/text.hpp"
 #include "ironcal/conventions.hpp"
 #include "pipeline/motion.hpp"
 
@@ -96,12 +97,6 @@ Fit fit_blocks(const std::vector<Sums>& blocks, bool with_parameters) {
     f.c.push_back(s.n > 0 ? Eigen::Vector3d((y - f.T * s.m) / s.n) : Eigen::Vector3d::Zero());
   }
   return f;
-}
-
-std::string fmt(const char* f, double a, double b = 0, double c = 0) {
-  char s[128];
-  std::snprintf(s, sizeof s, f, a, b, c);
-  return s;
 }
 
 /// Above this many samples the search runs on every k-th one: a 0.5 s cell still holds dozens,
@@ -295,7 +290,7 @@ std::string describe_segments(const SegmentDetection& d) {
   std::string out;
   for (const DistortionSegment& s : d.segments) {
     if (!out.empty()) out += ", ";
-    out += fmt("%.1f–%.1f s", s.from, s.to) + fmt(" (b = [%.4g %.4g %.4g]", s.b(0), s.b(1), s.b(2));
+    out += printf_to_string("%.1f–%.1f s", s.from, s.to) + printf_to_string(" (b = [%.4g %.4g %.4g]", s.b(0), s.b(1), s.b(2));
     out += s.calibratable ? ")" : (s.at_rest ? ", at rest)" : ", too little motion)");
   }
   return out;
@@ -306,7 +301,7 @@ std::string window_flags(const SegmentDetection& d, int i, const SegmentOptions&
   const double from = i == 0 ? s.from : s.from + opt.margin_s;
   const double to = i + 1 == static_cast<int>(d.segments.size()) ? s.to : s.to - opt.margin_s;
   // Rounded inwards, so the window stays clear of the change.
-  return fmt("--from %.1f --to %.1f", std::ceil(from * 10 - 1e-6) / 10, std::floor(to * 10 + 1e-6) / 10);
+  return printf_to_string("--from %.1f --to %.1f", std::ceil(from * 10 - 1e-6) / 10, std::floor(to * 10 + 1e-6) / 10);
 }
 
 }  // namespace ironcal::app

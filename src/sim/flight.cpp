@@ -10,8 +10,6 @@ namespace ironcal::app {
 
 namespace {
 
-constexpr double kGravity = kStandardGravity<double>;
-
 enum class Motors { Stopped, Spinning, Flying };
 
 /// Speed, heading and height change by these over the segment, each along a smooth ramp.
@@ -26,7 +24,7 @@ Segment climb(double s, double height) { return {s, 0, 0, height, Motors::Flying
 Segment speed_to(double s, double d_speed) { return {s, d_speed, 0, 0, Motors::Flying}; }
 // A coordinated turn whose bank peaks at `bank_deg`: the ramp's peak rate is twice its mean.
 Segment turn(const FlightParams& p, double angle_deg, double bank_deg) {
-  const double peak_rate = kGravity * std::tan(bank_deg * kPi<double> / 180) / p.cruise_speed;
+  const double peak_rate = kStandardGravity<double> * std::tan(bank_deg * kPi<double> / 180) / p.cruise_speed;
   const double angle = angle_deg * kPi<double> / 180;
   return {2 * std::abs(angle) / peak_rate, 0, angle, 0, Motors::Flying};
 }
@@ -80,8 +78,8 @@ Eigen::Matrix3d attitude_of(const Eigen::Vector3d& thrust, double heading) {
 }
 
 Eigen::Vector3d thrust_of(const FlightParams& p, const Kinematics& k) {
-  if (k.motors != Motors::Flying) return Eigen::Vector3d::UnitZ() * kGravity;
-  return k.accel + kGravity * Eigen::Vector3d::UnitZ() + p.drag_per_s * k.velocity;
+  if (k.motors != Motors::Flying) return Eigen::Vector3d::UnitZ() * kStandardGravity<double>;
+  return k.accel + kStandardGravity<double> * Eigen::Vector3d::UnitZ() + p.drag_per_s * k.velocity;
 }
 
 Eigen::Matrix3d attitude_at(const FlightParams& p, double t) {
@@ -107,10 +105,10 @@ FlightState flight_at(const FlightParams& p, double t) {
   FlightState s;
   s.q_b2t = Eigen::Quaterniond(R).normalized();
   s.rate_body = 0.5 * Eigen::Vector3d(W(2, 1) - W(1, 2), W(0, 2) - W(2, 0), W(1, 0) - W(0, 1));
-  s.specific_force_nav = k.motors == Motors::Flying ? Eigen::Vector3d(k.accel + kGravity * Eigen::Vector3d::UnitZ())
-                                                    : Eigen::Vector3d(0, 0, kGravity);
+  s.specific_force_nav = k.motors == Motors::Flying ? Eigen::Vector3d(k.accel + kStandardGravity<double> * Eigen::Vector3d::UnitZ())
+                                                    : Eigen::Vector3d(0, 0, kStandardGravity<double>);
   s.airborne = k.motors == Motors::Flying;
-  const double load = thrust.norm() / kGravity, w = k.velocity.z(), vh = p.induced_velocity;
+  const double load = thrust.norm() / kStandardGravity<double>, w = k.velocity.z(), vh = p.induced_velocity;
   switch (k.motors) {
     case Motors::Stopped: s.current_a = p.idle_current_a; break;
     case Motors::Spinning: s.current_a = p.spin_current_a; break;

@@ -1,5 +1,6 @@
 #include "sim/report.hpp"
 
+#include "io/text.hpp"
 #include "ironcal/distortion.hpp"
 #include "ironcal/strapdown.hpp"
 
@@ -14,16 +15,10 @@ using nlohmann::json;
 
 namespace {
 
-std::string fmt(const char* f, double a) {
-  char b[64];
-  std::snprintf(b, sizeof b, f, a);
-  return b;
-}
-
 json tilt_json(const HeadingTest& t) {
   json j = json::object();
   for (const TiltResult& r : t.tilts)
-    j[fmt("%.0f", r.tilt_deg)] = {{"max_deg", r.max_abs_deg}, {"std_deg", r.std_deg}, {"rms_deg", r.rms_deg}, {"errors_deg", r.errors_deg}};
+    j[printf_to_string("%.0f", r.tilt_deg)] = {{"max_deg", r.max_abs_deg}, {"std_deg", r.std_deg}, {"rms_deg", r.rms_deg}, {"errors_deg", r.errors_deg}};
   return j;
 }
 
@@ -47,9 +42,9 @@ std::string format_summary(const CalibrationResult& r) {
   o << line;
   if (r.has_field) {
     std::snprintf(line, sizeof line, "initial heading: %.2f°", rad2deg(r.heading0));
-    o << line << (r.heading0_sigma ? fmt(" ± %.2f°", rad2deg(*r.heading0_sigma)) : std::string()) << "\n";
+    o << line << (r.heading0_sigma ? printf_to_string(" ± %.2f°", rad2deg(*r.heading0_sigma)) : std::string()) << "\n";
     std::snprintf(line, sizeof line, "inclination: %.2f°", rad2deg(r.inclination));
-    o << line << (r.inclination_sigma ? fmt(" ± %.2f°", rad2deg(*r.inclination_sigma)) : std::string()) << "\n";
+    o << line << (r.inclination_sigma ? printf_to_string(" ± %.2f°", rad2deg(*r.inclination_sigma)) : std::string()) << "\n";
   }
   if (r.gyro_bias) {
     std::snprintf(line, sizeof line, "gyro bias: [% .5f % .5f % .5f] rad/s\n", (*r.gyro_bias)(0), (*r.gyro_bias)(1), (*r.gyro_bias)(2));
@@ -82,7 +77,7 @@ std::string prediction_json(const CalibrationResult& r) {
   const HeadingPrediction& p = r.prediction;
   if (!p.available) return "{}";
   json j;
-  for (int t = 0; t < 3; ++t) j["predicted_heading_error_deg"][fmt("%.0f", p.tilt_deg[t])] = p.rms_deg[t];
+  for (int t = 0; t < 3; ++t) j["predicted_heading_error_deg"][printf_to_string("%.0f", p.tilt_deg[t])] = p.rms_deg[t];
   return j.dump();
 }
 

@@ -13,8 +13,6 @@
 namespace ironcal::app {
 namespace {
 
-constexpr double kGravity = kStandardGravity<double>;
-
 struct Pose {
   Eigen::Quaterniond q;    // R_b2t
   Eigen::Vector3d rate;    // body angular rate, rad/s
@@ -62,7 +60,7 @@ Motion motion_at(const SimConfig& c, const FlightParams& f, double t) {
     return {s.q_b2t, s.rate_body, s.specific_force_nav, s.current_a, s.airborne};
   }
   const Pose p = pose_at(c, t);
-  return {p.q, p.rate, Eigen::Vector3d(0, 0, kGravity), c.battery.idle_a, t >= c.static_s};
+  return {p.q, p.rate, Eigen::Vector3d(0, 0, kStandardGravity<double>), c.battery.idle_a, t >= c.static_s};
 }
 
 Eigen::Matrix3d draw_soft_iron(const SimConfig& c, std::mt19937_64& rng) {
