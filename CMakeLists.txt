@@ -34,6 +34,9 @@ target_compile_options(ironcal_app PRIVATE -Wall -Wextra)
 # -DIRONCAL_UNITY=OFF compiles every source on its own, for the quickest rebuild after an edit.
 option(IRONCAL_UNITY "compile the library, the CLI and the tests several sources to a translation unit" ON)
 set_target_properties(ironcal_app PROPERTIES UNITY_BUILD ${IRONCAL_UNITY} UNITY_BUILD_BATCH_SIZE 8)
+# g++ warns when a type of a source's anonymous namespace is a member of a class it defines for a
+# header (LogCsvLines::Impl), once the source is included into a unit rather than being it: harmless.
+target_compile_options(ironcal_app PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-subobject-linkage>)
 file(GLOB IRONCAL_APP_INSTANCE_SOURCES ${CMAKE_SOURCE_DIR}/src/pipeline/*_instances_*.cpp)
 set_source_files_properties(${IRONCAL_APP_INSTANCE_SOURCES} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 # The HTML report's chart library (uPlot, vendored: third_party/uplot/README.md) and page script,
