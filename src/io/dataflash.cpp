@@ -46,14 +46,12 @@ std::vector<SensorStream> streams(const df::File& f, const std::string& base, co
     const df::Column* inst = df::column(*fmt, "I");
     for (const auto& m : it->second) {
       const double v = inst ? df::value(m, *inst) : k;
-      if (!(v >= 0 && v <= 255)) {  // ArduPilot logs instances as uint8
-        char b[48];
-        std::snprintf(b, sizeof b, "%.6g", v);
-        throw InputError(fname + ":" + std::to_string(m.offset) + ": " + fmt->name + " instance I = " + b +
-                         " is not an instance number (0 to 255)");
-      }
+      if (!(v >= 0 && v <= 255))  // ArduPilot logs instances as uint8
+        throw InputError(fname + ":" + std::to_string(m.offset) + ": " + fmt->name +
+                         " instance I = " + format_number(v, "%.6g") + " is not an instance number (0 to 255)");
       const int i = static_cast<int>(v);
-      auto s = std::find_if(out.begin(), out.end(), [&](const SensorStream& x) { return x.fmt == fmt && x.instance == i; });
+      auto s =
+          std::find_if(out.begin(), out.end(), [&](const SensorStream& x) { return x.fmt == fmt && x.instance == i; });
       if (s == out.end()) {
         out.push_back({fmt, i, inst ? fmt->name + " I=" + std::to_string(i) : fmt->name, {}});
         s = out.end() - 1;
@@ -195,13 +193,16 @@ Eigen::Vector3d raw_field(Unapply& u, const df::Message& m, const Eigen::Vector3
 std::string describe(const Unapply& u, const std::string& sfx) {
   std::string r;
   for (int i = 0; i < 3; ++i)
-    r += (i ? ", " : "") + (u.ofs_min[i] == u.ofs_max[i] ? format_number(u.ofs_min[i], "%.6g") : format_number(u.ofs_min[i], "%.6g") + ".." + format_number(u.ofs_max[i], "%.6g"));
+    r += (i ? ", " : "") + (u.ofs_min[i] == u.ofs_max[i]
+                                ? format_number(u.ofs_min[i], "%.6g")
+                                : format_number(u.ofs_min[i], "%.6g") + ".." + format_number(u.ofs_max[i], "%.6g"));
   std::string src = u.ofs[0] ? "the logged OfsX..Z" : "COMPASS_OFS" + sfx + "_X..Z (the message logs no offsets)";
   if (u.ofs[0] && u.param_used) src += " (COMPASS_OFS" + sfx + "_* where it rounds to them)";
   std::string w = "un-applied the firmware's calibration: offsets (" + src + ": " + r + " mG)";
   if (!u.soft_params.empty()) w += ", soft iron" + u.soft_params;
-  if (u.mot[0]) w += ", motor compensation (the logged " + u.mot[0]->name.substr(0, u.mot[0]->name.size() - 1) +
-                     "X..Z, up to " + format_number(u.mot_max, "%.6g") + " mG)";
+  if (u.mot[0])
+    w += ", motor compensation (the logged " + u.mot[0]->name.substr(0, u.mot[0]->name.size() - 1) + "X..Z, up to " +
+         format_number(u.mot_max, "%.6g") + " mG)";
   w += u.cal.motor_after_iron ? ": raw = IRON^-1 (logged - motor) / SCALE - offsets"
                               : ": raw = IRON^-1 logged - offsets - motor (ArduCopter < 3.5 order)";
   return w + " (AP_Compass_Backend::correct_field)";
@@ -222,7 +223,8 @@ Unapply plan_unapply(const df::File& f, const df::Format& fm, int priority, cons
       for (const char* a : {"X", "Y", "Z"})
         if (const auto it = f.parameters.find(ardupilot_compass_param(n, s, a)); it != f.parameters.end())
           u.soft_params += " " + it->first + "=" + format_number(it->second, "%.6g");
-    if (u.cal.scale != 1) u.soft_params += " " + ardupilot_compass_param("SCALE", s, "") + "=" + format_number(u.cal.scale, "%.6g");
+    if (u.cal.scale != 1)
+      u.soft_params += " " + ardupilot_compass_param("SCALE", s, "") + "=" + format_number(u.cal.scale, "%.6g");
   }
   if (std::abs(u.cal.iron.determinant()) < 1e-3)
     throw InputError(fname + ": PARM: the COMPASS DIA/ODI matrix of compass " + std::to_string(s + 1) + " is singular (" +
@@ -231,8 +233,9 @@ Unapply plan_unapply(const df::File& f, const df::Format& fm, int priority, cons
   bool mot_param = false;
   for (const char* a : {"_X", "_Y", "_Z"}) mot_param |= param(f, "COMPASS_MOT" + sfx + a, 0) != 0;
   if (!u.mot[0] && param(f, "COMPASS_MOTCT", 0) != 0 && mot_param)
-    log.warnings.push_back(fname + ": MAG: COMPASS_MOTCT = " + format_number(param(f, "COMPASS_MOTCT", 0), "%.0f") + " with non-zero COMPASS_MOT" +
-                           sfx + "_*, but the message logs no motor offsets: the motor compensation is NOT un-applied");
+    log.warnings.push_back(fname + ": MAG: COMPASS_MOTCT = " + format_number(param(f, "COMPASS_MOTCT", 0), "%.0f") +
+                           " with non-zero COMPASS_MOT" + sfx +
+                           "_*, but the message logs no motor offsets: the motor compensation is NOT un-applied");
   return u;
 }
 
@@ -268,19 +271,22 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
   }
   if (zero == s->msgs.size())
     throw DegenerateData(fname + ": every one of the " + std::to_string(zero) + " " + s->label +
-                         " messages reads (0, 0, 0) mG: the compass gave no data in this log (COMPASS_USE" + sfx + " = " +
-                         format_number(param(f, "COMPASS_USE" + sfx, NAN), "%.0f") + "); record again with the compass working");
+                         " messages reads (0, 0, 0) mG: the compass gave no data in this log (COMPASS_USE" + sfx +
+                         " = " + format_number(param(f, "COMPASS_USE" + sfx, NAN), "%.0f") +
+                         "); record again with the compass working");
   log.field_units = "mGauss";  // MAG.MagX..Z: int16 milligauss
   log.source = "dataflash " + s->label;
   const double t0 = log.mag.empty() ? 0 : log.mag.front().t, t1 = log.mag.empty() ? 0 : log.mag.back().t;
-  log.warnings.push_back(fname + ": magnetometer: " + s->label + " (MagX..Z in milligauss), " + std::to_string(log.mag.size()) +
-                         " samples, " + format_number(mean_rate_hz(log.mag.size(), t0, t1)) + " Hz; streams in the log: " + list(ss));
+  log.warnings.push_back(fname + ": magnetometer: " + s->label + " (MagX..Z in milligauss), " +
+                         std::to_string(log.mag.size()) + " samples, " +
+                         format_number(mean_rate_hz(log.mag.size(), t0, t1)) + " Hz; streams in the log: " + list(ss));
   log.warnings.push_back(fname + ": MAG: " + describe(u, sfx));
   if (zero) log.warnings.push_back(fname + ": " + std::to_string(zero) + " MAG messages reading (0, 0, 0) were dropped (no compass data)");
   if (unhealthy) log.warnings.push_back(fname + ": " + std::to_string(unhealthy) + " MAG messages marked unhealthy (Health = 0) were dropped");
   for (const auto& [n, v] : f.parameter_changes)
     if (n.rfind("COMPASS_", 0) == 0)
-      log.warnings.push_back(fname + ": PARM " + n + " changes during the log (to " + format_number(v, "%.6g") + "); the first value is used");
+      log.warnings.push_back(fname + ": PARM " + n + " changes during the log (to " + format_number(v, "%.6g") +
+                             "); the first value is used");
   std::array<std::string, 3> cols;
   for (int i = 0; i < 3; ++i) cols[i] = fm.name + "." + mag[i]->name;
   return cols;
@@ -290,8 +296,9 @@ void check_mag_rate(const std::string& fname, const Log& log) {
   if (log.mag.size() < 2) return;  // check_log reports too few samples
   const double hz = mean_rate_hz(log.mag.size(), log.mag.front().t, log.mag.back().t);
   if (hz >= kMinMagRateHz) return;
-  throw DegenerateData(fname + ": the magnetometer (MAG) is logged at " + format_number(hz) + " Hz (" + std::to_string(log.mag.size()) +
-                       " samples over " + format_number(log.mag.back().t - log.mag.front().t) + " s), too slow to follow a turn (" +
+  throw DegenerateData(fname + ": the magnetometer (MAG) is logged at " + format_number(hz) + " Hz (" +
+                       std::to_string(log.mag.size()) + " samples over " +
+                       format_number(log.mag.back().t - log.mag.front().t) + " s), too slow to follow a turn (" +
                        format_number(kMinMagRateHz) + " Hz needed)");
 }
 

@@ -29,11 +29,13 @@ inline std::string lower_ascii(std::string_view s) {
   return out;
 }
 
-/// snprintf into a string (up to 127 characters: a message's numbers, not its text).
+/// `format` with the numbers in it, each passed as a double (so its conversions are %f, %e, %g).
 template <typename... Numbers> std::string printf_to_string(const char* format, Numbers... numbers) {
-  char b[128];
-  std::snprintf(b, sizeof b, format, numbers...);
-  return b;
+  const int n = std::snprintf(nullptr, 0, format, static_cast<double>(numbers)...);
+  if (n <= 0) return {};
+  std::string out(static_cast<std::size_t>(n), '\0');
+  std::snprintf(out.data(), out.size() + 1, format, static_cast<double>(numbers)...);
+  return out;
 }
 
 /// `x` for a message, by the printf format `f`.

@@ -113,7 +113,8 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
   }
   std::string w = fname + ": IMU: sensor_combined instance " + std::to_string(s->multi_id) + ", " +
                   std::to_string(log.imu.size()) + " samples, " +
-                  format_number(mean_rate_hz(log.imu.size(), log.imu.empty() ? 0 : log.imu.front().t, log.imu.empty() ? 0 : log.imu.back().t)) +
+                  format_number(mean_rate_hz(log.imu.size(), log.imu.empty() ? 0 : log.imu.front().t,
+                                             log.imu.empty() ? 0 : log.imu.back().t)) +
                   " Hz (gyro_rad, accelerometer_m_s2";
   w += rel ? " at up to " + format_number(rel_max * 1e-3) + " ms from the gyro)" : ")";
   log.warnings.push_back(w);
@@ -180,8 +181,8 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     for (const auto& d : s->data) {
       const double t = ulog::value_at(d.payload, sample ? *sample : *ts, 0) * 1e-6;
       if (t < last_t)
-        throw InputError(fname + ":" + std::to_string(d.offset) + ": sensor_mag time goes backwards (" + format_number(t, "%.6f") +
-                         " s after " + format_number(last_t, "%.6f") + " s)");
+        throw InputError(fname + ":" + std::to_string(d.offset) + ": sensor_mag time goes backwards (" +
+                         format_number(t, "%.6f") + " s after " + format_number(last_t, "%.6f") + " s)");
       last_t = t;
       const Eigen::Vector3d m(ulog::value_at(d.payload, *xyz[0], 0), ulog::value_at(d.payload, *xyz[1], 0),
                               ulog::value_at(d.payload, *xyz[2], 0));
@@ -222,10 +223,13 @@ void warn_dropouts(const ulog::File& f, const std::string& fname, Log& log) {
   std::string list;
   for (size_t i = 0; i < f.dropouts.size(); ++i) {
     total += f.dropouts[i].duration;
-    if (i < 5) list += (i ? ", " : "") + format_number(f.dropouts[i].duration * 1e3, "%.0f") + " ms at " + format_number(f.dropouts[i].t, "%.3f") + " s";
+    if (i < 5)
+      list += (i ? ", " : "") + format_number(f.dropouts[i].duration * 1e3, "%.0f") + " ms at " +
+              format_number(f.dropouts[i].t, "%.3f") + " s";
   }
-  log.warnings.push_back(fname + ": " + std::to_string(f.dropouts.size()) + " logging dropout(s), " + format_number(total, "%.3f") +
-                         " s in all (messages lost): " + list + (f.dropouts.size() > 5 ? ", ..." : ""));
+  log.warnings.push_back(fname + ": " + std::to_string(f.dropouts.size()) + " logging dropout(s), " +
+                         format_number(total, "%.3f") + " s in all (messages lost): " + list +
+                         (f.dropouts.size() > 5 ? ", ..." : ""));
 }
 
 void check_mag_rate(const ulog::File& f, const std::string& fname, const Log& log, const std::string& source) {
@@ -233,12 +237,16 @@ void check_mag_rate(const ulog::File& f, const std::string& fname, const Log& lo
   const double hz = mean_rate_hz(log.mag.size(), log.mag.front().t, log.mag.back().t);
   if (hz >= kMinMagRateHz) return;
   const auto p = f.parameters.find("SDLOG_PROFILE");
-  const std::string now = p != f.parameters.end() ? " (this log: SDLOG_PROFILE = " + format_number(p->second, "%.0f") + ")" : "";
+  const std::string now =
+      p != f.parameters.end() ? " (this log: SDLOG_PROFILE = " + format_number(p->second, "%.0f") + ")" : "";
   throw DegenerateData(fname + ": the magnetometer (" + source + ") is logged at " + format_number(hz) + " Hz (" +
-                       std::to_string(log.mag.size()) + " samples over " + format_number(log.mag.back().t - log.mag.front().t) +
-                       " s), too slow to follow a turn (" + format_number(kMinMagRateHz) + " Hz needed). PX4 logs sensor_mag at 1 Hz "
+                       std::to_string(log.mag.size()) + " samples over " +
+                       format_number(log.mag.back().t - log.mag.front().t) + " s), too slow to follow a turn (" +
+                       format_number(kMinMagRateHz) +
+                       " Hz needed). PX4 logs sensor_mag at 1 Hz "
                        "by default: set the SDLOG_PROFILE bit 6 (sensor comparison, 10 Hz) or, where the firmware has "
-                       "it, bit 11 (high rate sensors, 100 Hz)" + now + ", reboot and record again");
+                       "it, bit 11 (high rate sensors, 100 Hz)" +
+                       now + ", reboot and record again");
 }
 
 }  // namespace
@@ -264,7 +272,8 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   read_ulog_extra_streams(f, fname, log);
   const auto rot = f.parameters.find("SENS_BOARD_ROT");
   if (source.rfind("sensor_mag", 0) == 0 && rot != f.parameters.end() && rot->second != 0)
-    log.warnings.push_back(fname + ": SENS_BOARD_ROT = " + format_number(rot->second, "%.0f") + ": sensor_mag is in the board frame, "
+    log.warnings.push_back(fname + ": SENS_BOARD_ROT = " + format_number(rot->second, "%.0f") +
+                           ": sensor_mag is in the board frame, "
                            "sensor_combined in the body frame (PX4 msg/SensorMag.msg, SensorCombined.msg): S takes the "
                            "rotation between them in, so apply it to sensor_mag as logged");
   log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));

@@ -1,13 +1,13 @@
 // Any log → attitude chains: where the integration must stop (gaps, a saturated gyro), where each
 // chain takes its tilt from (a rest, else gravity averaged over it), and the gyro bias (the static
 // start, another rest, else the gyro–gravity fit). docs/logs.md, "Logs without a static start".
+#include "io/text.hpp"
 #include "pipeline/attitude.hpp"
 #include "pipeline/gyro_gravity.hpp"
 #include "util/errors.hpp"
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 
 namespace ironcal::app {
 namespace {
@@ -69,12 +69,6 @@ RestMeans rest_means(const Log& log, const Rest& r, const AttitudeOptions& opt) 
   return m;
 }
 
-std::string fmt_s(const char* f, double a, double b = 0) {
-  char buf[96];
-  std::snprintf(buf, sizeof buf, f, a, b);
-  return buf;
-}
-
 /// The spans the gyro integration can cross, each ended by a gap or a saturated sample, and the
 /// pieces too short to use.
 struct CutChains {
@@ -97,10 +91,11 @@ CutChains cut_chains(const Log& log, const AttitudeOptions& opt) {
     const double t = log.imu[i].t;
     const bool bad = log.gyro_saturated_at(t);
     if (open && bad) {
-      close(cur, log.imu[i - 1].t, fmt_s("the gyro saturates at %.2f s", t));
+      close(cur, log.imu[i - 1].t, printf_to_string("the gyro saturates at %.2f s", t));
       open = false;
     } else if (open && t - log.imu[i - 1].t > opt.max_gap_s) {
-      close(cur, log.imu[i - 1].t, fmt_s("an IMU gap of %.2f s at %.2f s", t - log.imu[i - 1].t, log.imu[i - 1].t));
+      close(cur, log.imu[i - 1].t,
+            printf_to_string("an IMU gap of %.2f s at %.2f s", t - log.imu[i - 1].t, log.imu[i - 1].t));
       open = false;
     }
     if (!open && !bad) {
@@ -145,11 +140,12 @@ Alignment plan_attitude(const Log& log, const AttitudeOptions& opt) {
   CutChains cut = cut_chains(log, opt);
   al.chains = std::move(cut.chains);
   if (cut.dropped > 0)
-    al.warnings.push_back(log.path + ": " + std::to_string(cut.dropped) +
-                          " piece(s) of the log between gaps or saturated gyro samples, " +
-                          fmt_s("%.1f s in all, are shorter than %.0f s and not used", cut.dropped_s, kMinChainS));
+    al.warnings.push_back(
+        log.path + ": " + std::to_string(cut.dropped) +
+        " piece(s) of the log between gaps or saturated gyro samples, " +
+        printf_to_string("%.1f s in all, are shorter than %.0f s and not used", cut.dropped_s, kMinChainS));
   if (al.chains.empty())
-    throw DegenerateData(log.path + ": no piece of the IMU stream of " + fmt_s("%.0f s", kMinChainS) +
+    throw DegenerateData(log.path + ": no piece of the IMU stream of " + printf_to_string("%.0f s", kMinChainS) +
                          " or more between gaps and saturated gyro samples: log the IMU without gaps");
   const Rest* bias_rest = nullptr;
   for (const Rest& r : rests)
@@ -176,17 +172,18 @@ Alignment plan_attitude(const Log& log, const AttitudeOptions& opt) {
     const BiasFit fit = fit_gyro_bias_to_gravity(log, opt);
     if (fit.ok) al.gyro_bias = fit.bias;
     al.gyro_bias_sigma = fit.ok ? fit.sigma : Eigen::Vector3d::Constant(kUnmeasuredBiasSigma);
-    const std::string from = fit.ok ? fmt_s("from how the gyro carries gravity over %.0f half-second windows "
-                                            "(%.2f °/s", fit.windows, rad2deg(fit.bias.norm())) + ")"
-                                    : std::string("unmeasured (taken as zero)");
-    al.warnings.push_back(log.path + ": no rest of " + fmt_s("%.0f s", opt.static_detector.min_duration) +
+    const std::string from =
+        fit.ok ? printf_to_string("from how the gyro carries gravity over %.0f half-second windows (%.2f °/s)",
+                                  fit.windows, rad2deg(fit.bias.norm()))
+               : std::string("unmeasured (taken as zero)");
+    al.warnings.push_back(log.path + ": no rest of " + printf_to_string("%.0f s", opt.static_detector.min_duration) +
                           " or more in the log: the gyro bias is " + from +
                           " and the tilt comes from gravity averaged over the motion; a few seconds still before the "
                           "first turn give the best calibration");
   }
   if (!al.static_start && bias_rest)
     al.warnings.push_back(log.path + ": no rest at the start: the gyro bias and the tilt come from the rest at " +
-                          fmt_s("%.1f–%.1f s", bias_rest->t_first, bias_rest->t_last));
+                          printf_to_string("%.1f–%.1f s", bias_rest->t_first, bias_rest->t_last));
   for (AttitudeChain& c : al.chains) anchor_chain(c, log, rests, al.static_start, al.gyro_bias, opt);
   if (al.chains.size() > 1) {
     std::string cuts;

@@ -1,5 +1,6 @@
 #include "pipeline/log_info.hpp"
 
+#include "io/text.hpp"
 #include "ironcal/conventions.hpp"
 #include "pipeline/chains.hpp"
 #include "pipeline/motion.hpp"
@@ -8,7 +9,6 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
-#include <cstdio>
 #include <sstream>
 
 namespace ironcal::app {
@@ -26,12 +26,6 @@ StreamInfo stream_of(const std::string& name, const std::string& units, const st
   for (size_t i = 1; i < samples.size(); ++i) s.max_gap_s = std::max(s.max_gap_s, samples[i].t - samples[i - 1].t);
   s.rate_hz = s.to > s.from ? static_cast<double>(samples.size() - 1) / (s.to - s.from) : 0.0;
   return s;
-}
-
-std::string f(const char* format, double a, double b = 0, double c = 0) {
-  char buf[160];
-  std::snprintf(buf, sizeof buf, format, a, b, c);
-  return buf;
 }
 
 }  // namespace
@@ -67,12 +61,14 @@ std::string format_log_info(const LogInfo& info) {
   o << "log: " << info.path << "\n";
   for (const StreamInfo& s : info.streams)
     o << "  " << s.name << ": " << s.samples << " samples"
-      << f(", %.3f–%.3f s, %.1f Hz", s.from, s.to, s.rate_hz) << f(", longest gap %.3f s", s.max_gap_s) << " (" << s.units
-      << ")\n";
-  for (const TimeSpan& t : info.gyro_saturated) o << f("  gyro saturated: %.3f–%.3f s\n", t.from, t.to);
+      << printf_to_string(", %.3f–%.3f s, %.1f Hz", s.from, s.to, s.rate_hz)
+      << printf_to_string(", longest gap %.3f s", s.max_gap_s) << " (" << s.units << ")\n";
+  for (const TimeSpan& t : info.gyro_saturated) o << printf_to_string("  gyro saturated: %.3f–%.3f s\n", t.from, t.to);
   if (info.axes.windows > 0)
-    o << f("  gyro against gravity: %.1f° RMS over %.0f windows in which gravity moves", info.axes.given_deg, info.axes.windows)
-      << (info.axes.disagrees() ? " — the axes disagree: --gyro-axes=" + to_string(info.axes_flag) + f(" agrees within %.1f°", info.axes.best_deg)
+    o << printf_to_string("  gyro against gravity: %.1f° RMS over %.0f windows in which gravity moves",
+                          info.axes.given_deg, info.axes.windows)
+      << (info.axes.disagrees() ? " — the axes disagree: --gyro-axes=" + to_string(info.axes_flag) +
+                                      printf_to_string(" agrees within %.1f°", info.axes.best_deg)
                                 : std::string(" (agrees)"))
       << "\n";
   if (!info.refusal.empty()) {
@@ -80,14 +76,17 @@ std::string format_log_info(const LogInfo& info) {
   } else {
     const Alignment& al = info.plan;
     o << "calibrate will use:\n";
-    if (al.static_start) o << f("  a static start of %.1f s (gyro bias and tilt from it)\n", al.t_static_end - al.t_start);
-    else if (al.bias_from_rest) o << f("  no static start; gyro bias from the rest at %.1f–%.1f s\n", al.rest_from, al.rest_to);
+    if (al.static_start)
+      o << printf_to_string("  a static start of %.1f s (gyro bias and tilt from it)\n", al.t_static_end - al.t_start);
+    else if (al.bias_from_rest)
+      o << printf_to_string("  no static start; gyro bias from the rest at %.1f–%.1f s\n", al.rest_from, al.rest_to);
     else o << "  no rest of 1 s: gyro bias from the gyro–gravity fit\n";
-    o << f("  gyro bias [%.5f %.5f %.5f] rad/s\n", al.gyro_bias.x(), al.gyro_bias.y(), al.gyro_bias.z());
+    o << printf_to_string("  gyro bias [%.5f %.5f %.5f] rad/s\n", al.gyro_bias.x(), al.gyro_bias.y(), al.gyro_bias.z());
     for (size_t k = 0; k < al.chains.size(); ++k) {
       const AttitudeChain& c = al.chains[k];
-      o << f("  attitude piece %.0f: %.3f–%.3f s", static_cast<double>(k + 1), c.t_from, c.t_to)
-        << (c.anchored_at_rest ? f(", tilt from the rest at %.1f s", c.t_anchor) : f(", tilt from gravity averaged (anchor %.1f s)", c.t_anchor))
+      o << printf_to_string("  attitude piece %.0f: %.3f–%.3f s", static_cast<double>(k + 1), c.t_from, c.t_to)
+        << (c.anchored_at_rest ? printf_to_string(", tilt from the rest at %.1f s", c.t_anchor)
+                               : printf_to_string(", tilt from gravity averaged (anchor %.1f s)", c.t_anchor))
         << (c.ends.empty() ? std::string() : ", ends: " + c.ends) << "\n";
     }
   }

@@ -11,7 +11,6 @@
 #include <algorithm>
 #include <climits>
 #include <cmath>
-#include <cstdio>
 
 namespace ironcal::app {
 namespace {
@@ -290,7 +289,8 @@ std::string describe_segments(const SegmentDetection& d) {
   std::string out;
   for (const DistortionSegment& s : d.segments) {
     if (!out.empty()) out += ", ";
-    out += printf_to_string("%.1f–%.1f s", s.from, s.to) + printf_to_string(" (b = [%.4g %.4g %.4g]", s.b(0), s.b(1), s.b(2));
+    out += printf_to_string("%.1f–%.1f s", s.from, s.to) +
+           printf_to_string(" (b = [%.4g %.4g %.4g]", s.b(0), s.b(1), s.b(2));
     out += s.calibratable ? ")" : (s.at_rest ? ", at rest)" : ", too little motion)");
   }
   return out;

@@ -105,8 +105,9 @@ FlightState flight_at(const FlightParams& p, double t) {
   FlightState s;
   s.q_b2t = Eigen::Quaterniond(R).normalized();
   s.rate_body = 0.5 * Eigen::Vector3d(W(2, 1) - W(1, 2), W(0, 2) - W(2, 0), W(1, 0) - W(0, 1));
-  s.specific_force_nav = k.motors == Motors::Flying ? Eigen::Vector3d(k.accel + kStandardGravity<double> * Eigen::Vector3d::UnitZ())
-                                                    : Eigen::Vector3d(0, 0, kStandardGravity<double>);
+  s.specific_force_nav = k.motors == Motors::Flying
+                             ? Eigen::Vector3d(k.accel + kStandardGravity<double> * Eigen::Vector3d::UnitZ())
+                             : Eigen::Vector3d(0, 0, kStandardGravity<double>);
   s.airborne = k.motors == Motors::Flying;
   const double load = thrust.norm() / kStandardGravity<double>, w = k.velocity.z(), vh = p.induced_velocity;
   switch (k.motors) {

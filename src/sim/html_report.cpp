@@ -36,12 +36,16 @@ std::string escape(const std::string& s) {
 
 /// A number cell: shown as `f` (format_summary's precision), exact in data-value for tools and tests.
 std::string cell(const std::string& id, double v, const char* f) {
-  return "<td id=\"" + id + "\" data-value=\"" + printf_to_string("%.17g", v) + "\">" + printf_to_string(f, v) + "</td>";
+  return "<td id=\"" + id + "\" data-value=\"" + printf_to_string("%.17g", v) + "\">" + printf_to_string(f, v) +
+         "</td>";
 }
 
 std::string pm(double v, const std::optional<double>& sigma, const char* f, const std::string& id) {
-  std::string s = "<span id=\"" + id + "\" data-value=\"" + printf_to_string("%.17g", v) + "\">" + printf_to_string(f, v) + "</span>";
-  if (sigma) s += " ± <span id=\"" + id + "-sigma\" data-value=\"" + printf_to_string("%.17g", *sigma) + "\">" + printf_to_string(f, *sigma) + "</span>";
+  std::string s = "<span id=\"" + id + "\" data-value=\"" + printf_to_string("%.17g", v) + "\">" +
+                  printf_to_string(f, v) + "</span>";
+  if (sigma)
+    s += " ± <span id=\"" + id + "-sigma\" data-value=\"" + printf_to_string("%.17g", *sigma) + "\">" +
+         printf_to_string(f, *sigma) + "</span>";
   return s;
 }
 

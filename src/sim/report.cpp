@@ -44,7 +44,8 @@ std::string format_summary(const CalibrationResult& r) {
     std::snprintf(line, sizeof line, "initial heading: %.2f°", rad2deg(r.heading0));
     o << line << (r.heading0_sigma ? printf_to_string(" ± %.2f°", rad2deg(*r.heading0_sigma)) : std::string()) << "\n";
     std::snprintf(line, sizeof line, "inclination: %.2f°", rad2deg(r.inclination));
-    o << line << (r.inclination_sigma ? printf_to_string(" ± %.2f°", rad2deg(*r.inclination_sigma)) : std::string()) << "\n";
+    o << line << (r.inclination_sigma ? printf_to_string(" ± %.2f°", rad2deg(*r.inclination_sigma)) : std::string())
+      << "\n";
   }
   if (r.gyro_bias) {
     std::snprintf(line, sizeof line, "gyro bias: [% .5f % .5f % .5f] rad/s\n", (*r.gyro_bias)(0), (*r.gyro_bias)(1), (*r.gyro_bias)(2));
