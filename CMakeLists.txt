@@ -182,6 +182,14 @@ target_compile_options(ironcal-embedded-example-check PRIVATE -fno-exceptions -f
 target_compile_definitions(ironcal-embedded-example-check PRIVATE EIGEN_NO_MALLOC)
 add_test(NAME EmbeddedExampleNoMallocAsserts COMMAND ironcal-embedded-example-check)
 
+# The libFuzzer harnesses (fuzz/, built with their sanitizers by `make fuzz`) compiled as plain
+# objects in `all`, so that a change of the library's API breaks the build rather than `make fuzz`.
+file(GLOB IRONCAL_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/fuzz/*.cpp)
+add_library(ironcal_fuzz_harnesses OBJECT ${IRONCAL_FUZZ_SOURCES})
+target_include_directories(ironcal_fuzz_harnesses PRIVATE ${CMAKE_SOURCE_DIR}/fuzz)
+target_link_libraries(ironcal_fuzz_harnesses PRIVATE ironcal_app)
+target_compile_options(ironcal_fuzz_harnesses PRIVATE -Wall -Wextra)
+
 find_package(benchmark QUIET)
 file(GLOB IRONCAL_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
 if(benchmark_FOUND AND IRONCAL_BENCH_SOURCES)

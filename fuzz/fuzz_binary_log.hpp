@@ -38,8 +38,7 @@ std::optional<app::Log> parse_checked(Parse parse, std::string_view bytes, const
 inline app::LogOptions other_options() {
   app::LogOptions o;
   o.mag_instance = 1;
-  o.from = 0.5;
-  o.to = 1e4;
+  o.window = app::TimeWindow{0.5, 1e4};
   o.gyro_axes = app::parse_axis_map("-y,x,z", "--gyro-axes");
   o.accel_axes = app::parse_axis_map("y,-x,z", "--accel-axes");
   o.mag_axes = app::parse_axis_map("z,-x,y", "--mag-axes");

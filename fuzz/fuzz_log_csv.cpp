@@ -49,10 +49,10 @@ LogOptions options_from(uint8_t b) {
     case 1: o.gyro_units = GyroUnits::DegPerSec; o.accel_units = AccelUnits::G; o.accel_sign = AccelSign::Gravity; break;
     case 2: o.time_units = TimeUnits::Milliseconds; o.gyro_axes = parse_axis_map("-x,y,z", "--gyro-axes"); break;
     case 3: o.mag_axes = parse_axis_map("-y,x,-z", "--mag-axes"); o.accel_axes = parse_axis_map("z,x,y", "--accel-axes"); break;
-    case 4: o.from = 0.05; o.to = 0.2; break;
+    case 4: o.window = TimeWindow{0.05, 0.2}; break;
     case 5: o.columns = parse_column_map("t=time,gx=\"Gyroscope X (deg/s)\",mz=mz"); break;
     case 6: o.time_units = TimeUnits::Microseconds; o.gyro_units = GyroUnits::RadPerSec; o.accel_units = AccelUnits::MetersPerSec2; break;
-    case 7: o.from = -1; o.to = 1e9; break;
+    case 7: o.window = TimeWindow{-1, 1e9}; break;
   }
   o.allow_saturation = (b & 8u) != 0;
   return o;
