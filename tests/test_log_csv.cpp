@@ -1,12 +1,14 @@
 // Log CSV reader/writer: bad-input corpus (tests/data/bad), tolerated variants, unit/sign/axis
 // conversions, multi-rate rows, round trip, the real excerpts of tests/data.
 #include "io/log_csv.hpp"
+#include "io/text.hpp"
 #include "util/errors.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cctype>
+#include <climits>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -459,4 +461,16 @@ TEST(LogCsvRealFiles, XioFusionHeaderAndHeldMagnetometer) {
   LogOptions rad;
   rad.gyro_units = GyroUnits::RadPerSec;
   EXPECT_THROW(read_log(path, rad), InputError);
+}
+
+// The messages' number formatting: numbers of any integer or floating type as doubles, and a text
+// longer than the stack buffer formatted whole.
+TEST(Text, PrintfToStringFormatsNumbersAsDoublesAndLongTextWhole) {
+  EXPECT_EQ(printf_to_string("%.1f–%.1f s", 1, 2.25f), "1.0–2.2 s");
+  EXPECT_EQ(format_number(0.123456), "0.123");
+  EXPECT_EQ(format_number(1e300, "%.0f").size(), 301u);
+  const std::string padded = printf_to_string("%200.3f|", 1.5);
+  EXPECT_EQ(padded.size(), 201u);
+  EXPECT_EQ(padded.substr(194), " 1.500|");
+  EXPECT_EQ(line_of_offset(size_t(1) << 40), INT_MAX);
 }

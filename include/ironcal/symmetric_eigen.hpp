@@ -54,7 +54,8 @@ template <typename Scalar, int N> SymmetricEigen<Scalar, N> symmetric_eigen(cons
     for (int p = 0; p < N - 1; ++p) {
       for (int q = p + 1; q < N; ++q) {
         const Scalar apq = a[p][q];
-        if (!(std::abs(apq) > floor) || !(std::abs(apq) > eps * std::sqrt(std::abs(a[p][p])) * std::sqrt(std::abs(a[q][q]))))
+        if (!(std::abs(apq) > floor) ||
+            !(std::abs(apq) > eps * std::sqrt(std::abs(a[p][p])) * std::sqrt(std::abs(a[q][q]))))
           continue;
         r.converged = false;
         // The rotation's tangent t = tan θ, the smaller root of t² + 2τt − 1 = 0 (|θ| ≤ π/4).

@@ -13,8 +13,8 @@
 #include "io/ardupilot_compass.hpp"
 #include "io/dataflash_aux.hpp"
 #include "io/dataflash_reader.hpp"
-#include "io/ulog.hpp"  // kMinMagRateHz
 #include "io/text.hpp"
+#include "io/ulog.hpp"  // kMinMagRateHz
 #include "util/errors.hpp"
 
 #include <algorithm>

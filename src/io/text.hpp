@@ -30,9 +30,12 @@ inline std::string lower_ascii(std::string_view s) {
 }
 
 /// `format` with the numbers in it, each passed as a double (so its conversions are %f, %e, %g).
+/// Formatted once into a stack buffer; only a longer text is formatted again, at its length.
 template <typename... Numbers> std::string printf_to_string(const char* format, Numbers... numbers) {
-  const int n = std::snprintf(nullptr, 0, format, static_cast<double>(numbers)...);
+  char b[128];
+  const int n = std::snprintf(b, sizeof b, format, static_cast<double>(numbers)...);
   if (n <= 0) return {};
+  if (static_cast<std::size_t>(n) < sizeof b) return std::string(b, static_cast<std::size_t>(n));
   std::string out(static_cast<std::size_t>(n), '\0');
   std::snprintf(out.data(), out.size() + 1, format, static_cast<double>(numbers)...);
   return out;

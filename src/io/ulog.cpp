@@ -7,9 +7,9 @@
 // sensor_mag's x, y, z are gauss in the FRD board frame (msg/SensorMag.msg).
 #include "io/ulog.hpp"
 
+#include "io/text.hpp"
 #include "io/ulog_aux.hpp"
 #include "io/ulog_reader.hpp"
-#include "io/text.hpp"
 #include "util/errors.hpp"
 
 #include <algorithm>
@@ -23,8 +23,6 @@ namespace ironcal::app {
 namespace {
 
 constexpr int32_t kRelativeTimestampInvalid = 2147483647;  // msg/SensorCombined.msg
-
-
 
 // A top-level field of the expected basic type and length, or nullptr when `optional`.
 const ulog::FieldRef* field(const ulog::Subscription& s, const std::string& name, ulog::Basic type, size_t count,
@@ -242,11 +240,9 @@ void check_mag_rate(const ulog::File& f, const std::string& fname, const Log& lo
   throw DegenerateData(fname + ": the magnetometer (" + source + ") is logged at " + format_number(hz) + " Hz (" +
                        std::to_string(log.mag.size()) + " samples over " +
                        format_number(log.mag.back().t - log.mag.front().t) + " s), too slow to follow a turn (" +
-                       format_number(kMinMagRateHz) +
-                       " Hz needed). PX4 logs sensor_mag at 1 Hz "
-                       "by default: set the SDLOG_PROFILE bit 6 (sensor comparison, 10 Hz) or, where the firmware has "
-                       "it, bit 11 (high rate sensors, 100 Hz)" +
-                       now + ", reboot and record again");
+                       format_number(kMinMagRateHz) + " Hz needed). PX4 logs sensor_mag at 1 Hz by default: set the "
+                       "SDLOG_PROFILE bit 6 (sensor comparison, 10 Hz) or, where the firmware has it, bit 11 (high "
+                       "rate sensors, 100 Hz)" + now + ", reboot and record again");
 }
 
 }  // namespace

@@ -24,7 +24,7 @@ StreamInfo stream_of(const std::string& name, const std::string& units, const st
   s.from = samples.front().t;
   s.to = samples.back().t;
   for (size_t i = 1; i < samples.size(); ++i) s.max_gap_s = std::max(s.max_gap_s, samples[i].t - samples[i - 1].t);
-  s.rate_hz = s.to > s.from ? static_cast<double>(samples.size() - 1) / (s.to - s.from) : 0.0;
+  s.rate_hz = mean_rate_hz(samples.size(), s.from, s.to);
   return s;
 }
 
@@ -84,7 +84,7 @@ std::string format_log_info(const LogInfo& info) {
     o << printf_to_string("  gyro bias [%.5f %.5f %.5f] rad/s\n", al.gyro_bias.x(), al.gyro_bias.y(), al.gyro_bias.z());
     for (size_t k = 0; k < al.chains.size(); ++k) {
       const AttitudeChain& c = al.chains[k];
-      o << printf_to_string("  attitude piece %.0f: %.3f–%.3f s", static_cast<double>(k + 1), c.t_from, c.t_to)
+      o << printf_to_string("  attitude piece %.0f: %.3f–%.3f s", k + 1, c.t_from, c.t_to)
         << (c.anchored_at_rest ? printf_to_string(", tilt from the rest at %.1f s", c.t_anchor)
                                : printf_to_string(", tilt from gravity averaged (anchor %.1f s)", c.t_anchor))
         << (c.ends.empty() ? std::string() : ", ends: " + c.ends) << "\n";
