@@ -11,14 +11,14 @@
 // too (its AP_Compass_Backend.cpp, checked for the DataFlash writer, io/dataflash_write.hpp).
 #pragma once
 
+#include "io/log.hpp"  // ParamMap
+
 #include <Eigen/Core>
 #include <map>
 #include <string>
 
 namespace ironcal::app {
 
-/// Name → value of ArduPilot or PX4 parameters (a log's PARM, an exported file).
-using ParamMap = std::map<std::string, double>;
 
 /// "COMPASS_" + base + the instance's suffix ("", "2", "3") + "_" + axis (none when axis is "").
 std::string ardupilot_compass_param(const char* base, int instance, const char* axis);

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <limits>
 #include <optional>
 #include <string>
@@ -86,6 +87,8 @@ struct CalibrationResult {
   std::string limited_by;
   HeadingPrediction prediction;  ///< computed once, from S_covariance, when calibrate() has one
   std::string field_units = "log", source;  ///< of the log (Log::field_units, Log::source)
+  int instance = -1;                         ///< Log::mag_instance: the compass this calibrates
+  std::optional<std::uint32_t> device_id;    ///< Log::mag_device_id
   std::optional<CurrentCoupling> current;   ///< c of b + c·I, where --current estimated it
   bool poor = false;  ///< delivered beyond max_predicted_error_deg because accept_poor
   std::vector<std::string> warnings;

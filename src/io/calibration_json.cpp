@@ -69,6 +69,8 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
   j["log"] = r.log_path;
   j["field_units"] = r.field_units;
   if (!r.source.empty()) j["source"] = r.source;
+  if (r.instance >= 0) j["instance"] = r.instance;
+  if (r.device_id) j["device_id"] = *r.device_id;
   if (r.current) {  // b(t) = b + c·I: the raw field is corrected to m − c·I before S applies
     const CurrentCoupling& c = *r.current;
     j["current_coupling"] = {{"per_ampere", {c.per_ampere.x(), c.per_ampere.y(), c.per_ampere.z()}},
@@ -116,6 +118,16 @@ CalibrationFile calibration_from_json(const std::string& text, const std::string
   if (j.contains("field_units")) {
     if (!j["field_units"].is_string()) throw InputError(name + ": field \"field_units\" is not a string");
     c.field_units = j["field_units"].get<std::string>();
+  }
+  if (j.contains("instance")) {
+    if (!j["instance"].is_number_integer() || j["instance"].get<long long>() < 0 || j["instance"].get<long long>() > 255)
+      throw InputError(name + ": field \"instance\": expected an integer 0 to 255");
+    c.instance = j["instance"].get<int>();
+  }
+  if (j.contains("device_id")) {
+    if (!j["device_id"].is_number_unsigned() || j["device_id"].get<unsigned long long>() > 0xFFFFFFFFull)
+      throw InputError(name + ": field \"device_id\": expected an unsigned 32-bit integer");
+    c.device_id = j["device_id"].get<std::uint32_t>();
   }
   if (j.contains("current_coupling")) {
     const json& cc = j["current_coupling"];

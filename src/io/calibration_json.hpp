@@ -16,6 +16,8 @@ struct CalibrationFile {
   std::optional<double> heading0, inclination;  ///< rad, where estimated
   std::optional<double> horizontal_field;
   std::string field_units = "log";  ///< uT | gauss | mGauss | log (the log did not say)
+  int instance = -1;                 ///< the log's magnetometer instance; -1 when not recorded
+  std::optional<std::uint32_t> device_id;
   /// c of b(t) = b + c·I(t) (field units per A), where the calibration estimated it: the raw
   /// field is m − c·I before S applies.
   std::optional<Eigen::Vector3d> current_per_ampere;

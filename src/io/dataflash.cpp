@@ -276,6 +276,7 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
                          "); record again with the compass working");
   log.field_units = "mGauss";  // MAG.MagX..Z: int16 milligauss
   log.source = "dataflash " + s->label;
+  log.mag_instance = s->instance;
   const double t0 = log.mag.empty() ? 0 : log.mag.front().t, t1 = log.mag.empty() ? 0 : log.mag.back().t;
   log.warnings.push_back(fname + ": magnetometer: " + s->label + " (MagX..Z in milligauss), " +
                          std::to_string(log.mag.size()) + " samples, " +
@@ -318,6 +319,8 @@ Log parse_dataflash(std::string_view bytes, const std::string& name, const LogOp
   log.path = name;
   log.gyro_axes = opt.gyro_axes;
   log.warnings = f.warnings;
+  log.firmware = "ardupilot";
+  log.parameters = f.parameters;
   for (const auto& t : f.texts)
     if (t.find("Copter") != std::string::npos || t.find("Plane") != std::string::npos || t.find("Rover") != std::string::npos)
       log.warnings.push_back(fname + ": firmware: " + t);

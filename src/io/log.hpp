@@ -6,12 +6,17 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
+#include <cstdint>
+#include <map>
 #include <limits>
 #include <optional>
 #include <string>
 #include <vector>
 
 namespace ironcal::app {
+
+/// Name → value of a firmware's parameters (ArduPilot PARM, PX4 ULog 'P', an exported file).
+using ParamMap = std::map<std::string, double>;
 
 /// The samples from..to (s, both included) that a command works on (--from/--to). Reading a log
 /// with one keeps only the rows inside; calibrating with one uses only the magnetometer samples
@@ -101,6 +106,15 @@ struct Log {
   /// not say) and where its samples came from (format, stream, instance).
   std::string field_units = "log";
   std::string source = "csv";
+  /// The magnetometer instance read (DataFlash MAG instance, ULog multi_id); -1 when the log has one
+  /// stream only or does not say (CSV). Its device id where the log records it (ULog device_id).
+  int mag_instance = -1;
+  std::optional<std::uint32_t> mag_device_id;
+  /// "ardupilot" or "px4" for a firmware log, "" otherwise, and that firmware's parameters as the
+  /// log recorded them at its start: the calibration and orientation settings the samples were
+  /// logged with (export.hpp composes its output with them).
+  std::string firmware;
+  ParamMap parameters;
   std::vector<std::string> warnings;  ///< one line each, for stderr and the diagnostics
   /// With LogOptions::keep_degenerate: why calibrate would refuse this log (exit 3), found while
   /// reading (a magnetometer that gave nothing or is logged too slowly); empty when none.

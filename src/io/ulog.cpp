@@ -188,6 +188,8 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     }
     const std::string inst = "sensor_mag instance " + std::to_string(s->multi_id);
     for (int i = 0; i < 3; ++i) columns[i] = std::string("sensor_mag.") + "xyz"[i];
+    log.mag_instance = s->multi_id;
+    if (dev && !s->data.empty()) log.mag_device_id = static_cast<std::uint32_t>(ulog::value_at(s->data[0].payload, *dev, 0));
     char id[32] = "";
     if (dev && !s->data.empty()) std::snprintf(id, sizeof id, ", device_id 0x%X", unsigned(ulog::value_at(s->data[0].payload, *dev, 0)));
     log.warnings.push_back(fname + ": magnetometer: " + inst + id + " (x, y, z in gauss, " +
@@ -258,6 +260,8 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   log.path = name;
   log.gyro_axes = opt.gyro_axes;
   log.warnings = f.warnings;
+  log.firmware = "px4";
+  log.parameters = f.parameters;
   if (f.version > 1) log.warnings.push_back(fname + ": ULog version " + std::to_string(f.version) + " (this reader knows 1); read anyway");
   ImuRead imu = read_imu(f, fname, opt, log);
   std::array<std::string, 3> mag_cols;

@@ -347,6 +347,8 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   }
   r.field_units = log.field_units;
   r.source = log.source;
+  r.instance = log.mag_instance;
+  r.device_id = log.mag_device_id;
   return r;
 }
 
