@@ -91,7 +91,8 @@ struct CalibrationResult {
   std::optional<std::uint32_t> device_id;    ///< Log::mag_device_id
   std::optional<CurrentCoupling> current;   ///< c of b + c·I, where --current estimated it
   bool poor = false;  ///< delivered beyond max_predicted_error_deg because accept_poor
-  std::vector<std::string> warnings;
+  std::vector<std::string> warnings;  ///< what a user must act on
+  std::vector<std::string> notes;     ///< what was read and done (Log::notes and the pipeline's)
   std::string log_path;
 };
 

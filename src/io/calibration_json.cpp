@@ -65,6 +65,7 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
   if (r.method == Method::Refined) d["downweighted_s"] = r.downweighted_s;
   d["iterations"] = r.iterations;
   d["warnings"] = r.warnings;
+  d["notes"] = r.notes;
   j["diagnostics"] = d;
   j["log"] = r.log_path;
   j["field_units"] = r.field_units;

@@ -115,7 +115,8 @@ struct Log {
   /// logged with (export.hpp composes its output with them).
   std::string firmware;
   ParamMap parameters;
-  std::vector<std::string> warnings;  ///< one line each, for stderr and the diagnostics
+  std::vector<std::string> warnings;  ///< one line each: what a user must act on (stderr, diagnostics)
+  std::vector<std::string> notes;     ///< one line each: what was read and how (--verbose, diagnostics.notes)
   /// With LogOptions::keep_degenerate: why calibrate would refuse this log (exit 3), found while
   /// reading (a magnetometer that gave nothing or is logged too slowly); empty when none.
   std::string refusal;

@@ -476,6 +476,7 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   if (verdict.warning) warnings.push_back(std::move(*verdict.warning));
   append(warnings, r.warnings);
   r.warnings = std::move(warnings);
+  r.notes.insert(r.notes.begin(), log.notes.begin(), log.notes.end());
   return r;
 }
 
