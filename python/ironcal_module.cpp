@@ -232,6 +232,7 @@ py::dict log_dict(const Log& log) {
   d["path"] = log.path;
   d["held_mag_rows"] = log.held_mag_rows;
   d["warnings"] = log.warnings;
+  d["notes"] = log.notes;
   return d;
 }
 

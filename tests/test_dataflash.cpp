@@ -4,6 +4,7 @@
 #include "io/ardupilot_compass.hpp"
 #include "io/dataflash.hpp"
 #include "io/dataflash_reader.hpp"
+#include "io/dataflash_write.hpp"
 #include "io/log_csv.hpp"
 #include "util/errors.hpp"
 
@@ -95,9 +96,11 @@ Writer synthetic(bool with_dia = false) {
   return w;
 }
 
-bool any_warning(const Log& log, const std::string& part) {
-  return std::any_of(log.warnings.begin(), log.warnings.end(), [&](const std::string& w) { return w.find(part) != std::string::npos; });
+bool has(const std::vector<std::string>& lines, const std::string& part) {
+  return std::any_of(lines.begin(), lines.end(), [&](const std::string& w) { return w.find(part) != std::string::npos; });
 }
+// A warning or a note (what was read and how).
+bool mentions(const Log& log, const std::string& part) { return has(log.warnings, part) || has(log.notes, part); }
 
 std::string input_error(const std::string& bytes) {
   try {
@@ -144,8 +147,8 @@ TEST(DataFlash, SyntheticExactValuesAndUnappliedOffsets) {
       EXPECT_DOUBLE_EQ(log.mag[j].mag[i], logged_mag(j)[i] - double(kOfsParam[i]) - motor_ofs(j)[i]) << j << "," << i;
     EXPECT_EQ(log.mag[j].line, static_cast<int>(w.starts[4 + 3 + 5 * j + 4 + j + 1]));
   }
-  EXPECT_TRUE(any_warning(log, "un-applied the firmware's calibration: offsets")) << log.warnings.front();
-  EXPECT_TRUE(any_warning(log, "motor compensation"));
+  EXPECT_TRUE(mentions(log, "un-applied the firmware's calibration: offsets"));
+  EXPECT_TRUE(mentions(log, "motor compensation"));
 }
 
 // TimeMS layout: ArduCopter < 3.5, whose correct_field added the motor offset before the matrix.
@@ -159,8 +162,8 @@ TEST(DataFlash, OldLayoutSoftIronIsUnappliedInTheOldOrder) {
     const Eigen::Vector3d expect = Eigen::Vector3d(logged.x() / double(1.05f), logged.y(), logged.z()) - ofs - mot;
     for (int i = 0; i < 3; ++i) EXPECT_NEAR(log.mag[j].mag[i], expect[i], 1e-9) << j << "," << i;
   }
-  EXPECT_TRUE(any_warning(log, "soft iron COMPASS_DIA_X=1.05"));
-  EXPECT_TRUE(any_warning(log, "ArduCopter < 3.5 order"));
+  EXPECT_TRUE(mentions(log, "soft iron COMPASS_DIA_X=1.05"));
+  EXPECT_TRUE(mentions(log, "ArduCopter < 3.5 order"));
 }
 
 namespace {
@@ -233,9 +236,9 @@ TEST(DataFlash, FullPriorCalibrationIsUnapplied) {
     for (size_t j = 0; j < l.raw.size(); ++j) worst = std::max(worst, (log.mag[j].mag - l.raw[j]).cwiseAbs().maxCoeff());
     EXPECT_LT(worst, 2.0) << "reorder " << reorder;
     EXPECT_GT(worst, 0.01) << "the int16 cut should show";
-    EXPECT_TRUE(any_warning(log, reorder ? "soft iron COMPASS_DIA2_X=1.08" : "soft iron COMPASS_DIA_X=1.08"));
-    EXPECT_TRUE(any_warning(log, "COMPASS_SCALE"));
-    EXPECT_TRUE(any_warning(log, "raw = IRON^-1 (logged - motor) / SCALE - offsets"));
+    EXPECT_TRUE(mentions(log, reorder ? "soft iron COMPASS_DIA2_X=1.08" : "soft iron COMPASS_DIA_X=1.08"));
+    EXPECT_TRUE(mentions(log, "COMPASS_SCALE"));
+    EXPECT_TRUE(mentions(log, "raw = IRON^-1 (logged - motor) / SCALE - offsets"));
   }
 }
 
@@ -267,7 +270,7 @@ TEST(DataFlash, EveryTruncationIsAnErrorOrDropsTheCutMessage) {
     const bool boundary = std::binary_search(w.starts.begin(), w.starts.end(), cut);
     try {
       const Log log = parse_dataflash(part, "cut.bin", LogOptions{});
-      EXPECT_EQ(any_warning(log, "cut off by the end of the file"), !boundary) << cut;
+      EXPECT_EQ(mentions(log, "cut off by the end of the file"), !boundary) << cut;
       EXPECT_LE(log.imu.size(), size_t(kImu));
     } catch (const InputError& e) {
       const std::string m = e.what();
@@ -281,45 +284,121 @@ TEST(DataFlash, EveryTruncationIsAnErrorOrDropsTheCutMessage) {
   const Log log = parse_dataflash(cut, "cut.bin", LogOptions{});
   EXPECT_EQ(log.imu.size(), size_t(kImu));
   EXPECT_EQ(log.mag.size(), size_t(kMag - 1));
-  EXPECT_TRUE(any_warning(log, "cut.bin:" + std::to_string(w.starts.back()) + ": a MAG message cut off")) << log.warnings.front();
+  EXPECT_TRUE(mentions(log, "cut.bin:" + std::to_string(w.starts.back()) + ": a MAG message cut off"));
 }
 
-TEST(DataFlash, UnknownFormatCharacterIsRefusedNamingIt) {
+namespace {
+
+// What the calibration does not need and cannot be read is skipped with one note naming its type,
+// offset and count; the IMU and MAG around it read as before.
+void expect_reads_with_note(const std::string& bytes, const std::string& note) {
+  const Log log = parse_dataflash(bytes, "bad.bin", LogOptions{});
+  EXPECT_EQ(log.imu.size(), size_t(kImu));
+  EXPECT_EQ(log.mag.size(), size_t(kMag));
+  EXPECT_TRUE(has(log.notes, note)) << note << "\n" << (log.notes.empty() ? "" : log.notes.front());
+  EXPECT_FALSE(has(log.warnings, note)) << "a note, not a warning: " << note;
+}
+
+// Writer::b with `extra` (whole messages) inserted after the k-th message.
+std::string inserted(const Writer& w, size_t k, const std::string& extra) {
+  std::string b = w.b;
+  b.insert(w.starts[k], extra);
+  return b;
+}
+
+}  // namespace
+
+TEST(DataFlash, UnknownFormatCharacterSkipsTheType) {
   Writer w = synthetic();
   const size_t at = w.b.size();
   w.fmt(140, 3 + 4 + 4, "XYZ", "Ix", "TimeMS,Foo");
-  const std::string m = input_error(w.b);
-  EXPECT_NE(m.find("bad.bin:" + std::to_string(at) + ":"), std::string::npos) << m;
-  EXPECT_NE(m.find("unknown format character 'x'"), std::string::npos) << m;
+  expect_reads_with_note(w.b, "bad.bin:" + std::to_string(at) + ": type 140 (XYZ) skipped: unknown format character 'x'");
+  Writer imu;  // where the calibration needs the type, it is refused naming it
+  imu.fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+  imu.fmt(131, 3 + 4 + 4, "IMU", "Ix", "TimeMS,GyrX");
+  const std::string e = input_error(imu.b);
+  EXPECT_NE(e.find("bad.bin:89: IMU (type 131) cannot be read: unknown format character 'x'"), std::string::npos) << e;
 }
 
-TEST(DataFlash, InconsistentMessagesNameTheirOffset) {
-  {  // FMT length that disagrees with its format
-    Writer w = synthetic();
-    const size_t at = w.b.size();
-    w.fmt(141, 30, "BAD", "If", "TimeMS,V");
-    const std::string m = input_error(w.b);
-    EXPECT_NE(m.find("bad.bin:" + std::to_string(at) + ": FMT of BAD (type 141) gives length 30"), std::string::npos) << m;
+// Copter 3.4 wrote BAR3 with an FMT length that disagrees with its format (33 for 29 bytes); its
+// messages are framed by the FMT's length, as the firmware wrote them, and skipped.
+TEST(DataFlash, TypeWhoseLengthDisagreesWithItsFormatIsSkipped) {
+  Writer w = synthetic();
+  Writer bar;
+  bar.fmt(141, 33, "BAR3", "QffcfI", "TimeUS,Alt,Press,Temp,CRt,SMS");  // 3 + 26 = 29 bytes
+  const std::string fmt = bar.b;
+  for (int k = 0; k < 2; ++k) {
+    bar.head(141);
+    bar.b += std::string(30, '\x11');
   }
-  {  // a broken header in the middle
-    Writer w = synthetic();
+  const std::string with = inserted(w, 6, bar.b);
+  expect_reads_with_note(with, "bad.bin:" + std::to_string(w.starts[6]) +
+                                   ": type 141 (BAR3) skipped: its FMT gives length 33 but its format \"QffcfI\" needs 29; 2 "
+                                   "of its messages left out");
+  expect_reads_with_note(inserted(w, 6, fmt), "(BAR3) skipped: its FMT gives length 33");  // a type with no messages
+  expect_reads_with_note(inserted(w, 6, fmt), "; 0 of its messages left out");
+}
+
+TEST(DataFlash, BytesThatAreNoMessageAreSteppedOver) {
+  const Writer w = synthetic();
+  {  // a broken header in the middle: that message is lost, the rest read
+    std::string b = w.b;
     const size_t at = w.starts[50];
-    w.b[at] = 'x';
-    const std::string m = input_error(w.b);
-    EXPECT_NE(m.find("bad.bin:" + std::to_string(at) + ": no message header"), std::string::npos) << m;
+    b[at] = 'x';
+    const Log log = parse_dataflash(b, "bad.bin", LogOptions{});
+    EXPECT_EQ(log.imu.size() + log.mag.size(), size_t(kImu + kMag - 1));
+    EXPECT_TRUE(has(log.notes, "bad.bin:" + std::to_string(at) + ": no message header (0x78 0x95 instead of 0xA3 0x95): "));
+    EXPECT_TRUE(has(log.notes, "bytes in 1 run(s) that are no message skipped"));
   }
-  {  // a type with no FMT
-    Writer w = synthetic();
-    w.head(200);
-    w.put<uint32_t>(0);
-    const std::string m = input_error(w.b);
-    EXPECT_NE(m.find("type 200 has no FMT"), std::string::npos) << m;
+  {  // a type with no FMT, and garbage, between two messages
+    std::string junk("\xA3\x95\xC8\x01\x02\x03\x04 garbage \xA3", 18);
+    expect_reads_with_note(inserted(w, 20, junk), "bad.bin:" + std::to_string(w.starts[20]) +
+                                                      ": a message of type 200, which no FMT before it defines: 18 bytes");
   }
   {  // column names that do not match the format
-    Writer w = synthetic();
-    w.fmt(142, 3 + 8, "TWO", "If", "TimeMS");
-    EXPECT_NE(input_error(w.b).find("2 format characters but 1 column names"), std::string::npos);
+    Writer two = synthetic();
+    two.fmt(142, 3 + 8, "TWO", "If", "TimeMS");
+    expect_reads_with_note(two.b, "type 142 (TWO) skipped: 2 format characters but 1 column names");
   }
+  {  // a second FMT that redefines a type
+    Writer re = synthetic();
+    re.fmt(140, 3 + 4, "ONE", "I", "TimeMS");
+    re.fmt(140, 3 + 8, "ONE", "II", "TimeMS,V");
+    expect_reads_with_note(re.b, "type 140 (ONE) skipped: a second FMT redefines it");
+  }
+}
+
+// ArduCopter 3.1 and before: the FMT of FMT names four columns for its five format characters
+// (libraries/DataFlash/DataFlash.h LOG_COMMON_STRUCTURES).
+TEST(DataFlash, CopterThreeOneFmtOfFmtWithFourColumnNames) {
+  Writer w = synthetic();
+  Writer old;
+  old.fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format");
+  std::string b = old.b + w.b.substr(w.starts[1]);
+  const Log log = parse_dataflash(b, "old.bin", LogOptions{});
+  EXPECT_EQ(log.imu.size(), size_t(kImu));
+  EXPECT_EQ(log.mag.size(), size_t(kMag));
+  const dataflash::File f = dataflash::read(b, "old.bin");
+  EXPECT_TRUE(f.skipped.empty());
+  EXPECT_EQ(f.formats.at(128).columns.back().name, "Columns");
+  Writer broken;  // an FMT of FMT of another layout leaves nothing to read
+  broken.fmt(128, 90, "FMT", "BBnNZB", "Type,Length,Name,Format,Columns,X");
+  EXPECT_NE(input_error(broken.b + w.b.substr(w.starts[1])).find("bad.bin:0: FMT redefines the FMT message itself"),
+            std::string::npos);
+}
+
+// PX4's sdlog2 writes DataFlash framing without an FMT of FMT (src/modules/sdlog2/sdlog2_messages.h).
+TEST(DataFlash, Sdlog2LogIsRefusedNamingTheFormat) {
+  Writer w;
+  w.fmt(0x80 + 1, 3 + 8, "TIME", "Q", "StartTime");
+  w.fmt(0x80 + 2, 3 + 16 + 64, "VER", "NZ", "Arch,FwGit");
+  w.fmt(3, 3 + 36, "IMU", "fffffffff", "AccX,AccY,AccZ,GyroX,GyroY,GyroZ,MagX,MagY,MagZ");
+  w.head(0x81);
+  w.put<uint64_t>(1000);
+  ASSERT_TRUE(is_dataflash(w.b));
+  const std::string e = input_error(w.b);
+  EXPECT_NE(e.find("bad.bin:0: a PX4 sdlog2 log (.px4log"), std::string::npos) << e;
+  EXPECT_EQ(e.find('\n'), std::string::npos);
 }
 
 // The fuzzer's finding: an instance column of a wide type holding 3.27e9 (ArduPilot logs uint8).
@@ -396,14 +475,14 @@ TEST(DataFlash, NewLayoutInstancesAndHealth) {
   ASSERT_EQ(log.mag.size(), size_t(kMag - 1));  // instance 0, the unhealthy one dropped
   EXPECT_DOUBLE_EQ(log.mag[0].mag[0], logged_mag(0)[0] - 1 - 4);
   EXPECT_DOUBLE_EQ(log.mag[0].mag[2], logged_mag(0)[2] - 3 - 6);
-  EXPECT_TRUE(any_warning(log, "1 MAG messages marked unhealthy (Health = 0) were dropped"));
-  EXPECT_TRUE(any_warning(log, "MAG I=0 (40), MAG I=1 (20)"));
+  EXPECT_TRUE(mentions(log, "1 MAG messages marked unhealthy (Health = 0) were dropped"));
+  EXPECT_TRUE(mentions(log, "MAG I=0 (40), MAG I=1 (20)"));
   LogOptions second;
   second.mag_instance = 1;
   const Log log1 = parse_dataflash(w.b, "new.bin", second);
   ASSERT_EQ(log1.mag.size(), size_t(kMag / 2 - 1));
   EXPECT_DOUBLE_EQ(log1.mag[0].mag[0], logged_mag(20)[0] + 10 - 7 - 4);  // COMPASS_OFS2_X = 7 = logged
-  EXPECT_TRUE(any_warning(log1, "COMPASS_OFS2_*"));
+  EXPECT_TRUE(mentions(log1, "COMPASS_OFS2_*"));
   second.mag_instance = 2;
   EXPECT_THROW(parse_dataflash(w.b, "new.bin", second), InputError);
 }
@@ -477,4 +556,94 @@ TEST(DataFlash, CalibrateAtRestOrWithADeadCompassIsADiagnosis) {
     std::filesystem::remove(err);
     std::filesystem::remove(path);
   }
+}
+
+namespace {
+
+// The old layout of synthetic(): IMU at 50 Hz and MAG every `mag_every`-th IMU message, in pieces
+// of `seconds` each, the second starting `gap_s` after the first ends.
+std::string pieces(double seconds1, int mag_every1, double gap_s, double seconds2, int mag_every2) {
+  Writer w;
+  w.fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+  w.fmt(131, 31, "IMU", "Iffffff", "TimeMS,GyrX,GyrY,GyrZ,AccX,AccY,AccZ");
+  w.fmt(132, 25, "MAG", "Ihhhhhhhhh", "TimeMS,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOfsX,MOfsY,MOfsZ");
+  int k = 0;
+  const auto piece = [&](double t0_ms, double seconds, int mag_every) {
+    for (int i = 0; i < int(50 * seconds); ++i, ++k) {
+      const auto t = static_cast<uint32_t>(t0_ms + 20 * i);
+      w.head(131);
+      w.put<uint32_t>(t);
+      const Eigen::Vector3d g = gyro_at(k), a = accel_at(k);
+      for (int j = 0; j < 3; ++j) w.put<float>(static_cast<float>(g[j]));
+      for (int j = 0; j < 3; ++j) w.put<float>(static_cast<float>(a[j]));
+      if (i % mag_every) continue;
+      w.head(132);
+      w.put<uint32_t>(t + 3);
+      for (int16_t v : logged_mag(k)) w.put<int16_t>(v);
+      for (int j = 0; j < 6; ++j) w.put<int16_t>(0);
+    }
+  };
+  piece(1000, seconds1, mag_every1);
+  piece(1000 + 1000 * (seconds1 + gap_s), seconds2, mag_every2);
+  return w.b;
+}
+
+}  // namespace
+
+// The rate is the median interval's: a 10 Hz MAG with one 628 s gap is 10 Hz, the gap reported.
+TEST(DataFlash, RateByTheMedianIntervalWithTheGapReported) {
+  const Log log = parse_dataflash(pieces(4, 5, 628, 4, 5), "gap.bin", LogOptions{});
+  EXPECT_EQ(log.mag.size(), 80u);
+  EXPECT_TRUE(has(log.notes, "gap.bin: magnetometer rate: 10 Hz (median interval, 80 samples over 636 s; 1 gap(s): 628 s at 4.9 s)"))
+      << (log.notes.empty() ? "" : log.notes.back());
+  std::vector<double> t;
+  for (const MagSample& m : log.mag) t.push_back(m.t);
+  const StreamRate r = stream_rate(t);
+  EXPECT_NEAR(r.hz, 10, 1e-6);
+  ASSERT_EQ(r.gaps.size(), 1u);
+  EXPECT_NEAR(r.gaps[0].to - r.gaps[0].from, 628.1, 1e-6);
+  EXPECT_EQ(stream_rate({1.0}).hz, 0);
+}
+
+// calibrate --from/--to reads the whole log (for the attitude) but judges the rate in the window.
+TEST(DataFlash, RateIsJudgedInsideTheCheckWindow) {
+  const std::string b = pieces(200, 50, 0, 10, 5);  // MAG at 1 Hz for 200 s, then at 10 Hz
+  try {
+    parse_dataflash(b, "slow.bin", LogOptions{});
+    ADD_FAILURE() << "a magnetometer logged mostly at 1 Hz was accepted";
+  } catch (const DegenerateData& e) {
+    EXPECT_NE(std::string(e.what()).find("slow.bin: the magnetometer (MAG) is logged at 1 Hz (median interval"), std::string::npos)
+        << e.what();
+  }
+  LogOptions opt;
+  opt.check_window = TimeWindow{201.5, 1e9};
+  const Log log = parse_dataflash(b, "slow.bin", opt);
+  EXPECT_EQ(log.mag.size(), 200u + 100u);  // read whole
+  EXPECT_TRUE(has(log.notes, "magnetometer rate between --from and --to: 10 Hz")) << log.notes.back();
+}
+
+// The fuzzer's finding: a TimeUS the reader accepts (here 1.81e19 µs) that the writer's uint64
+// range check refused with std::logic_error. Reader and writer now agree on the whole range.
+TEST(DataFlash, EveryTimeTheReaderAcceptsIsWrittenAgain) {
+  Writer w;
+  w.fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+  w.fmt(131, 3 + 8 + 24, "IMU", "Qffffff", "TimeUS,GyrX,GyrY,GyrZ,AccX,AccY,AccZ");
+  w.fmt(132, 3 + 8 + 6, "MAG", "Qhhh", "TimeUS,MagX,MagY,MagZ");
+  const uint64_t t0 = 18'100'000'000'000'000'000ull;
+  for (int k = 0; k < kImu; ++k) {
+    w.head(131);
+    w.put<uint64_t>(t0 + 20'480 * uint64_t(k));  // multiples of the doubles' 2048 µs spacing there
+    for (int i = 0; i < 6; ++i) w.put<float>(static_cast<float>(i < 3 ? gyro_at(k)[i] : accel_at(k)[i - 3]));
+    if (k % 5) continue;
+    w.head(132);
+    w.put<uint64_t>(t0 + 20'480 * uint64_t(k) + 2048);
+    for (int16_t v : logged_mag(k)) w.put<int16_t>(v);
+  }
+  const Log log = parse_dataflash(w.b, "late.bin", LogOptions{});
+  ASSERT_EQ(log.imu.size(), size_t(kImu));
+  std::string again;
+  EXPECT_NO_THROW(again = format_dataflash(log, DataflashWriteOptions{}));
+  LogOptions lenient;
+  lenient.allow_saturation = true;
+  EXPECT_EQ(parse_dataflash(again, "again.bin", lenient).imu.size(), size_t(kImu));
 }

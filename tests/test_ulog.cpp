@@ -9,6 +9,8 @@
 #include "fc_attitude_check.hpp"
 
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -135,11 +137,13 @@ Writer synthetic(uint8_t incompat0 = 0) {
 }
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
-bool any_warning(const Log& log, const std::string& part) {
-  for (const auto& w : log.warnings)
+bool has(const std::vector<std::string>& lines, const std::string& part) {
+  for (const auto& w : lines)
     if (contains(w, part)) return true;
   return false;
 }
+// A warning or a note (what was read and how).
+bool mentions(const Log& log, const std::string& part) { return has(log.warnings, part) || has(log.notes, part); }
 
 }  // namespace
 
@@ -167,10 +171,10 @@ TEST(Ulog, SyntheticLogParsesWithExactValues) {
     EXPECT_EQ(log.mag[k].line, int(w.mag_offsets[k]));
     for (int i = 0; i < 3; ++i) EXPECT_EQ(log.mag[k].mag[i], double(mag_of(k, i)));
   }
-  EXPECT_TRUE(any_warning(log, "sensor_mag instance 0, device_id 0x90023"));
-  EXPECT_TRUE(any_warning(log, "instances in the log: 0 (12 samples), 1 (3 samples)"));
-  EXPECT_TRUE(any_warning(log, "1 logging dropout(s), 0.030 s in all (messages lost): 30 ms at 5.200 s"));
-  EXPECT_TRUE(any_warning(log, "1 sensor_combined messages mark the accelerometer invalid"));
+  EXPECT_TRUE(mentions(log, "sensor_mag instance 0, device_id 0x90023"));
+  EXPECT_TRUE(mentions(log, "instances in the log: 0 device_id 0x90023 (12 samples), 1 device_id 0x90024 (3 samples)"));
+  EXPECT_TRUE(mentions(log, "1 logging dropout(s), 0.030 s in all (messages lost): 30 ms at 5.200 s"));
+  EXPECT_TRUE(mentions(log, "1 sensor_combined messages mark the accelerometer invalid"));
 }
 
 TEST(Ulog, SyntheticLogMessagesAndLayout) {
@@ -218,11 +222,11 @@ TEST(Ulog, EveryTruncationIsAnErrorWithOffsetOrDiscardsTheCutMessage) {
     const auto last = std::upper_bound(starts.begin(), starts.end(), n) - 1;
     const bool at_boundary = *last == n || n == 16;
     if (n > 16 && !at_boundary) {
-      ASSERT_FALSE(f.warnings.empty()) << n;
-      EXPECT_TRUE(contains(f.warnings.back(), "t.ulg:" + std::to_string(*last) + ": a message cut off by the end of the file"))
-          << f.warnings.back();
+      ASSERT_FALSE(f.notes.empty()) << n;
+      EXPECT_TRUE(contains(f.notes.back(), "t.ulg:" + std::to_string(*last) + ": a message cut off by the end of the file"))
+          << f.notes.back();
     } else {
-      EXPECT_TRUE(f.warnings.empty()) << n;
+      EXPECT_TRUE(f.notes.empty()) << n;
     }
     size_t complete_imu = 0;
     for (size_t off : w.imu_offsets) complete_imu += off < *last || (at_boundary && off < n);
@@ -265,35 +269,161 @@ TEST(Ulog, AppendedDataAfterACutMessageIsRead) {
   const ulog::File f = ulog::read(w.b, "t.ulg");
   ASSERT_EQ(f.appended_offsets, std::vector<size_t>{size_t(appended)});
   EXPECT_EQ(f.subscriptions[0].data.size(), size_t(kImu) + 1);
-  EXPECT_TRUE(contains(f.warnings.back(), "t.ulg:" + std::to_string(before) + ": a message cut off by the appended data at " +
+  EXPECT_TRUE(contains(f.notes.back(), "t.ulg:" + std::to_string(before) + ": a message cut off by the appended data at " +
                                               std::to_string(appended)))
-      << f.warnings.back();
+      << f.notes.back();
   const uint64_t beyond = w.b.size() + 1;
-  std::memcpy(&w.b[16 + 3 + 16], &beyond, 8);
-  EXPECT_THROW(ulog::read(w.b, "t.ulg"), InputError);
+  std::memcpy(&w.b[16 + 3 + 16], &beyond, 8);  // an offset beyond the file is left out with a note
+  const ulog::File g = ulog::read(w.b, "t.ulg");
+  EXPECT_TRUE(g.appended_offsets.empty());
+  EXPECT_TRUE(has(g.notes, "t.ulg:16: appended-data offset " + std::to_string(beyond) + " is outside the file's data"));
 }
 
-TEST(Ulog, InconsistentMessagesNameTheirOffset) {
-  const auto expect_error = [](const std::string& bytes, const std::string& part) {
-    try {
-      ulog::read(bytes, "t.ulg");
-      ADD_FAILURE() << "no error for " << part;
-    } catch (const InputError& e) {
-      EXPECT_TRUE(contains(e.what(), part)) << e.what();
-    }
+namespace {
+
+// The spec's parser requirements: what cannot be parsed is skipped, one note per kind and topic
+// naming its first offset, and the IMU and magnetometer around it read as before.
+void expect_reads_with_note(const std::string& bytes, const std::string& note) {
+  const Log log = parse_ulog(bytes, "t.ulg", LogOptions{});
+  EXPECT_EQ(log.imu.size(), size_t(kImu));
+  EXPECT_EQ(log.mag.size(), size_t(kMag));
+  EXPECT_TRUE(has(log.notes, note)) << note;
+  EXPECT_FALSE(has(log.warnings, note)) << "a note, not a warning: " << note;
+}
+
+std::string subscription(uint8_t multi, uint16_t id, const std::string& name) {
+  std::string body(1, static_cast<char>(multi));
+  Writer::put<uint16_t>(body, id);
+  return body + name;
+}
+
+// `w`'s bytes with `extra` (whole messages) inserted before its k-th IMU message.
+std::string inserted(const Writer& w, int k, const std::string& extra) {
+  std::string b = w.b;
+  b.insert(w.imu_offsets[k], extra);
+  return b;
+}
+
+std::string message(char type, const std::string& body) {
+  Writer m;
+  m.msg(type, body);
+  return m.b;
+}
+
+}  // namespace
+
+TEST(Ulog, UnparsableMessagesAreSkippedWithANote) {
+  const Writer w = synthetic();
+  {  // a 'D' message of a msg_id no 'A' subscribed
+    std::string b = w.b;
+    b[w.imu_offsets[3] + 3] = 9;
+    const Log log = parse_ulog(b, "t.ulg", LogOptions{});
+    EXPECT_EQ(log.imu.size(), size_t(kImu - 1));
+    EXPECT_TRUE(has(log.notes, "t.ulg:" + std::to_string(w.imu_offsets[3]) +
+                                   ": 'D' message for msg_id 9, which no 'A' message subscribed; skipped"));
+  }
+  {  // one actuator_armed message of the wrong size among right ones
+    std::string extra = message('F', "actuator_armed:uint64_t timestamp;bool armed;uint8_t[7] _padding0;") +
+                        message('A', subscription(0, 20, "actuator_armed"));
+    std::string d;
+    Writer::put<uint16_t>(d, 20);
+    Writer::put<uint64_t>(d, kT0);
+    extra += message('D', d + "\x01");
+    extra += message('D', d + std::string(12, 'x'));  // 20 bytes: more than the 16 of the format
+    extra += message('D', d + "\x01");
+    const std::string b = inserted(w, 5, extra);
+    expect_reads_with_note(b, "'D' message of actuator_armed instance 0 with 20 bytes; its format needs 9-16; skipped");
+    const ulog::File f = ulog::read(b, "t.ulg");
+    EXPECT_EQ(f.subscriptions.back().data.size(), 2u);  // the right ones are kept
+  }
+  {  // a garbled format: it, its subscription and their data are skipped
+    std::string extra = message('F', "broken_t:uint64_t timestamp;float[x] v;") + message('A', subscription(0, 21, "broken_t"));
+    std::string d;
+    Writer::put<uint16_t>(d, 21);
+    extra += message('D', d + std::string(12, '\0')) + message('D', d + std::string(12, '\0'));
+    const std::string b = inserted(w, 5, extra);
+    expect_reads_with_note(b, "format \"broken_t\": field \"float[x] v\" has a bad array length; skipped");
+    expect_reads_with_note(b, "subscription to \"broken_t\" (msg_id 21): type \"broken_t\" is unreadable");
+    expect_reads_with_note(b, "'D' messages of the skipped subscription to broken_t; skipped (2 such messages)");
+  }
+  {  // a subscription to a format whose nested type is not defined
+    const std::string extra = message('F', "bad_t:missing_t inner;") + message('A', subscription(0, 5, "bad_t"));
+    expect_reads_with_note(inserted(w, 5, extra), "type \"missing_t\" is neither basic nor defined");
+  }
+  {  // a short 'D' message, a sync message without its magic, a parameter of another type
+    const std::string extra = message('D', std::string("\0\0\1\2", 4)) + message('S', std::string(8, 'x'));
+    expect_reads_with_note(inserted(w, 5, extra), "'D' message of sensor_combined instance 0 with 2 bytes");
+    expect_reads_with_note(inserted(w, 5, extra), "'S' sync message without the sync magic; skipped");
+  }
+}
+
+// A log that carries the magnetometer only as vehicle_magnetometer: the sensors module's
+// calibration::Magnetometer::Correct, rotation · (scale · (raw − offset)), is taken off again with
+// the CAL_MAGn_* of the slot that holds its device id.
+TEST(Ulog, VehicleMagnetometerHasTheFirmwareCalibrationUnapplied) {
+  Writer w;
+  w.b.append("ULog\x01\x12\x35", 7);
+  w.b.push_back(1);
+  Writer::put<uint64_t>(w.b, 0);
+  w.msg('B', std::string(40, '\0'));
+  w.msg('F', "sensor_combined:uint64_t timestamp;float[3] gyro_rad;float[3] accelerometer_m_s2;");
+  w.msg('F', "vehicle_magnetometer:uint64_t timestamp;uint64_t timestamp_sample;uint32_t device_id;"
+             "float[3] magnetometer_ga;uint8_t calibration_count;uint8_t[3] _padding0;");
+  const uint32_t dev = 0x60A09;
+  const auto param = [&](const std::string& name, float v, bool is_int) {
+    const std::string k = (is_int ? "int32_t " : "float ") + name;
+    std::string body(1, static_cast<char>(k.size()));
+    body += k;
+    if (is_int) Writer::put<int32_t>(body, static_cast<int32_t>(v));
+    else Writer::put<float>(body, v);
+    w.msg('P', body);
   };
-  Writer w = synthetic();
-  std::string bad_id = w.b;
-  bad_id[w.imu_offsets[3] + 3] = 9;  // msg_id 9: never subscribed
-  expect_error(bad_id, "t.ulg:" + std::to_string(w.imu_offsets[3]) + ": 'D' message for msg_id 9");
-  Writer short_data = synthetic();
-  short_data.msg('D', std::string("\0\0\1\2", 4));
-  expect_error(short_data.b, "'D' message of sensor_combined with 2 bytes; its format needs 45-48");
-  Writer nested = synthetic();
-  nested.msg('F', "bad_t:missing_t inner;");
-  std::string sub("\0\x05\0", 3);
-  nested.msg('A', sub + "bad_t");
-  expect_error(nested.b, "type \"missing_t\" is neither basic nor defined");
+  param("CAL_MAG0_ID", 123, true);  // another device
+  param("CAL_MAG1_ID", float(dev), true);
+  param("CAL_MAG1_ROT", 2, true);  // external, ROTATION_YAW_90
+  const float off[3] = {0.05f, -0.12f, 0.3f}, sc[3] = {1.1f, 0.95f, 1.02f}, od[3] = {0.03f, -0.02f, 0.01f};
+  for (int i = 0; i < 3; ++i) {
+    param(std::string("CAL_MAG1_") + "XYZ"[i] + "OFF", off[i], false);
+    param(std::string("CAL_MAG1_") + "XYZ"[i] + "SCALE", sc[i], false);
+    param(std::string("CAL_MAG1_") + "XYZ"[i] + "ODIAG", od[i], false);
+  }
+  w.msg('A', subscription(0, 0, "sensor_combined"));
+  w.msg('A', subscription(0, 1, "vehicle_magnetometer"));
+  Eigen::Matrix3d scale;
+  scale << sc[0], od[0], od[1], od[0], sc[1], od[2], od[1], od[2], sc[2];
+  const Eigen::Matrix3d yaw90 = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  std::vector<Eigen::Vector3d> raw;
+  for (int k = 0; k < 200; ++k) {
+    std::string d;
+    Writer::put<uint16_t>(d, 0);
+    Writer::put<uint64_t>(d, kT0 + uint64_t(k) * 10'000);
+    for (int i = 0; i < 3; ++i) Writer::put<float>(d, gyro_of(k, i));
+    for (int i = 0; i < 3; ++i) Writer::put<float>(d, accel_of(k, i));
+    w.msg('D', d);
+    if (k % 5) continue;
+    const Eigen::Vector3d r(0.2 * std::sin(0.1 * k), 0.25 * std::cos(0.1 * k), -0.4 + 0.001 * k);
+    const Eigen::Vector3d corrected = yaw90 * (scale * (r - Eigen::Vector3d(off[0], off[1], off[2])));
+    raw.push_back(r);
+    std::string m;
+    Writer::put<uint16_t>(m, 1);
+    Writer::put<uint64_t>(m, kT0 + uint64_t(k) * 10'000 + 800);
+    Writer::put<uint64_t>(m, kT0 + uint64_t(k) * 10'000 + 300);
+    Writer::put<uint32_t>(m, dev);
+    for (int i = 0; i < 3; ++i) Writer::put<float>(m, static_cast<float>(corrected[i]));
+    m.push_back('\1');
+    w.msg('D', m);
+  }
+  const Log log = parse_ulog(w.b, "vm.ulg", LogOptions{});
+  EXPECT_EQ(log.source, "ulog vehicle_magnetometer");
+  ASSERT_EQ(log.mag.size(), raw.size());
+  EXPECT_EQ(log.mag_device_id, std::optional<uint32_t>(dev));
+  double worst = 0;
+  for (size_t j = 0; j < raw.size(); ++j) worst = std::max(worst, (log.mag[j].mag - raw[j]).cwiseAbs().maxCoeff());
+  EXPECT_LT(worst, 1e-6);  // float rounding of the logged field only
+  EXPECT_DOUBLE_EQ(log.mag[1].t, double(kT0 + 50'000 + 300) * 1e-6);  // timestamp_sample
+  EXPECT_TRUE(has(log.notes, "vm.ulg: magnetometer: vehicle_magnetometer instance 0, device_id 0x60A09"));
+  EXPECT_TRUE(has(log.notes, "the firmware's calibration un-applied (CAL_MAG1_XOFF..ZOFF = (0.05, -0.12, 0.3) G"));
+  EXPECT_TRUE(has(log.notes, "rotation CAL_MAG1_ROT = 2 (external)"));
 }
 
 TEST(Ulog, ReadLogRecognisesUlogByContentAndMagInstance) {
@@ -332,11 +462,11 @@ TEST(UlogReal, OldLogUsesCalibratedMagnetometerGa) {
   const double imu_hz = (log.imu.size() - 1) / (log.imu.back().t - log.imu.front().t);
   EXPECT_NEAR(imu_hz, 248, 5);
   EXPECT_GT(log.mag.size(), 750u);  // ~87 Hz of distinct values: 820
-  EXPECT_TRUE(any_warning(log, "sensor_combined.magnetometer_ga (this log has no sensor_mag)"));
-  EXPECT_TRUE(any_warning(log, "already calibrated by the firmware"));
+  EXPECT_TRUE(mentions(log, "sensor_combined.magnetometer_ga (this log has no sensor_mag)"));
+  EXPECT_TRUE(mentions(log, "already calibrated by the firmware"));
   // What was applied, from the log's parameters (CAL_MAG_PRIME's slot).
-  EXPECT_TRUE(any_warning(log, "CAL_MAG0_XOFF=0.0282473 CAL_MAG0_YOFF=-0.200208 CAL_MAG0_ZOFF=-0.136905 CAL_MAG0_XSCALE=1"));
-  EXPECT_TRUE(any_warning(log, "3 logging dropout(s)"));
+  EXPECT_TRUE(mentions(log, "CAL_MAG0_XOFF=0.0282473 CAL_MAG0_YOFF=-0.200208 CAL_MAG0_ZOFF=-0.136905 CAL_MAG0_XSCALE=1"));
+  EXPECT_TRUE(mentions(log, "3 logging dropout(s)"));
   // At rest on the ground the accelerometer reads about -g on z (FRD): specific force, up = -z.
   EXPECT_LT(log.imu.front().accel.z(), -9.0);
 }
@@ -392,7 +522,7 @@ TEST(UlogReal, TaggedLogWithDefaultParameters) {
 TEST(UlogReal, AppendedLogParses) {
   ULOG_SAMPLE(path, "sample_appended_multiple.ulg");
   const Log log = read_log(path, LogOptions{});
-  EXPECT_TRUE(any_warning(log, "data appended at offset(s) "));
+  EXPECT_TRUE(mentions(log, "data appended at offset(s) "));
   EXPECT_GT(log.imu.size(), 2000u);
   const double imu_hz = (log.imu.size() - 1) / (log.imu.back().t - log.imu.front().t);
   EXPECT_NEAR(imu_hz, 247, 10);

@@ -14,7 +14,6 @@
 #include "io/dataflash_aux.hpp"
 #include "io/dataflash_reader.hpp"
 #include "io/text.hpp"
-#include "io/ulog.hpp"  // kMinMagRateHz
 #include "util/errors.hpp"
 
 #include <algorithm>
@@ -36,6 +35,14 @@ struct SensorStream {
   std::string label;
   std::vector<const df::Message*> msgs;
 };
+
+// Why no stream of `base` could be read, where its FMT was inconsistent: InputError naming it.
+void refuse_skipped(const df::File& f, const std::string& base, const std::string& fname) {
+  for (const auto& [type, s] : f.skipped)
+    if (s.name.rfind(base, 0) == 0 && s.name.size() <= base.size() + 1)
+      throw InputError(fname + ":" + std::to_string(s.offset) + ": " + s.name + " (type " + std::to_string(type) +
+                       ") cannot be read: " + s.why);
+}
 
 std::vector<SensorStream> streams(const df::File& f, const std::string& base, const std::string& fname) {
   std::vector<SensorStream> out;
@@ -59,6 +66,7 @@ std::vector<SensorStream> streams(const df::File& f, const std::string& base, co
       s->msgs.push_back(&m);
     }
   }
+  if (out.empty()) refuse_skipped(f, base, fname);
   return out;
 }
 
@@ -121,10 +129,10 @@ size_t read_imu(const df::File& f, const std::string& fname, const LogOptions& o
     log.imu.push_back({t, opt.gyro_axes.apply(g), opt.accel_axes.apply(a) * sign, line_of_offset(m->offset)});
   }
   const double t0 = log.imu.empty() ? 0 : log.imu.front().t, t1 = log.imu.empty() ? 0 : log.imu.back().t;
-  log.warnings.push_back(fname + ": IMU: " + best->label + ", " + std::to_string(log.imu.size()) + " samples, " +
+  log.notes.push_back(fname + ": IMU: " + best->label + ", " + std::to_string(log.imu.size()) + " samples, " +
                          format_number(mean_rate_hz(log.imu.size(), t0, t1)) + " Hz (GyrX..Z rad/s, AccX..Z m/s², " +
                          (clk.scale == 1e-3 ? "TimeMS" : "TimeUS") + "); streams in the log: " + list(ss));
-  if (nonfinite) log.warnings.push_back(fname + ": " + std::to_string(nonfinite) + " IMU messages with a non-finite value were dropped");
+  if (nonfinite) log.notes.push_back(fname + ": " + std::to_string(nonfinite) + " IMU messages with a non-finite value were dropped");
   return outside;
 }
 
@@ -278,12 +286,12 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
   log.source = "dataflash " + s->label;
   log.mag_instance = s->instance;
   const double t0 = log.mag.empty() ? 0 : log.mag.front().t, t1 = log.mag.empty() ? 0 : log.mag.back().t;
-  log.warnings.push_back(fname + ": magnetometer: " + s->label + " (MagX..Z in milligauss), " +
-                         std::to_string(log.mag.size()) + " samples, " +
-                         format_number(mean_rate_hz(log.mag.size(), t0, t1)) + " Hz; streams in the log: " + list(ss));
-  log.warnings.push_back(fname + ": MAG: " + describe(u, sfx));
-  if (zero) log.warnings.push_back(fname + ": " + std::to_string(zero) + " MAG messages reading (0, 0, 0) were dropped (no compass data)");
-  if (unhealthy) log.warnings.push_back(fname + ": " + std::to_string(unhealthy) + " MAG messages marked unhealthy (Health = 0) were dropped");
+  log.notes.push_back(fname + ": magnetometer: " + s->label + " (MagX..Z in milligauss), " +
+                      std::to_string(log.mag.size()) + " samples, " +
+                      format_number(mean_rate_hz(log.mag.size(), t0, t1)) + " Hz on average; streams in the log: " + list(ss));
+  log.notes.push_back(fname + ": MAG: " + describe(u, sfx));
+  if (zero) log.notes.push_back(fname + ": " + std::to_string(zero) + " MAG messages reading (0, 0, 0) were dropped (no compass data)");
+  if (unhealthy) log.notes.push_back(fname + ": " + std::to_string(unhealthy) + " MAG messages marked unhealthy (Health = 0) were dropped");
   for (const auto& [n, v] : f.parameter_changes)
     if (n.rfind("COMPASS_", 0) == 0)
       log.warnings.push_back(fname + ": PARM " + n + " changes during the log (to " + format_number(v, "%.6g") +
@@ -293,14 +301,18 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
   return cols;
 }
 
-void check_mag_rate(const std::string& fname, const Log& log) {
-  if (log.mag.size() < 2) return;  // check_log reports too few samples
-  const double hz = mean_rate_hz(log.mag.size(), log.mag.front().t, log.mag.back().t);
-  if (hz >= kMinMagRateHz) return;
-  throw DegenerateData(fname + ": the magnetometer (MAG) is logged at " + format_number(hz) + " Hz (" +
-                       std::to_string(log.mag.size()) + " samples over " +
-                       format_number(log.mag.back().t - log.mag.front().t) + " s), too slow to follow a turn (" +
-                       format_number(kMinMagRateHz) + " Hz needed)");
+// PX4's sdlog2 (.px4log) frames its messages as DataFlash does but writes no FMT of FMT and its
+// own types (src/modules/sdlog2/sdlog2_messages.h: TIME "StartTime", VER "Arch,FwGit", IMU
+// "AccX,..,GyroX,..,MagX,.." without a time column).
+void refuse_sdlog2(const df::File& f, const std::string& fname) {
+  const df::Format* time = df::find(f, "TIME");
+  const df::Format* ver = df::find(f, "VER");
+  const df::Format* hit = time && df::column(*time, "StartTime") ? time : ver && df::column(*ver, "FwGit") ? ver : nullptr;
+  if (!hit) return;
+  throw InputError(fname + ":" + std::to_string(hit->offset) + ": a PX4 sdlog2 log (.px4log: FMT of " + hit->name +
+                   " with " + (hit == time ? "StartTime" : "FwGit") +
+                   "), which ironcal does not read: PX4 logs ULog (.ulg) from v1.5 on; record one, or convert this "
+                   "log to a log CSV");
 }
 
 }  // namespace
@@ -318,19 +330,20 @@ Log parse_dataflash(std::string_view bytes, const std::string& name, const LogOp
   Log log;
   log.path = name;
   log.gyro_axes = opt.gyro_axes;
-  log.warnings = f.warnings;
+  refuse_sdlog2(f, fname);
+  log.notes = f.notes;
   log.firmware = "ardupilot";
   log.parameters = f.parameters;
   for (const auto& t : f.texts)
     if (t.find("Copter") != std::string::npos || t.find("Plane") != std::string::npos || t.find("Rover") != std::string::npos)
-      log.warnings.push_back(fname + ": firmware: " + t);
+      log.notes.push_back(fname + ": firmware: " + t);
   const size_t outside = read_imu(f, fname, opt, log);
   read_dataflash_extra_streams(f, fname, log);
   std::array<std::string, 3> mag_cols;
   try {
     mag_cols = read_mag(f, fname, opt, log);
     log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));
-    check_mag_rate(fname, log);
+    detail::check_mag_rate(log, fname, "MAG", opt, "");
   } catch (const DegenerateData& e) {
     if (!opt.keep_degenerate) throw;
     log.refusal = e.what();

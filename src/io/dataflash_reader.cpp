@@ -1,7 +1,8 @@
 // DataFlash message parser. Each message's length comes from its FMT, which is checked against the
 // sizes of its format characters, and against the file before the body is read, so no input reads
-// out of bounds. As in the ULog reader, a message cut off by the end of the file is discarded with
-// a warning; everything else inconsistent is an InputError naming its offset.
+// out of bounds. What cannot be read is stepped over with a note naming its offset: a type whose
+// FMT is inconsistent (its messages framed by the FMT's length), bytes that are no message (up to
+// the next header of a known type), a message cut off by the end of the file.
 #include "io/dataflash_reader.hpp"
 
 #include "util/errors.hpp"
@@ -55,7 +56,7 @@ class Parser {
  public:
   Parser(std::string_view bytes, const std::string& name) : b_(bytes), name_(name) {
     Format fmt{kFmtType, kFmtBytes, "FMT", "BBnNZ", {}, 0};
-    fmt.columns = layout(0, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+    fmt.columns = layout("FMT", "BBnNZ", "Type,Length,Name,Format,Columns", nullptr);
     f_.formats[kFmtType] = fmt;
   }
   File run();
@@ -64,36 +65,61 @@ class Parser {
   [[noreturn]] void fail(size_t off, const std::string& msg) const {
     throw InputError(name_ + ":" + std::to_string(off) + ": " + msg);
   }
-  std::vector<Column> layout(size_t off, const std::string& name, const std::string& format,
-                             const std::string& labels) const;
+  std::string where(size_t off) const { return name_ + ":" + std::to_string(off) + ": "; }
+  std::vector<Column> layout(const std::string& name, const std::string& format, const std::string& labels,
+                             std::string* why) const;
   void format(const Message& m);
+  void skip_type(const Format& fmt, const std::string& why);
   void parameter(const Format& fmt, const Message& m);
+  // The length of the message at pos, 0 when there is none there (no header, a type no FMT framed).
+  size_t framed(size_t pos, std::string* why) const;
+  size_t resync(size_t pos) const;
+  void notes(size_t garbage_runs, size_t garbage_bytes, size_t first_at, const std::string& first_why);
 
   std::string_view b_;
   std::string name_;
   File f_;
 };
 
-std::vector<Column> Parser::layout(size_t off, const std::string& name, const std::string& format,
-                                   const std::string& labels) const {
+// Column names from the FMT's comma list. ArduPilot's FMT of FMT named four columns for its five
+// format characters until Copter 3.1 (libraries/DataFlash/DataFlash.h, LOG_COMMON_STRUCTURES:
+// "FMT", "BBnNZ", "Type,Length,Name,Format"); pymavlink's DFReader names the fifth "Columns" too.
+// Otherwise a mismatch, or an unknown format character, leaves the type unreadable (`why`).
+std::vector<Column> Parser::layout(const std::string& name, const std::string& format, const std::string& labels,
+                                   std::string* why) const {
   std::vector<std::string> names(1);
   for (char c : labels) {
     if (c == ',') names.emplace_back();
     else names.back().push_back(c);
   }
   if (labels.empty()) names.clear();
+  if (name == "FMT" && format == "BBnNZ" && labels == "Type,Length,Name,Format") names.emplace_back("Columns");
+  const auto bad = [&](const std::string& w) {
+    if (why) *why = w;
+    return std::vector<Column>{};
+  };
   if (names.size() != format.size())
-    fail(off, "FMT of " + name + ": " + std::to_string(format.size()) + " format characters but " +
-                  std::to_string(names.size()) + " column names");
+    return bad(std::to_string(format.size()) + " format characters but " + std::to_string(names.size()) + " column names");
   std::vector<Column> cols;
   size_t at = 0;
   for (size_t i = 0; i < format.size(); ++i) {
     const size_t n = char_size(format[i]);
-    if (!n) fail(off, "FMT of " + name + ": unknown format character '" + cstr(format.substr(i, 1)) + "' (column " + names[i] + ")");
+    if (!n) return bad("unknown format character '" + cstr(format.substr(i, 1)) + "' (column " + cstr(names[i]) + ")");
     cols.push_back({names[i], format[i], at});
     at += n;
   }
   return cols;
+}
+
+void Parser::skip_type(const Format& fmt, const std::string& why) {
+  Skipped& s = f_.skipped[fmt.type];
+  const size_t before = s.count;
+  s = Skipped{fmt.name, why, fmt.length, fmt.offset, before};
+  if (const auto it = f_.messages.find(fmt.type); it != f_.messages.end()) {  // read under another layout
+    s.count += it->second.size();
+    f_.messages.erase(it);
+  }
+  f_.formats.erase(fmt.type);
 }
 
 void Parser::format(const Message& m) {
@@ -101,17 +127,25 @@ void Parser::format(const Message& m) {
   const auto type = static_cast<uint8_t>(value(m, ff.columns[0]));
   const auto length = static_cast<size_t>(value(m, ff.columns[1]));
   Format fmt{type, length, text(m, ff.columns[2]), text(m, ff.columns[3]), {}, m.offset};
-  fmt.columns = layout(m.offset, fmt.name, fmt.format, text(m, ff.columns[4]));
+  std::string why;
+  fmt.columns = layout(fmt.name, fmt.format, text(m, ff.columns[4]), &why);
   size_t body = 0;
   for (char c : fmt.format) body += char_size(c);
-  if (length != kHeaderBytes + body)
-    fail(m.offset, "FMT of " + fmt.name + " (type " + std::to_string(type) + ") gives length " + std::to_string(length) +
-                       " but its format \"" + fmt.format + "\" needs " + std::to_string(kHeaderBytes + body));
+  if (why.empty() && length != kHeaderBytes + body)
+    why = "its FMT gives length " + std::to_string(length) + " but its format \"" + cstr(fmt.format) + "\" needs " +
+          std::to_string(kHeaderBytes + body);
   const auto it = f_.formats.find(type);
-  if (it != f_.formats.end() && (it->second.length != length || it->second.format != fmt.format))
-    fail(m.offset, "FMT redefines type " + std::to_string(type) + " (" + it->second.name + ", length " +
-                       std::to_string(it->second.length) + ") as " + fmt.name + ", length " + std::to_string(length));
-  if (it == f_.formats.end() || type != kFmtType) f_.formats[type] = fmt;
+  if (type == kFmtType) {  // the FMT of FMT frames every FMT: it must be the one this parser reads
+    if (!why.empty() || length != kFmtBytes || fmt.format != it->second.format)
+      fail(m.offset, "FMT redefines the FMT message itself (length " + std::to_string(length) + ", format \"" +
+                         cstr(fmt.format) + "\")" + (why.empty() ? "" : ": " + why));
+    return;
+  }
+  if (why.empty() && it != f_.formats.end() && (it->second.length != length || it->second.format != fmt.format))
+    why = "a second FMT redefines it (first " + it->second.name + ", length " + std::to_string(it->second.length) +
+          ", at offset " + std::to_string(it->second.offset) + "), from here on";
+  if (!why.empty()) return skip_type(fmt, why);
+  if (it == f_.formats.end()) f_.formats[type] = fmt;  // else the same layout again
 }
 
 void Parser::parameter(const Format& fmt, const Message& m) {
@@ -124,35 +158,82 @@ void Parser::parameter(const Format& fmt, const Message& m) {
   if (!fresh && it->second != x) f_.parameter_changes[key] = x;
 }
 
+size_t Parser::framed(size_t pos, std::string* why) const {
+  const auto h1 = static_cast<unsigned char>(b_[pos]), h2 = static_cast<unsigned char>(b_[pos + 1]);
+  if (h1 != kHead1 || h2 != kHead2) {
+    if (why) *why = "no message header (" + hex(h1) + " " + hex(h2) + " instead of 0xA3 0x95)";
+    return 0;
+  }
+  const auto type = static_cast<uint8_t>(b_[pos + 2]);
+  if (const auto it = f_.formats.find(type); it != f_.formats.end()) return it->second.length;
+  if (const auto it = f_.skipped.find(type); it != f_.skipped.end() && it->second.length >= kHeaderBytes)
+    return it->second.length;
+  if (why) *why = "a message of type " + std::to_string(type) + ", which no FMT before it defines";
+  return 0;
+}
+
+// The next offset after pos where a message of a known type starts (or the end of the file).
+size_t Parser::resync(size_t pos) const {
+  for (size_t p = pos + 1; p + kHeaderBytes <= b_.size(); ++p) {
+    const void* hit = std::memchr(b_.data() + p, kHead1, b_.size() - p);
+    if (!hit) break;
+    p = static_cast<size_t>(static_cast<const char*>(hit) - b_.data());
+    if (p + kHeaderBytes <= b_.size() && framed(p, nullptr)) return p;
+  }
+  return b_.size();
+}
+
+void Parser::notes(size_t runs, size_t bytes, size_t first_at, const std::string& first_why) {
+  if (runs)
+    f_.notes.push_back(where(first_at) + first_why + ": " + std::to_string(bytes) + " bytes in " + std::to_string(runs) +
+                       " run(s) that are no message skipped up to the next message header");
+  for (const auto& [type, s] : f_.skipped)
+    f_.notes.push_back(where(s.offset) + "type " + std::to_string(type) + " (" + cstr(s.name) + ") skipped: " + s.why +
+                       "; " + std::to_string(s.count) + " of its messages left out");
+}
+
 File Parser::run() {
-  size_t pos = 0;
+  size_t pos = 0, runs = 0, garbage = 0, first_garbage = 0;
+  std::string first_why;
   while (pos < b_.size()) {
     if (b_.size() - pos < kHeaderBytes) {
-      f_.warnings.push_back(name_ + ":" + std::to_string(pos) + ": a message cut off by the end of the file (" +
-                            std::to_string(b_.size() - pos) + " bytes left); discarded");
+      f_.notes.push_back(where(pos) + "a message cut off by the end of the file (" + std::to_string(b_.size() - pos) +
+                         " bytes left); discarded");
       break;
     }
-    const auto h1 = static_cast<unsigned char>(b_[pos]), h2 = static_cast<unsigned char>(b_[pos + 1]);
-    if (h1 != kHead1 || h2 != kHead2)
-      fail(pos, "no message header here (" + hex(h1) + " " + hex(h2) + " instead of 0xA3 0x95)");
+    std::string why;
+    const size_t length = framed(pos, runs ? nullptr : &why);
+    if (!length) {
+      if (!runs++) first_garbage = pos, first_why = why;
+      const size_t next = resync(pos);
+      garbage += next - pos;
+      pos = next;
+      continue;
+    }
     const auto type = static_cast<uint8_t>(b_[pos + 2]);
-    const auto it = f_.formats.find(type);
-    if (it == f_.formats.end()) fail(pos, "message of type " + std::to_string(type) + " has no FMT before it");
-    const Format& fmt = it->second;
-    if (fmt.length > b_.size() - pos) {
-      f_.warnings.push_back(name_ + ":" + std::to_string(pos) + ": a " + fmt.name + " message cut off by the end of the file (" +
-                            std::to_string(b_.size() - pos) + " of " + std::to_string(fmt.length) + " bytes); discarded");
+    const auto fit = f_.formats.find(type);
+    const std::string name = fit != f_.formats.end() ? fit->second.name : f_.skipped.at(type).name;
+    if (length > b_.size() - pos) {
+      f_.notes.push_back(where(pos) + "a " + cstr(name) + " message cut off by the end of the file (" +
+                         std::to_string(b_.size() - pos) + " of " + std::to_string(length) + " bytes); discarded");
       break;
     }
-    const Message m{b_.substr(pos + kHeaderBytes, fmt.length - kHeaderBytes), pos};
+    if (fit == f_.formats.end()) {
+      ++f_.skipped.at(type).count;
+      pos += length;
+      continue;
+    }
+    const Format& fmt = fit->second;
+    const Message m{b_.substr(pos + kHeaderBytes, length - kHeaderBytes), pos};
     if (type == kFmtType) format(m);
     else if (fmt.name == "PARM") parameter(fmt, m);
     else if (fmt.name == "MSG") {
       if (const Column* c = column(fmt, "Message")) f_.texts.push_back(text(m, *c));
     }
     f_.messages[type].push_back(m);
-    pos += fmt.length;
+    pos += length;
   }
+  notes(runs, garbage, first_garbage, first_why);
   return f_;
 }
 

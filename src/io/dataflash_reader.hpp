@@ -1,7 +1,9 @@
 // Message level of the ArduPilot DataFlash (.bin) format (ArduPilot libraries/AP_Logger/LogStructure.h,
 // pymavlink DFReader.py): every message is 0xA3 0x95, a type byte, then a body whose layout the FMT
-// message (type 128) of that type gives. Messages are views into the file, not copies. Bad input
-// throws InputError "NAME:OFFSET: what is wrong" with the byte offset of the message at fault.
+// message (type 128) of that type gives. Messages are views into the file, not copies. A type whose
+// FMT is inconsistent is skipped (File::skipped, one note each), bytes that are no message are
+// stepped over to the next header, as pymavlink's DFReader does; only what leaves nothing to read
+// (a broken FMT of FMT) throws InputError "NAME:OFFSET: what is wrong".
 #pragma once
 
 #include <cstdint>
@@ -34,6 +36,14 @@ struct Format {
   size_t offset = 0;  ///< of its FMT message
 };
 
+/// A type whose FMT cannot be trusted: its messages are framed by the FMT's length and skipped.
+struct Skipped {
+  std::string name, why;
+  size_t length = 0;  ///< whole message, as its FMT gives it (the firmware writes that many bytes)
+  size_t offset = 0;  ///< of its FMT message
+  size_t count = 0;   ///< messages skipped
+};
+
 struct Message {
   std::string_view body;  ///< after the 3-byte header, length - 3 bytes
   size_t offset = 0;      ///< of the message in the file
@@ -45,7 +55,8 @@ struct File {
   std::map<std::string, double> parameters;          ///< PARM: the first value of each name
   std::map<std::string, double> parameter_changes;   ///< PARM names set again to another value: the last
   std::vector<std::string> texts;                    ///< MSG texts (firmware version, frame)
-  std::vector<std::string> warnings;
+  std::map<uint8_t, Skipped> skipped;                ///< types left out, by type
+  std::vector<std::string> notes;                    ///< what was skipped, one line each
 };
 
 /// Bytes of a format character, 0 for one this reader does not know.

@@ -81,8 +81,10 @@ class Message {
       case 'I': case 'E': put_le<uint32_t>(body_, static_cast<uint32_t>(whole(0, 4294967295.0))); break;
       case 'f': put_le<float>(body_, static_cast<float>(v)); break;
       case 'd': put_le<double>(body_, v); break;
-      case 'q': put_le<int64_t>(body_, static_cast<int64_t>(whole(-9.2e18, 9.2e18))); break;
-      case 'Q': put_le<uint64_t>(body_, static_cast<uint64_t>(whole(0, 1.8e19))); break;
+      // The whole range of the C type, so that every time the reader accepts is written again: 2^63
+      // and 2^64 themselves do not fit (the largest doubles below them do).
+      case 'q': put_le<int64_t>(body_, static_cast<int64_t>(whole(-9223372036854775808.0, 9223372036854774784.0))); break;
+      case 'Q': put_le<uint64_t>(body_, static_cast<uint64_t>(whole(0, 18446744073709549568.0))); break;
       default: throw std::logic_error(std::string("dataflash_write: ") + layout_.name + " column " + c + " is not a number");
     }
     return *this;

@@ -240,7 +240,45 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
   spans.resize(kept);
 }
 
+void check_mag_rate(Log& log, const std::string& fname, const std::string& source, const LogOptions& opt,
+                    const std::string& advice) {
+  const std::optional<TimeWindow>& w = opt.check_window ? opt.check_window : opt.window;
+  std::vector<double> t;
+  t.reserve(log.mag.size());
+  for (const MagSample& m : log.mag)
+    if (!w || w->contains(m.t)) t.push_back(m.t);
+  if (t.size() < 2) return;  // check_log reports too few samples
+  const StreamRate r = stream_rate(t);
+  const std::string within = w && (t.front() > log.mag.front().t || t.back() < log.mag.back().t) ? " between --from and --to" : "";
+  std::string gaps;
+  for (size_t i = 0; i < r.gaps.size() && i < 5; ++i)
+    gaps += (i ? ", " : "") + format_number(r.gaps[i].to - r.gaps[i].from) + " s at " + format_number(r.gaps[i].from) + " s";
+  if (r.gaps.size() > 5) gaps += ", ...";
+  log.notes.push_back(fname + ": magnetometer rate" + within + ": " + format_number(r.hz) + " Hz (median interval, " +
+                      std::to_string(t.size()) + " samples over " + format_number(t.back() - t.front()) + " s" +
+                      (r.gaps.empty() ? ")" : "; " + std::to_string(r.gaps.size()) + " gap(s): " + gaps + ")"));
+  if (r.hz >= kMinMagRateHz) return;
+  throw DegenerateData(fname + ": the magnetometer (" + source + ") is logged at " + format_number(r.hz) + " Hz" + within +
+                       " (median interval; " + std::to_string(t.size()) + " samples over " + format_number(t.back() - t.front()) +
+                       " s), too slow to follow a turn (" + format_number(kMinMagRateHz) + " Hz needed)" + advice);
+}
+
 }  // namespace detail
+
+StreamRate stream_rate(const std::vector<double>& t) {
+  StreamRate r;
+  std::vector<double> dt;
+  for (size_t k = 1; k < t.size(); ++k)
+    if (t[k] > t[k - 1]) dt.push_back(t[k] - t[k - 1]);
+  if (dt.empty()) return r;
+  const double med = median(dt);
+  r.hz = 1 / med;
+  const double gap = std::max(10 * med, 1.0);
+  for (size_t k = 1; k < t.size(); ++k)
+    if (t[k] - t[k - 1] > gap) r.gaps.push_back({t[k - 1], t[k]});
+  return r;
+}
+
 Log log_from_arrays(const SampleArrays& a, const std::string& name, bool allow_saturation) {
   const auto check_series = [&](const std::vector<double>& t, size_t n, const char* what) {
     if (t.size() != n)

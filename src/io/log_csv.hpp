@@ -42,7 +42,22 @@ struct LogOptions {
   /// Record a log that cannot be calibrated in Log::refusal instead of throwing DegenerateData,
   /// so that `info` can describe it.
   bool keep_degenerate = false;
+  /// The samples the readers' rate checks judge when the log is read whole (calibrate's
+  /// --from/--to: the IMU before the window still carries the attitude); unset: `window`.
+  std::optional<TimeWindow> check_window;
 };
+
+/// Below this magnetometer rate (Hz) the heading cannot follow a turn: DegenerateData.
+constexpr double kMinMagRateHz = 5.0;
+
+/// A stream's rate from the median interval between its samples, so that a stop (the logger
+/// paused, a dropout) does not lower it, and the gaps: intervals longer than
+/// max(10 median intervals, 1 s), where it stopped and took up again.
+struct StreamRate {
+  double hz = 0;  ///< 1 / median interval; 0 with fewer than 2 samples or no positive interval
+  std::vector<TimeSpan> gaps;
+};
+StreamRate stream_rate(const std::vector<double>& t);
 
 /// InputError naming --from/--to when the window holds no time (from > to, or NaN).
 void check_time_window(const std::optional<TimeWindow>& w);
@@ -141,6 +156,11 @@ void validate_options(const LogOptions& opt);
 /// Throws InputError on too few samples, implausible units or a saturated axis; adds warnings.
 /// `accel_readings` null: the readings are the IMU samples' accel, one each.
 void check_log(Log& log, const std::vector<Reading>* accel_readings, const CheckContext& ctx);
+/// The magnetometer's rate (stream_rate) over the samples of opt.check_window, else all: a note
+/// giving it and its gaps, and DegenerateData below kMinMagRateHz naming `source` and ending with
+/// `advice` (what to set to log it faster).
+void check_mag_rate(Log& log, const std::string& fname, const std::string& source, const LogOptions& opt,
+                    const std::string& advice);
 }  // namespace detail
 
 }  // namespace ironcal::app

@@ -9,6 +9,7 @@
 
 #include "io/text.hpp"
 #include "io/ulog_aux.hpp"
+#include "io/ulog_calibration.hpp"
 #include "io/ulog_reader.hpp"
 #include "util/errors.hpp"
 
@@ -54,12 +55,34 @@ const ulog::Subscription* pick(const ulog::File& f, const std::string& topic, in
   return best;
 }
 
+// The device id of a subscription's first message, 0 when it logs none.
+uint32_t device_id_of(const ulog::Subscription& s) {
+  const auto it = s.fields.find("device_id");
+  if (it == s.fields.end() || it->second.basic != ulog::Basic::UInt32 || it->second.count != 1 || s.data.empty()) return 0;
+  return static_cast<uint32_t>(ulog::value_at(s.data[0].payload, it->second, 0));
+}
+
+std::string hex_id(uint32_t id) {
+  char b[24];
+  std::snprintf(b, sizeof b, "0x%X", unsigned(id));
+  return b;
+}
+
 std::string instances_of(const ulog::File& f, const std::string& topic) {
   std::string out;
   for (const auto& s : f.subscriptions)
-    if (s.name == topic)
-      out += (out.empty() ? "" : ", ") + std::to_string(s.multi_id) + " (" + std::to_string(s.data.size()) + " samples)";
+    if (s.name == topic) {
+      const uint32_t id = device_id_of(s);
+      out += (out.empty() ? "" : ", ") + std::to_string(s.multi_id) + (id ? " device_id " + hex_id(id) : "") + " (" +
+             std::to_string(s.data.size()) + " samples)";
+    }
   return out;
+}
+
+// Why a topic could not be read, where the parser skipped it: " (…: why)" for a message.
+std::string unreadable(const ulog::File& f, const std::string& topic) {
+  const auto it = f.unreadable.find(topic);
+  return it == f.unreadable.end() ? "" : " (" + topic + " was skipped: " + it->second + ")";
 }
 
 struct ImuRead {
@@ -70,7 +93,8 @@ struct ImuRead {
 
 ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions& opt, Log& log) {
   const ulog::Subscription* s = pick(f, "sensor_combined", -1, fname);
-  if (!s || s->data.empty()) throw InputError(fname + ": no sensor_combined data: the log has no IMU stream to read");
+  if (!s || s->data.empty())
+    throw InputError(fname + ": no sensor_combined data: the log has no IMU stream to read" + unreadable(f, "sensor_combined"));
   using ulog::Basic;
   const auto* ts = field(*s, "timestamp", Basic::UInt64, 1, fname);
   const auto* gyro = field(*s, "gyro_rad", Basic::Float, 3, fname);
@@ -115,13 +139,13 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
                                              log.imu.empty() ? 0 : log.imu.back().t)) +
                   " Hz (gyro_rad, accelerometer_m_s2";
   w += rel ? " at up to " + format_number(rel_max * 1e-3) + " ms from the gyro)" : ")";
-  log.warnings.push_back(w);
+  log.notes.push_back(w);
   if (invalid)
-    log.warnings.push_back(fname + ": " + std::to_string(invalid) +
-                           " sensor_combined messages mark the accelerometer invalid; the previous reading is used");
+    log.notes.push_back(fname + ": " + std::to_string(invalid) +
+                        " sensor_combined messages mark the accelerometer invalid; the previous reading is used");
   if (before_accel)
-    log.warnings.push_back(fname + ": " + std::to_string(before_accel) + " IMU samples before the first valid accelerometer reading were dropped");
-  if (nonfinite) log.warnings.push_back(fname + ": " + std::to_string(nonfinite) + " sensor_combined messages with a non-finite gyro were dropped");
+    log.notes.push_back(fname + ": " + std::to_string(before_accel) + " IMU samples before the first valid accelerometer reading were dropped");
+  if (nonfinite) log.notes.push_back(fname + ": " + std::to_string(nonfinite) + " sensor_combined messages with a non-finite gyro were dropped");
   return out;
 }
 
@@ -163,6 +187,59 @@ std::string applied_mag_calibration(const ulog::File& f) {
   return r.empty() ? "the log has no CAL_MAG parameters" : r;
 }
 
+// vehicle_magnetometer.magnetometer_ga: the field the sensors module corrected with the calibration
+// of the device's slot (src/modules/sensors/vehicle_magnetometer/VehicleMagnetometer.cpp, Run:
+// Correct(sensor_mag) - _calibration_estimator_bias, averaged over each publication). The slot's
+// calibration is taken off again (ulog_calibration.hpp), which gives sensor_mag's own field; the
+// estimator's in-flight bias is not logged with it and stays in. Without device_id (PX4 before
+// v1.11, whose drivers calibrated) the field is read as logged.
+std::string read_vehicle_magnetometer(const ulog::File& f, const ulog::Subscription& s, const std::string& fname,
+                                      const LogOptions& opt, Log& log, std::array<std::string, 3>& columns) {
+  using ulog::Basic;
+  const auto* ts = field(s, "timestamp", Basic::UInt64, 1, fname);
+  const auto* sample = field(s, "timestamp_sample", Basic::UInt64, 1, fname, true);
+  const auto* mag = field(s, "magnetometer_ga", Basic::Float, 3, fname);
+  const auto* dev = field(s, "device_id", Basic::UInt32, 1, fname, true);
+  const uint32_t id0 = device_id_of(s);
+  const Px4MagCalibration cal = px4_mag_calibration(f.parameters, id0, fname);
+  uint32_t changed = 0;
+  bool have_last = false;
+  double last_t = -INFINITY;
+  for (const auto& d : s.data) {
+    const double t = ulog::value_at(d.payload, sample ? *sample : *ts, 0) * 1e-6;
+    if (t < last_t)
+      throw InputError(fname + ":" + std::to_string(d.offset) + ": vehicle_magnetometer time goes backwards (" +
+                       format_number(t, "%.6f") + " s after " + format_number(last_t, "%.6f") + " s)");
+    last_t = t;
+    if (dev && ulog::value_at(d.payload, *dev, 0) != double(id0)) { ++changed; continue; }  // another sensor selected
+    const Eigen::Vector3d m = vec3(d.payload, *mag);
+    if (!m.allFinite()) continue;
+    add_mag(log, opt, t, dev && id0 ? px4_uncorrect(cal, m) : m, d.offset, nullptr, have_last);
+  }
+  for (int i = 0; i < 3; ++i) columns[i] = "vehicle_magnetometer.magnetometer_ga[" + std::to_string(i) + "]";
+  log.mag_instance = s.multi_id;
+  if (id0) log.mag_device_id = id0;
+  std::string note = fname + ": magnetometer: vehicle_magnetometer instance " + std::to_string(s.multi_id) +
+                     (id0 ? ", device_id " + hex_id(id0) : "") + " (magnetometer_ga in gauss; this log has no sensor_mag), " +
+                     std::to_string(log.mag.size()) + " samples; ";
+  if (dev && id0)
+    note += "the firmware's calibration un-applied (" + cal.describe +
+            "): raw = SCALE^-1 ROT^T field + OFF (calibration::Magnetometer::Correct); the in-flight bias "
+            "estimate the sensors module also subtracts is not logged here and stays in";
+  else
+    note += "already calibrated by the firmware (no device_id to find its CAL_MAGn slot): a calibration from it "
+            "goes on top of the firmware's";
+  log.notes.push_back(note);
+  if (changed)
+    log.warnings.push_back(fname + ": vehicle_magnetometer switched to another sensor in " + std::to_string(changed) +
+                           " messages (device_id other than " + hex_id(id0) + "); those are left out");
+  if (cal.power_compensated)
+    log.warnings.push_back(fname + ": CAL_MAG_COMP_TYP with non-zero CAL_MAG" + std::to_string(cal.slot) +
+                           "_*COMP: the firmware's power compensation is NOT un-applied (the log's throttle or "
+                           "current is not read for it)");
+  return "vehicle_magnetometer";
+}
+
 // Returns the check_log column names of the magnetometer axes, and a description for messages.
 std::string read_mag(const ulog::File& f, const std::string& fname, const LogOptions& opt, Log& log,
                      std::array<std::string, 3>& columns) {
@@ -192,14 +269,19 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     if (dev && !s->data.empty()) log.mag_device_id = static_cast<std::uint32_t>(ulog::value_at(s->data[0].payload, *dev, 0));
     char id[32] = "";
     if (dev && !s->data.empty()) std::snprintf(id, sizeof id, ", device_id 0x%X", unsigned(ulog::value_at(s->data[0].payload, *dev, 0)));
-    log.warnings.push_back(fname + ": magnetometer: " + inst + id + " (x, y, z in gauss, " +
-                           (sample ? "timestamp_sample" : "timestamp") + "), " + std::to_string(log.mag.size()) +
-                           " samples; instances in the log: " + instances_of(f, "sensor_mag"));
+    log.notes.push_back(fname + ": magnetometer: " + inst + id + " (x, y, z in gauss, " +
+                        (sample ? "timestamp_sample" : "timestamp") + "), " + std::to_string(log.mag.size()) +
+                        " samples; instances in the log: " + instances_of(f, "sensor_mag"));
     return inst;
   }
+  if (const ulog::Subscription* s = pick(f, "vehicle_magnetometer", opt.mag_instance, fname))
+    return read_vehicle_magnetometer(f, *s, fname, opt, log, columns);
   const ulog::Subscription* s = pick(f, "sensor_combined", -1, fname);
   const auto* mag = s ? field(*s, "magnetometer_ga", Basic::Float, 3, fname, true) : nullptr;
-  if (!mag) throw InputError(fname + ": no magnetometer stream: neither sensor_mag nor sensor_combined.magnetometer_ga is logged");
+  if (!mag)
+    throw InputError(fname + ": no magnetometer stream: neither sensor_mag, vehicle_magnetometer nor "
+                     "sensor_combined.magnetometer_ga is logged" + unreadable(f, "sensor_mag") +
+                     unreadable(f, "vehicle_magnetometer"));
   const auto* ts = field(*s, "timestamp", Basic::UInt64, 1, fname);
   const auto* rel = field(*s, "magnetometer_timestamp_relative", Basic::Int32, 1, fname, true);
   for (const auto& d : s->data) {
@@ -209,7 +291,7 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     add_mag(log, opt, (ulog::value_at(d.payload, *ts, 0) + r) * 1e-6, m, d.offset, &last, have_last);
   }
   for (int i = 0; i < 3; ++i) columns[i] = "sensor_combined.magnetometer_ga[" + std::to_string(i) + "]";
-  log.warnings.push_back(fname + ": magnetometer: sensor_combined.magnetometer_ga (this log has no sensor_mag), " +
+  log.notes.push_back(fname + ": magnetometer: sensor_combined.magnetometer_ga (this log has no sensor_mag), " +
                          std::to_string(log.mag.size()) + " distinct samples (" + std::to_string(log.held_mag_rows) +
                          " repeats of a held value dropped); it is already calibrated by the firmware (" +
                          applied_mag_calibration(f) + "), so a calibration from it applies to that field, not the raw "
@@ -227,24 +309,18 @@ void warn_dropouts(const ulog::File& f, const std::string& fname, Log& log) {
       list += (i ? ", " : "") + format_number(f.dropouts[i].duration * 1e3, "%.0f") + " ms at " +
               format_number(f.dropouts[i].t, "%.3f") + " s";
   }
-  log.warnings.push_back(fname + ": " + std::to_string(f.dropouts.size()) + " logging dropout(s), " +
+  log.notes.push_back(fname + ": " + std::to_string(f.dropouts.size()) + " logging dropout(s), " +
                          format_number(total, "%.3f") + " s in all (messages lost): " + list +
                          (f.dropouts.size() > 5 ? ", ..." : ""));
 }
 
-void check_mag_rate(const ulog::File& f, const std::string& fname, const Log& log, const std::string& source) {
-  if (log.mag.size() < 2) return;  // check_log reports too few samples
-  const double hz = mean_rate_hz(log.mag.size(), log.mag.front().t, log.mag.back().t);
-  if (hz >= kMinMagRateHz) return;
+// What to set to log the magnetometer faster, for the rate refusal.
+std::string rate_advice(const ulog::File& f) {
   const auto p = f.parameters.find("SDLOG_PROFILE");
   const std::string now =
       p != f.parameters.end() ? " (this log: SDLOG_PROFILE = " + format_number(p->second, "%.0f") + ")" : "";
-  throw DegenerateData(fname + ": the magnetometer (" + source + ") is logged at " + format_number(hz) + " Hz (" +
-                       std::to_string(log.mag.size()) + " samples over " +
-                       format_number(log.mag.back().t - log.mag.front().t) + " s), too slow to follow a turn (" +
-                       format_number(kMinMagRateHz) + " Hz needed). PX4 logs sensor_mag at 1 Hz by default: set the "
-                       "SDLOG_PROFILE bit 6 (sensor comparison, 10 Hz) or, where the firmware has it, bit 11 (high "
-                       "rate sensors, 100 Hz)" + now + ", reboot and record again");
+  return ". PX4 logs sensor_mag at 1 Hz by default: set the SDLOG_PROFILE bit 6 (sensor comparison, 10 Hz) or, "
+         "where the firmware has it, bit 11 (high rate sensors, 100 Hz)" + now + ", reboot and record again";
 }
 
 }  // namespace
@@ -259,7 +335,7 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   Log log;
   log.path = name;
   log.gyro_axes = opt.gyro_axes;
-  log.warnings = f.warnings;
+  log.notes = f.notes;
   log.firmware = "px4";
   log.parameters = f.parameters;
   if (f.version > 1) log.warnings.push_back(fname + ": ULog version " + std::to_string(f.version) + " (this reader knows 1); read anyway");
@@ -271,14 +347,14 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   warn_dropouts(f, fname, log);
   read_ulog_extra_streams(f, fname, log);
   const auto rot = f.parameters.find("SENS_BOARD_ROT");
-  if (source.rfind("sensor_mag", 0) == 0 && rot != f.parameters.end() && rot->second != 0)
-    log.warnings.push_back(fname + ": SENS_BOARD_ROT = " + format_number(rot->second, "%.0f") +
-                           ": sensor_mag is in the board frame, "
+  if (source != "sensor_combined.magnetometer_ga" && rot != f.parameters.end() && rot->second != 0)
+    log.notes.push_back(fname + ": SENS_BOARD_ROT = " + format_number(rot->second, "%.0f") +
+                           ": the magnetometer is read in its sensor frame, "
                            "sensor_combined in the body frame (PX4 msg/SensorMag.msg, SensorCombined.msg): S takes the "
                            "rotation between them in, so apply it to sensor_mag as logged");
   log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));
   try {
-    check_mag_rate(f, fname, log, source);
+    detail::check_mag_rate(log, fname, source, opt, rate_advice(f));
   } catch (const DegenerateData& e) {
     if (!opt.keep_degenerate) throw;
     log.refusal = e.what();

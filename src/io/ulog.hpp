@@ -14,9 +14,6 @@ namespace ironcal::app {
 /// The file starts with the 7-byte ULog magic "ULog" 0x01 0x12 0x35.
 bool is_ulog(std::string_view bytes);
 
-/// Below this magnetometer rate (Hz) the heading cannot follow a turn: DegenerateData.
-constexpr double kMinMagRateHz = 5.0;
-
 /// Parses a whole ULog file; `name` is used in messages and Log::path. Sample `line` fields hold
 /// the byte offset of their 'D' message. Throws InputError on bad input, DegenerateData when the
 /// magnetometer is logged too slowly to calibrate.

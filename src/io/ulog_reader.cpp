@@ -1,7 +1,8 @@
 // ULog message parser. Every read is bounds-checked against the message's own size, which is
-// checked against the file, so no input reads out of bounds. Per the spec's parser
-// requirements, a message cut off by the end of the file (or by the start of appended data) is
-// discarded with a warning; everything else inconsistent is an InputError naming its offset.
+// checked against the file, so no input reads out of bounds. Per the spec's parser requirements
+// (docs/en/dev_log/ulog_file_format.md, "Parser requirements": skip unknown or corrupt messages,
+// read a log cut off mid-message) what cannot be parsed is skipped and counted, one note per kind
+// and topic naming its first offset; only an unknown incompatible flag bit refuses the log.
 #include "io/ulog_reader.hpp"
 
 #include "util/errors.hpp"
@@ -41,6 +42,15 @@ std::string type_name(char type) {
   return "type " + std::to_string(c);
 }
 
+// What one message could not be: skipped by dispatch with a note.
+struct Unparsed {
+  std::string key, why;  // key groups the notes (kind and topic)
+};
+// Why a subscribed format has no size.
+struct BadFormat {
+  std::string why;
+};
+
 class Parser {
  public:
   Parser(std::string_view bytes, const std::string& name) : b_(bytes), name_(name) {}
@@ -50,24 +60,33 @@ class Parser {
   [[noreturn]] void fail(size_t off, const std::string& msg) const {
     throw InputError(name_ + ":" + std::to_string(off) + ": " + msg);
   }
-  void need(size_t off, char type, std::string_view body, size_t n) const {
+  [[noreturn]] static void bad(const std::string& key, const std::string& why) { throw Unparsed{key, why}; }
+  static void need(char type, std::string_view body, size_t n) {
     if (body.size() < n)
-      fail(off, type_name(type) + " message of " + std::to_string(body.size()) + " bytes; it needs at least " +
-                    std::to_string(n));
+      bad(std::string(1, type) + " short", type_name(type) + " message of " + std::to_string(body.size()) +
+                                               " bytes; it needs at least " + std::to_string(n));
   }
+  void skip(size_t off, const Unparsed& u);
+  void skip_notes();
   void dispatch(size_t off, char type, std::string_view body);
   void flag_bits(size_t off, std::string_view body);
   void format(size_t off, std::string_view body);
-  Field field(size_t off, std::string_view text) const;
+  Field field(const std::string& format, std::string_view text);
   // key "type name" + value of an 'I', 'M', 'P' or 'Q' message; returns the name.
-  std::string key_value(size_t off, char type, std::string_view body, size_t skip, double* number);
+  std::string key_value(char type, std::string_view body, size_t skip, double* number);
   void subscribe(size_t off, std::string_view body);
   void data(size_t off, std::string_view body);
-  size_t size_of(const std::string& format, size_t off, int depth);
+  size_t size_of(const std::string& format, int depth);
 
   std::string_view b_;
   std::string name_;
   File f_;
+  struct Skip {
+    size_t first = 0, count = 0;
+    std::string why;
+  };
+  std::map<std::string, Skip> skips_;  // by Unparsed::key, in key order
+  std::map<uint16_t, std::string> ignored_;  // msg_id -> topic of a skipped subscription
   std::map<uint16_t, size_t> active_;  // msg_id -> index in f_.subscriptions
   std::map<std::string, size_t> sizes_;
   bool in_data_ = false;
@@ -88,7 +107,7 @@ File Parser::run() {
     const size_t limit = next_append < app.size() ? app[next_append] : b_.size();
     if (limit - pos < 3 || pos + 3 + le(b_, pos, 2) > limit) {
       const bool cut_by_append = limit < b_.size();
-      f_.warnings.push_back(name_ + ":" + std::to_string(pos) + ": a message cut off by " +
+      f_.notes.push_back(name_ + ":" + std::to_string(pos) + ": a message cut off by " +
                             (cut_by_append ? "the appended data at " + std::to_string(limit) : "the end of the file") +
                             " (" + std::to_string(limit - pos) + " bytes left); discarded");
       if (!cut_by_append) break;
@@ -96,10 +115,26 @@ File Parser::run() {
       continue;
     }
     const size_t size = le(b_, pos, 2);
-    dispatch(pos, b_[pos + 2], b_.substr(pos + 3, size));
+    try {
+      dispatch(pos, b_[pos + 2], b_.substr(pos + 3, size));
+    } catch (const Unparsed& u) {
+      skip(pos, u);
+    }
     pos += 3 + size;
   }
+  skip_notes();
   return std::move(f_);
+}
+
+void Parser::skip(size_t off, const Unparsed& u) {
+  Skip& s = skips_[u.key];
+  if (!s.count++) s.first = off, s.why = u.why;
+}
+
+void Parser::skip_notes() {
+  for (const auto& [key, s] : skips_)
+    f_.notes.push_back(name_ + ":" + std::to_string(s.first) + ": " + s.why + "; skipped" +
+                       (s.count > 1 ? " (" + std::to_string(s.count) + " such messages)" : ""));
 }
 
 void Parser::dispatch(size_t off, char type, std::string_view body) {
@@ -109,35 +144,41 @@ void Parser::dispatch(size_t off, char type, std::string_view body) {
   double number = 0;
   switch (type) {
     case 'I': {
-      const std::string key = key_value(off, type, body, 0, nullptr);
+      const std::string key = key_value(type, body, 0, nullptr);
       const size_t key_len = static_cast<unsigned char>(body[0]);
       f_.info[key] = printable(body.substr(1 + key_len));
       return;
     }
-    case 'M': key_value(off, type, body, 1, nullptr); return;
+    case 'M': key_value(type, body, 1, nullptr); return;
     case 'P': {
-      const std::string key = key_value(off, type, body, 0, &number);
+      const std::string key = key_value(type, body, 0, &number);
       if (in_data_) ++f_.parameter_changes;
       else f_.parameters[key] = number;
       return;
     }
     case 'Q': {
-      const std::string key = key_value(off, type, body, 1, &number);
+      const std::string key = key_value(type, body, 1, &number);
       f_.default_parameters[key] = number;
       return;
     }
     case 'A': return subscribe(off, body);
-    case 'R': need(off, type, body, 2); active_.erase(static_cast<uint16_t>(le(body, 0, 2))); return;
+    case 'R': {
+      need(type, body, 2);
+      const auto id = static_cast<uint16_t>(le(body, 0, 2));
+      active_.erase(id);
+      ignored_.erase(id);
+      return;
+    }
     case 'D': return data(off, body);
-    case 'L': need(off, type, body, 9); ++f_.logged_strings; return;
-    case 'C': need(off, type, body, 11); ++f_.logged_strings; return;
+    case 'L': need(type, body, 9); ++f_.logged_strings; return;
+    case 'C': need(type, body, 11); ++f_.logged_strings; return;
     case 'S':
-      need(off, type, body, 8);
-      if (std::memcmp(body.data(), kSyncMagic, 8) != 0) fail(off, "'S' sync message without the sync magic");
+      need(type, body, 8);
+      if (std::memcmp(body.data(), kSyncMagic, 8) != 0) bad("S magic", "'S' sync message without the sync magic");
       ++f_.sync_messages;
       return;
     case 'O':
-      need(off, type, body, 2);
+      need(type, body, 2);
       f_.dropouts.push_back({last_t_, double(le(body, 0, 2)) * 1e-3, off});
       return;
     default: ++f_.unknown_messages; return;  // the spec: skip unknown messages by their size
@@ -145,8 +186,8 @@ void Parser::dispatch(size_t off, char type, std::string_view body) {
 }
 
 void Parser::flag_bits(size_t off, std::string_view body) {
-  if (off != kHeaderBytes) fail(off, "'B' flag-bits message after the first message (it must follow the header)");
-  need(off, 'B', body, kFlagBitsBytes);
+  if (off != kHeaderBytes) bad("B late", "'B' flag-bits message after the first message (it must follow the header)");
+  need('B', body, kFlagBitsBytes);
   const auto incompat = [&](int i) { return static_cast<unsigned char>(body[8 + i]); };
   for (int i = 0; i < 8; ++i) {
     const unsigned unknown = i == 0 ? incompat(0) & ~1u : incompat(0 + i);
@@ -158,33 +199,38 @@ void Parser::flag_bits(size_t off, std::string_view body) {
   for (int i = 0; i < 3; ++i) {
     const uint64_t a = le(body, 16 + 8 * i, 8);
     if (a == 0) continue;
-    if (a < off + 3 + body.size() || a > b_.size() || (!f_.appended_offsets.empty() && a <= f_.appended_offsets.back()))
-      fail(off, "appended-data offset " + std::to_string(a) + " is outside the file's data (" +
-                    std::to_string(b_.size()) + " bytes) or out of order");
+    if (a < off + 3 + body.size() || a > b_.size() || (!f_.appended_offsets.empty() && a <= f_.appended_offsets.back())) {
+      skip(off, {"B offset", "appended-data offset " + std::to_string(a) + " is outside the file's data (" +
+                                 std::to_string(b_.size()) + " bytes) or out of order"});
+      continue;
+    }
     f_.appended_offsets.push_back(static_cast<size_t>(a));
   }
   std::string list;
   for (size_t a : f_.appended_offsets) list += (list.empty() ? "" : ", ") + std::to_string(a);
-  f_.warnings.push_back(name_ + ": data appended at offset(s) " + (list.empty() ? "none given" : list) +
+  f_.notes.push_back(name_ + ": data appended at offset(s) " + (list.empty() ? "none given" : list) +
                         " (flag bits); read as part of the data section");
 }
 
-Field Parser::field(size_t off, std::string_view text) const {
+// A field "type name" or "type[n] name"; Unparsed naming the format otherwise.
+Field Parser::field(const std::string& format, std::string_view text) {
+  const std::string key = "F " + format;
+  const auto bad_field = [&](const char* what) {
+    bad(key, "format \"" + printable(format) + "\": field \"" + printable(text) + "\" " + what);
+  };
   const size_t sp = text.find(' ');
-  if (sp == std::string_view::npos || sp == 0 || sp + 1 >= text.size())
-    fail(off, "format field \"" + printable(text) + "\" is not \"type name\"");
+  if (sp == std::string_view::npos || sp == 0 || sp + 1 >= text.size()) bad_field("is not \"type name\"");
   Field fl;
   std::string_view type = text.substr(0, sp);
   fl.name = std::string(text.substr(sp + 1));
   if (const size_t br = type.find('['); br != std::string_view::npos) {
-    if (type.back() != ']' || br + 2 >= type.size())
-      fail(off, "format field \"" + printable(text) + "\": bad array length");
+    if (type.back() != ']' || br + 2 >= type.size()) bad_field("has a bad array length");
     size_t n = 0;
     for (char c : type.substr(br + 1, type.size() - br - 2)) {
-      if (c < '0' || c > '9' || n > 65535) fail(off, "format field \"" + printable(text) + "\": bad array length");
+      if (c < '0' || c > '9' || n > 65535) bad_field("has a bad array length");
       n = n * 10 + size_t(c - '0');
     }
-    if (n == 0 || n > 65535) fail(off, "format field \"" + printable(text) + "\": bad array length");
+    if (n == 0 || n > 65535) bad_field("has a bad array length");
     fl.count = n;
     fl.is_array = true;
     type = type.substr(0, br);
@@ -194,91 +240,124 @@ Field Parser::field(size_t off, std::string_view text) const {
   return fl;
 }
 
+// An unreadable format is left out (f_.unreadable says why); what uses it is skipped in turn.
 void Parser::format(size_t off, std::string_view body) {
   const size_t colon = body.find(':');
-  if (colon == std::string_view::npos || colon == 0) fail(off, "'F' format message without \"name:\"");
+  if (colon == std::string_view::npos || colon == 0) bad("F name", "'F' format message without \"name:\"");
   Format fm;
   fm.name = std::string(body.substr(0, colon));
   fm.offset = off;
-  std::string_view rest = body.substr(colon + 1);
-  while (!rest.empty()) {
-    const size_t semi = rest.find(';');
-    const std::string_view item = rest.substr(0, semi);
-    if (!item.empty() && item.find_first_not_of('\0') != std::string_view::npos) fm.fields.push_back(field(off, item));
-    rest = semi == std::string_view::npos ? std::string_view() : rest.substr(semi + 1);
+  try {
+    std::string_view rest = body.substr(colon + 1);
+    while (!rest.empty()) {
+      const size_t semi = rest.find(';');
+      const std::string_view item = rest.substr(0, semi);
+      if (!item.empty() && item.find_first_not_of('\0') != std::string_view::npos) fm.fields.push_back(field(fm.name, item));
+      rest = semi == std::string_view::npos ? std::string_view() : rest.substr(semi + 1);
+    }
+    if (fm.fields.empty()) bad("F " + fm.name, "format \"" + printable(fm.name) + "\" has no fields");
+  } catch (const Unparsed& u) {
+    f_.unreadable[fm.name] = u.why;
+    f_.formats.erase(fm.name);
+    sizes_.clear();
+    throw;
   }
-  if (fm.fields.empty()) fail(off, "format \"" + printable(fm.name) + "\" has no fields");
+  sizes_.clear();  // a nested format may have changed
   f_.formats[fm.name] = std::move(fm);
 }
 
-std::string Parser::key_value(size_t off, char type, std::string_view body, size_t skip, double* number) {
-  need(off, type, body, skip + 1);
+std::string Parser::key_value(char type, std::string_view body, size_t skip, double* number) {
+  need(type, body, skip + 1);
+  const std::string key_kind = std::string(1, type) + " key";
   const size_t key_len = static_cast<unsigned char>(body[skip]);
   if (skip + 1 + key_len > body.size())
-    fail(off, type_name(type) + " message: key of " + std::to_string(key_len) + " bytes in a message of " +
-                  std::to_string(body.size()));
+    bad(key_kind, type_name(type) + " message: key of " + std::to_string(key_len) + " bytes in a message of " +
+                      std::to_string(body.size()));
   const std::string_view key = body.substr(skip + 1, key_len), value = body.substr(skip + 1 + key_len);
   const size_t sp = key.find(' ');
-  if (sp == std::string_view::npos) fail(off, type_name(type) + " message: key \"" + printable(key) + "\" is not \"type name\"");
+  if (sp == std::string_view::npos) bad(key_kind, type_name(type) + " message: key \"" + printable(key) + "\" is not \"type name\"");
   if (number) {  // parameters are int32_t or float
     const std::string_view t = key.substr(0, sp);
     if ((t != "int32_t" && t != "float") || value.size() != 4)
-      fail(off, "parameter \"" + printable(key) + "\" with a " + std::to_string(value.size()) +
-                    "-byte value (int32_t or float expected)");
+      bad(key_kind + " " + std::string(key), "parameter \"" + printable(key) + "\" with a " + std::to_string(value.size()) +
+                                                 "-byte value (int32_t or float expected)");
     const FieldRef ref{t == "float" ? Basic::Float : Basic::Int32, 0, 1};
     *number = value_at(value, ref, 0);
   }
   return std::string(key.substr(sp + 1));
 }
 
-size_t Parser::size_of(const std::string& name, size_t off, int depth) {
+// Throws BadFormat; subscribe turns it into a skipped subscription.
+size_t Parser::size_of(const std::string& name, int depth) {
   if (const auto it = sizes_.find(name); it != sizes_.end()) return it->second;
-  if (depth > 32) fail(off, "format \"" + printable(name) + "\" nests itself");
+  if (depth > 32) throw BadFormat{"format \"" + printable(name) + "\" nests itself"};
   const auto it = f_.formats.find(name);
-  if (it == f_.formats.end()) fail(off, "type \"" + printable(name) + "\" is neither basic nor defined by an 'F' message");
+  if (it == f_.formats.end()) {
+    const auto u = f_.unreadable.find(name);
+    throw BadFormat{"type \"" + printable(name) + "\" is " +
+                    (u != f_.unreadable.end() ? "unreadable (" + u->second + ")" : "neither basic nor defined by an 'F' message")};
+  }
   size_t total = 0;
   for (const Field& fl : it->second.fields) {
-    const size_t one = fl.basic != Basic::Nested ? basic_size(fl.basic) : size_of(fl.type, off, depth + 1);
+    const size_t one = fl.basic != Basic::Nested ? basic_size(fl.basic) : size_of(fl.type, depth + 1);
     total += one * fl.count;
-    if (total > 65535) fail(off, "format \"" + printable(name) + "\" is larger than any message can hold");
+    if (total > 65535) throw BadFormat{"format \"" + printable(name) + "\" is larger than any message can hold"};
   }
   return sizes_[name] = total;
 }
 
 void Parser::subscribe(size_t off, std::string_view body) {
-  need(off, 'A', body, 4);
+  need('A', body, 4);
   Subscription s;
   s.multi_id = static_cast<unsigned char>(body[0]);
   s.msg_id = static_cast<uint16_t>(le(body, 1, 2));
   s.name = std::string(body.substr(3));
   s.offset = off;
-  const auto it = f_.formats.find(s.name);
-  if (it == f_.formats.end()) fail(off, "subscription to \"" + printable(s.name) + "\", which no 'F' message defines");
-  if (active_.count(s.msg_id)) fail(off, "msg_id " + std::to_string(s.msg_id) + " subscribed twice");
-  s.size = size_of(s.name, off, 0);
-  size_t at = 0, padding_tail = 0;
-  for (const Field& fl : it->second.fields) {
-    const size_t one = fl.basic != Basic::Nested ? basic_size(fl.basic) : size_of(fl.type, off, 1);
-    const bool pad = fl.name.rfind("_padding", 0) == 0;
-    padding_tail = pad ? padding_tail + one * fl.count : 0;  // trailing padding may be left out
-    if (!pad) s.fields[fl.name] = FieldRef{fl.basic, at, fl.count};
-    at += one * fl.count;
+  if (active_.count(s.msg_id)) {  // the spec reuses a msg_id only after 'R'; the later one wins
+    skip(off, {"A twice", "msg_id " + std::to_string(s.msg_id) + " subscribed again without an 'R' (the later 'A' is used)"});
+    active_.erase(s.msg_id);
   }
-  s.min_size = s.size - padding_tail;
+  ignored_.erase(s.msg_id);
+  try {
+    s.size = size_of(s.name, 0);  // throws BadFormat where the format is missing or unreadable
+    const auto it = f_.formats.find(s.name);
+    if (it == f_.formats.end()) throw BadFormat{"no 'F' message defines it"};
+    size_t at = 0, padding_tail = 0;
+    for (const Field& fl : it->second.fields) {
+      const size_t one = fl.basic != Basic::Nested ? basic_size(fl.basic) : size_of(fl.type, 1);
+      const bool pad = fl.name.rfind("_padding", 0) == 0;
+      padding_tail = pad ? padding_tail + one * fl.count : 0;  // trailing padding may be left out
+      if (!pad) s.fields[fl.name] = FieldRef{fl.basic, at, fl.count};
+      at += one * fl.count;
+    }
+    s.min_size = s.size - padding_tail;
+  } catch (const BadFormat& e) {
+    const std::string topic = printable(s.name);
+    f_.unreadable.emplace(s.name, e.why);
+    ignored_[s.msg_id] = topic;
+    bad("A " + topic, "subscription to \"" + topic + "\" (msg_id " + std::to_string(s.msg_id) + "): " + e.why +
+                          "; its 'D' messages are left out");
+  }
   active_[s.msg_id] = f_.subscriptions.size();
   f_.subscriptions.push_back(std::move(s));
 }
 
 void Parser::data(size_t off, std::string_view body) {
-  need(off, 'D', body, 2);
+  need('D', body, 2);
   const auto id = static_cast<uint16_t>(le(body, 0, 2));
   const auto it = active_.find(id);
-  if (it == active_.end()) fail(off, "'D' message for msg_id " + std::to_string(id) + ", which no 'A' message subscribed");
+  if (it == active_.end()) {
+    if (const auto ig = ignored_.find(id); ig != ignored_.end())
+      bad("D of " + ig->second, "'D' messages of the skipped subscription to " + ig->second);
+    bad("D id " + std::to_string(id), "'D' message for msg_id " + std::to_string(id) + ", which no 'A' message subscribed");
+  }
   Subscription& s = f_.subscriptions[it->second];
   const std::string_view payload = body.substr(2);
   if (payload.size() < s.min_size || payload.size() > s.size)
-    fail(off, "'D' message of " + s.name + " with " + std::to_string(payload.size()) + " bytes; its format needs " +
-                  (s.min_size == s.size ? std::to_string(s.size) : std::to_string(s.min_size) + "-" + std::to_string(s.size)));
+    bad("D size " + s.name + " " + std::to_string(s.multi_id),
+        "'D' message of " + printable(s.name) + " instance " + std::to_string(s.multi_id) + " with " + std::to_string(payload.size()) +
+            " bytes; its format needs " +
+            (s.min_size == s.size ? std::to_string(s.size) : std::to_string(s.min_size) + "-" + std::to_string(s.size)));
   s.data.push_back({payload, off});
   const auto ts = s.fields.find("timestamp");
   if (ts != s.fields.end() && ts->second.basic == Basic::UInt64 && ts->second.count == 1)

@@ -1,7 +1,10 @@
 // Message level of the PX4 ULog format (PX4-Autopilot docs/en/dev_log/ulog_file_format.md):
 // header, definitions and data sections split into formats, subscriptions and the payloads of
-// their 'D' messages (views into the file, not copies). Bad input throws InputError
-// "NAME:OFFSET: what is wrong" with the byte offset of the message at fault.
+// their 'D' messages (views into the file, not copies). What cannot be parsed is skipped with a
+// note, as the spec's parser requirements ask: an unreadable format (and what subscribes to it), a
+// 'D' message of the wrong size or of a msg_id no 'A' subscribed, a malformed message. Only what
+// leaves nothing to read throws InputError "NAME:OFFSET: what is wrong" (no magic, an unknown
+// incompatible flag bit).
 #pragma once
 
 #include <cstdint>
@@ -67,7 +70,8 @@ struct File {
   std::vector<Dropout> dropouts;
   std::vector<size_t> appended_offsets;  ///< non-zero offsets of the flag-bits message
   size_t logged_strings = 0, sync_messages = 0, unknown_messages = 0, parameter_changes = 0;
-  std::vector<std::string> warnings;
+  std::map<std::string, std::string> unreadable;  ///< topic → why its format or subscription was skipped
+  std::vector<std::string> notes;  ///< what was skipped, one line per kind and topic
 };
 
 /// Bytes of a basic type (0 for Nested).

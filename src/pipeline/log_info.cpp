@@ -1,5 +1,6 @@
 #include "pipeline/log_info.hpp"
 
+#include "io/log_csv.hpp"
 #include "io/text.hpp"
 #include "ironcal/conventions.hpp"
 #include "pipeline/chains.hpp"
@@ -23,8 +24,11 @@ StreamInfo stream_of(const std::string& name, const std::string& units, const st
   if (samples.empty()) return s;
   s.from = samples.front().t;
   s.to = samples.back().t;
-  for (size_t i = 1; i < samples.size(); ++i) s.max_gap_s = std::max(s.max_gap_s, samples[i].t - samples[i - 1].t);
-  s.rate_hz = mean_rate_hz(samples.size(), s.from, s.to);
+  std::vector<double> t;
+  t.reserve(samples.size());
+  for (const Sample& x : samples) t.push_back(x.t);
+  for (size_t i = 1; i < t.size(); ++i) s.max_gap_s = std::max(s.max_gap_s, t[i] - t[i - 1]);
+  s.rate_hz = stream_rate(t).hz;  // the median interval's: a stop in the log does not lower it
   return s;
 }
 
@@ -38,6 +42,7 @@ LogInfo describe_log(const Log& log, const AttitudeOptions& opt) {
   if (!log.truth.empty()) info.streams.push_back(stream_of("ground truth (gt_q*)", "body→navigation quaternion", log.truth));
   info.gyro_saturated = log.gyro_saturated;
   info.warnings = log.warnings;
+  info.notes = log.notes;
   info.refusal = log.refusal;
   if (!info.refusal.empty()) return info;
   try {
@@ -90,6 +95,7 @@ std::string format_log_info(const LogInfo& info) {
         << (c.ends.empty() ? std::string() : ", ends: " + c.ends) << "\n";
     }
   }
+  for (const std::string& n : info.notes) o << "note: " << n << "\n";
   for (const std::string& w : info.warnings) o << "warning: " << w << "\n";
   return o.str();
 }
@@ -116,6 +122,7 @@ std::string log_info_json(const LogInfo& info) {
       j["attitude_pieces"].push_back({{"from_s", c.t_from}, {"to_s", c.t_to}, {"anchor_s", c.t_anchor},
                                       {"anchored_at_rest", c.anchored_at_rest}, {"ends", c.ends}});
   }
+  j["notes"] = info.notes;
   j["warnings"] = info.warnings;
   return j.dump(2) + "\n";
 }

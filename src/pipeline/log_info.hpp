@@ -16,7 +16,7 @@ struct StreamInfo {
   std::string name, units;
   long samples = 0;
   double from = 0, to = 0;  ///< s
-  double rate_hz = 0;       ///< samples over the span
+  double rate_hz = 0;       ///< 1 / the median interval (stream_rate)
   double max_gap_s = 0;     ///< longest step between consecutive samples
 };
 
@@ -25,6 +25,7 @@ struct LogInfo {
   std::vector<StreamInfo> streams;
   std::vector<TimeSpan> gyro_saturated;
   Alignment plan;                      ///< what calibrate integrates (empty when `refusal` is set)
+  std::vector<std::string> notes;      ///< the reader's: what was read and how
   std::vector<std::string> warnings;   ///< the reader's and the plan's
   std::string refusal;                 ///< why calibrate would stop before the fit (exit 3), else empty
   AxisCheck axes;

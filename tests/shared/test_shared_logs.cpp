@@ -31,8 +31,12 @@ std::string shared_log(const std::string& rel) { return std::string(IRONCAL_SOUR
   const std::string var = shared_log(rel); \
   ASSERT_TRUE(std::filesystem::exists(var)) << "not found: " << var << " (make check-shared needs ../shared/data)"
 
+// A warning or a note (what the reader read and how).
 bool any_warning(const Log& log, const std::string& part) {
-  return std::any_of(log.warnings.begin(), log.warnings.end(), [&](const std::string& w) { return w.find(part) != std::string::npos; });
+  const auto has = [&](const std::vector<std::string>& v) {
+    return std::any_of(v.begin(), v.end(), [&](const std::string& w) { return w.find(part) != std::string::npos; });
+  };
+  return has(log.warnings) || has(log.notes);
 }
 
 }  // namespace
