@@ -14,18 +14,10 @@
 namespace ironcal::cli {
 
 /// "+y", "-x", "z", ... as a unit vector of the body frame (--forward).
-inline Eigen::Vector3d parse_forward(const std::string& spec) {
-  const bool neg = !spec.empty() && spec[0] == '-';
-  const std::string axis = (!spec.empty() && (spec[0] == '-' || spec[0] == '+')) ? spec.substr(1) : spec;
-  if (axis != "x" && axis != "y" && axis != "z")
-    throw app::InputError("--forward: expected +x, -x, +y, -y, +z or -z, got \"" + spec + "\"");
-  Eigen::Vector3d v = Eigen::Vector3d::Zero();
-  v(axis[0] - 'x') = neg ? -1 : 1;
-  return v;
-}
+inline Eigen::Vector3d parse_forward(const std::string& spec) { return app::parse_forward(spec); }
 
 struct CalibrateFlags {
-  std::string method = "refined", forward = "+y", attitude = "strapdown";
+  std::string method = "refined", forward, attitude = "strapdown";  ///< forward empty: the log's
   double inclination = NAN, heading0 = NAN, horizontal_field = NAN;  ///< deg, deg, log units
   bool no_gyro_bias = false, no_split = false;
   double gate = app::CalibrateOptions{}.refined.gate_chi2;
@@ -53,7 +45,8 @@ struct CalibrateFlags {
     cmd->add_option("--inclination", inclination, "guess of the inclination, deg (kf12 trusts it)");
     cmd->add_option("--heading0", heading0, "guess of the initial heading, deg (kf12 trusts it)");
     cmd->add_option("--horizontal-field", horizontal_field, "m0 in log units that S maps to (default: from the data)");
-    cmd->add_option("--forward", forward, "body forward axis: +y, -x, ...")->capture_default_str();
+    cmd->add_option("--forward", forward,
+                    "body forward axis: +y, -x, ... (default: the log's, +x for DataFlash and ULog (FRD), +y for a CSV)");
     cmd->add_option("--attitude", attitude,
                     "strapdown (the IMU's gyros) | ground-truth (the log's gt_q* columns) | log (the flight controller's "
                     "attitude estimate, whose heading came from this magnetometer)")
@@ -97,7 +90,8 @@ struct CalibrateFlags {
     if (!location.empty()) opt.field_model.location = parse_location(location);
     if (!date.empty()) opt.field_model.decimal_year = decimal_year_from_date(parse_calendar_date(date));
     opt.field_model.fallback_year = decimal_year_from_unix_seconds(static_cast<double>(std::time(nullptr)));
-    opt.attitude.forward_body = parse_forward(forward);
+    opt.forward_from_log = forward.empty();
+    if (!forward.empty()) opt.attitude.forward_body = parse_forward(forward);
     return opt;
   }
 };

@@ -1,9 +1,12 @@
 // `ironcal compare LOG [--truth TRUTH.json] [--json]`: every method on one log, one table.
+#include "calibrate_flags.hpp"
 #include "commands.hpp"
 #include "io/files.hpp"
 #include "ironcal/distortion.hpp"
 #include "log_flags.hpp"
 #include "pipeline/calibrate.hpp"
+#include "pipeline/compass_agreement.hpp"
+#include "pipeline/current_comp.hpp"
 #include "sim/evaluate.hpp"
 #include "sim/html_report.hpp"
 #include "sim/quality.hpp"
@@ -17,6 +20,39 @@
 namespace ironcal::cli {
 
 using namespace ironcal::app;
+
+namespace {
+
+/// The field S applies to: without the battery current's where the calibration estimated it.
+Log field_of(const Log& log, const CalibrationResult& r) {
+  return r.current ? without_current_field(log, r.current->per_ampere) : log;
+}
+
+/// The compasses of a log with several: each other instance against the one compared, as logged
+/// and through the default method's calibration of each (`refined` of the first, when it has one).
+std::vector<CompassAgreement> compare_compasses(const std::string& path, const LogOptions& log_opt, const Log& log,
+                                                const std::optional<CalibrationResult>& refined,
+                                                const CalibrateOptions& opt, std::string& table) {
+  const std::vector<Log> others = other_magnetometer_logs(path, log_opt, log);
+  if (others.empty()) return {};
+  const Eigen::Vector3d fwd = parse_forward(log.reading.forward);
+  std::vector<CompassAgreement> all = compasses_as_logged(log, others, fwd);
+  for (const Log& o : others) {
+    if (!refined) break;
+    try {
+      const CalibrationResult r = calibrate(o, opt);
+      all.push_back(compass_agreement(field_of(log, *refined), field_of(o, r), refined->S, r.S, fwd, true));
+    } catch (const std::runtime_error& e) {  // DegenerateData or InputError: a row, not the end
+      table += "compass instance " + std::to_string(o.mag_instance) + ": cannot calibrate: " + e.what() + "\n";
+    }
+  }
+  table += "compasses (tilt-compensated heading, each against instance " + std::to_string(log.mag_instance) +
+           "; calibrated: refined):\n";
+  for (const CompassAgreement& c : all) table += "  " + format_compass_agreement(c) + "\n";
+  return all;
+}
+
+}  // namespace
 
 void add_compare(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("compare", "run every method on one log and compare their heading errors and, from the log alone, their quality");
@@ -43,6 +79,7 @@ void add_compare(CLI::App& app, Runner& run) {
       check_time_window(window);
       log_opt.window.reset();
       const Log log = read_log(a->log, log_opt);
+      a->flags.print(log.warnings, log.notes);
       const Log scored = window ? with_magnetometer_in(log, *window) : log;
       std::optional<SimTruth> truth;
       if (!a->truth.empty()) truth = truth_from_json(read_file(a->truth), a->truth);
@@ -76,14 +113,18 @@ void add_compare(CLI::App& app, Runner& run) {
         rows.emplace_back(name, q);
       };
       add_row("none", identity_calibration<double>(), HeadingPrediction{});
+      std::optional<CalibrationResult> refined;
+      CalibrateOptions refined_opt;
       for (Method m : {Method::Refined, Method::Ekf14, Method::Kf12, Method::Ellipsoid, Method::Sphere}) {
         CalibrateOptions opt;
         opt.method = m;
         opt.window = window;
+        opt.forward_from_log = true;
         if (!std::isnan(a->inclination)) opt.inclination = deg2rad(a->inclination);
         if (!std::isnan(a->heading0)) opt.heading0 = deg2rad(a->heading0);
         try {
           const CalibrationResult r = calibrate(log, opt);
+          if (m == Method::Refined) refined = r, refined_opt = opt;
           add_row(to_string(m), r.S, r.prediction);
           side_by_side.push_back({to_string(m), r, "", rows.back().second});
         } catch (const DegenerateData& e) {  // one method's failure is a row, not the end
@@ -92,6 +133,8 @@ void add_compare(CLI::App& app, Runner& run) {
           side_by_side.push_back({to_string(m), std::nullopt, e.what(), LogQuality{}});
         }
       }
+      const std::vector<CompassAgreement> compasses = compare_compasses(a->log, log_opt, log, refined, refined_opt, table);
+      if (!compasses.empty()) out["compasses"] = compass_agreement_json(compasses);
       const Verdict v = favoured_method(rows);
       if (v.index >= 0) {
         table += "favoured: " + rows[v.index].first + ": " + v.reason + "\n";

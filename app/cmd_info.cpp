@@ -1,9 +1,11 @@
 // `ironcal info LOG` (what the log holds, what calibrate will use) and `ironcal convert LOG -o CSV`
 // (the log CSV of the contract, from any log the reader takes).
+#include "calibrate_flags.hpp"
 #include "commands.hpp"
 #include "io/files.hpp"
 #include "io/log_csv.hpp"
 #include "log_flags.hpp"
+#include "pipeline/compass_agreement.hpp"
 #include "pipeline/log_info.hpp"
 
 #include <iostream>
@@ -27,8 +29,12 @@ void add_info(CLI::App& app, Runner& run) {
     run = [a] {
       LogOptions opt = a->flags.options();
       opt.keep_degenerate = true;  // describe what calibrate would refuse, exit 0
-      const LogInfo info = describe_log(read_log(a->log, opt), AttitudeOptions{});
-      std::cout << (a->json ? log_info_json(info) : format_log_info(info));
+      const Log log = read_log(a->log, opt);
+      AttitudeOptions att;
+      att.forward_body = parse_forward(log.reading.forward);
+      LogInfo info = describe_log(log, att);
+      info.compasses = compasses_as_logged(log, other_magnetometer_logs(a->log, opt, log), att.forward_body);
+      std::cout << (a->json ? log_info_json(info) : format_log_info(info, a->flags.verbose));
     };
   });
 }
@@ -47,7 +53,7 @@ void add_convert(CLI::App& app, Runner& run) {
     run = [a] {
       const Log log = read_log(a->log, a->flags.options());
       write_file_atomic(a->out, format_log_csv(log), {a->log});
-      for (const std::string& w : log.warnings) std::cerr << "ironcal: warning: " << w << "\n";
+      a->flags.print(log.warnings, log.notes);
     };
   });
 }

@@ -3,6 +3,7 @@
 // calibrate's flags; with --cal it shows that calibration file on the log.
 #include "calibrate_flags.hpp"
 #include "commands.hpp"
+#include "io/calibration_json.hpp"
 #include "io/files.hpp"
 #include "log_flags.hpp"
 #include "sim/html_report.hpp"
@@ -35,11 +36,14 @@ void add_report(CLI::App& app, Runner& run) {
       ReportOptions ropt;
       ropt.max_points_per_plot = a->max_points;
       ropt.attitude = opt.attitude;
-      const LogReport r = a->cal.empty() ? report_log(a->log, a->log_flags.options(), opt, ropt)
-                                         : report_log_with_calibration(a->log, a->log_flags.options(), a->cal, ropt);
+      // --cal: the log read as that calibration's was, unless a flag says otherwise.
+      std::optional<CalibrationFile> cal;
+      if (!a->cal.empty()) cal = read_calibration(a->cal);
+      if (cal && cal->reading && a->flags.forward.empty()) ropt.attitude.forward_body = parse_forward(cal->reading->forward);
+      const LogReport r = !cal ? report_log(a->log, a->log_flags.options(), opt, ropt)
+                               : report_log_with_calibration(a->log, a->log_flags.options(cal->reading), a->cal, ropt);
       write_file_atomic(a->out, r.html, {a->log, a->cal});
-      if (a->cal.empty())
-        for (const std::string& w : r.calibration.warnings) std::cerr << "ironcal: warning: " << w << "\n";
+      if (!cal) a->log_flags.print(r.calibration.warnings, r.calibration.notes);
     };
   });
 }

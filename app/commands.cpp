@@ -96,6 +96,46 @@ void add_simulate(CLI::App& app, Runner& run) {
   });
 }
 
+namespace {
+
+/// -o cal.json → cal.mag1.json: the file of instance i under `calibrate --mag all`.
+std::string instance_path(const std::string& out, int i) {
+  const std::string tag = ".mag" + std::to_string(i);
+  const size_t slash = out.find_last_of('/'), dot = out.find_last_of('.');
+  const bool ext = dot != std::string::npos && (slash == std::string::npos || dot > slash + 1);
+  return ext ? out.substr(0, dot) + tag + out.substr(dot) : out + tag + ".json";
+}
+
+/// `calibrate LOG --mag all`: one JSON per instance. Every instance that calibrates is written;
+/// the first failure then ends the run with its exit status (2 or 3), naming what was written.
+void calibrate_every_instance(const std::string& log, const std::string& out, LogFlags flags, const CalibrateOptions& opt) {
+  if (out == "-") throw InputError("--mag all: one file per instance; give -o FILE.json, not -");
+  flags.mag.clear();
+  const std::vector<InstanceCalibration> all = calibrate_log_instances(log, flags.options(), opt);
+  std::string written, failed;
+  const InstanceCalibration* first_failure = nullptr;
+  for (const InstanceCalibration& c : all) {
+    const std::string name = "instance " + std::to_string(c.instance);
+    if (!c.result) {
+      std::cerr << "ironcal: " << name << ": " << (c.degenerate ? "cannot calibrate: " : "") << c.error << "\n";
+      if (!first_failure) first_failure = &c;
+      failed += (failed.empty() ? "" : ", ") + std::to_string(c.instance);
+      continue;
+    }
+    const std::string path = instance_path(out, c.instance);
+    write_file_atomic(path, calibration_to_json(*c.result, prediction_json(*c.result)), {log});
+    std::cout << name << " → " << path << "\n" << format_summary(*c.result);
+    flags.print(c.result->warnings, c.result->notes);
+    written += (written.empty() ? "" : ", ") + path;
+  }
+  if (!first_failure) return;
+  const std::string msg = "--mag all: instance(s) " + failed + " failed (above); written: " + (written.empty() ? "none" : written);
+  if (first_failure->degenerate) throw DegenerateData(msg);
+  throw InputError(msg);
+}
+
+}  // namespace
+
 void add_calibrate(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("calibrate", "estimate S (soft and hard iron) from a log of the procedure");
   struct Args {
@@ -110,11 +150,12 @@ void add_calibrate(CLI::App& app, Runner& run) {
   cmd->callback([&run, a] {
     run = [a] {
       const CalibrateOptions opt = a->cal.options();
+      if (a->flags.mag_all()) return calibrate_every_instance(a->log, a->out, a->flags, opt);
       const CalibrationResult r = calibrate_log(a->log, a->flags.options(), opt);
       write_file_atomic(a->out, calibration_to_json(r, prediction_json(r)), {a->log});
       std::ostream& summary = a->out == "-" ? std::cerr : std::cout;
       summary << format_summary(r);
-      for (const std::string& w : r.warnings) std::cerr << "ironcal: warning: " << w << "\n";
+      a->flags.print(r.warnings, r.notes);
     };
   });
 }
@@ -122,20 +163,24 @@ void add_calibrate(CLI::App& app, Runner& run) {
 void add_apply(CLI::App& app, Runner& run) {
   auto* cmd = app.add_subcommand("apply", "apply a calibration to a log: calibrated field and tilt-compensated heading");
   struct Args {
-    std::string cal, log, out, forward = "+y";
+    std::string cal, log, out, forward;
     LogFlags flags;
   };
   auto a = std::make_shared<Args>();
   cmd->add_option("calibration", a->cal, "calibration JSON")->required();
   cmd->add_option("log", a->log, "log CSV")->required();
   cmd->add_option("-o,--output", a->out, "CSV to write ('-' for stdout)")->required();
-  cmd->add_option("--forward", a->forward, "body forward axis for heading_deg")->capture_default_str();
+  cmd->add_option("--forward", a->forward,
+                  "body forward axis for heading_deg (default: the calibration's, else the log's: +x for DataFlash and "
+                  "ULog, +y for a CSV)");
   a->flags.add_to(cmd);
   cmd->callback([&run, a] {
     run = [a] {
       const CalibrationFile cal = read_calibration(a->cal);
-      const Log log = field_for_calibration(cal, read_log(a->log, a->flags.options()));
-      write_file_atomic(a->out, apply_to_log_csv(cal.S, log, parse_forward(a->forward)), {a->log, a->cal});
+      const Log log = field_for_calibration(cal, read_log(a->log, a->flags.options(cal.reading)));
+      write_file_atomic(a->out, apply_to_log_csv(cal.S, log, parse_forward(forward_axis(a->forward, &cal, log))),
+                        {a->log, a->cal});
+      a->flags.print(log.warnings, log.notes);
     };
   });
 }
@@ -163,7 +208,7 @@ void add_evaluate(CLI::App& app, Runner& run) {
         const HeadingTest after = heading_test(cal.S, truth);
         std::cout << (a->json ? heading_test_json(before, after) : format_heading_test(before, after, cal.method));
       } else {
-        const Log log = field_for_calibration(cal, read_log(a->log, a->flags.options()));
+        const Log log = field_for_calibration(cal, read_log(a->log, a->flags.options(cal.reading)));
         const GroundTruthEvaluation g = evaluate_against_ground_truth(cal.S, log);
         std::cout << (a->json ? ground_truth_json(g) : format_ground_truth(g, cal.method));
       }

@@ -87,8 +87,12 @@ LogOptions log_options(Keywords& kw) {
   kw.take("from_s", f.from);
   kw.take("to_s", f.to);
   kw.take("allow_saturation", f.allow_saturation);
-  if (kw.take("mag_instance", f.mag_instance) && f.mag_instance < 0)
-    throw InputError("--mag: the sensor_mag instance must be non-negative");
+  int mag_instance = -1;
+  if (kw.take("mag_instance", mag_instance)) {
+    if (mag_instance < 0) throw InputError("--mag: the sensor_mag instance must be non-negative");
+    f.mag = std::to_string(mag_instance);
+  }
+  kw.take("mag_units", f.mag_units);
   LogOptions o = f.options();
   if (columns) o.columns = *columns;
   return o;
@@ -232,6 +236,7 @@ py::dict log_dict(const Log& log) {
   d["path"] = log.path;
   d["held_mag_rows"] = log.held_mag_rows;
   d["warnings"] = log.warnings;
+  d["notes"] = log.notes;
   return d;
 }
 
@@ -312,6 +317,7 @@ PYBIND11_MODULE(ironcal, m) {
         return d;
       }, "{tilt_deg: predicted 1-sigma heading error, deg} at tilts 0, 30, 60 (None without a covariance)")
       .def_property_readonly("warnings", [](const Calibration& c) { return c.r() ? c.r()->warnings : std::vector<std::string>{}; })
+      .def_property_readonly("notes", [](const Calibration& c) { return c.r() ? c.r()->notes : std::vector<std::string>{}; })
       .def_property_readonly("summary", [](const Calibration& c) { return c.r() ? py::cast(format_summary(*c.r())) : py::none(); },
                              "the summary `ironcal calibrate` prints")
       .def("apply", [](const Calibration& c, const Array& raw) {

@@ -74,7 +74,7 @@ TEST(Current, OnByItselfWhenTheCurrentVaries) {
   const CalibrationResult r = calibrate(log, CalibrateOptions{});
   ASSERT_TRUE(r.current.has_value());
   EXPECT_LT(heading_test(r.S, truth).worst_max_abs_deg(), 0.3);
-  EXPECT_TRUE(std::any_of(r.warnings.begin(), r.warnings.end(),
+  EXPECT_TRUE(std::any_of(r.notes.begin(), r.notes.end(),
                           [](const std::string& w) { return w.find("the battery current varies") != std::string::npos; }));
   Log steady = simulate(cfg, &truth);
   for (double t = 0; t <= steady.imu.back().t; t += 0.1) steady.current.push_back({t, 12.0 + 0.1 * std::sin(t)});

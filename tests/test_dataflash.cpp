@@ -95,8 +95,13 @@ Writer synthetic(bool with_dia = false) {
   return w;
 }
 
+// Told the user: a warning (to act on) or a note (what was read, --verbose).
 bool any_warning(const Log& log, const std::string& part) {
-  return std::any_of(log.warnings.begin(), log.warnings.end(), [&](const std::string& w) { return w.find(part) != std::string::npos; });
+  const auto has = [&](const std::string& w) { return w.find(part) != std::string::npos; };
+  return std::any_of(log.warnings.begin(), log.warnings.end(), has) || std::any_of(log.notes.begin(), log.notes.end(), has);
+}
+bool any_note(const Log& log, const std::string& part) {
+  return std::any_of(log.notes.begin(), log.notes.end(), [&](const std::string& w) { return w.find(part) != std::string::npos; });
 }
 
 std::string input_error(const std::string& bytes) {
@@ -144,7 +149,7 @@ TEST(DataFlash, SyntheticExactValuesAndUnappliedOffsets) {
       EXPECT_DOUBLE_EQ(log.mag[j].mag[i], logged_mag(j)[i] - double(kOfsParam[i]) - motor_ofs(j)[i]) << j << "," << i;
     EXPECT_EQ(log.mag[j].line, static_cast<int>(w.starts[4 + 3 + 5 * j + 4 + j + 1]));
   }
-  EXPECT_TRUE(any_warning(log, "un-applied the firmware's calibration: offsets")) << log.warnings.front();
+  EXPECT_TRUE(any_note(log, "un-applied the firmware's calibration: offsets"));
   EXPECT_TRUE(any_warning(log, "motor compensation"));
 }
 

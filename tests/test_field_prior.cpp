@@ -96,7 +96,7 @@ TEST(FieldPrior, CalibrationTakesTheModelsFieldAndFlagsTheWrongPlace) {
   const CalibrationResult r = calibrate(log, opt);
   EXPECT_NEAR(r.horizontal_field, cfg.horizontal_field, 1e-12);
   EXPECT_NEAR(rad2deg(r.inclination), cfg.inclination_deg, 0.2);
-  EXPECT_TRUE(any_has(r.warnings, "World Magnetic Model at --location"));
+  EXPECT_TRUE(any_has(r.notes, "World Magnetic Model at --location"));
   EXPECT_FALSE(any_has(r.warnings, "differs from the World Magnetic Model"));
   opt.field_model.location = GeodeticPosition{deg2rad(-10.0), deg2rad(11.6), 0};  // near the dip equator
   const CalibrationResult wrong = calibrate(log, opt);

@@ -363,9 +363,10 @@ TEST(LogCsvConversions, MultiRateRowsAndHeldMagnetometer) {
   ASSERT_EQ(log.mag.size(), 2u + 14);
   EXPECT_EQ(log.mag[0].line, 2);
   EXPECT_EQ(log.mag[1].line, 7);
-  ASSERT_EQ(log.warnings.size(), 2u);
-  EXPECT_THAT(log.warnings[0], HasSubstr("1 magnetometer rows repeat"));
-  EXPECT_THAT(log.warnings[1], HasSubstr("2 gyro rows before the first accelerometer"));
+  EXPECT_TRUE(log.warnings.empty());  // what was read is a note, not something to act on
+  ASSERT_EQ(log.notes.size(), 2u);
+  EXPECT_THAT(log.notes[0], HasSubstr("1 magnetometer rows repeat"));
+  EXPECT_THAT(log.notes[1], HasSubstr("2 gyro rows before the first accelerometer"));
 }
 
 // ---- option strings --------------------------------------------------------------------------

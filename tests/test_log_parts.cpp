@@ -43,6 +43,10 @@ void expect_identical(const Outcome& serial, const Outcome& split, const std::st
   EXPECT_EQ(a.held_mag_rows, b.held_mag_rows);
   EXPECT_EQ(a.has_moving_column, b.has_moving_column);
   EXPECT_EQ(a.warnings, b.warnings);
+  EXPECT_EQ(a.notes, b.notes);
+  EXPECT_EQ(a.current.size(), b.current.size());
+  EXPECT_EQ(a.position.size(), b.position.size());
+  EXPECT_EQ(a.fc_attitude.size(), b.fc_attitude.size());
   ASSERT_EQ(a.imu.size(), b.imu.size());
   ASSERT_EQ(a.mag.size(), b.mag.size());
   ASSERT_EQ(a.truth.size(), b.truth.size());

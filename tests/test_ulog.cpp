@@ -135,9 +135,12 @@ Writer synthetic(uint8_t incompat0 = 0) {
 }
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+// Told the user: a warning (to act on) or a note (what was read, --verbose).
 bool any_warning(const Log& log, const std::string& part) {
   for (const auto& w : log.warnings)
     if (contains(w, part)) return true;
+  for (const auto& n : log.notes)
+    if (contains(n, part)) return true;
   return false;
 }
 

@@ -2,6 +2,8 @@
 // firmware exports carry (io/calibration_json.hpp, io/export.hpp), and what the reports show.
 #pragma once
 
+#include "io/log.hpp"
+
 #include <Eigen/Core>
 #include <cstdint>
 #include <limits>
@@ -94,6 +96,7 @@ struct CalibrationResult {
   std::vector<std::string> warnings;  ///< what a user must act on
   std::vector<std::string> notes;     ///< what was read and done (Log::notes and the pipeline's)
   std::string log_path;
+  LogReading reading;  ///< how the log was read (the JSON's "log_reading"), forward the axis used
 };
 
 }  // namespace ironcal::app

@@ -2,6 +2,7 @@
 
 #include "io/files.hpp"
 #include "io/json_matrix.hpp"
+#include "io/log_csv.hpp"
 #include "ironcal/conventions.hpp"
 #include "util/errors.hpp"
 
@@ -15,6 +16,51 @@ using nlohmann::json;
 namespace {
 
 json vec_json(const Eigen::Vector3d& v) { return json::array({v(0), v(1), v(2)}); }
+
+json log_reading_json(const LogReading& g, const std::string& field_units) {
+  json j = {{"mag_units", field_units},     {"gyro_units", g.gyro_units},          {"accel_units", g.accel_units},
+            {"time_units", g.time_units},   {"accel_sign", g.accel_sign},          {"gyro_axes", to_string(g.gyro_axes)},
+            {"accel_axes", to_string(g.accel_axes)}, {"mag_axes", to_string(g.mag_axes)}, {"forward", g.forward}};
+  if (!g.columns.empty()) j["columns"] = g.columns;
+  return j;
+}
+
+// "log_reading" back, each field checked by the parser of its flag (InputError names the field).
+LogReading log_reading_from_json(const json& j, const std::string& name) {
+  const std::string where = name + ": field \"log_reading\"";
+  if (!j.is_object()) throw InputError(where + ": expected an object");
+  const auto text = [&](const char* key, const std::string& dflt) {
+    if (!j.contains(key)) return dflt;
+    if (!j[key].is_string()) throw InputError(where + "." + key + ": expected a string");
+    return j[key].get<std::string>();
+  };
+  LogReading g;
+  try {
+    g.gyro_units = text("gyro_units", g.gyro_units);
+    parse_gyro_units(g.gyro_units);
+    g.accel_units = text("accel_units", g.accel_units);
+    parse_accel_units(g.accel_units);
+    g.time_units = text("time_units", g.time_units);
+    parse_time_units(g.time_units);
+    g.accel_sign = text("accel_sign", g.accel_sign);
+    parse_accel_sign(g.accel_sign);
+    g.gyro_axes = parse_axis_map(text("gyro_axes", "x,y,z"), "gyro_axes");
+    g.accel_axes = parse_axis_map(text("accel_axes", "x,y,z"), "accel_axes");
+    g.mag_axes = parse_axis_map(text("mag_axes", "x,y,z"), "mag_axes");
+    g.forward = text("forward", g.forward);
+    parse_forward(g.forward);
+    if (j.contains("columns")) {
+      if (!j["columns"].is_object()) throw InputError("columns: expected an object");
+      for (auto it = j["columns"].begin(); it != j["columns"].end(); ++it) {
+        if (!it.value().is_string()) throw InputError("columns: expected strings");
+        g.columns[it.key()] = it.value().get<std::string>();
+      }
+    }
+  } catch (const InputError& e) {
+    throw InputError(where + ": " + e.what());
+  }
+  return g;
+}
 
 }  // namespace
 
@@ -80,6 +126,7 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
                              {"current_range_a", {c.amps_min, c.amps_max}},
                              {"iterations", c.iterations}};
   }
+  j["log_reading"] = log_reading_json(r.reading, r.field_units);
   const json extra = json::parse(extra_json_object);
   for (auto it = extra.begin(); it != extra.end(); ++it) j[it.key()] = it.value();
   return j.dump(2) + "\n";
@@ -137,6 +184,7 @@ CalibrationFile calibration_from_json(const std::string& text, const std::string
       throw InputError(name + ": field \"current_coupling\": expected {\"per_ampere\": [3 numbers], ...}");
     c.current_per_ampere = Eigen::Vector3d(per[0].get<double>(), per[1].get<double>(), per[2].get<double>());
   }
+  if (j.contains("log_reading")) c.reading = log_reading_from_json(j["log_reading"], name);
   return c;
 }
 

@@ -21,6 +21,9 @@ struct CalibrationFile {
   /// c of b(t) = b + c·I(t) (field units per A), where the calibration estimated it: the raw
   /// field is m − c·I before S applies.
   std::optional<Eigen::Vector3d> current_per_ampere;
+  /// How the log was read ("log_reading"; field_units holds its unit), for commands that read
+  /// a log with this calibration and are given no flag for it.
+  std::optional<LogReading> reading;
 };
 
 /// Extra fields a caller may add (predicted accuracy, say), as a JSON object text.

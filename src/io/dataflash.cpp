@@ -121,7 +121,7 @@ size_t read_imu(const df::File& f, const std::string& fname, const LogOptions& o
     log.imu.push_back({t, opt.gyro_axes.apply(g), opt.accel_axes.apply(a) * sign, line_of_offset(m->offset)});
   }
   const double t0 = log.imu.empty() ? 0 : log.imu.front().t, t1 = log.imu.empty() ? 0 : log.imu.back().t;
-  log.warnings.push_back(fname + ": IMU: " + best->label + ", " + std::to_string(log.imu.size()) + " samples, " +
+  log.notes.push_back(fname + ": IMU: " + best->label + ", " + std::to_string(log.imu.size()) + " samples, " +
                          format_number(mean_rate_hz(log.imu.size(), t0, t1)) + " Hz (GyrX..Z rad/s, AccX..Z m/s², " +
                          (clk.scale == 1e-3 ? "TimeMS" : "TimeUS") + "); streams in the log: " + list(ss));
   if (nonfinite) log.warnings.push_back(fname + ": " + std::to_string(nonfinite) + " IMU messages with a non-finite value were dropped");
@@ -242,6 +242,7 @@ Unapply plan_unapply(const df::File& f, const df::Format& fm, int priority, cons
 // Returns the check_log column names of the magnetometer axes.
 std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname, const LogOptions& opt, Log& log) {
   const auto ss = streams(f, "MAG", fname);
+  for (const auto& x : ss) log.mag_instances.push_back(x.instance);
   const SensorStream* s = nullptr;
   for (const auto& x : ss)
     if (opt.mag_instance >= 0 ? x.instance == opt.mag_instance : (!s || x.msgs.size() > s->msgs.size())) s = &x;
@@ -274,14 +275,14 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
                          " messages reads (0, 0, 0) mG: the compass gave no data in this log (COMPASS_USE" + sfx +
                          " = " + format_number(param(f, "COMPASS_USE" + sfx, NAN), "%.0f") +
                          "); record again with the compass working");
-  log.field_units = "mGauss";  // MAG.MagX..Z: int16 milligauss
+  log.field_units = resolve_mag_units(opt.mag_units, "mGauss", fname);  // MAG.MagX..Z: int16 milligauss
   log.source = "dataflash " + s->label;
   log.mag_instance = s->instance;
   const double t0 = log.mag.empty() ? 0 : log.mag.front().t, t1 = log.mag.empty() ? 0 : log.mag.back().t;
-  log.warnings.push_back(fname + ": magnetometer: " + s->label + " (MagX..Z in milligauss), " +
+  log.notes.push_back(fname + ": magnetometer: " + s->label + " (MagX..Z in milligauss), " +
                          std::to_string(log.mag.size()) + " samples, " +
                          format_number(mean_rate_hz(log.mag.size(), t0, t1)) + " Hz; streams in the log: " + list(ss));
-  log.warnings.push_back(fname + ": MAG: " + describe(u, sfx));
+  log.notes.push_back(fname + ": MAG: " + describe(u, sfx));
   if (zero) log.warnings.push_back(fname + ": " + std::to_string(zero) + " MAG messages reading (0, 0, 0) were dropped (no compass data)");
   if (unhealthy) log.warnings.push_back(fname + ": " + std::to_string(unhealthy) + " MAG messages marked unhealthy (Health = 0) were dropped");
   for (const auto& [n, v] : f.parameter_changes)
@@ -318,12 +319,14 @@ Log parse_dataflash(std::string_view bytes, const std::string& name, const LogOp
   Log log;
   log.path = name;
   log.gyro_axes = opt.gyro_axes;
+  // FRD body axes (ArduPilot AP_AHRS): x points forward.
+  log.reading = reading_of(opt, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2, "+x");
   log.warnings = f.warnings;
   log.firmware = "ardupilot";
   log.parameters = f.parameters;
   for (const auto& t : f.texts)
     if (t.find("Copter") != std::string::npos || t.find("Plane") != std::string::npos || t.find("Rover") != std::string::npos)
-      log.warnings.push_back(fname + ": firmware: " + t);
+      log.notes.push_back(fname + ": firmware: " + t);
   const size_t outside = read_imu(f, fname, opt, log);
   read_dataflash_extra_streams(f, fname, log);
   std::array<std::string, 3> mag_cols;

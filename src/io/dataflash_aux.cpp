@@ -116,11 +116,11 @@ void read_dataflash_extra_streams(const df::File& f, const std::string& fname, L
   read_position(f, log);
   read_attitude(f, log);
   if (!log.current.empty())
-    log.warnings.push_back(fname + ": battery current: " + std::to_string(log.current.size()) + " samples (A)");
+    log.notes.push_back(fname + ": battery current: " + std::to_string(log.current.size()) + " samples (A)");
   if (!log.position.empty())
-    log.warnings.push_back(fname + ": GNSS: " + std::to_string(log.position.size()) + " 3-D fixes");
+    log.notes.push_back(fname + ": GNSS: " + std::to_string(log.position.size()) + " 3-D fixes");
   if (!log.fc_attitude.empty())
-    log.warnings.push_back(fname + ": " + std::to_string(log.fc_attitude.size()) + " attitude estimates (for --attitude log)");
+    log.notes.push_back(fname + ": " + std::to_string(log.fc_attitude.size()) + " attitude estimates (for --attitude log)");
 }
 
 }  // namespace ironcal::app

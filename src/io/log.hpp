@@ -80,6 +80,16 @@ struct AxisMap {
   }
 };
 
+/// How a log was read: the flags (or the header text) that made its samples, so that a later
+/// command on the same log reads it alike (the calibration JSON's "log_reading").
+struct LogReading {
+  std::string gyro_units = "rad/s", accel_units = "m/s2", time_units = "s", accel_sign = "specific-force";
+  AxisMap gyro_axes, accel_axes, mag_axes;
+  std::map<std::string, std::string> columns;  ///< --columns, canonical name -> header text
+  /// The body axis that points forward: the format's (FRD firmware logs: +x), else the paper's +y.
+  std::string forward = "+y";
+};
+
 /// A closed time range (s).
 struct TimeSpan {
   double from = 0, to = 0;
@@ -120,6 +130,10 @@ struct Log {
   /// With LogOptions::keep_degenerate: why calibrate would refuse this log (exit 3), found while
   /// reading (a magnetometer that gave nothing or is logged too slowly); empty when none.
   std::string refusal;
+  LogReading reading;  ///< how the samples were read (units, axis maps, sign, forward axis)
+  /// Every magnetometer instance the log holds (DataFlash MAG instances, ULog sensor_mag
+  /// multi_id), for `calibrate --mag all`; empty for a log of one stream (CSV).
+  std::vector<int> mag_instances;
 
   /// True inside one of the gyro_saturated spans: the rotation there is unknown.
   bool gyro_saturated_at(double t) const {

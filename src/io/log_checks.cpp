@@ -137,6 +137,60 @@ AccelSign parse_accel_sign(const std::string& s) {
   throw InputError("--accel-sign: unknown value " + q(s) + " (expected specific-force or gravity)");
 }
 
+std::string parse_mag_units(const std::string& s) {
+  const std::string u = lower_ascii(trimmed(s));
+  if (u == "ut" || u == "\xC2\xB5t" || u == "microtesla") return "uT";
+  if (u == "gauss" || u == "ga" || u == "g") return "gauss";
+  if (u == "mgauss" || u == "mg" || u == "milligauss") return "mGauss";
+  throw InputError("--mag-units: unknown unit " + q(s) + " (expected uT, gauss or mGauss)");
+}
+
+std::string resolve_mag_units(const std::string& flag, const std::string& from_log, const std::string& where) {
+  if (flag.empty()) return from_log;
+  const std::string f = parse_mag_units(flag);
+  if (from_log != "log" && f != from_log)
+    throw InputError(where + ": --mag-units " + f + " conflicts with the log's own unit, " + from_log +
+                     "; leave the flag out or correct it");
+  return f;
+}
+
+Eigen::Vector3d parse_forward(const std::string& spec) {
+  const std::string t = trimmed(spec);
+  const bool neg = !t.empty() && t[0] == '-';
+  const std::string axis = lower_ascii((!t.empty() && (t[0] == '-' || t[0] == '+')) ? t.substr(1) : t);
+  if (axis != "x" && axis != "y" && axis != "z")
+    throw InputError("--forward: expected +x, -x, +y, -y, +z or -z, got " + q(spec));
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
+  v(axis[0] - 'x') = neg ? -1 : 1;
+  return v;
+}
+
+std::string forward_to_string(const Eigen::Vector3d& v) {
+  int i = 0;
+  v.cwiseAbs().maxCoeff(&i);
+  return std::string(v(i) < 0 ? "-" : "+") + char('x' + i);
+}
+
+std::string to_string(const AxisMap& m) {
+  std::string out;
+  for (int i = 0; i < 3; ++i) out += std::string(i ? "," : "") + (m.sign[i] < 0 ? "-" : "") + char('x' + m.source[i]);
+  return out;
+}
+
+LogReading reading_of(const LogOptions& opt, GyroUnits g, AccelUnits a, const std::string& forward) {
+  LogReading r;
+  r.gyro_units = g == GyroUnits::DegPerSec ? "deg/s" : "rad/s";
+  r.accel_units = a == AccelUnits::G ? "g" : "m/s2";
+  r.time_units = opt.time_units == TimeUnits::Milliseconds ? "ms" : opt.time_units == TimeUnits::Microseconds ? "us" : "s";
+  r.accel_sign = opt.accel_sign == AccelSign::Gravity ? "gravity" : "specific-force";
+  r.gyro_axes = opt.gyro_axes;
+  r.accel_axes = opt.accel_axes;
+  r.mag_axes = opt.mag_axes;
+  r.columns = opt.columns;
+  r.forward = forward;
+  return r;
+}
+
 void check_time_window(const std::optional<TimeWindow>& w) {
   if (w && !(w->from <= w->to))  // NaN included
     throw InputError("--from/--to: the time window is empty (from " + num(w->from) + " to " + num(w->to) + ")");

@@ -26,11 +26,15 @@ namespace ironcal::app {
 namespace {
 
 // Slots: the canonical columns, in the order of their bits in a row's `present` mask.
-enum Slot { kT, kGx, kGy, kGz, kAx, kAy, kAz, kMx, kMy, kMz, kQw, kQx, kQy, kQz, kMoving, kSlots };
+enum Slot { kT, kGx, kGy, kGz, kAx, kAy, kAz, kMx, kMy, kMz, kQw, kQx, kQy, kQz, kMoving,
+            kCurrent, kLat, kLon, kAlt, kUtc, kFw, kFx, kFy, kFz, kSlots };
 constexpr const char* const* kSlotNames = kLogColumns;
 static_assert(std::size(kLogColumns) == kSlots, "one slot per column of the log CSV");
 constexpr unsigned kGyroBits = 0x7u << kGx, kAccelBits = 0x7u << kAx, kMagBits = 0x7u << kMx,
-                   kQuatBits = 0xFu << kQw;
+                   kQuatBits = 0xFu << kQw, kCurrentBits = 1u << kCurrent, kFixBits = 0x7u << kLat,
+                   kFcBits = 0xFu << kFw;
+// A row carries a sample of one of these groups or nothing.
+constexpr unsigned kSampleBits = kGyroBits | kAccelBits | kMagBits | kQuatBits | kCurrentBits | kFixBits | kFcBits;
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
 constexpr double kG = kStandardGravity<double>;  // m/s² per g
 
@@ -95,16 +99,19 @@ int alias_slot(const std::string& header) {
   std::string base = lower_ascii(header);
   const size_t paren = base.find_first_of("([");
   if (paren != std::string::npos) base = std::string(trim_blanks(base.substr(0, paren)));
-  if (base == "time" || base == "timestamp") return kT;
+  if (base == "time" || base == "timestamp" || base == "t") return kT;
+  for (int s = kCurrent; s < kSlots; ++s)  // "current (A)", "lat (deg)", ...: the written form
+    if (base == kLogColumns[s]) return s;
   if (base.size() < 2) return -1;
   const char axis = base.back();
   if (axis < 'x' || axis > 'z') return -1;
   base.pop_back();
   while (!base.empty() && (base.back() == ' ' || base.back() == '_')) base.pop_back();
   const int a = axis - 'x';
-  if (base == "gyroscope" || base == "gyro") return kGx + a;
-  if (base == "accelerometer" || base == "accel" || base == "acc") return kAx + a;
-  if (base == "magnetometer" || base == "mag") return kMx + a;
+  // "g", "a", "m": the canonical names with a unit, "mx (uT)" (DESIGN.md "Log CSV").
+  if (base == "gyroscope" || base == "gyro" || base == "g") return kGx + a;
+  if (base == "accelerometer" || base == "accel" || base == "acc" || base == "a") return kAx + a;
+  if (base == "magnetometer" || base == "mag" || base == "m") return kMx + a;
   return -1;
 }
 std::optional<GyroUnits> gyro_units_in(const std::string& header) {
@@ -208,10 +215,15 @@ Header resolve_header(std::string_view line, long line_no, const std::string& na
     header_fail(name, line_no, "missing column(s) " + missing + " (header: " + brief_list(h.names) +
                                    "); name them with --columns, e.g. --columns " +
                                    missing.substr(0, missing.find(',')) + "=\"...\"");
-  int gt = 0;
+  int gt = 0, fc = 0, fix = 0;
   for (int s = kQw; s <= kQz; ++s) gt += h.col_of_slot[s] >= 0;
   if (gt != 0 && gt != 4)
     header_fail(name, line_no, "ground truth needs all four columns gt_qw, gt_qx, gt_qy, gt_qz");
+  for (int s = kFw; s <= kFz; ++s) fc += h.col_of_slot[s] >= 0;
+  if (fc != 0 && fc != 4)
+    header_fail(name, line_no, "the flight controller's attitude needs all four columns fc_qw, fc_qx, fc_qy, fc_qz");
+  for (int s = kLat; s <= kAlt; ++s) fix += h.col_of_slot[s] >= 0;
+  if (fix != 0 && fix != 3) header_fail(name, line_no, "a GNSS fix needs all three columns lat, lon, alt");
   for (int s = 0; s < kSlots; ++s)
     if (h.col_of_slot[s] >= 0) h.last_col = std::max(h.last_col, static_cast<size_t>(h.col_of_slot[s]));
   return h;
@@ -220,10 +232,27 @@ Header resolve_header(std::string_view line, long line_no, const std::string& na
 /// The magnetometer's unit from its header text ("Magnetometer X (uT)", "mag_x [mGauss]"), or "log".
 std::string field_units_in_header(const std::string& header) {
   const std::string h = lower_ascii(header);
-  for (const char* u : {"(ut)", "[ut]", "(µt)", "[µt]", "_ut"}) if (h.find(u) != std::string::npos) return "uT";
+  for (const char* u : {"(ut)", "[ut]", "(\xC2\xB5t)", "[\xC2\xB5t]", "_ut"}) if (h.find(u) != std::string::npos) return "uT";
   for (const char* u : {"mgauss", "(mg)", "[mg]", "_mg"}) if (h.find(u) != std::string::npos) return "mGauss";
   for (const char* u : {"gauss", "(ga)", "[ga]", "_ga"}) if (h.find(u) != std::string::npos) return "gauss";
   return "log";
+}
+
+/// The magnetometer's unit: --mag-units, else the one its three headers give ("log" when none
+/// does). InputError where the headers disagree with each other or with the flag.
+std::string mag_units_of(const Header& h, const LogOptions& opt, const std::string& name, long line) {
+  std::string u = "log";
+  for (int s = kMx; s <= kMz; ++s) {
+    const std::string here = field_units_in_header(h.names[h.col_of_slot[s]]);
+    if (here != "log" && u != "log" && here != u)
+      header_fail(name, line, "the header gives different units for " + quote(h.names[h.col_of_slot[kMx]]) +
+                                  " and " + quote(h.names[h.col_of_slot[s]]) + "; set them with --mag-units");
+    if (here != "log") u = here;
+  }
+  if (!opt.mag_units.empty() && u != "log" && parse_mag_units(opt.mag_units) != u)
+    header_fail(name, line, "--mag-units " + parse_mag_units(opt.mag_units) + " conflicts with the header's " + u + " (" +
+                                quote(h.names[h.col_of_slot[kMx]]) + "); leave the flag out or correct it");
+  return resolve_mag_units(opt.mag_units, u, sanitize(name, 4096));
 }
 
 // Units written in the header of a group's columns (nullopt: none); columns that disagree are an error.
@@ -266,6 +295,9 @@ struct Part {
   std::vector<ImuSample> imu;
   std::vector<MagSample> mag;
   std::vector<TruthSample> truth;
+  std::vector<CurrentSample> current;
+  std::vector<PositionFix> position;
+  std::vector<TruthSample> fc_attitude;
   std::vector<detail::Reading> accel_readings;
   // While every kept accelerometer reading is the accel of exactly one IMU sample (the usual
   // log: both on every row), the readings are not stored: check_log takes them from `imu`.
@@ -300,6 +332,24 @@ std::string not_text_message(char bad) {
 }
 
 int line_int(long l) { return static_cast<int>(std::min<long>(l, 2147483647L)); }
+
+// The battery current, GNSS fix and flight controller's attitude of a row (docs/logs.md).
+template <class Fail>
+void read_extras(const double* v, unsigned present, double t, bool keep, int line, Fail zero_norm, Part& out) {
+  if (!keep) return;
+  if (present & kCurrentBits) out.current.push_back({t, v[kCurrent]});
+  if (present & kFixBits) {
+    PositionFix f{t, v[kLat] * kDegToRad, v[kLon] * kDegToRad, v[kAlt]};
+    if (present & (1u << kUtc)) f.unix_s = v[kUtc];
+    out.position.push_back(f);
+  }
+  if (present & kFcBits) {
+    const Eigen::Vector4d q(v[kFw], v[kFx], v[kFy], v[kFz]);
+    if (!(q.norm() > 0)) zero_norm(kFw);
+    const double k = std::abs(q.norm() - 1) > 1e-12 ? 1 / q.norm() : 1;
+    out.fc_attitude.push_back({t, Eigen::Quaterniond(q[0] * k, q[1] * k, q[2] * k, q[3] * k), true, line});
+  }
+}
 
 // Parses the data rows in [b, e); lines are counted from `first_line` + 1 (0 for a later part).
 // `reserve_end` bounds the text the part's buffers are sized for (the whole file for the first).
@@ -350,7 +400,7 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
       if (ce >= lend || col >= h.last_col) break;
       c = ce + 1;
     }
-    if ((present & (kGyroBits | kAccelBits | kMagBits | kQuatBits)) == 0) continue;
+    if ((present & kSampleBits) == 0) continue;
     if (++out.data_rows == 1) {  // growing big vectors costs more than the parse: size from the first row
       const size_t rows = static_cast<size_t>(reserve_end - lbeg) / std::max<size_t>(p - lbeg, 40) + 16;
       reserve_huge(out.imu, rows);
@@ -358,7 +408,7 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
       if (h.col_of_slot[kQw] >= 0 && h.slot_of_col[h.col_of_slot[kQw]] == kQw) reserve_huge(out.truth, rows);
     }
     const auto col_name = [&](int slot) -> const std::string& { return h.names[h.col_of_slot[slot]]; };
-    for (const unsigned group : {kGyroBits, kAccelBits, kMagBits, kQuatBits}) {
+    for (const unsigned group : {kGyroBits, kAccelBits, kMagBits, kQuatBits, kFixBits, kFcBits}) {
       if ((present & group) == 0 || (present & group) == group) continue;
       int s = 0;
       while (!((group >> s) & 1u) || ((present >> s) & 1u)) ++s;
@@ -409,6 +459,7 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
       const double k = std::abs(n - 1) > 1e-12 ? 1 / n : 1;  // unit already: keep the bits (round trip)
       if (keep) out.truth.push_back({t, Eigen::Quaterniond(qv[0] * k, qv[1] * k, qv[2] * k, qv[3] * k), moving, li}), truth_ahead(out.truth);
     }
+    if (present & (kCurrentBits | kFixBits | kFcBits)) read_extras(v, present, t, keep, li, [&](int s) { fail(line_no, col_name(s), "quaternion has zero norm"); }, out);
   }
   out.last_line = line_no;
 }
@@ -448,6 +499,9 @@ bool merge_parts(Part& a, Part& b) {
   append_shifted(a.imu, b.imu, skip_imu, lines);
   append_shifted(a.mag, b.mag, skip_mag, lines);
   append_shifted(a.truth, b.truth, 0, lines);
+  append_shifted(a.fc_attitude, b.fc_attitude, 0, lines);
+  a.current.insert(a.current.end(), b.current.begin(), b.current.end());
+  a.position.insert(a.position.end(), b.position.begin(), b.position.end());
   a.data_rows += b.data_rows;
   a.dropped += b.dropped;
   a.held += b.held;
@@ -507,13 +561,15 @@ Log detail::parse_log_in_parts(std::string_view text, const std::string& name, c
     log.warnings.push_back(fname + ": the time column " + quote(h.names[h.col_of_slot[kT]]) +
                            " does not look like seconds; pass --time-units if it is not");
   if (!opt.read_ground_truth) {  // the columns stay checked in the header, their cells unread
-    for (int s = kQw; s < kSlots; ++s)
+    for (int s = kQw; s <= kMoving; ++s)
       if (h.col_of_slot[s] >= 0) h.slot_of_col[h.col_of_slot[s]] = -1;
     h.last_col = 0;
-    for (int s = 0; s < kQw; ++s) h.last_col = std::max(h.last_col, static_cast<size_t>(h.col_of_slot[s]));
+    for (int s = 0; s < kSlots; ++s)
+      if ((s < kQw || s > kMoving) && h.col_of_slot[s] >= 0) h.last_col = std::max(h.last_col, static_cast<size_t>(h.col_of_slot[s]));
   }
   log.has_moving_column = opt.read_ground_truth && h.col_of_slot[kMoving] >= 0;
-  log.field_units = field_units_in_header(h.names[h.col_of_slot[kMx]]);
+  log.field_units = mag_units_of(h, opt, name, line_no);
+  log.reading = reading_of(opt, gyro_units, accel_units, "+y");
 
   // Long logs: two parts on two threads, split at a line break, merged (docs/performance.md).
   // Any error in them is reported by the serial parse, so every message is the serial one.
@@ -538,13 +594,16 @@ Log detail::parse_log_in_parts(std::string_view text, const std::string& name, c
   log.imu = std::move(part.imu);
   log.mag = std::move(part.mag);
   log.truth = std::move(part.truth);
+  log.current = std::move(part.current);
+  log.position = std::move(part.position);
+  log.fc_attitude = std::move(part.fc_attitude);
   log.data_rows = line_int(part.data_rows);
   log.held_mag_rows = line_int(part.held);
   if (part.held > 0)
-    log.warnings.push_back(fname + ": " + std::to_string(part.held) +
+    log.notes.push_back(fname + ": " + std::to_string(part.held) +
                            " magnetometer rows repeat the previous value (held by the logger) and are not new samples");
   if (part.dropped > 0)
-    log.warnings.push_back(fname + ": " + std::to_string(part.dropped) +
+    log.notes.push_back(fname + ": " + std::to_string(part.dropped) +
                            " gyro rows before the first accelerometer reading were dropped");
 
   detail::CheckContext ctx{fname, gyro_units, accel_units, {}, opt.allow_saturation, part.outside > 0};
@@ -613,7 +672,7 @@ LineSamples LogCsvLines::push(std::string_view line) {
       if (h.col_of_slot[slot] >= 0) h.slot_of_col[h.col_of_slot[slot]] = -1;
     h.last_col = 0;
     for (int slot = 0; slot < kQw; ++slot) h.last_col = std::max(h.last_col, static_cast<size_t>(h.col_of_slot[slot]));
-    s.field_units = field_units_in_header(h.names[h.col_of_slot[kMx]]);
+    s.field_units = mag_units_of(h, s.opt, s.name, s.line_no);
     s.header = std::move(h);
     return {};
   }

@@ -42,6 +42,8 @@ struct LogOptions {
   /// Record a log that cannot be calibrated in Log::refusal instead of throwing DegenerateData,
   /// so that `info` can describe it.
   bool keep_degenerate = false;
+  /// --mag-units: uT | gauss | mGauss; empty: from the header ("mx (uT)") or the format, else "log".
+  std::string mag_units;
 };
 
 /// InputError naming --from/--to when the window holds no time (from > to, or NaN).
@@ -55,6 +57,20 @@ GyroUnits parse_gyro_units(const std::string& s);    ///< rad/s | deg/s (--gyro-
 AccelUnits parse_accel_units(const std::string& s);  ///< m/s2 | g (--accel-units)
 TimeUnits parse_time_units(const std::string& s);    ///< s | ms | us (--time-units)
 AccelSign parse_accel_sign(const std::string& s);    ///< specific-force | gravity (--accel-sign)
+/// uT | gauss | mGauss (and µT, G, mG ...) as Log::field_units spells them (--mag-units).
+std::string parse_mag_units(const std::string& s);
+/// The unit of the magnetometer: the --mag-units `flag` where given, else what the log says
+/// (`from_log`, "log" when it says nothing). InputError naming both, prefixed by `where`, when
+/// they differ.
+std::string resolve_mag_units(const std::string& flag, const std::string& from_log, const std::string& where);
+/// "+y", "-x", "z", ... as a unit vector of the body frame. InputError naming --forward.
+Eigen::Vector3d parse_forward(const std::string& spec);
+/// The axis `v` points along most, as parse_forward reads it back: "+x", "-y", ...
+std::string forward_to_string(const Eigen::Vector3d& v);
+/// "-y,x,z": the spec parse_axis_map reads back.
+std::string to_string(const AxisMap& m);
+/// The Log::reading of a log read with `opt` in units g, a, forward axis `forward`.
+LogReading reading_of(const LogOptions& opt, GyroUnits g, AccelUnits a, const std::string& forward);
 
 /// Reads the file and parses it: a PX4 ULog (by its magic, io/ulog.hpp), an ArduPilot DataFlash log
 /// (0xA3 0x95 + FMT, io/dataflash.hpp) or a log CSV.

@@ -12,9 +12,13 @@
 
 namespace ironcal::app {
 
-/// The log CSV's columns (DESIGN.md), in the order of the reader's slots.
-inline constexpr const char* kLogColumns[] = {"t",  "gx", "gy",    "gz",    "ax",    "ay",    "az",    "mx",
-                                              "my", "mz", "gt_qw", "gt_qx", "gt_qy", "gt_qz", "moving"};
+/// The log CSV's columns (DESIGN.md, docs/logs.md), in the order of the reader's slots: the
+/// sensors, the ground truth, then what calibrate also uses (battery current, GNSS fixes, the
+/// flight controller's attitude).
+inline constexpr const char* kLogColumns[] = {"t",     "gx",    "gy",    "gz",    "ax",    "ay",      "az",
+                                              "mx",    "my",    "mz",    "gt_qw", "gt_qx", "gt_qy",   "gt_qz",
+                                              "moving", "current", "lat", "lon",  "alt",   "gnss_utc", "fc_qw",
+                                              "fc_qx", "fc_qy", "fc_qz"};
 
 /// `s` without leading and trailing spaces and tabs.
 inline std::string_view trim_blanks(std::string_view s) {

@@ -115,7 +115,7 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
                                              log.imu.empty() ? 0 : log.imu.back().t)) +
                   " Hz (gyro_rad, accelerometer_m_s2";
   w += rel ? " at up to " + format_number(rel_max * 1e-3) + " ms from the gyro)" : ")";
-  log.warnings.push_back(w);
+  log.notes.push_back(w);
   if (invalid)
     log.warnings.push_back(fname + ": " + std::to_string(invalid) +
                            " sensor_combined messages mark the accelerometer invalid; the previous reading is used");
@@ -189,10 +189,13 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     const std::string inst = "sensor_mag instance " + std::to_string(s->multi_id);
     for (int i = 0; i < 3; ++i) columns[i] = std::string("sensor_mag.") + "xyz"[i];
     log.mag_instance = s->multi_id;
+    for (const auto& sub : f.subscriptions)
+      if (sub.name == "sensor_mag" && std::find(log.mag_instances.begin(), log.mag_instances.end(), sub.multi_id) == log.mag_instances.end())
+        log.mag_instances.push_back(sub.multi_id);
     if (dev && !s->data.empty()) log.mag_device_id = static_cast<std::uint32_t>(ulog::value_at(s->data[0].payload, *dev, 0));
     char id[32] = "";
     if (dev && !s->data.empty()) std::snprintf(id, sizeof id, ", device_id 0x%X", unsigned(ulog::value_at(s->data[0].payload, *dev, 0)));
-    log.warnings.push_back(fname + ": magnetometer: " + inst + id + " (x, y, z in gauss, " +
+    log.notes.push_back(fname + ": magnetometer: " + inst + id + " (x, y, z in gauss, " +
                            (sample ? "timestamp_sample" : "timestamp") + "), " + std::to_string(log.mag.size()) +
                            " samples; instances in the log: " + instances_of(f, "sensor_mag"));
     return inst;
@@ -259,6 +262,8 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   Log log;
   log.path = name;
   log.gyro_axes = opt.gyro_axes;
+  // FRD body axes (PX4 msg/SensorCombined.msg): x points forward.
+  log.reading = reading_of(opt, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2, "+x");
   log.warnings = f.warnings;
   log.firmware = "px4";
   log.parameters = f.parameters;
@@ -266,13 +271,13 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   ImuRead imu = read_imu(f, fname, opt, log);
   std::array<std::string, 3> mag_cols;
   const std::string source = read_mag(f, fname, opt, log, mag_cols);
-  log.field_units = "gauss";  // msg/SensorMag.msg, and sensor_combined.magnetometer_ga
+  log.field_units = resolve_mag_units(opt.mag_units, "gauss", fname);  // msg/SensorMag.msg, and sensor_combined.magnetometer_ga
   log.source = "ulog " + source;
   warn_dropouts(f, fname, log);
   read_ulog_extra_streams(f, fname, log);
   const auto rot = f.parameters.find("SENS_BOARD_ROT");
   if (source.rfind("sensor_mag", 0) == 0 && rot != f.parameters.end() && rot->second != 0)
-    log.warnings.push_back(fname + ": SENS_BOARD_ROT = " + format_number(rot->second, "%.0f") +
+    log.notes.push_back(fname + ": SENS_BOARD_ROT = " + format_number(rot->second, "%.0f") +
                            ": sensor_mag is in the board frame, "
                            "sensor_combined in the body frame (PX4 msg/SensorMag.msg, SensorCombined.msg): S takes the "
                            "rotation between them in, so apply it to sensor_mag as logged");

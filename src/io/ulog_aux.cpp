@@ -76,11 +76,11 @@ void read_ulog_extra_streams(const ulog::File& f, const std::string& fname, Log&
   read_position(f, log);
   read_attitude(f, log);
   if (!log.current.empty())
-    log.warnings.push_back(fname + ": battery_status: " + std::to_string(log.current.size()) + " current samples (current_a, A)");
+    log.notes.push_back(fname + ": battery_status: " + std::to_string(log.current.size()) + " current samples (current_a, A)");
   if (!log.position.empty())
-    log.warnings.push_back(fname + ": GNSS: " + std::to_string(log.position.size()) + " 3-D fixes");
+    log.notes.push_back(fname + ": GNSS: " + std::to_string(log.position.size()) + " 3-D fixes");
   if (!log.fc_attitude.empty())
-    log.warnings.push_back(fname + ": vehicle_attitude: " + std::to_string(log.fc_attitude.size()) +
+    log.notes.push_back(fname + ": vehicle_attitude: " + std::to_string(log.fc_attitude.size()) +
                            " attitude estimates (for --attitude log)");
 }
 

@@ -304,8 +304,9 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
 CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   check_time_window(opt_in.window);
   CalibrateOptions opt = opt_in;
+  if (opt.forward_from_log) opt.attitude.forward_body = parse_forward(log.reading.forward);
   const std::optional<FieldPrior> prior = field_prior(log, opt.field_model);
-  std::vector<std::string> model_warnings = prior ? prior->warnings : std::vector<std::string>();
+  std::vector<std::string> model_warnings = prior ? prior->warnings : std::vector<std::string>(), model_notes;
   if (prior) {
     if (!opt.inclination) {
       opt.inclination = prior->field.inclination_rad;
@@ -315,8 +316,8 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   }
   if (opt.refined.current_auto && !opt.refined.current_compensation && opt.method == Method::Refined && current_varies(log, 1.0)) {
     opt.refined.current_compensation = true;
-    model_warnings.push_back("the battery current varies in this log: its field is estimated with the calibration "
-                             "(b + c·I; --no-current turns this off)");
+    model_notes.push_back("the battery current varies in this log: its field is estimated with the calibration "
+                          "(b + c·I; --no-current turns this off)");
   }
   CalibrationResult r;
   if (opt.method == Method::Sphere || opt.method == Method::Ellipsoid) {
@@ -334,13 +335,14 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
     r = calibrate_attitude_based(log, opt);
   }
   r.warnings.insert(r.warnings.end(), model_warnings.begin(), model_warnings.end());
+  r.notes.insert(r.notes.end(), model_notes.begin(), model_notes.end());
   if (prior) {
     char b[200];
     std::snprintf(b, sizeof b, "World Magnetic Model at %s (%.4f°, %.4f°, %.0f m, %.2f): inclination %.2f°, horizontal field %.3f µT",
                   prior->source.c_str(), rad2deg(prior->where.latitude_rad), rad2deg(prior->where.longitude_rad),
                   prior->where.height_m, prior->decimal_year, rad2deg(prior->field.inclination_rad),
                   prior->field.horizontal_tesla * 1e6);
-    r.warnings.push_back(b);
+    r.notes.push_back(b);
     const bool guess_given = opt_in.inclination.has_value();
     if (r.has_field && !guess_given && opt.method != Method::Kf12)
       if (auto w = inclination_disagreement(*prior, r.inclination, r.inclination_sigma.value_or(0))) r.warnings.push_back(*w);
@@ -349,6 +351,8 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   r.source = log.source;
   r.instance = log.mag_instance;
   r.device_id = log.mag_device_id;
+  r.reading = log.reading;
+  r.reading.forward = forward_to_string(opt.attitude.forward_body);
   return r;
 }
 

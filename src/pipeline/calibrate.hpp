@@ -73,6 +73,9 @@ struct CalibrateOptions {
   FieldModelOptions field_model;
   RefinedOptions refined;
   FilterOptions filter;
+  /// Take attitude.forward_body from the log (Log::reading.forward: +x for FRD firmware logs,
+  /// +y for a CSV) rather than from the options: what the CLI does without --forward.
+  bool forward_from_log = false;
 };
 
 /// Runs the chosen method. Throws InputError (exit 2) or DegenerateData (exit 3).
@@ -83,5 +86,19 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt);
 /// log is read, so the attitude is integrated from its start; ground truth is read only for
 /// AttitudeSource::GroundTruth. Same errors as read_log and calibrate.
 CalibrationResult calibrate_log(const std::string& path, LogOptions log_opt, CalibrateOptions opt);
+
+/// One magnetometer instance of `calibrate --mag all`: its calibration, or why it failed.
+struct InstanceCalibration {
+  int instance = -1;
+  std::optional<CalibrationResult> result;
+  std::string error;  ///< the InputError's or DegenerateData's message when result is unset
+  bool degenerate = false;  ///< the failure was DegenerateData (exit 3), else InputError (exit 2)
+};
+/// calibrate_log for each magnetometer instance of the log (Log::mag_instances, in the log's
+/// order); log_opt.mag_instance is ignored. One instance's failure is recorded in its entry and
+/// the others go on. Throws what read_log throws when the log itself cannot be read, and
+/// InputError for a log of one magnetometer stream (a CSV).
+std::vector<InstanceCalibration> calibrate_log_instances(const std::string& path, LogOptions log_opt,
+                                                         const CalibrateOptions& opt);
 
 }  // namespace ironcal::app

@@ -38,6 +38,7 @@ LogInfo describe_log(const Log& log, const AttitudeOptions& opt) {
   if (!log.truth.empty()) info.streams.push_back(stream_of("ground truth (gt_q*)", "body→navigation quaternion", log.truth));
   info.gyro_saturated = log.gyro_saturated;
   info.warnings = log.warnings;
+  info.notes = log.notes;
   info.refusal = log.refusal;
   if (!info.refusal.empty()) return info;
   try {
@@ -56,7 +57,7 @@ LogInfo describe_log(const Log& log, const AttitudeOptions& opt) {
   return info;
 }
 
-std::string format_log_info(const LogInfo& info) {
+std::string format_log_info(const LogInfo& info, bool notes) {
   std::ostringstream o;
   o << "log: " << info.path << "\n";
   for (const StreamInfo& s : info.streams)
@@ -90,6 +91,10 @@ std::string format_log_info(const LogInfo& info) {
         << (c.ends.empty() ? std::string() : ", ends: " + c.ends) << "\n";
     }
   }
+  if (!info.compasses.empty()) o << "compasses (tilt-compensated heading, each against the one read):\n";
+  for (const CompassAgreement& c : info.compasses) o << "  " << format_compass_agreement(c) << "\n";
+  if (notes)
+    for (const std::string& n : info.notes) o << "note: " << n << "\n";
   for (const std::string& w : info.warnings) o << "warning: " << w << "\n";
   return o.str();
 }
@@ -116,7 +121,9 @@ std::string log_info_json(const LogInfo& info) {
       j["attitude_pieces"].push_back({{"from_s", c.t_from}, {"to_s", c.t_to}, {"anchor_s", c.t_anchor},
                                       {"anchored_at_rest", c.anchored_at_rest}, {"ends", c.ends}});
   }
+  j["compasses"] = compass_agreement_json(info.compasses);
   j["warnings"] = info.warnings;
+  j["notes"] = info.notes;
   return j.dump(2) + "\n";
 }
 

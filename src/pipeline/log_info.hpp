@@ -5,6 +5,7 @@
 
 #include "io/log.hpp"
 #include "pipeline/attitude.hpp"
+#include "pipeline/compass_agreement.hpp"
 #include "pipeline/gyro_gravity.hpp"
 
 #include <string>
@@ -29,10 +30,13 @@ struct LogInfo {
   std::string refusal;                 ///< why calibrate would stop before the fit (exit 3), else empty
   AxisCheck axes;
   GyroAxes axes_flag;  ///< the --gyro-axes that makes them agree, composed with the map given
+  std::vector<std::string> notes;         ///< the reader's: what was read and how
+  std::vector<CompassAgreement> compasses;  ///< the magnetometer read against each other instance
 };
 
 LogInfo describe_log(const Log& log, const AttitudeOptions& opt);
-std::string format_log_info(const LogInfo& info);
+/// The text of `info`; `notes`: its notes too (--verbose).
+std::string format_log_info(const LogInfo& info, bool notes = false);
 std::string log_info_json(const LogInfo& info);
 
 }  // namespace ironcal::app

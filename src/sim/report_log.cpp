@@ -23,6 +23,7 @@ LogReport report_log(const std::string& path, const LogOptions& log_opt, const C
   Log log = read_whole_log(path, log_opt);
   if (out.calibration.current) log = without_current_field(log, out.calibration.current->per_ampere);
   ropt.attitude = opt.attitude;
+  ropt.attitude.forward_body = parse_forward(out.calibration.reading.forward);  // the axis calibrate used
   ropt.calibrated_on = opt.attitude_source;
   out.html = html_report(log, out.calibration, ropt);
   return out;

@@ -26,6 +26,12 @@ Log rotate_body_axes(Log log, const Eigen::Matrix3d& R) {
   return log;
 }
 
+std::vector<MagSample> second_compass(const Log& log, const Eigen::Matrix3d& A, const Eigen::Vector3d& b) {
+  std::vector<MagSample> out = log.mag;
+  for (MagSample& m : out) m.mag = A * m.mag + b;
+  return out;
+}
+
 SimulatedFile write_simulated(const Log& log, SimTruth truth, SimFormat format, const DataflashWriteOptions& dataflash) {
   if (format == SimFormat::Csv) return {format_log_csv(log), truth};
   const Log frd = rotate_body_axes(log, sim_to_frd());

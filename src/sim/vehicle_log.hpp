@@ -11,6 +11,7 @@
 
 #include <Eigen/Core>
 #include <string>
+#include <vector>
 
 namespace ironcal::app {
 
@@ -21,6 +22,11 @@ Eigen::Matrix3d sim_to_frd();
 /// and the ground-truth attitude of the new body axes, q' = q·Rᵀ. The accelerometer stays
 /// specific force: at rest level an FRD log reads z ≈ −9.81 m/s², as PX4 and ArduPilot log it.
 Log rotate_body_axes(Log log, const Eigen::Matrix3d& R_old2new);
+
+/// A second compass beside the log's: each magnetometer sample m as A·m + b (another affine
+/// distortion of the same field, in the log's unit and axes), for the several-compass paths
+/// (DataflashWriteOptions::extra_mags, UlogWriteOptions::extra_magnetometers).
+std::vector<MagSample> second_compass(const Log& log, const Eigen::Matrix3d& A, const Eigen::Vector3d& b);
 
 enum class SimFormat { Csv, Ulog, Dataflash };
 

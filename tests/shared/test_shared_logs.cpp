@@ -67,8 +67,8 @@ TEST(SharedHmc5883l, FullSphereGyroSaturates) {
   EXPECT_EQ(log.imu.size(), 10528u);
   EXPECT_EQ(log.mag.size(), 7951u);
   EXPECT_EQ(log.held_mag_rows, 239);
-  ASSERT_EQ(log.warnings.size(), 2u);
-  EXPECT_THAT(log.warnings[1], HasSubstr("hmc5883l_full_sphere.csv:11540:gx: saturated: 9 consecutive"));
+  ASSERT_EQ(log.warnings.size(), 1u);  // the held rows are a note
+  EXPECT_THAT(log.warnings[0], HasSubstr("hmc5883l_full_sphere.csv:11540:gx: saturated: 9 consecutive"));
   ASSERT_EQ(log.gyro_saturated.size(), 1u);
   EXPECT_NEAR(log.gyro_saturated[0].from, 65.4, 0.2);
 }

@@ -1,0 +1,191 @@
+// The CLI's reading of logs end to end: notes behind --verbose, the firmware logs' forward axis,
+// the calibration's "log_reading" used by apply/evaluate, `convert` keeping what calibrate uses,
+// and several compasses (`calibrate --mag all`, `info`).
+#include "cli_harness.hpp"
+#include "io/dataflash_write.hpp"
+#include "io/files.hpp"
+#include "ironcal/conventions.hpp"
+#include "sim/simulate.hpp"
+#include "sim/vehicle_log.hpp"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+using ironcal::test::CmdResult;
+using ironcal::test::slurp;
+using nlohmann::json;
+
+class CliLogRead : public ironcal::test::CliTest {};
+
+// The heading_deg of apply's first output row.
+double first_heading(const std::string& applied) {
+  const size_t nl = applied.find('\n');
+  const std::string row = applied.substr(nl + 1, applied.find('\n', nl + 1) - nl - 1);
+  return std::stod(row.substr(row.rfind(',') + 1));
+}
+
+double heading_gap(double a, double b) { return std::abs(std::remainder(a - b, 360.0)); }
+
+}  // namespace
+
+// A simulated ArduPilot and PX4 flight, nose north at the start: the true initial heading with
+// no flag, no warning on a clean flight, the notes with --verbose.
+TEST_F(CliLogRead, FirmwareFlightNeedsNoFlagsAndPrintsNoWarning) {
+  for (const std::string fmt : {"bin", "ulg"}) {
+    const std::string log = p("f." + fmt);
+    ASSERT_EQ(run("simulate --profile flight --format " + fmt + " -o " + log + " --truth " + p("t.json")).status, 0);
+    const CmdResult cal = run("calibrate " + log + " -o " + p("cal.json"));
+    ASSERT_EQ(cal.status, 0) << cal.err;
+    EXPECT_EQ(cal.err.find("warning"), std::string::npos) << fmt << ": " << cal.err;
+    const json j = json::parse(slurp(dir / "cal.json"));
+    EXPECT_LT(heading_gap(j["initial_heading_deg"].get<double>(), 0), 2.0) << fmt;
+    EXPECT_EQ(j["log_reading"]["forward"], "+x");
+    EXPECT_TRUE(j["diagnostics"]["warnings"].empty());
+    EXPECT_FALSE(j["diagnostics"]["notes"].empty());
+    const CmdResult verbose = run("calibrate " + log + " -v -o " + p("cal.json"));
+    EXPECT_NE(verbose.err.find("ironcal: note: "), std::string::npos) << verbose.err;
+    const CmdResult ap = run("apply " + p("cal.json") + " " + log + " -o " + p("out.csv"));
+    ASSERT_EQ(ap.status, 0) << ap.err;
+    EXPECT_LT(heading_gap(first_heading(slurp(dir / "out.csv")), 0), 2.0) << fmt;
+  }
+}
+
+// A magnetometer mounted with x and y swapped and z down: read with --mag-axes and --gyro-units at
+// calibrate time, apply and evaluate need neither flag again.
+TEST_F(CliLogRead, ApplyAndEvaluateReadTheLogAsCalibrateDid) {
+  ASSERT_EQ(run("simulate --seed 6 --heading0 120 -o " + p("log.csv")).status, 0);
+  std::istringstream in(slurp(dir / "log.csv"));
+  std::ofstream out(p("mounted.csv"));
+  std::string line;
+  std::getline(in, line);
+  out << "t,gx (deg/s),gy (deg/s),gz (deg/s),ax,ay,az,mx,my,mz,gt_qw,gt_qx,gt_qy,gt_qz,moving\n";
+  constexpr double kDeg = 180 / 3.14159265358979323846;
+  while (std::getline(in, line)) {
+    std::vector<std::string> c;
+    std::stringstream ss(line);
+    for (std::string cell; std::getline(ss, cell, ',');) c.push_back(cell);
+    c.resize(15);
+    const auto num = [](const std::string& s) { return std::stod(s); };
+    for (int i = 1; i <= 3 && !c[i].empty(); ++i) c[i] = std::to_string(num(c[i]) * kDeg);
+    if (!c[7].empty()) {
+      std::swap(c[7], c[8]);
+      c[9] = std::to_string(-num(c[9]));
+    }
+    for (size_t i = 0; i < c.size(); ++i) out << (i ? "," : "") << c[i];
+    out << "\n";
+  }
+  out.close();
+  // The log CSV's mounted magnetometer raw = (my, mx, -mz): body = (raw y, raw x, -raw z).
+  const CmdResult cal = run("calibrate " + p("mounted.csv") + " --gyro-units deg/s --mag-axes y,x,-z -o " + p("cal.json"));
+  ASSERT_EQ(cal.status, 0) << cal.err;
+  EXPECT_EQ(json::parse(slurp(dir / "cal.json"))["log_reading"]["mag_axes"], "y,x,-z");
+  const CmdResult ap = run("apply " + p("cal.json") + " " + p("mounted.csv") + " -o " + p("out.csv"));
+  ASSERT_EQ(ap.status, 0) << ap.err;
+  EXPECT_LT(heading_gap(first_heading(slurp(dir / "out.csv")), 120), 0.5);
+  const CmdResult ev = run("evaluate " + p("cal.json") + " " + p("mounted.csv"));
+  ASSERT_EQ(ev.status, 0) << ev.err;
+  // A flag given still wins: the wrong map gives another heading.
+  ASSERT_EQ(run("apply " + p("cal.json") + " " + p("mounted.csv") + " --mag-axes x,y,z -o " + p("wrong.csv")).status, 0);
+  EXPECT_GT(heading_gap(first_heading(slurp(dir / "wrong.csv")), 120), 2.0);
+}
+
+// issue 24: an ArduPilot flight with battery current, calibrated directly and through `convert`
+// to CSV, agrees within 5 % (heading-test RMS at each tilt, and S).
+TEST_F(CliLogRead, ConvertKeepsWhatCalibrateUses) {
+  ASSERT_EQ(run("simulate --profile flight --current-coupling 0.002,0,-0.001 --format bin -o " + p("flight.bin") +
+                " --truth " + p("ft.json")).status, 0);
+  const CmdResult conv = run("convert " + p("flight.bin") + " -o " + p("flight.csv"));
+  ASSERT_EQ(conv.status, 0) << conv.err;
+  const std::string header = slurp(dir / "flight.csv").substr(0, 200);
+  EXPECT_NE(header.find("mx (mGauss)"), std::string::npos) << header;
+  EXPECT_NE(header.find("current (A)"), std::string::npos) << header;
+  EXPECT_NE(header.find("lat (deg)"), std::string::npos) << header;
+  for (const std::string src : {"flight.bin", "flight.csv"}) {
+    const CmdResult c = run("calibrate " + p(src) + " -o " + p(src + ".json"));
+    ASSERT_EQ(c.status, 0) << src << ": " << c.err;
+  }
+  const json a = json::parse(slurp(dir / "flight.bin.json")), b = json::parse(slurp(dir / "flight.csv.json"));
+  EXPECT_EQ(b["field_units"], "mGauss");
+  EXPECT_TRUE(b.contains("current_coupling"));
+  double diff = 0, norm = 0;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) {
+      diff += std::pow(a["S"][r][c].get<double>() - b["S"][r][c].get<double>(), 2);
+      norm += std::pow(a["S"][r][c].get<double>(), 2);
+    }
+  EXPECT_LT(std::sqrt(diff / norm), 0.05);
+  const CmdResult ea = run("evaluate " + p("flight.bin.json") + " --truth " + p("ft.json") + " --json");
+  const CmdResult eb = run("evaluate " + p("flight.csv.json") + " --truth " + p("ft.json") + " --json");
+  ASSERT_EQ(ea.status, 0) << ea.err;
+  ASSERT_EQ(eb.status, 0) << eb.err;
+  const json ja = json::parse(ea.out), jb = json::parse(eb.out);
+  for (const char* tilt : {"0", "30", "60"}) {
+    const double ra = ja["after"][tilt]["rms_deg"].get<double>(), rb = jb["after"][tilt]["rms_deg"].get<double>();
+    std::printf("tilt %s: heading-test RMS direct %.3f°, through convert %.3f°\n", tilt, ra, rb);
+    EXPECT_LT(std::abs(rb - ra), 0.05 * ra + 0.005) << tilt;  // 5 %, and a floor for rounding
+  }
+}
+
+// Two compasses in one DataFlash flight: `--mag all` writes one JSON per instance, `info` shows
+// how their headings agree.
+TEST_F(CliLogRead, EveryCompassInOneRun) {
+  using namespace ironcal::app;
+  SimConfig cfg;
+  cfg.profile = SimProfile::Flight;
+  SimTruth truth;
+  const Log frd = rotate_body_axes(simulate(cfg, &truth), sim_to_frd());
+  DataflashWriteOptions w;
+  const Eigen::Matrix3d turn = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  w.extra_mags = {second_compass(frd, turn, Eigen::Vector3d(0.04, 0.02, -0.03))};
+  write_file_atomic(p("two.bin"), format_dataflash(frd, w));
+  const CmdResult r = run("calibrate " + p("two.bin") + " --mag all -o " + p("cal.json"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  for (int i = 0; i < 2; ++i) {
+    const json j = json::parse(slurp(dir / ("cal.mag" + std::to_string(i) + ".json")));
+    EXPECT_EQ(j["instance"], i);
+  }
+  EXPECT_NE(r.out.find("instance 1 → "), std::string::npos) << r.out;
+  EXPECT_EQ(run("calibrate " + p("two.bin") + " --mag all -o -").status, 2);
+  const CmdResult info = run("info " + p("two.bin"));
+  ASSERT_EQ(info.status, 0) << info.err;
+  EXPECT_NE(info.out.find("instance 0 vs 1 (as logged): heading difference mean"), std::string::npos) << info.out;
+  const CmdResult cmp = run("compare " + p("two.bin") + " --json");
+  ASSERT_EQ(cmp.status, 0) << cmp.err;
+  const json c = json::parse(cmp.out);
+  ASSERT_EQ(c["compasses"].size(), 2u);
+  EXPECT_EQ(c["compasses"][1]["calibrated"], true);
+  EXPECT_LT(c["compasses"][1]["rms_deg"].get<double>(), 1.0);
+  // One instance that cannot be read keeps the other: a CSV has one only, so that is exit 2.
+  ASSERT_EQ(run("convert " + p("two.bin") + " -o " + p("one.csv")).status, 0);
+  const CmdResult csv = run("calibrate " + p("one.csv") + " --mag all -o " + p("x.json"));
+  EXPECT_EQ(csv.status, 2);
+  EXPECT_NE(csv.err.find("--mag all"), std::string::npos) << csv.err;
+}
+
+TEST_F(CliLogRead, HeaderUnitsAndTheFlag) {
+  ASSERT_EQ(run("simulate --seed 2 -o " + p("log.csv")).status, 0);
+  std::string text = slurp(dir / "log.csv");
+  const size_t nl = text.find('\n');
+  std::ofstream(p("ut.csv")) << "t,gx,gy,gz,ax,ay,az,mx (uT),my (uT),mz (uT)" << text.substr(text.find(",gt_qw"));
+  const CmdResult a = run("calibrate " + p("ut.csv") + " -o " + p("a.json"));
+  ASSERT_EQ(a.status, 0) << a.err;
+  EXPECT_EQ(json::parse(slurp(dir / "a.json"))["field_units"], "uT");
+  const CmdResult bad = run("calibrate " + p("ut.csv") + " --mag-units gauss -o " + p("b.json"));
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("--mag-units gauss conflicts with the header's uT"), std::string::npos) << bad.err;
+  std::ofstream(p("plain.csv")) << "t,gx,gy,gz,ax,ay,az,mx,my,mz" << text.substr(text.find(",gt_qw"));
+  ASSERT_EQ(run("calibrate " + p("plain.csv") + " -o " + p("c.json")).status, 0);
+  EXPECT_EQ(json::parse(slurp(dir / "c.json"))["field_units"], "log");
+  ASSERT_EQ(run("calibrate " + p("plain.csv") + " --mag-units mG -o " + p("d.json")).status, 0);
+  EXPECT_EQ(json::parse(slurp(dir / "d.json"))["field_units"], "mGauss");
+  (void)nl;
+}
