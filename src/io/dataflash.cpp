@@ -250,6 +250,7 @@ Unapply plan_unapply(const df::File& f, const df::Format& fm, int priority, cons
 // Returns the check_log column names of the magnetometer axes.
 std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname, const LogOptions& opt, Log& log) {
   const auto ss = streams(f, "MAG", fname);
+  for (const auto& x : ss) log.mag_instances.push_back(x.instance);
   const SensorStream* s = nullptr;
   for (const auto& x : ss)
     if (opt.mag_instance >= 0 ? x.instance == opt.mag_instance : (!s || x.msgs.size() > s->msgs.size())) s = &x;
@@ -282,7 +283,7 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
                          " messages reads (0, 0, 0) mG: the compass gave no data in this log (COMPASS_USE" + sfx +
                          " = " + format_number(param(f, "COMPASS_USE" + sfx, NAN), "%.0f") +
                          "); record again with the compass working");
-  log.field_units = "mGauss";  // MAG.MagX..Z: int16 milligauss
+  log.field_units = resolve_mag_units(opt.mag_units, "mGauss", fname);  // MAG.MagX..Z: int16 milligauss
   log.source = "dataflash " + s->label;
   log.mag_instance = s->instance;
   const double t0 = log.mag.empty() ? 0 : log.mag.front().t, t1 = log.mag.empty() ? 0 : log.mag.back().t;
@@ -332,6 +333,8 @@ Log parse_dataflash(std::string_view bytes, const std::string& name, const LogOp
   log.gyro_axes = opt.gyro_axes;
   refuse_sdlog2(f, fname);
   log.notes = f.notes;
+  // FRD body axes (ArduPilot AP_AHRS): x points forward.
+  log.reading = reading_of(opt, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2, "+x");
   log.firmware = "ardupilot";
   log.parameters = f.parameters;
   for (const auto& t : f.texts)

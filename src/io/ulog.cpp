@@ -266,6 +266,9 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     const std::string inst = "sensor_mag instance " + std::to_string(s->multi_id);
     for (int i = 0; i < 3; ++i) columns[i] = std::string("sensor_mag.") + "xyz"[i];
     log.mag_instance = s->multi_id;
+    for (const auto& sub : f.subscriptions)
+      if (sub.name == "sensor_mag" && std::find(log.mag_instances.begin(), log.mag_instances.end(), sub.multi_id) == log.mag_instances.end())
+        log.mag_instances.push_back(sub.multi_id);
     if (dev && !s->data.empty()) log.mag_device_id = static_cast<std::uint32_t>(ulog::value_at(s->data[0].payload, *dev, 0));
     char id[32] = "";
     if (dev && !s->data.empty()) std::snprintf(id, sizeof id, ", device_id 0x%X", unsigned(ulog::value_at(s->data[0].payload, *dev, 0)));
@@ -336,13 +339,15 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   log.path = name;
   log.gyro_axes = opt.gyro_axes;
   log.notes = f.notes;
+  // FRD body axes (PX4 msg/SensorCombined.msg): x points forward.
+  log.reading = reading_of(opt, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2, "+x");
   log.firmware = "px4";
   log.parameters = f.parameters;
   if (f.version > 1) log.warnings.push_back(fname + ": ULog version " + std::to_string(f.version) + " (this reader knows 1); read anyway");
   ImuRead imu = read_imu(f, fname, opt, log);
   std::array<std::string, 3> mag_cols;
   const std::string source = read_mag(f, fname, opt, log, mag_cols);
-  log.field_units = "gauss";  // msg/SensorMag.msg, and sensor_combined.magnetometer_ga
+  log.field_units = resolve_mag_units(opt.mag_units, "gauss", fname);  // msg/SensorMag.msg, and sensor_combined.magnetometer_ga
   log.source = "ulog " + source;
   warn_dropouts(f, fname, log);
   read_ulog_extra_streams(f, fname, log);
