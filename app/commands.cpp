@@ -61,6 +61,18 @@ void add_simulate(CLI::App& app, Runner& run) {
       ->delimiter(',')->expected(3);
   cmd->add_option("--prior-cal", *prior_cal,
                   "bin: an ArduPilot .param file (COMPASS_OFS_*, DIA_*, ODI_*, SCALE, MOT_*, MOTCT) the firmware applies before logging MAG");
+  auto vehicle = std::make_shared<VehicleCompasses>();
+  auto compasses = std::make_shared<int>(1);
+  cmd->add_option("--compasses", *compasses, "ulg, bin: compasses logged (1-3); the further ones draw their distortion from seed + 1000, + 2000")
+      ->capture_default_str()->check(CLI::Range(1, 3));
+  cmd->add_option("--compass-orient", vehicle->orientations,
+                  "ulg, bin: per compass, the orientation it is mounted with (ArduPilot COMPASS_ORIENTn; PX4 CAL_MAGn_ROT)")
+      ->delimiter(',');
+  cmd->add_option("--compass-external", vehicle->external,
+                  "ulg, bin: per compass, ArduPilot COMPASS_EXTERNALn (0 internal, 1, 2 forced external); PX4 0 = internal (default 1)")
+      ->delimiter(',');
+  cmd->add_option("--board-orientation", vehicle->board_orientation, "ulg, bin: ArduPilot AHRS_ORIENTATION, PX4 SENS_BOARD_ROT")
+      ->capture_default_str();
   cmd->add_option("-o,--output", *out, "log to write ('-' for stdout)")->required();
   cmd->add_option("--truth", *truth_path, "truth JSON to write");
   auto pace = std::make_shared<double>(0);
@@ -68,8 +80,8 @@ void add_simulate(CLI::App& app, Runner& run) {
                 "csv: write the rows as the log's time passes (a stream for `ironcal live`), not at once");
   cmd->add_option("--speed", *pace, "--realtime at this many times the log's rate (implies --realtime)")
       ->check(CLI::PositiveNumber);
-  cmd->callback([&run, cfg, out, truth_path, axis, magnet, format, profile, coupling, prior_cal, pace] {
-    run = [cfg, out, truth_path, axis, magnet, format, profile, coupling, prior_cal, pace] {
+  cmd->callback([&run, cfg, out, truth_path, axis, magnet, format, profile, coupling, prior_cal, pace, vehicle, compasses] {
+    run = [cfg, out, truth_path, axis, magnet, format, profile, coupling, prior_cal, pace, vehicle, compasses] {
       if (*pace > 0 && *format != "csv") throw InputError("--realtime: only for --format csv");
       cfg->tilt_axis = *axis == "y" ? TiltAxis::Y : TiltAxis::X;
       cfg->profile = *profile == "flight" ? SimProfile::Flight : SimProfile::Procedure;
@@ -88,7 +100,15 @@ void add_simulate(CLI::App& app, Runner& run) {
       SimTruth truth;
       const Log log = simulate(*cfg, &truth);
       const SimFormat f = *format == "ulg" ? SimFormat::Ulog : *format == "bin" ? SimFormat::Dataflash : SimFormat::Csv;
-      const SimulatedFile file = write_simulated(log, truth, f, dataflash);
+      if (f == SimFormat::Csv && (*compasses > 1 || !vehicle->orientations.empty() || !vehicle->external.empty() || vehicle->board_orientation))
+        throw InputError("--compasses, --compass-orient, --compass-external, --board-orientation: only for --format ulg or bin");
+      VehicleCompasses v = *vehicle;
+      for (int i = 1; i < *compasses; ++i) {
+        SimConfig other = *cfg;
+        other.seed = cfg->seed + 1000 * static_cast<std::uint64_t>(i);
+        v.extra_mags.push_back(simulate(other, nullptr).mag);
+      }
+      const SimulatedFile file = write_simulated(log, truth, f, dataflash, v);
       if (!truth_path->empty()) write_file_atomic(*truth_path, truth_to_json(file.truth));
       if (*pace > 0) write_paced(*out, file.bytes, *pace);
       else write_file_atomic(*out, file.bytes);

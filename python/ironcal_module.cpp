@@ -412,18 +412,18 @@ PYBIND11_MODULE(ironcal, m) {
         "current_t=, current_amps=, position= as read_log gives them)");
 
   m.def("export", [](const Calibration& c, const std::string& format, int instance, const std::string& field_units,
-                     bool force, bool custom_rotation, const std::optional<std::string>& name) {
-    const ExportResult r =
-        export_calibration_file(c.file, name.value_or(c.name), {format, field_units, instance, force, custom_rotation});
+                     bool force, bool custom_rotation, const std::optional<std::string>& name, bool forced_external) {
+    const ExportResult r = export_calibration_file(c.file, name.value_or(c.name),
+                                                   {format, field_units, instance, force, custom_rotation, forced_external});
     if (!r.out_of_range.empty() || !r.warnings.empty()) {
       py::module_ warnings = py::module_::import("warnings");
       for (const std::string& w : r.out_of_range) warnings.attr("warn")(w);
       for (const std::string& w : r.warnings) warnings.attr("warn")(w);
     }
     return r.text;
-  }, py::arg("cal"), py::arg("format"), py::arg("instance") = 0, py::arg("field_units") = "", py::arg("force") = false,
-        py::arg("custom_rotation") = true, py::arg("name") = py::none(),
+  }, py::arg("cal"), py::arg("format"), py::arg("instance") = -1, py::arg("field_units") = "", py::arg("force") = false,
+        py::arg("custom_rotation") = true, py::arg("name") = py::none(), py::arg("forced_external") = false,
         "`ironcal export`: firmware parameters (ardupilot|px4|qgc|c-header) as text; custom_rotation=False is "
-        "--no-custom-rotation; `name` is the file named in its header (default: the log's path or from_json's name)");
+        "--no-custom-rotation, forced_external=True --forced-external, instance=-1 the calibration's own slot; `name` is the file named in its header (default: the log's path or from_json's name)");
   m.attr("__version__") = "0.1.0";
 }

@@ -162,16 +162,17 @@ TEST(ExportArduPilot, SymmetricExactThroughFirmwareFormula) {
     expect_close(ardupilot_correct_field(ardupilot_compass(p, 0), 1000 * m, Eigen::Vector3d::Zero()), 1000 * compensate(S, m) / c, 1e-6);
 }
 
-// COMPASS_ORIENT2 = 101 holds the rotation: rotate_field's custom matrix, then correct_field,
+// COMPASS_ORIENT2 = 102 (CUST_ROT2) holds the rotation: rotate_field's custom matrix, then correct_field,
 // reproduce ironcal's field exactly.
 TEST(ExportArduPilot, RotatedExactThroughTheCustomOrientation) {
   const SMat S = rotated_S();
   const ExportResult r = run_export(S, ExportFormat::ArduPilot, FieldUnits::Gauss, 1);
   ASSERT_EQ(r.warnings.size(), 1u);
-  EXPECT_NE(r.warnings[0].find("COMPASS_ORIENT2 = 101 holds the magnetometer's 4 deg rotation"), std::string::npos) << r.warnings[0];
-  EXPECT_NE(r.warnings[0].find("external compass only (COMPASS_EXTERN2"), std::string::npos) << r.warnings[0];
+  EXPECT_NE(r.warnings[0].find("COMPASS_ORIENT2 = 102 holds the magnetometer's rotation (CUST_ROT2_*)"), std::string::npos) << r.warnings[0];
+  EXPECT_NE(r.text.find("load this file again"), std::string::npos);  // CUST_ROT_ENABLE needs a reboot first
   const ParamMap p = parse_ardupilot(r.text);
-  EXPECT_EQ(p.at("COMPASS_ORIENT2"), kArduPilotCustomRotation1);
+  EXPECT_EQ(p.at("COMPASS_ORIENT2"), kArduPilotCustomRotation1 + 1);  // its own slot, not compass 1's CUST_ROT1
+  EXPECT_FALSE(p.count("CUST_ROT1_ROLL"));
   EXPECT_EQ(p.at("CUST_ROT_ENABLE"), 1);
   const SymmetricSplit s = split_symmetric(S);
   const Eigen::Matrix3d C = ardupilot_orientation(p, 1);
@@ -188,18 +189,20 @@ TEST(ExportArduPilot, EulerMatrixIsYawPitchRollAndInverts) {
                                 Eigen::AngleAxisd(r, Eigen::Vector3d::UnitX())).toRotationMatrix();
   EXPECT_LT((ardupilot_euler_matrix(r, p, y) - want).norm(), 1e-12);
   EXPECT_LT((ardupilot_euler_angles(want) - Eigen::Vector3d(r, p, y)).norm(), 1e-12);
-  EXPECT_THROW(ardupilot_orientation({{"COMPASS_ORIENT", 2}}, 0), InputError);  // a fixed step: not tabulated
+  EXPECT_LT((ardupilot_orientation({{"COMPASS_ORIENT", 2}}, 0) -
+             Eigen::AngleAxisd(kPiT / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix()).norm(), 1e-12);  // Yaw90
+  EXPECT_THROW(ardupilot_orientation({{"COMPASS_ORIENT", 100}}, 0), InputError);  // the pre-4.2 custom: not modelled
   EXPECT_EQ(ardupilot_orientation({}, 0), Eigen::Matrix3d::Identity());
 }
 
-// With --no-custom-rotation (an internal compass) the rotation is left out and reported.
+// With --no-custom-rotation the rotation is left out (no fixed step is near it) and reported.
 TEST(ExportArduPilot, WithoutCustomRotationDiffersByTheReportedRotation) {
   const SMat S = rotated_S();
   const ExportResult r = run_export(S, ExportFormat::ArduPilot, FieldUnits::Gauss, 1, false);
   ASSERT_EQ(r.warnings.size(), 1u);
-  EXPECT_NE(r.warnings[0].find("residual rotation 4 deg"), std::string::npos) << r.warnings[0];
+  EXPECT_NE(r.warnings[0].find("compass 2: a rotation of 4 deg is left out"), std::string::npos) << r.warnings[0];
   EXPECT_NE(r.warnings[0].find("deg of heading error level"), std::string::npos) << r.warnings[0];
-  EXPECT_NE(r.text.find("# warning: residual rotation 4 deg"), std::string::npos);
+  EXPECT_NE(r.text.find("# warning: compass 2: a rotation of 4 deg"), std::string::npos);
   const ParamMap p = parse_ardupilot(r.text);
   EXPECT_TRUE(p.count("COMPASS_OFS2_X") && p.count("COMPASS_DIA2_Z") && p.count("COMPASS_ODI2_Y") && p.count("COMPASS_SCALE2"));
   EXPECT_FALSE(p.count("COMPASS_ORIENT2"));
@@ -283,7 +286,7 @@ class ExportCli : public ironcal::test::CliTest {
       for (int j = 0; j < 4; ++j) cal << (j ? "," : "") << S(i, j);
       cal << "]";
     }
-    cal << "]}\n";
+    cal << "], \"horizontal_field\": 0.2, \"inclination_deg\": 60}\n";  // 0.4 gauss: an Earth field
   }
 };
 
@@ -292,12 +295,12 @@ class ExportCli : public ironcal::test::CliTest {
 TEST_F(ExportCli, WritesFileAtomicallyAndWarnsOfRotation) {
   const ironcal::test::CmdResult r = run("export " + p("cal.json") + " --format ardupilot --field-units gauss -o " + p("out.param"));
   ASSERT_EQ(r.status, 0) << r.err;
-  EXPECT_NE(r.err.find("warning: COMPASS_ORIENT = 101 holds the magnetometer's 4 deg rotation"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("warning: COMPASS_ORIENT = 101 holds the magnetometer's rotation (CUST_ROT1_*)"), std::string::npos) << r.err;
   EXPECT_EQ(parse_ardupilot(slurp(dir / "out.param")).size(), 15u);  // + ORIENT, CUST_ROT_ENABLE, CUST_ROT1_*
   const ironcal::test::CmdResult internal =
       run("export " + p("cal.json") + " --format ardupilot --field-units gauss --no-custom-rotation -o " + p("out.param"));
   ASSERT_EQ(internal.status, 0) << internal.err;
-  EXPECT_NE(internal.err.find("warning: residual rotation 4 deg"), std::string::npos) << internal.err;
+  EXPECT_NE(internal.err.find("warning: compass 1: a rotation of 4 deg"), std::string::npos) << internal.err;
   const ParamMap pm = parse_ardupilot(slurp(dir / "out.param"));
   EXPECT_EQ(pm.size(), 10u);
   for (const auto& e : fs::directory_iterator(dir))  // no temporary left beside the output
@@ -327,12 +330,12 @@ TEST_F(ExportCli, UnreadableCalibrationExit2) {
   EXPECT_FALSE(fs::exists(dir / "out.txt"));
 }
 
-TEST(ExportArduPilot, NamesANearby90DegreeStep) {
+TEST(ExportArduPilot, TakesANearby90DegreeStep) {
   const Eigen::Matrix3d Rz = Eigen::AngleAxisd(91 * kPiT / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   const ExportResult r = run_export(make_S(Rz * symmetric_soft_iron()), ExportFormat::ArduPilot, FieldUnits::MilliGauss, 0, false);
   ASSERT_EQ(r.warnings.size(), 1u);
-  EXPECT_NE(r.warnings[0].find("residual rotation 91 deg"), std::string::npos) << r.warnings[0];
-  EXPECT_NE(r.warnings[0].find("within 3 deg of 90 deg about +z: check COMPASS_ORIENT"), std::string::npos) << r.warnings[0];
+  EXPECT_EQ(parse_ardupilot(r.text).at("COMPASS_ORIENT"), 2);  // Yaw90, the fixed step nearest to 91°
+  EXPECT_NE(r.warnings[0].find("compass 1: a rotation of 1 deg is left out"), std::string::npos) << r.warnings[0];
 }
 
 // An offset beyond COMPASS_OFFS_MAX (1800 mGauss): ArduPilot would not arm, so export refuses
@@ -341,7 +344,7 @@ TEST_F(ExportCli, OutOfRangeOffsetIsRefusedUnlessForced) {
   {
     std::ofstream cal(dir / "big.json");
     cal << "{\"format\": \"ironcal.calibration.v1\", \"method\": \"test\", \"field_units\": \"mGauss\", "
-           "\"S\": [[-2500, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}\n";
+           "\"horizontal_field\": 200, \"inclination_deg\": 60, \"S\": [[-2500, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}\n";
   }
   const ironcal::test::CmdResult r = run("export " + p("big.json") + " --format ardupilot -o " + p("big.param"));
   EXPECT_EQ(r.status, 3) << r.err;
@@ -352,4 +355,17 @@ TEST_F(ExportCli, OutOfRangeOffsetIsRefusedUnlessForced) {
   EXPECT_EQ(forced.status, 0) << forced.err;
   EXPECT_NE(forced.err.find("warning: an offset of 2500 mGauss"), std::string::npos) << forced.err;
   EXPECT_EQ(parse_ardupilot(slurp(dir / "big.param")).at("COMPASS_OFS_X"), -2500);  // added: -b
+}
+
+// A calibration that does not say its unit: exit 2 naming --field-units, nothing written.
+TEST_F(ExportCli, UnitlessCalibrationNeedsFieldUnits) {
+  const ironcal::test::CmdResult r = run("export " + p("cal.json") + " --format px4 -o " + p("out.txt"));
+  EXPECT_EQ(r.status, 2) << r.err;
+  EXPECT_NE(r.err.find("--field-units"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "out.txt"));
+  // Several calibrations: one per slot; the same one twice is refused.
+  const ironcal::test::CmdResult two = run("export " + p("cal.json") + " " + p("cal.json") + " --format px4 --field-units gauss -o " + p("out.txt"));
+  EXPECT_EQ(two.status, 2) << two.err;
+  EXPECT_NE(two.err.find("both for compass slot 0"), std::string::npos) << two.err;
 }

@@ -112,20 +112,22 @@ def test_apply_reproduces_the_calibrated_field(sim, cli):
 
 @pytest.mark.parametrize("fmt", ["ardupilot", "px4", "qgc", "c-header"])
 def test_export_equals_cli(sim, cli, fmt):
-    status, out, err = cli("export", sim["cal"], "--format", fmt)
+    # The simulated CSV does not say its unit (gauss): the export needs it declared.
+    status, out, err = cli("export", sim["cal"], "--format", fmt, "--field-units", "gauss")
     assert status == 0, err
     cal = ironcal.Calibration.from_json(sim["cal_text"], sim["cal"])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        assert ironcal.export(cal, fmt) == out
+        assert ironcal.export(cal, fmt, field_units="gauss") == out
         # A fresh result exports the same once named as the file it would be written to.
-        assert ironcal.export(ironcal.calibrate_log(sim["log"]), fmt, name=sim["cal"]) == out
+        assert ironcal.export(ironcal.calibrate_log(sim["log"]), fmt, field_units="gauss", name=sim["cal"]) == out
     if fmt == "ardupilot":
-        status, out, err = cli("export", sim["cal"], "--format", fmt, "--no-custom-rotation", "--instance", "1")
+        status, out, err = cli("export", sim["cal"], "--format", fmt, "--field-units", "gauss", "--no-custom-rotation",
+                               "--instance", "1")
         assert status == 0, err
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            assert ironcal.export(cal, fmt, instance=1, custom_rotation=False) == out
+            assert ironcal.export(cal, fmt, instance=1, field_units="gauss", custom_rotation=False) == out
         cli_warnings = [line[len("ironcal: warning: "):] for line in err.splitlines()]
         assert [str(w.message) for w in caught] == cli_warnings
 

@@ -1,5 +1,7 @@
 #include "io/ardupilot_compass.hpp"
 
+#include "io/firmware_orientation.hpp"
+
 #include "util/errors.hpp"
 
 #include <Eigen/LU>
@@ -134,13 +136,18 @@ Eigen::Vector3d ardupilot_euler_angles(const Eigen::Matrix3d& m) {
 Eigen::Matrix3d ardupilot_orientation(const ParamMap& p, int instance) {
   const std::string name = ardupilot_compass_param("ORIENT", instance, "");
   const double orient = get(p, name, 0);
-  if (orient == 0) return Eigen::Matrix3d::Identity();
-  if (orient != kArduPilotCustomRotation1 && orient != kArduPilotCustomRotation1 + 1)
-    throw InputError(name + " = " + std::to_string(orient) + ": only 0 and the custom rotations 101/102 are modelled");
-  const std::string slot = "CUST_ROT" + std::to_string(int(orient) - kArduPilotCustomRotation1 + 1) + "_";
-  const double to_rad = 3.14159265358979323846 / 180;
-  return ardupilot_euler_matrix(get(p, slot + "ROLL", 0) * to_rad, get(p, slot + "PITCH", 0) * to_rad,
-                                get(p, slot + "YAW", 0) * to_rad);
+  const std::optional<Eigen::Matrix3d> m = ardupilot_rotation(p, static_cast<int>(orient));
+  if (!m || orient != std::round(orient))
+    throw InputError(name + " = " + std::to_string(orient) + ": not an orientation ironcal models (0-43, 101, 102)");
+  return *m;
+}
+
+int ardupilot_state_index(const ParamMap& p, int priority) {
+  const double id = get(p, "COMPASS_PRIO" + std::to_string(priority + 1) + "_ID", 0);
+  if (id == 0) return priority;
+  for (int s = 0; s < 3; ++s)
+    if (get(p, ardupilot_compass_param("DEV_ID", s, ""), -1) == id) return s;
+  return priority;
 }
 
 }  // namespace ironcal::app

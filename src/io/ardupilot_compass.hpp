@@ -73,10 +73,15 @@ Eigen::Matrix3d ardupilot_euler_matrix(double roll, double pitch, double yaw);
 /// Its inverse (roll, pitch, yaw in radians; pitch within ±π/2).
 Eigen::Vector3d ardupilot_euler_angles(const Eigen::Matrix3d& m);
 
-/// The rotation rotate_field applies to an external compass `instance` before correct_field
-/// (AP_Compass_Backend.cpp): identity for COMPASS_ORIENTn absent or 0, the CUST_ROTk_* matrix
-/// for 101/102 (degrees, euler 321, AP_CustomRotations_params.cpp). Throws InputError for the
-/// fixed 45/90° steps, which ironcal does not tabulate.
+/// The rotation rotate_field applies to an external compass `instance` (state index) before
+/// correct_field (AP_Compass_Backend.cpp): COMPASS_ORIENTn (absent: 0), a fixed rotation
+/// (io/rotation_tables.hpp) or 101/102 with CUST_ROTk_* (degrees, AP_CustomRotations). Throws
+/// InputError for a value ironcal does not model (100, the pre-4.2 custom rotation).
 Eigen::Matrix3d ardupilot_orientation(const ParamMap& p, int instance);
+
+/// The compass state index (COMPASS_*n parameters) of MAG instance `priority`: instances are in
+/// priority order (Compass::get_field takes a Priority), COMPASS_PRIOn_ID names the DEV_ID that
+/// holds priority n.
+int ardupilot_state_index(const ParamMap& p, int priority);
 
 }  // namespace ironcal::app

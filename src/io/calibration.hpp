@@ -2,6 +2,8 @@
 // firmware exports carry (io/calibration_json.hpp, io/export.hpp), and what the reports show.
 #pragma once
 
+#include "io/firmware_orientation.hpp"
+
 #include <Eigen/Core>
 #include <cstdint>
 #include <limits>
@@ -94,6 +96,10 @@ struct CalibrationResult {
   std::vector<std::string> warnings;  ///< what a user must act on
   std::vector<std::string> notes;     ///< what was read and done (Log::notes and the pipeline's)
   std::string log_path;
+  /// The orientation settings of the firmware log (firmware_orientation), for the exports.
+  std::optional<FirmwareOrientation> firmware;
+  /// The World Magnetic Model's total intensity (T) where the log's location was known.
+  std::optional<double> model_total_field_tesla;
 };
 
 }  // namespace ironcal::app

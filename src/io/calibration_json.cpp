@@ -16,6 +16,51 @@ namespace {
 
 json vec_json(const Eigen::Vector3d& v) { return json::array({v(0), v(1), v(2)}); }
 
+json firmware_json(const FirmwareOrientation& f) {
+  json settings = json::object();
+  for (const auto& [k, v] : f.settings) settings[k] = v;
+  json j = {{"name", f.firmware}, {"slot", f.slot}, {"settings", settings}, {"logged_orientation", matrix_json(f.logged)}};
+  if (f.external >= 0) j["external"] = f.external;
+  if (!f.unsupported.empty()) j["unsupported"] = f.unsupported;
+  return j;
+}
+
+FirmwareOrientation firmware_from_json(const json& j, const std::string& name) {
+  const auto bad = [&](const std::string& what) { return InputError(name + ": field \"firmware\": " + what); };
+  if (!j.is_object() || !j.contains("name") || !j["name"].is_string()) throw bad("expected an object with \"name\"");
+  FirmwareOrientation f;
+  f.firmware = j["name"].get<std::string>();
+  if (f.firmware != "ardupilot" && f.firmware != "px4") throw bad("\"name\" must be \"ardupilot\" or \"px4\"");
+  if (!j.contains("slot") || !j["slot"].is_number_integer() || j["slot"].get<long long>() < 0 || j["slot"].get<long long>() > 3)
+    throw bad("\"slot\": expected an integer 0 to 3");
+  f.slot = j["slot"].get<int>();
+  if (j.contains("external")) {
+    if (!j["external"].is_number_integer()) throw bad("\"external\" is not an integer");
+    f.external = j["external"].get<int>();
+  }
+  if (j.contains("settings")) {
+    if (!j["settings"].is_object()) throw bad("\"settings\" is not an object");
+    for (auto it = j["settings"].begin(); it != j["settings"].end(); ++it) {
+      if (!it.value().is_number()) throw bad("setting \"" + it.key() + "\" is not a number");
+      f.settings[it.key()] = it.value().get<double>();
+    }
+  }
+  const json& m = j.contains("logged_orientation") ? j["logged_orientation"] : json();
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      if (!m.is_array() || m.size() != 3 || !m[r].is_array() || m[r].size() != 3 || !m[r][c].is_number())
+        throw bad("\"logged_orientation\": expected 3 rows of 3 numbers");
+      f.logged(r, c) = m[r][c].get<double>();
+    }
+  if (!(f.logged * f.logged.transpose()).isIdentity(1e-6) || !(f.logged.determinant() > 0))
+    throw bad("\"logged_orientation\" is not a rotation matrix");
+  if (j.contains("unsupported")) {
+    if (!j["unsupported"].is_string()) throw bad("\"unsupported\" is not a string");
+    f.unsupported = j["unsupported"].get<std::string>();
+  }
+  return f;
+}
+
 }  // namespace
 
 std::string calibration_to_json(const CalibrationResult& r, const std::string& extra_json_object) {
@@ -80,6 +125,8 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
                              {"current_range_a", {c.amps_min, c.amps_max}},
                              {"iterations", c.iterations}};
   }
+  if (r.firmware) j["firmware"] = firmware_json(*r.firmware);
+  if (r.model_total_field_tesla) j["field_model"] = {{"total_intensity_uT", *r.model_total_field_tesla * 1e6}};
   const json extra = json::parse(extra_json_object);
   for (auto it = extra.begin(); it != extra.end(); ++it) j[it.key()] = it.value();
   return j.dump(2) + "\n";
@@ -136,6 +183,18 @@ CalibrationFile calibration_from_json(const std::string& text, const std::string
     if (!per.is_array() || per.size() != 3 || !per[0].is_number() || !per[1].is_number() || !per[2].is_number())
       throw InputError(name + ": field \"current_coupling\": expected {\"per_ampere\": [3 numbers], ...}");
     c.current_per_ampere = Eigen::Vector3d(per[0].get<double>(), per[1].get<double>(), per[2].get<double>());
+  }
+  if (j.contains("firmware")) c.firmware = firmware_from_json(j["firmware"], name);
+  if (j.contains("diagnostics") && j["diagnostics"].is_object() && j["diagnostics"].contains("quality")) {
+    if (!j["diagnostics"]["quality"].is_string()) throw InputError(name + ": field \"diagnostics.quality\" is not a string");
+    c.quality = j["diagnostics"]["quality"].get<std::string>();
+  }
+  if (j.contains("field_model")) {
+    const json& fm = j["field_model"];
+    if (!fm.is_object() || !fm.contains("total_intensity_uT") || !fm["total_intensity_uT"].is_number() ||
+        !(fm["total_intensity_uT"].get<double>() > 0))
+      throw InputError(name + ": field \"field_model\": expected {\"total_intensity_uT\": a positive number}");
+    c.model_total_field_tesla = fm["total_intensity_uT"].get<double>() * 1e-6;
   }
   return c;
 }

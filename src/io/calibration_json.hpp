@@ -21,6 +21,9 @@ struct CalibrationFile {
   /// c of b(t) = b + c·I(t) (field units per A), where the calibration estimated it: the raw
   /// field is m − c·I before S applies.
   std::optional<Eigen::Vector3d> current_per_ampere;
+  std::optional<FirmwareOrientation> firmware;  ///< "firmware": the log's orientation settings
+  std::string quality;                          ///< diagnostics.quality: "ok", "poor" or "" (absent)
+  std::optional<double> model_total_field_tesla;  ///< "field_model".total_intensity_uT
 };
 
 /// Extra fields a caller may add (predicted accuracy, say), as a JSON object text.

@@ -133,15 +133,8 @@ double param(const df::File& f, const std::string& n, double dflt) {
   return it == f.parameters.end() ? dflt : it->second;
 }
 
-// The parameter set of MAG instance i: instances are in priority order (Compass::get_field takes a
-// Priority), parameters by state index; COMPASS_PRIOn_ID names the DEV_ID that holds priority n.
-int state_index(const df::File& f, int priority) {
-  const double id = param(f, "COMPASS_PRIO" + std::to_string(priority + 1) + "_ID", 0);
-  if (id == 0) return priority;
-  for (int s = 0; s < 3; ++s)
-    if (param(f, ardupilot_compass_param("DEV_ID", s, ""), -1) == id) return s;
-  return priority;
-}
+// The parameter set of MAG instance i (ardupilot_state_index).
+int state_index(const df::File& f, int priority) { return ardupilot_state_index(f.parameters, priority); }
 
 // ArduCopter before 3.5 added the motor offset before the DIA/ODI matrix (ardupilot_compass.hpp);
 // its MAG message logs TimeMS or a firmware text "V3.x".

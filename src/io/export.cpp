@@ -1,5 +1,6 @@
 #include "io/export.hpp"
 
+#include "io/rotation_tables.hpp"
 #include "ironcal/conventions.hpp"
 #include "util/errors.hpp"
 
@@ -76,12 +77,6 @@ std::string rotation_note(const SymmetricSplit& s, const ExportOptions& opt, con
   return o.str();
 }
 
-void check_instance(const ExportOptions& opt) {
-  const int max = opt.format == ExportFormat::ArduPilot ? 2 : 3;  // COMPASS_OFS..OFS3; CAL_MAG0..3
-  if (opt.instance < 0 || opt.instance > max)
-    throw InputError("--instance " + std::to_string(opt.instance) + ": expected 0 to " + std::to_string(max));
-}
-
 std::string px4_name(int instance, const char* what) {
   return "CAL_MAG" + std::to_string(instance) + "_" + what;
 }
@@ -99,15 +94,6 @@ ParamMap px4_params(const Symmetric& s, int i) {
   return {{px4_name(i, "XOFF"), s.b.x()},     {px4_name(i, "YOFF"), s.b.y()},     {px4_name(i, "ZOFF"), s.b.z()},
           {px4_name(i, "XSCALE"), s.M(0, 0)}, {px4_name(i, "YSCALE"), s.M(1, 1)}, {px4_name(i, "ZSCALE"), s.M(2, 2)},
           {px4_name(i, "XODIAG"), s.M(0, 1)}, {px4_name(i, "YODIAG"), s.M(0, 2)}, {px4_name(i, "ZODIAG"), s.M(1, 2)}};
-}
-
-std::string header_lines(const char* c, const SymmetricSplit& s, const ExportOptions& opt, FieldUnits fw) {
-  std::ostringstream o;
-  o << c << " ironcal export of " << opt.source << "\n"
-    << c << " soft-iron matrix scaled to determinant 1 (divided by " << num(s.det_scale)
-    << "), so the corrected field keeps the raw magnitude; offsets in " << units_name(fw) << " (raw log in "
-    << units_name(opt.raw_units) << ")\n";
-  return o.str();
 }
 
 double px4_value(const ParamMap& p, int i, const char* what) { return p.at(px4_name(i, what)); }
@@ -167,94 +153,270 @@ double heading_error_left_deg(const Eigen::Matrix3d& R, double inclination) {
 
 namespace {
 
-/// ArduPilot with COMPASS_ORIENTn = 101: rotate_field applies C before correct_field, so
-/// IRON·(C·raw + OFS) = k⁻¹(raw − b) with C = R, IRON = R·P·Rᵀ, OFS = −R·b (k⁻¹ = R·P).
-ExportResult ardupilot_text(const SymmetricSplit& s, const ExportOptions& opt) {
-  const double u = unit_factor(opt.raw_units, FieldUnits::MilliGauss);
-  const bool rotated = s.rotation_deg > kRotationShownDeg, custom = rotated && opt.ardupilot_custom_rotation;
-  const Eigen::Matrix3d C = custom ? s.R : Eigen::Matrix3d::Identity();
-  Symmetric sym = symmetric_part(s, u);
-  sym.M = C * sym.M * C.transpose();
-  sym.b = C * sym.b;
-  ExportResult r;
-  std::string text = header_lines("#", s, opt, FieldUnits::MilliGauss) +
-                     "# order of AP_Compass_Backend: rotate_field (COMPASS_ORIENT), then correct_field: offsets added, SCALE, the matrix\n";
-  ParamMap params = ardupilot_params(sym, opt.instance);
-  const std::string orient = ardupilot_compass_param("ORIENT", opt.instance, "");
-  if (custom) {
-    const Eigen::Vector3d rpy = ardupilot_euler_angles(C) * (180 / kPi);
-    params[orient] = kArduPilotCustomRotation1;
-    params["CUST_ROT_ENABLE"] = 1;
-    params["CUST_ROT1_ROLL"] = rpy.x();
-    params["CUST_ROT1_PITCH"] = rpy.y();
-    params["CUST_ROT1_YAW"] = rpy.z();
-    const std::string note = orient + " = 101 holds the magnetometer's " + rotation_deg_text(s) +
-                             " deg rotation to the IMU (CUST_ROT1_*, ArduPilot 4.2 or later): the firmware applies it to an "
-                             "external compass only (" + (opt.instance ? "COMPASS_EXTERN" + std::to_string(opt.instance + 1) : std::string("COMPASS_EXTERNAL")) +
-                             " = 1 or 2); for an internal compass export with --no-custom-rotation";
-    text += "# " + note + "\n# CUST_ROT1 replaces the orientation the log was recorded with, taken as 0 (None)\n";
-    r.warnings.push_back(note);
-  } else if (rotated) {
-    const std::string note = rotation_note(s, opt, "COMPASS_ORIENT") +
-                             (opt.ardupilot_custom_rotation ? "" : " (an external compass could hold it: drop --no-custom-rotation)");
-    text += "# warning: " + note + "\n";
-    r.warnings.push_back(note);
-  }
-  if (sym.b.cwiseAbs().maxCoeff() > 1800)  // AP_COMPASS_OFFSETS_MAX_DEFAULT (COMPASS_OFFS_MAX)
-    r.out_of_range.push_back("an offset of " + num(sym.b.cwiseAbs().maxCoeff()) +
-                             " mGauss exceeds 1800, the default COMPASS_OFFS_MAX: ArduPilot's arming check refuses it");
-  if (opt.current_per_ampere) {
-    // correct_field (ArduPilot ≥ 3.5) adds MOT·current after the matrix: MOT·I = −IRON·C·c·I.
-    const Eigen::Vector3d mot = -sym.M * (C * (*opt.current_per_ampere * u));
-    const char* axes[3] = {"X", "Y", "Z"};
-    for (int k = 0; k < 3; ++k) params[ardupilot_compass_param("MOT", opt.instance, axes[k])] = mot[k];
-    params["COMPASS_MOTCT"] = 2;  // AP_COMPASS_MOT_COMP_CURRENT
-    text += "# COMPASS_MOT*: mGauss per ampere of battery current, added after the matrix (COMPASS_MOTCT = 2)\n";
-  }
-  for (const auto& [name, value] : params) text += name + "," + num(value) + "\n";
-  r.text = text;
-  return r;
+/// One compass's part of a parameter file.
+struct CompassPart {
+  ParamMap params;
+  std::vector<std::string> comments;  ///< header lines, without the comment mark
+  bool custom = false;                ///< holds a CUST_ROTk rotation (needs CUST_ROT_ENABLE and reboots)
+  ExportResult result;                ///< warnings and out_of_range (text unused)
+};
+
+double setting(const ExportOptions& opt, const std::string& name, double fallback) {
+  if (!opt.firmware) return fallback;
+  const auto it = opt.firmware->settings.find(name);
+  return it == opt.firmware->settings.end() ? fallback : it->second;
 }
 
-void px4_range_check(const Symmetric& sym, ExportResult& r) {
+void check_orientation_known(const ExportOptions& opt) {
+  if (opt.firmware && !opt.firmware->unsupported.empty())
+    throw InputError(opt.source + ": " + opt.firmware->unsupported + ": the exported rotation cannot be composed with it");
+}
+
+/// The rotation the firmware will leave between its field and ironcal's (body = Q·firmware's),
+/// as a warning with the heading error it leaves.
+void residual_warning(const Eigen::Matrix3d& Q, const std::string& what, const ExportOptions& opt, CompassPart& part) {
+  const double deg = rotation_angle_deg(Q);
+  if (deg <= kRotationShownDeg) return;
+  const double inclination = opt.inclination.value_or(60 * kPi / 180);
+  const std::string w = what + ": a rotation of " + num(std::round(deg * 1000) / 1000) +
+                        " deg is left out; it leaves up to " + num(std::round(heading_error_left_deg(Q, inclination) * 100) / 100) +
+                        " deg of heading error level (inclination " + num(std::round(inclination * 180 / kPi * 10) / 10) + " deg)";
+  part.comments.push_back("warning: " + w);
+  part.result.warnings.push_back(w);
+}
+
+}  // namespace
+
+int ardupilot_custom_rotation_for(int slot, const ParamMap& log, const std::vector<int>& slots_in_file) {
+  if (slot < 0 || slot > 1) return 0;
+  const int value = kArduPilotCustomRotation1 + slot;
+  const auto uses = [&](const std::string& name) {
+    const auto it = log.find(name);
+    return it != log.end() && it->second == value;
+  };
+  if (uses("AHRS_ORIENTATION")) return 0;
+  for (int other = 0; other < 3; ++other)
+    if (other != slot && std::find(slots_in_file.begin(), slots_in_file.end(), other) == slots_in_file.end() &&
+        uses(ardupilot_compass_param("ORIENT", other, "")))
+      return 0;
+  return value;
+}
+
+namespace {
+
+/// ArduPilot (AP_Compass_Backend::accumulate_sample: rotate_field, then correct_field). The log's
+/// samples are r = A·m (A the rotation rotate_field applied last: COMPASS_ORIENTn, or
+/// AHRS_ORIENTATION for an internal compass) and ironcal's field is k⁻¹(r − b), k⁻¹ = R·P. With
+/// A' the exported last rotation and T = A'·Aᵀ the firmware gives IRON·(T·r + OFS); with
+/// IRON = T·P·Tᵀ, OFS = −T·b that is ironcal's field turned by Qᵀ, Q = R·Tᵀ the residual (none
+/// when A' = R·A, which a custom rotation holds).
+CompassPart ardupilot_part(const SymmetricSplit& s, const ExportOptions& opt) {
+  check_orientation_known(opt);
+  const int slot = opt.instance;
+  const std::string sfx = slot ? std::to_string(slot + 1) : "";
+  const std::string orient = ardupilot_compass_param("ORIENT", slot, ""), ext = ardupilot_external_param(slot);
+  CompassPart part;
+  if (opt.firmware && opt.firmware->firmware != "ardupilot")
+    throw InputError(opt.source + ": calibrated from a " + opt.firmware->firmware +
+                     " log, whose magnetometer frame is not ArduPilot's: export it for that firmware");
+  const Eigen::Matrix3d A = opt.firmware ? opt.firmware->logged : Eigen::Matrix3d::Identity();
+  const int external = opt.firmware ? opt.firmware->external : -1;
+  const bool internal = external == 0, forced = internal && opt.forced_external;
+  if (!opt.firmware)
+    part.comments.push_back("compass " + std::to_string(slot + 1) + ": the log records no orientation (not a DataFlash log): taken as an external compass logged with " + orient + " = 0");
+  else if (external < 0)
+    part.comments.push_back("compass " + std::to_string(slot + 1) + ": the log has no " + ext + ": taken as an external compass");
+  Eigen::Matrix3d Anew = A;
+  if (!internal || forced) {
+    const Eigen::Matrix3d want = s.R * A;
+    const NearestRotation fixed = nearest_rotation(ardupilot_fixed_rotations(), want);
+    const ParamMap none;
+    const int custom = opt.ardupilot_custom_rotation
+                           ? ardupilot_custom_rotation_for(slot, opt.firmware ? opt.firmware->settings : none, opt.slots_in_file)
+                           : 0;
+    if (fixed.residual_deg <= kRotationShownDeg || custom == 0) {
+      Anew = fixed.matrix;
+      if (opt.firmware || fixed.id != 0) part.params[orient] = fixed.id;  // without a log's setting 0 is left as it is
+      if (fixed.residual_deg > kRotationShownDeg)
+        part.comments.push_back(orient + " = " + std::to_string(fixed.id) + ", the fixed orientation nearest to the " +
+                                num(std::round(rotation_angle_deg(want) * 1000) / 1000) + " deg it needs" +
+                                (opt.ardupilot_custom_rotation ? " (no custom rotation is free for compass " + std::to_string(slot + 1) +
+                                                                     ": AP_CustomRotations holds two, CUST_ROT1 for compass 1 and CUST_ROT2 for compass 2, unless AHRS_ORIENTATION or another compass uses them)"
+                                                               : " (--no-custom-rotation)"));
+    } else {
+      const Eigen::Vector3d rpy = ardupilot_euler_angles(want) * (180 / kPi);
+      const std::string k = "CUST_ROT" + std::to_string(custom - kArduPilotCustomRotation1 + 1) + "_";
+      part.params[orient] = custom;
+      part.params[k + "ROLL"] = rpy.x();
+      part.params[k + "PITCH"] = rpy.y();
+      part.params[k + "YAW"] = rpy.z();
+      part.custom = true;
+      Anew = ardupilot_euler_matrix(rpy.x() * kPi / 180, rpy.y() * kPi / 180, rpy.z() * kPi / 180);
+      part.comments.push_back(orient + " = " + std::to_string(custom) + " holds the magnetometer's orientation composed with ironcal's " +
+                              rotation_deg_text(s) + " deg rotation (" + k + "*, ArduPilot 4.2 or later); the log had " +
+                              (internal ? "AHRS_ORIENTATION = " + num(setting(opt, "AHRS_ORIENTATION", 0))
+                                        : orient + " = " + num(setting(opt, orient, 0))));
+      part.result.warnings.push_back(orient + " = " + std::to_string(custom) + " holds the magnetometer's rotation (" + k +
+                                     "*): load the file, reboot, load it again, reboot (CUST_ROT_ENABLE)");
+    }
+    if (forced) {
+      part.params[ext] = 2;
+      part.comments.push_back(ext + " = 2 (ForcedExternal): rotate_field then applies " + orient +
+                              " instead of AHRS_ORIENTATION, so it holds the board orientation too");
+    }
+  } else {
+    part.comments.push_back("compass " + std::to_string(slot + 1) + " is internal (" + ext + " = 0): rotate_field applies AHRS_ORIENTATION to it and ignores " +
+                            orient + ", so " + orient + " is not written; --forced-external holds the rotation (" + ext + " = 2)");
+  }
+  const Eigen::Matrix3d T = Anew * A.transpose();
+  residual_warning(s.R * T.transpose(), "compass " + std::to_string(slot + 1), opt, part);
+  const double u = unit_factor(opt.raw_units, FieldUnits::MilliGauss);
+  Symmetric sym = symmetric_part(s, u);
+  sym.M = T * sym.M * T.transpose();
+  sym.b = T * sym.b;
+  for (const auto& [k, v] : ardupilot_params(sym, slot)) part.params[k] = v;
+  // AP_Arming::compass_checks: "Compass offsets too high" when |offsets| > COMPASS_OFFS_MAX.
+  const double offs_max = setting(opt, "COMPASS_OFFS_MAX", 1800);  // AP_COMPASS_OFFSETS_MAX_DEFAULT
+  if (sym.b.norm() > offs_max)
+    part.result.out_of_range.push_back("an offset of " + num(std::round(sym.b.norm())) + " mGauss (compass " + std::to_string(slot + 1) +
+                                       ", length) exceeds " + num(offs_max) + (opt.firmware && opt.firmware->settings.count("COMPASS_OFFS_MAX") ? ", the log's" : ", the default") +
+                                       " COMPASS_OFFS_MAX: ArduPilot's arming check refuses it");
+  if (opt.current_per_ampere) {
+    // correct_field (ArduPilot ≥ 3.5) adds MOT·current after the matrix: MOT·I = −IRON·T·c·I.
+    const Eigen::Vector3d mot = -sym.M * (T * (*opt.current_per_ampere * u));
+    const char* axes[3] = {"X", "Y", "Z"};
+    for (int k = 0; k < 3; ++k) part.params[ardupilot_compass_param("MOT", slot, axes[k])] = mot[k];
+    part.params["COMPASS_MOTCT"] = 2;  // AP_COMPASS_MOT_COMP_CURRENT
+    part.comments.push_back("COMPASS_MOT" + sfx + "_*: mGauss per ampere of battery current, added after the matrix (COMPASS_MOTCT = 2)");
+  }
+  return part;
+}
+
+void px4_range_check(const Symmetric& sym, int slot, CompassPart& part) {
   for (int k = 0; k < 3; ++k)
     if (!(sym.M(k, k) >= 0.1 && sym.M(k, k) <= 3.0))  // CAL_MAGn_*SCALE min/max, sensors/module.yaml
-      r.out_of_range.push_back(std::string("CAL_MAG ") + char('X' + k) + "SCALE " + num(sym.M(k, k)) +
-                           " is outside PX4's range 0.1 to 3.0");
+      part.result.out_of_range.push_back(px4_name(slot, "") + char('X' + k) + "SCALE " + num(sym.M(k, k)) +
+                                         " is outside PX4's range 0.1 to 3.0");
+  // commander/mag_calibration.cpp MAG_MAX_OFFSET_LEN: "the mag will saturate in some directions".
+  if (sym.b.cwiseAbs().maxCoeff() > 1.3)
+    part.result.out_of_range.push_back("an offset of " + num(sym.b.cwiseAbs().maxCoeff()) + " gauss (" + px4_name(slot, "*OFF") +
+                                       ") exceeds 1.3, PX4's MAG_MAX_OFFSET_LEN (its own calibration warns of large offsets)");
 }
 
-ExportResult px4_text(const SymmetricSplit& s, const ExportOptions& opt, bool qgc) {
-  const Symmetric sym = symmetric_part(s, unit_factor(opt.raw_units, FieldUnits::Gauss));
-  ExportResult r;
-  // CAL_MAGn_ROT takes the Rotation enum only (src/lib/conversion/rotation.h: no custom entry;
-  // Magnetometer::ParametersUpdate resets values >= ROTATION_MAX), so R is left out.
-  const std::string note = rotation_note(s, opt, "CAL_MAGn_ROT");
-  if (s.rotation_deg > kRotationShownDeg) r.warnings.push_back(note);
-  px4_range_check(sym, r);
-  std::ostringstream o;
-  if (qgc)  // QGroundControl ParameterManager::writeParametersToStream layout
-    o << "# Onboard parameters for Vehicle 1\n#\n";
-  o << header_lines("#", s, opt, FieldUnits::Gauss);
-  o << "# order of calibration::Magnetometer::Correct: rotation * (scale * (raw - offset))\n";
-  o << "# CAL_MAG" << opt.instance << "_ID must already hold this magnetometer's device id\n";
-  if (s.rotation_deg > kRotationShownDeg) o << "# warning: " << note << "\n";
-  ParamMap params = px4_params(sym, opt.instance);
+/// PX4 calibration::Magnetometer::Correct: Rot·(scale·(x − off)), Rot = Dcm(level)·CAL_MAGn_ROT
+/// (external) or Dcm(level)·SENS_BOARD_ROT (internal), x the logged sensor_mag (A = identity)
+/// or Aᵀ·r for a field logged after a rotation A. k⁻¹(r − b) = (R·A)·(Aᵀ·P·A)·(x − Aᵀ·b): scale =
+/// AᵀPA, off = Aᵀb, and Rot ≈ R·A leaves the residual Q = R·A·Rotᵀ.
+CompassPart px4_part(const SymmetricSplit& s, const ExportOptions& opt) {
+  check_orientation_known(opt);
+  const int slot = opt.instance;
+  CompassPart part;
+  const bool px4_log = opt.firmware && opt.firmware->firmware == "px4";
+  if (opt.firmware && !px4_log)
+    throw InputError(opt.source + ": calibrated from an " + opt.firmware->firmware +
+                     " log, whose magnetometer frame is not PX4's: export it for that firmware");
+  const Eigen::Matrix3d A = px4_log ? opt.firmware->logged : Eigen::Matrix3d::Identity();
+  Symmetric sym = symmetric_part(s, unit_factor(opt.raw_units, FieldUnits::Gauss));
+  sym.M = A.transpose() * sym.M * A;
+  sym.b = A.transpose() * sym.b;
+  const std::string rot = px4_name(slot, "ROT");
+  if (!px4_log) {
+    // CAL_MAGn_ROT takes the Rotation enum only (rotation.h: no custom entry), so R is left out.
+    const std::string note = rotation_note(s, opt, "CAL_MAGn_ROT");
+    if (s.rotation_deg > kRotationShownDeg) {
+      part.result.warnings.push_back(note);
+      part.comments.push_back("warning: " + note);
+    }
+    part.comments.push_back(px4_name(slot, "ID") + " must already hold this magnetometer's device id");
+  } else {
+    const Eigen::Matrix3d L = px4_level_adjustment(opt.firmware->settings);
+    Eigen::Matrix3d Rot;
+    if (opt.firmware->external == 0) {
+      const FixedRotation* b = find_rotation(px4_fixed_rotations(), static_cast<int>(setting(opt, "SENS_BOARD_ROT", 0)));
+      if (!b) throw InputError(opt.source + ": SENS_BOARD_ROT = " + num(setting(opt, "SENS_BOARD_ROT", 0)) + " is not a PX4 rotation (0-41)");
+      Rot = L * rotation_matrix(*b);
+      part.comments.push_back("magnetometer " + std::to_string(slot) + " is internal (" + rot +
+                              " = -1): Magnetometer::ParametersUpdate gives it SENS_BOARD_ROT, so " + rot + " is not written");
+    } else {
+      const NearestRotation e = nearest_rotation(px4_fixed_rotations(), L.transpose() * s.R * A);
+      Rot = L * e.matrix;
+      part.params[rot] = e.id;
+      part.comments.push_back(rot + " = " + std::to_string(e.id) + ", the rotation nearest to the " +
+                              num(std::round(rotation_angle_deg(L.transpose() * s.R * A) * 1000) / 1000) +
+                              " deg the magnetometer needs (the log had " + rot + " = " + num(setting(opt, rot, 0)) + ")");
+    }
+    residual_warning(s.R * A * Rot.transpose(), "magnetometer " + std::to_string(slot), opt, part);
+    if (opt.device_id) part.params[px4_name(slot, "ID")] = static_cast<double>(*opt.device_id);
+  }
+  px4_range_check(sym, slot, part);
+  for (const auto& [k, v] : px4_params(sym, slot)) part.params[k] = v;
   if (opt.current_per_ampere) {
     // Magnetometer::Correct adds power·COMP to the raw field, power = battery current in kA
     // (VehicleMagnetometer: current_a / 1000); type 2 = battery_status instance 0.
-    const Eigen::Vector3d comp = -(*opt.current_per_ampere) * unit_factor(opt.raw_units, FieldUnits::Gauss) * 1000;
-    params[px4_name(opt.instance, "XCOMP")] = comp.x();
-    params[px4_name(opt.instance, "YCOMP")] = comp.y();
-    params[px4_name(opt.instance, "ZCOMP")] = comp.z();
-    params["CAL_MAG_COMP_TYP"] = 2;
-    o << "# CAL_MAG" << opt.instance << "_*COMP: gauss per kA of battery current (CAL_MAG_COMP_TYP = 2)\n";
+    const Eigen::Vector3d comp = -(A.transpose() * *opt.current_per_ampere) * unit_factor(opt.raw_units, FieldUnits::Gauss) * 1000;
+    part.params[px4_name(slot, "XCOMP")] = comp.x();
+    part.params[px4_name(slot, "YCOMP")] = comp.y();
+    part.params[px4_name(slot, "ZCOMP")] = comp.z();
+    part.params["CAL_MAG_COMP_TYP"] = 2;
+    part.comments.push_back(px4_name(slot, "*COMP") + ": gauss per kA of battery current (CAL_MAG_COMP_TYP = 2)");
+  }
+  return part;
+}
+
+void check_slot(const ExportOptions& opt) {
+  const int max = opt.format == ExportFormat::ArduPilot ? 2 : 3;  // COMPASS_OFS..OFS3; CAL_MAG0..3
+  if (opt.instance < 0 || opt.instance > max)
+    throw InputError("--instance " + std::to_string(opt.instance) + ": expected 0 to " + std::to_string(max));
+}
+
+bool ends_with(const std::string& s, const std::string& end) {
+  return s.size() >= end.size() && s.compare(s.size() - end.size(), end.size(), end) == 0;
+}
+
+/// PX4's int32 parameters among those exported: QGroundControl's type 6 (MAV_PARAM_TYPE_INT32), else 9 (REAL32).
+bool integer_param(const std::string& name) { return ends_with(name, "_ID") || ends_with(name, "_ROT") || name == "CAL_MAG_COMP_TYP"; }
+
+ExportResult assemble(const std::vector<ExportItem>& items, const std::vector<CompassPart>& parts) {
+  const ExportFormat f = items.front().opt.format;
+  const bool ardupilot = f == ExportFormat::ArduPilot, qgc = f == ExportFormat::Qgc;
+  ExportResult r;
+  ParamMap params;
+  bool custom = false;
+  std::ostringstream o;
+  if (qgc) o << "# Onboard parameters for Vehicle 1\n#\n";  // QGroundControl ParameterManager::writeParametersToStream
+  std::string sources;
+  for (const ExportItem& it : items) sources += (sources.empty() ? "" : ", ") + it.opt.source;
+  o << "# ironcal export of " << sources << "\n";
+  const FieldUnits fw = native_units(f);
+  for (size_t i = 0; i < items.size(); ++i) {
+    const SymmetricSplit s = split_symmetric(items[i].S);
+    o << "# " << (ardupilot ? "compass " + std::to_string(items[i].opt.instance + 1) : "CAL_MAG" + std::to_string(items[i].opt.instance))
+      << ": soft-iron matrix scaled to determinant 1 (divided by " << num(s.det_scale)
+      << "), so the corrected field keeps the raw magnitude; offsets in " << units_name(fw) << " (raw log in "
+      << units_name(items[i].opt.raw_units) << ")\n";
+  }
+  o << (ardupilot ? "# order of AP_Compass_Backend: rotate_field (COMPASS_ORIENTn, or AHRS_ORIENTATION for an internal compass), then correct_field: offsets added, SCALE, the matrix\n"
+                  : "# order of calibration::Magnetometer::Correct: rotation * (scale * (raw - offset))\n");
+  for (const CompassPart& part : parts) {
+    for (const std::string& c : part.comments) o << "# " << c << "\n";
+    for (const auto& [k, v] : part.params) params[k] = v;
+    r.warnings.insert(r.warnings.end(), part.result.warnings.begin(), part.result.warnings.end());
+    r.out_of_range.insert(r.out_of_range.end(), part.result.out_of_range.begin(), part.result.out_of_range.end());
+    custom |= part.custom;
+  }
+  if (custom) {
+    params["CUST_ROT_ENABLE"] = 1;
+    o << "# loading (CUST_ROT_ENABLE = 1): 1) load this file; 2) reboot: the CUST_ROT1_*/CUST_ROT2_* parameters exist only "
+         "after a boot with CUST_ROT_ENABLE = 1 (AP_CustomRotations, @RebootRequired); 3) load this file again; 4) reboot: "
+         "the custom rotation matrices are built at boot\n";
+  } else if (ardupilot) {
+    o << "# loading: load this file, then reboot\n";
   }
   if (qgc) o << "#\n# Vehicle-Id Component-Id Name Value Type\n";
   for (const auto& [name, value] : params) {
-    if (qgc)
-      o << "1\t1\t" << name << "\t" << num(value) << "\t9\n";  // 9 = MAV_PARAM_TYPE_REAL32
-    else
-      o << "param set " << name << " " << num(value) << "\n";
+    if (ardupilot) o << name << "," << num(value) << "\n";
+    else if (qgc) o << "1\t1\t" << name << "\t" << num(value) << "\t" << (integer_param(name) ? 6 : 9) << "\n";
+    else o << "param set " << name << " " << num(value) << "\n";
   }
   r.text = o.str();
   return r;
@@ -270,7 +432,7 @@ ExportResult c_header_text(const Eigen::Matrix<double, 3, 4>& S, const ExportOpt
   std::ostringstream o;
   o << "/* ironcal export of " << opt.source << ".\n"
     << " * m_body = S[:,0] + S[:,1:4] * m_raw (ironcal eq. 2), in the raw log's units ("
-    << units_name(opt.raw_units) << "). The full S: no symmetric-matrix limitation. */\n"
+    << (opt.raw_units_known ? units_name(opt.raw_units) : std::string("which the log did not say")) << "). The full S: no symmetric-matrix limitation. */\n"
     << "#ifndef IRONCAL_CALIBRATION_H\n#define IRONCAL_CALIBRATION_H\n\n"
     << "static const float ironcal_S[3][4] = {\n";
   for (int i = 0; i < 3; ++i) {
@@ -299,11 +461,29 @@ ExportResult c_header_text(const Eigen::Matrix<double, 3, 4>& S, const ExportOpt
 }  // namespace
 
 ExportResult export_calibration(const Eigen::Matrix<double, 3, 4>& S, const ExportOptions& opt) {
-  if (opt.format == ExportFormat::CHeader) return c_header_text(S, opt);
-  check_instance(opt);
-  const SymmetricSplit s = split_symmetric(S);
-  if (opt.format == ExportFormat::ArduPilot) return ardupilot_text(s, opt);
-  return px4_text(s, opt, opt.format == ExportFormat::Qgc);
+  return export_calibrations({{S, opt}});
+}
+
+ExportResult export_calibrations(const std::vector<ExportItem>& items) {
+  if (items.empty()) throw InputError("export: no calibration given");
+  const ExportFormat f = items.front().opt.format;
+  if (f == ExportFormat::CHeader) {
+    if (items.size() > 1) throw InputError("--format c-header: one calibration per header (got " + std::to_string(items.size()) + ")");
+    return c_header_text(items.front().S, items.front().opt);
+  }
+  std::vector<CompassPart> parts;
+  for (size_t i = 0; i < items.size(); ++i) {
+    const ExportOptions& opt = items[i].opt;
+    if (opt.format != f) throw InputError("export: all calibrations of one file take one --format");
+    check_slot(opt);
+    for (size_t j = 0; j < i; ++j)
+      if (items[j].opt.instance == opt.instance)
+        throw InputError(items[j].opt.source + " and " + opt.source + " are both for compass slot " + std::to_string(opt.instance) +
+                         ": one calibration per slot");
+    const SymmetricSplit s = split_symmetric(items[i].S);
+    parts.push_back(f == ExportFormat::ArduPilot ? ardupilot_part(s, opt) : px4_part(s, opt));
+  }
+  return assemble(items, parts);
 }
 
 Eigen::Vector3d px4_apply(const ParamMap& p, int i, const Eigen::Vector3d& raw) {

@@ -5,6 +5,7 @@
 #pragma once
 
 #include "io/ardupilot_compass.hpp"  // ParamMap, the ArduPilot formula
+#include "io/firmware_orientation.hpp"
 
 #include <Eigen/Core>
 
@@ -45,6 +46,7 @@ double heading_error_left_deg(const Eigen::Matrix3d& R, double inclination);
 struct ExportOptions {
   ExportFormat format = ExportFormat::ArduPilot;
   FieldUnits raw_units = FieldUnits::MilliGauss;  ///< units of the log S was estimated from
+  bool raw_units_known = true;                    ///< c-header: false names no unit
   int instance = 0;                               ///< PX4 CAL_MAGn; ArduPilot 0,1,2 → COMPASS_OFS, OFS2, OFS3
   std::string source = "calibration";             ///< named in the header comment
   /// c of b(t) = b + c·I(t) in raw units per A (the calibration's current_coupling), exported as
@@ -55,6 +57,18 @@ struct ExportOptions {
   bool ardupilot_custom_rotation = true;
   /// Local inclination (rad) for the heading error a left-out rotation leaves; 60° when unknown.
   std::optional<double> inclination;
+  /// The orientation settings the calibration's log was recorded with (CalibrationFile::firmware):
+  /// the export composes its rotation with them. Without them (a CSV log) the samples are taken
+  /// as logged by an external compass with no orientation (ArduPilot), and PX4's CAL_MAGn_ROT is
+  /// not written.
+  std::optional<FirmwareOrientation> firmware;
+  /// ArduPilot, internal compass: write COMPASS_EXTERNALn = 2 (ForcedExternal, which makes
+  /// rotate_field apply COMPASS_ORIENTn instead of AHRS_ORIENTATION) and hold the rotation
+  /// composed with AHRS_ORIENTATION in the compass's custom rotation.
+  bool forced_external = false;
+  std::optional<std::uint32_t> device_id;  ///< PX4: written as CAL_MAGn_ID
+  /// ArduPilot: the other compass slots this file exports (their custom rotations are theirs).
+  std::vector<int> slots_in_file;
 };
 
 struct ExportResult {
@@ -67,6 +81,20 @@ struct ExportResult {
 
 /// The file text for `opt.format`. Throws InputError for a bad --instance or S.
 ExportResult export_calibration(const Eigen::Matrix<double, 3, 4>& S, const ExportOptions& opt);
+
+struct ExportItem {
+  Eigen::Matrix<double, 3, 4> S;
+  ExportOptions opt;  ///< all of one format; opt.instance is the compass slot
+};
+/// One parameter file holding every item's compass slot (ArduPilot COMPASS_*, *2, *3 and their
+/// custom rotations; PX4 CAL_MAGn_*). Throws InputError for two items of one slot, or more than
+/// one for c-header.
+ExportResult export_calibrations(const std::vector<ExportItem>& items);
+
+/// ArduPilot's custom rotation for compass `slot` (101 = CUST_ROT1 for slot 0, 102 = CUST_ROT2 for
+/// slot 1; none for slot 2: AP_CustomRotations has two), or 0 when none is free: AHRS_ORIENTATION
+/// or a compass not in `slots_in_file` already uses it (`log` holds their settings).
+int ardupilot_custom_rotation_for(int slot, const ParamMap& log, const std::vector<int>& slots_in_file);
 
 // ArduPilot's formula on an exported .param: ardupilot_correct_field (io/ardupilot_compass.hpp).
 /// PX4 calibration::Magnetometer::Correct (rotation none, no power compensation):

@@ -2,23 +2,100 @@
 
 #include "util/errors.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
 namespace ironcal::app {
 
-ExportResult export_calibration_file(const CalibrationFile& cal, const std::string& name, const ExportRequest& req) {
-  ExportOptions opt;
+namespace {
+
+std::string num(double v, const char* fmt = "%.4g") {
+  char b[48];
+  std::snprintf(b, sizeof b, fmt, v);
+  return b;
+}
+
+/// |m| = m0 / cos(inclination) of the field S maps to (the fits, without an inclination, record
+/// the mean field magnitude as horizontal_field), in the log's unit.
+std::optional<double> field_magnitude(const CalibrationFile& cal) {
+  if (!cal.horizontal_field || !(*cal.horizontal_field > 0)) return std::nullopt;
+  if (!cal.inclination) return *cal.horizontal_field;
+  const double c = std::cos(*cal.inclination);
+  return c > 1e-3 ? *cal.horizontal_field / c : std::optional<double>();
+}
+
+/// Why the field is not an Earth field in the declared unit; "" when it is.
+std::string earth_field_problem(const CalibrationFile& cal, FieldUnits units, const std::string& unit_name) {
+  const std::optional<double> m = field_magnitude(cal);
+  if (!m) return "the calibration records no field magnitude (horizontal_field), so its unit cannot be checked";
+  const double ut = *m * unit_factor(units, FieldUnits::MicroTesla);
+  const std::string what = "the calibrated field of " + num(*m) + " " + unit_name + " is " + num(ut) + " uT";
+  if (ut < kEarthFieldMinUt || ut > kEarthFieldMaxUt)
+    return what + ", not an Earth field (" + num(kEarthFieldMinUt) + " to " + num(kEarthFieldMaxUt) +
+           " uT): the unit is wrong (declare the log's own with --field-units)";
+  if (cal.model_total_field_tesla) {
+    const double model = *cal.model_total_field_tesla * 1e6;
+    if (ut > model * kModelFieldFactor || ut < model / kModelFieldFactor)
+      return what + ", not the World Magnetic Model's " + num(model) + " uT at the log's location (within " +
+             num(kModelFieldFactor) + "x): the unit is wrong (declare the log's own with --field-units) or the field is disturbed";
+  }
+  return "";
+}
+
+ExportItem item_of(const CalibrationFile& cal, const std::string& name, const ExportRequest& req, std::vector<std::string>& problems) {
+  ExportItem it;
+  ExportOptions& opt = it.opt;
   opt.format = parse_export_format(req.format);
-  // The flag, else the unit the calibration's log gave, else the firmware's own.
-  const std::string units = !req.field_units.empty() ? req.field_units : cal.field_units != "log" ? cal.field_units : "";
+  const bool known = cal.field_units != "log" && !cal.field_units.empty();
+  if (!req.field_units.empty() && known && parse_field_units(req.field_units) != parse_field_units(cal.field_units))
+    throw InputError(name + ": --field-units " + req.field_units + " contradicts the calibration's field_units \"" + cal.field_units +
+                     "\" (the log's own): leave --field-units out");
+  const std::string units = !req.field_units.empty() ? req.field_units : known ? cal.field_units : "";
+  if (units.empty() && opt.format != ExportFormat::CHeader)
+    throw InputError(name + ": field_units is \"" + cal.field_units +
+                     "\" (the log did not say its unit): declare it with --field-units mGauss|gauss|uT");
   opt.raw_units = units.empty() ? native_units(opt.format) : parse_field_units(units);
-  opt.instance = req.instance;
+  opt.raw_units_known = !units.empty();
+  if (cal.quality == "poor")
+    problems.push_back(name + ": diagnostics.quality is \"poor\" (delivered beyond its accuracy limit)");
+  if (opt.format != ExportFormat::CHeader)
+    if (const std::string p = earth_field_problem(cal, opt.raw_units, units); !p.empty()) problems.push_back(name + ": " + p);
+  if (req.instance >= 0 && cal.instance >= 0 && req.instance != cal.instance)
+    throw InputError(name + ": --instance " + std::to_string(req.instance) + ": the calibration records its compass (\"instance\": " +
+                     std::to_string(cal.instance) + "); --instance is for a calibration without one");
+  opt.instance = cal.firmware ? cal.firmware->slot : cal.instance >= 0 ? cal.instance : std::max(req.instance, 0);
   opt.source = name + " (method " + cal.method + ")";
   opt.current_per_ampere = cal.current_per_ampere;
   opt.ardupilot_custom_rotation = req.custom_rotation;
+  opt.forced_external = req.forced_external;
   opt.inclination = cal.inclination;
-  ExportResult r = export_calibration(cal.S, opt);
-  if (!r.out_of_range.empty() && !req.force)
-    throw DegenerateData(name + ": " + r.out_of_range.front() + " (--force writes it anyway)");
+  opt.firmware = cal.firmware;
+  opt.device_id = cal.device_id;
+  it.S = cal.S;
+  return it;
+}
+
+}  // namespace
+
+ExportResult export_calibration_files(const std::vector<std::pair<CalibrationFile, std::string>>& cals,
+                                      const ExportRequest& req) {
+  std::vector<ExportItem> items;
+  std::vector<std::string> problems;
+  for (const auto& [cal, name] : cals) items.push_back(item_of(cal, name, req, problems));
+  std::vector<int> slots;
+  for (const ExportItem& it : items) slots.push_back(it.opt.instance);
+  for (ExportItem& it : items) it.opt.slots_in_file = slots;
+  ExportResult r = export_calibrations(items);
+  const std::string file = cals.size() == 1 ? cals.front().second + ": " : "";
+  for (const std::string& o : r.out_of_range) problems.push_back(file + o);
+  if (!problems.empty() && !req.force) throw DegenerateData(problems.front() + " (--force writes it anyway)");
+  r.out_of_range = problems;
   return r;
+}
+
+ExportResult export_calibration_file(const CalibrationFile& cal, const std::string& name, const ExportRequest& req) {
+  return export_calibration_files({{cal, name}}, req);
 }
 
 }  // namespace ironcal::app

@@ -59,6 +59,12 @@ void write_file_atomic(const std::string& path, const std::string& content,
   }
 }
 
+void write_file_atomic(const std::string& path, const std::string& content, const std::vector<std::string>& inputs) {
+  for (const auto& in : inputs)
+    if (path != "-" && (in == path || same_file(in, path))) throw InputError(path + ": refusing to overwrite an input file");
+  write_file_atomic(path, content);
+}
+
 std::string read_file(const std::string& path) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) throw InputError(path + ": is a directory, not a file");

@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <initializer_list>
 #include <string>
+#include <vector>
 #include <string_view>
 
 namespace ironcal::app {
@@ -14,6 +15,7 @@ namespace ironcal::app {
 /// Refuses to overwrite any of `inputs` (throws InputError). Throws InputError on I/O failure.
 void write_file_atomic(const std::string& path, const std::string& content,
                        std::initializer_list<std::string> inputs = {});
+void write_file_atomic(const std::string& path, const std::string& content, const std::vector<std::string>& inputs);
 
 /// Reads a whole file; throws InputError naming it when it cannot be read.
 std::string read_file(const std::string& path);

@@ -349,6 +349,8 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   r.source = log.source;
   r.instance = log.mag_instance;
   r.device_id = log.mag_device_id;
+  r.firmware = firmware_orientation(log);
+  if (prior) r.model_total_field_tesla = prior->field.total_tesla;
   return r;
 }
 

@@ -11,6 +11,7 @@
 
 #include <Eigen/Core>
 #include <string>
+#include <vector>
 
 namespace ironcal::app {
 
@@ -29,9 +30,26 @@ struct SimulatedFile {
   SimTruth truth;  ///< with log_axes and log_units_per_gauss of the file
 };
 
+/// How the vehicle's compasses are mounted and configured (ArduPilot and PX4 files only).
+struct VehicleCompasses {
+  /// Further compasses (MAG instance / sensor_mag multi_id 1, 2): their raw field in the
+  /// simulator's axes and unit, at the same motion (simulate() of another seed).
+  std::vector<std::vector<MagSample>> extra_mags;
+  /// Per compass: the orientation it is mounted with, as the firmware's setting (ArduPilot
+  /// COMPASS_ORIENTn, a rotations.h value; PX4 CAL_MAGn_ROT). The firmware turns the sensor's
+  /// field by it: ArduPilot logs MAG after that (the logged field stays the body's), PX4 logs
+  /// sensor_mag before it (the sensor's own field, rotation.h matrixᵀ times the body's).
+  std::vector<int> orientations;
+  /// Per compass: ArduPilot COMPASS_EXTERNALn (0 internal: AHRS_ORIENTATION applies instead);
+  /// PX4 internal writes CAL_MAGn_ROT = -1 and SENS_BOARD_ROT turns it. Default 1.
+  std::vector<int> external;
+  int board_orientation = 0;  ///< ArduPilot AHRS_ORIENTATION / PX4 SENS_BOARD_ROT
+};
+
 /// A simulation's log (simulate()) as a file: the log CSV as simulated; a ULog in FRD; a
 /// DataFlash log in FRD and milligauss, `dataflash` giving, say, the prior calibration the
 /// firmware applies before logging MAG (DataflashWriteOptions::compass_cals, in FRD mGauss).
-SimulatedFile write_simulated(const Log& log, SimTruth truth, SimFormat format, const DataflashWriteOptions& dataflash = {});
+SimulatedFile write_simulated(const Log& log, SimTruth truth, SimFormat format, const DataflashWriteOptions& dataflash = {},
+                              const VehicleCompasses& compasses = {});
 
 }  // namespace ironcal::app
