@@ -3,6 +3,7 @@
 #pragma once
 
 #include "io/log.hpp"
+#include "io/firmware_orientation.hpp"
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -97,6 +98,10 @@ struct CalibrationResult {
   std::vector<std::string> notes;     ///< what was read and done (Log::notes and the pipeline's)
   std::string log_path;
   LogReading reading;  ///< how the log was read (the JSON's "log_reading"), forward the axis used
+  /// The orientation settings of the firmware log (firmware_orientation), for the exports.
+  std::optional<FirmwareOrientation> firmware;
+  /// The World Magnetic Model's total intensity (T) where the log's location was known.
+  std::optional<double> model_total_field_tesla;
 };
 
 }  // namespace ironcal::app

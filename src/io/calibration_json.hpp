@@ -24,6 +24,9 @@ struct CalibrationFile {
   /// How the log was read ("log_reading"; field_units holds its unit), for commands that read
   /// a log with this calibration and are given no flag for it.
   std::optional<LogReading> reading;
+  std::optional<FirmwareOrientation> firmware;  ///< "firmware": the log's orientation settings
+  std::string quality;                          ///< diagnostics.quality: "ok", "poor" or "" (absent)
+  std::optional<double> model_total_field_tesla;  ///< "field_model".total_intensity_uT
 };
 
 /// Extra fields a caller may add (predicted accuracy, say), as a JSON object text.

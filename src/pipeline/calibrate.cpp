@@ -353,6 +353,8 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   r.device_id = log.mag_device_id;
   r.reading = log.reading;
   r.reading.forward = forward_to_string(opt.attitude.forward_body);
+  r.firmware = firmware_orientation(log);
+  if (prior) r.model_total_field_tesla = prior->field.total_tesla;
   return r;
 }
 
