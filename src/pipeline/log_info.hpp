@@ -31,7 +31,6 @@ struct LogInfo {
   std::string refusal;                 ///< why calibrate would stop before the fit (exit 3), else empty
   AxisCheck axes;
   GyroAxes axes_flag;  ///< the --gyro-axes that makes them agree, composed with the map given
-  std::vector<std::string> notes;         ///< the reader's: what was read and how
   std::vector<CompassAgreement> compasses;  ///< the magnetometer read against each other instance
 };
 
