@@ -140,8 +140,6 @@ bool contains(const std::string& s, const std::string& part) { return s.find(par
 bool has(const std::vector<std::string>& lines, const std::string& part) {
   for (const auto& w : lines)
     if (contains(w, part)) return true;
-  for (const auto& n : log.notes)
-    if (contains(n, part)) return true;
   return false;
 }
 // A warning or a note (what was read and how).
