@@ -18,8 +18,8 @@ add_library(ironcal_core INTERFACE)
 target_include_directories(ironcal_core INTERFACE ${CMAKE_SOURCE_DIR}/include)
 target_link_libraries(ironcal_core INTERFACE Eigen3::Eigen)
 
-# Application layer: I/O, pipeline, simulator, evaluation.
-# src/ and its folders by concern (pipeline/, sim/, io/).
+# Application layer: I/O, pipeline, simulator, evaluation, HTML report.
+# src/ and its folders by concern (io/, pipeline/, sim/, report/).
 file(GLOB_RECURSE IRONCAL_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
 add_library(ironcal_app STATIC ${IRONCAL_APP_SOURCES})
 target_include_directories(ironcal_app PUBLIC ${CMAKE_SOURCE_DIR}/src /usr/include)
@@ -43,7 +43,7 @@ set_source_files_properties(${IRONCAL_APP_INSTANCE_SOURCES} PROPERTIES SKIP_UNIT
 # compiled into the binary as byte arrays: the page needs nothing beside it and fetches nothing.
 set(IRONCAL_REPORT_ASSET_NAMES kUplotJs kUplotCss kPageJs kPageCss)
 set(IRONCAL_REPORT_ASSETS ${CMAKE_SOURCE_DIR}/third_party/uplot/uPlot.iife.min.js ${CMAKE_SOURCE_DIR}/third_party/uplot/uPlot.min.css
-    ${CMAKE_SOURCE_DIR}/src/sim/report_page.js ${CMAKE_SOURCE_DIR}/src/sim/report_page.css)
+    ${CMAKE_SOURCE_DIR}/src/report/report_page.js ${CMAKE_SOURCE_DIR}/src/report/report_page.css)
 add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/generated/report_assets.hpp
   COMMAND ${CMAKE_COMMAND} -DOUTPUT=${CMAKE_BINARY_DIR}/generated/report_assets.hpp "-DNAMES=${IRONCAL_REPORT_ASSET_NAMES}"
           "-DFILES=${IRONCAL_REPORT_ASSETS}" -P ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
@@ -150,7 +150,7 @@ endif()
 # `make setup` installs it, where chromium-headless-shell is missing. The real log's page is
 # screenshotted into the build directory (`make report-figure` copies it to docs/figures/).
 if(Python3_Interpreter_FOUND)
-  foreach(case real sim compare)
+  foreach(case real sim compare refused)
     set(shot "")
     if(case STREQUAL "real")
       set(shot --screenshot ${CMAKE_BINARY_DIR}/report.png)

@@ -77,7 +77,7 @@ FUZZ_SECONDS ?= 60
 FUZZ_FLAGS := -fsanitize=fuzzer,address,undefined -pthread -std=c++17 -O1 -g -Iinclude -Isrc -Ifuzz -I/usr/include/eigen3
 # Every source of src/ goes into one archive, so each fuzzer links only what it reaches.
 # (not the HTML report: it includes a header the CMake build generates)
-FUZZ_APP_SOURCES := $(filter-out src/sim/html_report.cpp,$(sort $(shell find src -name '*.cpp')))
+FUZZ_APP_SOURCES := $(filter-out src/report/html_report.cpp,$(sort $(shell find src -name '*.cpp')))
 FUZZ_TARGETS := fuzz_log_csv fuzz_calibration_json fuzz_ulog fuzz_dataflash
 fuzz: setup
 	$(call install_missing,clang libclang-rt-14-dev)

@@ -4,10 +4,10 @@
 #include "ironcal/distortion.hpp"
 #include "log_flags.hpp"
 #include "pipeline/calibrate.hpp"
+#include "report/html_report.hpp"
+#include "report/report.hpp"
 #include "sim/evaluate.hpp"
-#include "sim/html_report.hpp"
 #include "sim/quality.hpp"
-#include "sim/report.hpp"
 #include "util/errors.hpp"
 
 #include <nlohmann/json.hpp>

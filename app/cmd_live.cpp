@@ -10,7 +10,7 @@
 #include "ironcal/conventions.hpp"
 #include "log_flags.hpp"
 #include "pipeline/live.hpp"
-#include "sim/report.hpp"
+#include "report/report.hpp"
 #include "util/errors.hpp"
 
 #include <chrono>

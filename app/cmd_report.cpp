@@ -1,11 +1,13 @@
 // `ironcal report LOG [--cal CAL] -o report.html`: the calibration of a log as one self-contained
-// HTML page (src/sim/html_report.hpp, docs/report.md). Without --cal it calibrates first, with
-// calibrate's flags; with --cal it shows that calibration file on the log.
+// HTML page (src/report/html_report.hpp, docs/report.md). Without --cal it calibrates first, with
+// calibrate's flags (a log it refuses gets the page of its motion and the reason, and exit 3);
+// with --cal it shows that calibration file on the log.
 #include "calibrate_flags.hpp"
 #include "commands.hpp"
 #include "io/files.hpp"
 #include "log_flags.hpp"
-#include "sim/html_report.hpp"
+#include "report/html_report.hpp"
+#include "util/errors.hpp"
 
 #include <iostream>
 
@@ -38,6 +40,7 @@ void add_report(CLI::App& app, Runner& run) {
       const LogReport r = a->cal.empty() ? report_log(a->log, a->log_flags.options(), opt, ropt)
                                          : report_log_with_calibration(a->log, a->log_flags.options(), a->cal, ropt);
       write_file_atomic(a->out, r.html, {a->log, a->cal});
+      if (!r.refusal.empty()) throw DegenerateData(r.refusal);  // the page shows why: exit 3 all the same
       if (a->cal.empty())
         for (const std::string& w : r.calibration.warnings) std::cerr << "ironcal: warning: " << w << "\n";
     };

@@ -8,7 +8,7 @@
 #include "ironcal/distortion.hpp"
 #include "log_flags.hpp"
 #include "pipeline/calibrate.hpp"
-#include "sim/report.hpp"
+#include "report/report.hpp"
 #include "util/errors.hpp"
 
 #include <pybind11/eigen.h>

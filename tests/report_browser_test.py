@@ -5,7 +5,7 @@ sent to a dead proxy. Fails on any console error or warning, uncaught exception,
 request that is not file:/data:/blob:; checks that every plot drew (points in its data and
 painted pixels on its canvas) and that the page's numbers equal the calibration JSON's.
 
-  report_browser_test.py --ironcal build/ironcal --source . --work DIR --case real|sim|compare [--screenshot PNG]
+  report_browser_test.py --ironcal build/ironcal --source . --work DIR --case real|sim|compare|refused [--screenshot PNG]
 """
 import argparse
 import base64
@@ -288,12 +288,35 @@ def case_compare(args, browser, log):
     return errors
 
 
+REFUSED_FIGURES = ("raw-sphere", "raw-field", "gyro", "attitude")
+
+
+def case_refused(args, browser):
+    """A log calibrate refuses (two level turns, no tilt): the page is written, exit 3, and shows
+    the reason calibrate gives."""
+    log = os.path.join(args.work, "level.csv")
+    run([args.ironcal, "simulate", "--seed", "3", "--tilt", "0", "-o", log])
+    html = os.path.join(args.work, "refused.html")
+    r = subprocess.run([args.ironcal, "report", log, "-o", html], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if r.returncode != 3:
+        return ["refused: report exited %d, not 3: %s" % (r.returncode, r.stderr.strip())]
+    plots, errors = load_and_check(browser, html, REFUSED_FIGURES)
+    reason = r.stderr.strip().split("cannot calibrate: ", 1)[-1]
+    shown = browser.evaluate("document.getElementById('refusal').textContent")
+    if shown != reason:
+        errors.append("refused: the page says %r, report said %r" % (shown, reason))
+    print("refused: %d plots drew (%s); %d bytes" % (len(plots), ", ".join(p["title"] for p in plots), os.path.getsize(html)))
+    if args.screenshot:
+        browser.screenshot(args.screenshot)
+    return errors
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--ironcal", required=True)
     ap.add_argument("--source", required=True)
     ap.add_argument("--work", required=True)
-    ap.add_argument("--case", choices=("real", "sim", "compare"), required=True)
+    ap.add_argument("--case", choices=("real", "sim", "compare", "refused"), required=True)
     ap.add_argument("--screenshot")
     ap.add_argument("--log", help="real case: this log instead of the shipped excerpt (a held-out check)")
     args = ap.parse_args()
@@ -316,6 +339,8 @@ def main():
             log = os.path.join(args.work, "sim.csv")
             run([args.ironcal, "simulate", "--seed", "3", "--magnet", "70,80,0.05,0,0", "-o", log])
             errors = case_report(args, browser, log, ["--no-split"], "simulated", False)
+        elif args.case == "refused":
+            errors = case_refused(args, browser)
         else:
             log = os.path.join(args.work, "sim_compare.csv")
             run([args.ironcal, "simulate", "--seed", "5", "-o", log])

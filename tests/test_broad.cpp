@@ -9,8 +9,8 @@
 #include "io/ulog_write.hpp"
 #include "ironcal/distortion.hpp"
 #include "pipeline/calibrate.hpp"
+#include "report/report.hpp"
 #include "sim/evaluate.hpp"
-#include "sim/report.hpp"
 #include "sim/simulate.hpp"
 
 #include <gtest/gtest.h>

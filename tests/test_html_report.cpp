@@ -1,11 +1,11 @@
-// The HTML report (src/sim/html_report.hpp): the page embeds its data and its chart library and
+// The HTML report (src/report/html_report.hpp): the page embeds its data and its chart library and
 // nothing it would fetch, the display is decimated to the cap, the calibration file round-trips,
 // and `ironcal report` refuses a bad --cal naming it. tests/report_browser_test.py opens the
 // pages in Chromium.
-#include "sim/html_report.hpp"
+#include "report/html_report.hpp"
 
 #include "io/calibration_json.hpp"
-#include "sim/report.hpp"
+#include "report/report.hpp"
 #include "sim/simulate.hpp"
 #include "util/errors.hpp"
 
@@ -204,4 +204,66 @@ TEST(HtmlReport, ReportLogGivesCalibratesResultOnTheRealExcerpt) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/cal.json"), std::string::npos) << e.what();
   }
+}
+
+TEST(HtmlReport, AttitudeCoverageCountsLevelAndTiltedSectors) {
+  std::vector<Observation> obs;
+  const auto at = [](double yaw_deg, double tilt_deg) {
+    Observation o;
+    o.q_b2t = Eigen::AngleAxisd(deg2rad(yaw_deg), Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(deg2rad(tilt_deg), Eigen::Vector3d::UnitX());
+    return o;
+  };
+  for (int yaw = 0; yaw < 360; ++yaw) obs.push_back(at(yaw, 0));  // a full turn, level
+  EXPECT_EQ(attitude_coverage(obs, Eigen::Vector3d::UnitY()).level, 12);
+  EXPECT_EQ(attitude_coverage(obs, Eigen::Vector3d::UnitY()).tilted, 0);
+  for (int yaw = 15; yaw < 165; ++yaw) obs.push_back(at(yaw, 30));  // 150° of a turn, tilted
+  const AttitudeCoverage c = attitude_coverage(obs, Eigen::Vector3d::UnitY());
+  EXPECT_EQ(c.level, 12);
+  EXPECT_EQ(c.tilted, 6);  // headings 196–345°: sectors 6 to 11
+  EXPECT_EQ(attitude_coverage({}, Eigen::Vector3d::UnitY()).level, 0);
+}
+
+TEST(HtmlReport, RefusedPageWithoutAnAttitudeSaysWhyAndDrawsTheRest) {
+  Log log = simulated().log;
+  log.imu.resize(20);  // far too short a stream to integrate
+  log.mag.resize(5);
+  const std::string html = html_refused_report(log, "a reason <to show>");
+  const nlohmann::json data = embedded_data(html);
+  EXPECT_EQ(data["kind"], "refused");
+  EXPECT_TRUE(data["runs"][0]["attitude"].is_null());
+  EXPECT_FALSE(data["runs"][0]["attitude_note"].get<std::string>().empty());
+  EXPECT_NE(html.find("a reason &lt;to show&gt;"), std::string::npos);
+  EXPECT_EQ(html.find("data-figure=\"attitude\""), std::string::npos);
+  EXPECT_NE(html.find("data-figure=\"gyro\""), std::string::npos);
+  EXPECT_NE(html.find("data-figure=\"raw-sphere\""), std::string::npos);
+}
+
+TEST_F(ReportCli, RefusedLogGetsThePageOfItsMotionAndExitsThree) {
+  ASSERT_EQ(run("simulate --seed 2 --tilt 0 -o " + p("level.csv")).status, 0);  // two level turns: no tilt
+  const auto cal = run("calibrate " + p("level.csv") + " -o " + p("cal.json"));
+  ASSERT_EQ(cal.status, 3) << cal.err;
+  const auto r = run("report " + p("level.csv") + " --max-points 500 -o " + p("r.html"));
+  EXPECT_EQ(r.status, 3);
+  EXPECT_EQ(r.err, cal.err);  // calibrate's reason, as calibrate says it
+  const std::string prefix = "ironcal: cannot calibrate: ";
+  ASSERT_EQ(cal.err.rfind(prefix, 0), 0u) << cal.err;
+  const std::string reason = cal.err.substr(prefix.size(), cal.err.size() - prefix.size() - 1);
+  ASSERT_TRUE(std::filesystem::exists(p("r.html")));
+  const std::string html = ironcal::test::slurp(p("r.html"));
+  EXPECT_NE(html.find("<dd id=\"refusal\">" + reason + "</dd>"), std::string::npos) << reason;
+  const nlohmann::json data = embedded_data(html);
+  EXPECT_EQ(data["kind"], "refused");
+  const nlohmann::json& run0 = data["runs"][0];
+  EXPECT_EQ(run0["displayed"].get<int>(), 500);
+  ASSERT_TRUE(run0["attitude"].is_object());
+  EXPECT_LT(run0["motion"]["max_tilt_deg"].get<double>(), 10);
+  EXPECT_GT(run0["motion"]["heading_swept_deg"].get<double>(), 360);
+  EXPECT_EQ(run0["motion"]["level_sectors"].get<int>(), 12);
+  EXPECT_EQ(run0["motion"]["tilted_sectors"].get<int>(), 0);
+  EXPECT_NE(run0["motion"]["missing"].get<std::string>().find("tilt"), std::string::npos);
+  // A log that cannot be read at all: exit 2 and no page.
+  std::ofstream(p("bad.csv")) << "not,a,log\n1,2,3\n";
+  const auto bad = run("report " + p("bad.csv") + " -o " + p("bad.html"));
+  EXPECT_EQ(bad.status, 2) << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(p("bad.html")));
 }

@@ -1,6 +1,6 @@
 // The layers of DESIGN.md, checked on the sources: the core (include/ironcal/) includes only
-// itself and allocation-free standard headers; in src/, util ← io ← pipeline ← sim, and no file
-// includes a higher layer than its own or sits outside a layer's folder.
+// itself and allocation-free standard headers; in src/, util ← io ← pipeline ← sim ← report, and
+// no file includes a higher layer than its own or sits outside a layer's folder.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -18,7 +18,7 @@ const fs::path kRoot = IRONCAL_SOURCE_DIR;
 
 /// Rank of a path relative to src/ or include/ ("io/log.hpp" → 2); -1 when it names no layer.
 int layer_of(const std::string& relative) {
-  static const std::vector<std::string> order = {"ironcal/", "util/", "io/", "pipeline/", "sim/"};
+  static const std::vector<std::string> order = {"ironcal/", "util/", "io/", "pipeline/", "sim/", "report/"};
   for (size_t i = 0; i < order.size(); ++i)
     if (relative.rfind(order[i], 0) == 0) return static_cast<int>(i);
   return -1;
@@ -58,7 +58,7 @@ TEST(Layers, NoSourceIncludesAHigherLayer) {
   for (const auto& file : files) {
     const std::string relative = fs::relative(file, kRoot / "src").generic_string();
     const int own = layer_of(relative);
-    EXPECT_GE(own, 1) << "src/" << relative << " is in no layer's folder (util, io, pipeline, sim)";
+    EXPECT_GE(own, 1) << "src/" << relative << " is in no layer's folder (util, io, pipeline, sim, report)";
     for (const auto& inc : includes_of(file)) {
       if (!inc.quoted) continue;
       const bool same_folder = inc.name.find('/') == std::string::npos;  // a generated .inc beside it

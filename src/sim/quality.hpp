@@ -4,7 +4,7 @@
 #pragma once
 
 #include "io/log.hpp"
-#include "sim/report.hpp"
+#include "pipeline/heading_prediction.hpp"
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>

@@ -1,6 +1,7 @@
 // What the HTML report draws (html_report.hpp): a log and a calibration turned into display
 // series — samples before and after S, field magnitude and dip, magnetometer and gyro heading,
-// the directions the motion covered — decimated for display only; the calibration is not.
+// the directions the motion covered — decimated for display only; the calibration is not. And
+// for a log calibrate refused, what needs no calibration: raw field, gyro rates, attitude.
 #pragma once
 
 #include "io/log.hpp"
@@ -36,6 +37,21 @@ struct SphereCoverage {
   double fraction() const { return static_cast<double>(reached) / cells; }
 };
 SphereCoverage sphere_coverage(const std::vector<Eigen::Vector3d>& directions_body);
+
+/// Heading sectors of 30° (of 12) the gyro attitude reached level (tilted less than 10° from its
+/// start, as MotionSummary counts tilt) and tilted: the attitude coverage of a log without a
+/// calibration. The procedure (a level turn, a tilted turn) reaches all 12 of each.
+struct AttitudeCoverage {
+  int sectors = 12, level = 0, tilted = 0;
+};
+AttitudeCoverage attitude_coverage(const std::vector<Observation>& obs, const Eigen::Vector3d& forward_body);
+
+/// The display series of a log that calibrate refused, drawn with no calibration: "t", "raw" (3
+/// axes) and "field" (raw |m|) at the magnetometer samples, "gyro" (rates in °/s at the IMU's),
+/// "attitude" (the gyro-integrated heading in (−180°, 180°] and the tilt from the start; null,
+/// with "attitude_note" saying why, when none can be integrated) and "motion" (MotionSummary,
+/// the missing motion, AttitudeCoverage).
+nlohmann::json refused_series(const Log& log, const ReportOptions& opt);
 
 /// The display series of one calibration on `log` (raw field as read): "t", "raw"/"cal" (3 axes),
 /// "field" and "dip" (raw and calibrated), "heading" (magnetometer, gyro, ground truth when the

@@ -4,7 +4,7 @@
 #include "io/calibration_json.hpp"
 #include "ironcal/conventions.hpp"
 #include "ironcal/distortion.hpp"
-#include "sim/html_report.hpp"
+#include "report/html_report.hpp"
 #include "util/errors.hpp"
 
 #include <nlohmann/json.hpp>

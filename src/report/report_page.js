@@ -79,7 +79,8 @@
     register(title, u, values);
   }
 
-  // Scatter of (xs, ys) coloured by time order, on equal axes of half-width `radius`.
+  // Scatter of (xs, ys) coloured by time order, on equal axes of half-width `radius` (or the
+  // ranges [[x0, x1], [y0, y1]]; null: the data's).
   function scatterPlot(fig, title, xs, ys, labels, radius, circle, size) {
     const n = xs.length, bins = TIME_COLOURS.length;
     const order = xs.map((_, i) => i).filter((i) => xs[i] !== null && ys[i] !== null).sort((a, b) => xs[a] - xs[b]);
@@ -91,10 +92,10 @@
         points: { show: true, size: 3, fill: c, stroke: c },
       }))
     );
-    const range = (u, lo, hi) => (radius ? [-radius, radius] : [lo, hi]);
+    const range = (axis) => (u, lo, hi) => (Array.isArray(radius) ? radius[axis] : radius ? [-radius, radius] : [lo, hi]);
     const opts = {
       title: title, width: size || WIDTH, height: size || WIDTH, series: series, legend: { show: false },
-      scales: { x: { time: false, range: range }, y: { range: range } },
+      scales: { x: { time: false, range: range(0) }, y: { range: range(1) } },
       axes: [{ label: labels[0] }, { label: labels[1] }],
       cursor: { show: false },
       hooks: circle ? { drawClear: [circleHook(circle)] } : {},
@@ -188,7 +189,31 @@
       timePlot(fig, "magnetometer − gyro heading", runs[0].t, heading, "error (°)", null);
   }
 
+  // A log calibrate refused: what can be drawn without a calibration.
+  function drawRefused(run, figures) {
+    for (const fig of figures) {
+      const kind = fig.dataset.figure;
+      if (kind === "raw-sphere") {
+        projections(fig, run.raw, "raw", null);
+      } else if (kind === "raw-field") {
+        timePlot(fig, "field magnitude (raw)", run.t, [{ label: "|m| raw", values: run.field.raw, colour: SERIES.raw }], "|m|", null);
+      } else if (kind === "gyro") {
+        const g = run.gyro;
+        timePlot(fig, "gyro rates", g.t, ["x", "y", "z"].map((a, i) => ({ label: "ω" + a, values: g[a], colour: METHOD_COLOURS[i] })),
+          "rate (°/s)", null);
+      } else if (kind === "attitude") {
+        const a = run.attitude;
+        timePlot(fig, "heading and tilt from the gyros", a.t, [
+          { label: "heading (gyros, from an arbitrary origin)", values: breakWraps(a.heading), colour: SERIES.gyro },
+          { label: "tilt from the start", values: a.tilt, colour: SERIES.cal }], "angle (°)", null);
+        const tiltMax = Math.max(90, ...a.tilt.filter((v) => v !== null));
+        scatterPlot(fig, "attitudes reached (heading, tilt)", a.heading, a.tilt, ["heading (°)", "tilt (°)"], [[-180, 180], [-5, tiltMax]], null);
+      }
+    }
+  }
+
   if (data.kind === "compare") drawCompare(data.runs);
+  else if (data.kind === "refused") drawRefused(data.runs[0], document.querySelectorAll("[data-figure]"));
   else drawReport(data.runs[0], document.querySelectorAll("[data-figure]"));
   document.body.dataset.ready = "1";
 })();

@@ -1,4 +1,4 @@
-#include "sim/report_data.hpp"
+#include "report/report_data.hpp"
 
 #include "ironcal/distortion.hpp"
 #include "ironcal/strapdown.hpp"
@@ -69,6 +69,13 @@ GyroAttitude gyro_attitude(const Log& log, const CalibrationResult& r, const Att
     if (log.mag[k].t == o.t) g.q_nav[k] = heading_quat(offset[o.chain]) * o.q_b2t;
   }
   return g;
+}
+
+/// The angle (degrees) between the body's up axis at `q_b2t` and at the first observation's
+/// attitude `first` (MotionSummary's tilt).
+double tilt_from_start_deg(const Eigen::Quaterniond& first, const Eigen::Quaterniond& q_b2t) {
+  const Eigen::Vector3d up0 = first.conjugate() * Eigen::Vector3d::UnitZ(), up = q_b2t.conjugate() * Eigen::Vector3d::UnitZ();
+  return rad2deg(std::acos(std::clamp(up.dot(up0), -1.0, 1.0)));
 }
 
 json shading(const CalibrationResult& r) {
@@ -183,6 +190,68 @@ json report_series(const Log& log, const CalibrationResult& r, const ReportOptio
                         {"heading_swept_deg", num(motion.heading_swept_deg)}, {"max_tilt_deg", num(motion.max_tilt_deg)},
                         {"tilted_turn_deg", num(motion.tilted_turn_deg)}, {"missing", gyro.obs.empty() ? std::string() : describe_missing_motion(gyro.obs)}}},
           {"shading", shading(r)}};
+}
+
+AttitudeCoverage attitude_coverage(const std::vector<Observation>& obs, const Eigen::Vector3d& forward_body) {
+  AttitudeCoverage c;
+  if (obs.empty()) return c;
+  std::vector<bool> level(c.sectors, false), tilted(c.sectors, false);
+  for (const Observation& o : obs) {
+    const double tilt = tilt_from_start_deg(obs.front().q_b2t, o.q_b2t);
+    const int sector = std::clamp(static_cast<int>(heading_deg(heading_of<double>(o.q_b2t, forward_body)) / 360 * c.sectors), 0, c.sectors - 1);
+    (tilt > 10 ? tilted : level)[sector] = true;
+  }
+  c.level = static_cast<int>(std::count(level.begin(), level.end(), true));
+  c.tilted = static_cast<int>(std::count(tilted.begin(), tilted.end(), true));
+  return c;
+}
+
+json refused_series(const Log& log, const ReportOptions& opt) {
+  const size_t cap = static_cast<size_t>(std::max(opt.max_points_per_plot, 1));
+  const std::vector<size_t> idx = display_indices(log.mag.size(), cap);
+  json t = json::array(), raw = json::array({json::array(), json::array(), json::array()}), f_raw = json::array();
+  for (size_t i : idx) {
+    const Eigen::Vector3d& m = log.mag[i].mag;
+    t.push_back(num(log.mag[i].t));
+    for (int a = 0; a < 3; ++a) raw[a].push_back(num(m(a)));
+    f_raw.push_back(num(m.norm()));
+  }
+  json gyro = {{"t", json::array()}, {"x", json::array()}, {"y", json::array()}, {"z", json::array()}};
+  for (size_t i : display_indices(log.imu.size(), cap)) {
+    gyro["t"].push_back(num(log.imu[i].t));
+    for (int a = 0; a < 3; ++a) gyro[std::string(1, "xyz"[a])].push_back(num(rad2deg(log.imu[i].gyro(a))));
+  }
+  std::vector<Observation> obs;
+  std::string note;
+  try {
+    const Alignment al = plan_attitude(log, opt.attitude);
+    obs = integrate_observations(log, al, al.gyro_bias, opt.attitude).obs;
+    if (obs.empty()) note = "no magnetometer sample inside the integrated attitude stream";
+  } catch (const DegenerateData& e) {
+    note = e.what();
+  }
+  json attitude = nullptr;
+  if (!obs.empty()) {
+    attitude = {{"t", json::array()}, {"heading", json::array()}, {"tilt", json::array()}};
+    for (size_t i : display_indices(obs.size(), cap)) {
+      attitude["t"].push_back(num(obs[i].t));
+      attitude["heading"].push_back(num(rad2deg(wrap_pi(heading_of<double>(obs[i].q_b2t, opt.attitude.forward_body)))));
+      attitude["tilt"].push_back(num(tilt_from_start_deg(obs.front().q_b2t, obs[i].q_b2t)));
+    }
+  }
+  const MotionSummary motion = summarize_motion(obs);
+  const AttitudeCoverage cover = attitude_coverage(obs, opt.attitude.forward_body);
+  return {{"samples", log.mag.size()},
+          {"displayed", idx.size()},
+          {"t", t},
+          {"raw", raw},
+          {"field", {{"raw", f_raw}}},
+          {"gyro", gyro},
+          {"attitude", attitude},
+          {"attitude_note", note},
+          {"motion", {{"heading_swept_deg", num(motion.heading_swept_deg)}, {"max_tilt_deg", num(motion.max_tilt_deg)},
+                      {"tilted_turn_deg", num(motion.tilted_turn_deg)}, {"missing", obs.empty() ? std::string() : describe_missing_motion(obs)},
+                      {"sectors", cover.sectors}, {"level_sectors", cover.level}, {"tilted_sectors", cover.tilted}}}};
 }
 
 }  // namespace ironcal::app

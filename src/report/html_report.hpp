@@ -7,8 +7,8 @@
 
 #include "io/log.hpp"
 #include "pipeline/calibrate.hpp"
+#include "report/report_data.hpp"
 #include "sim/quality.hpp"
-#include "sim/report_data.hpp"
 
 #include <optional>
 #include <string>
@@ -19,15 +19,24 @@ namespace ironcal::app {
 /// The page of one calibration. `log` as S expects it (field_for_calibration).
 std::string html_report(const Log& log, const CalibrationResult& r, const ReportOptions& opt = {});
 
-/// A page and the calibration it shows.
+/// The page of a log that calibrate refused (DegenerateData `reason`, which says what to do): the
+/// motion and the attitude coverage it reached, and the plots that need no calibration (raw field,
+/// |m|, gyro rates, the gyro attitude). `log` as read.
+std::string html_refused_report(const Log& log, const std::string& reason, const ReportOptions& opt = {});
+
+/// A page and the calibration it shows, or why there is none.
 struct LogReport {
   std::string html;
   CalibrationResult calibration;
+  /// Non-empty when calibrate refused the log (its DegenerateData message): `html` is then the
+  /// page of html_refused_report and `calibration` is empty.
+  std::string refusal;
 };
 
 /// `ironcal report PATH`: the calibration calibrate_log gives (the same flags, the same result),
-/// drawn on the whole log; `ropt.attitude` and `calibrated_on` are taken from `opt`. Same errors
-/// as calibrate_log.
+/// drawn on the whole log; `ropt.attitude` and `calibrated_on` are taken from `opt`. Where
+/// calibrate_log refuses the log (DegenerateData) the page is html_refused_report's and `refusal`
+/// says why; InputError (a log that cannot be read) as calibrate_log.
 LogReport report_log(const std::string& path, const LogOptions& log_opt, const CalibrateOptions& opt, ReportOptions ropt = {});
 
 /// `ironcal report PATH --cal CAL`: the calibration file at `cal_path` drawn on the log. Throws

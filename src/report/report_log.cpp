@@ -3,7 +3,8 @@
 #include "io/calibration_json.hpp"
 #include "io/files.hpp"
 #include "pipeline/current_comp.hpp"
-#include "sim/html_report.hpp"
+#include "report/html_report.hpp"
+#include "util/errors.hpp"
 
 namespace ironcal::app {
 
@@ -15,16 +16,29 @@ Log read_whole_log(const std::string& path, LogOptions o) {
   return read_log(path, o);
 }
 
+/// The whole log as the calibration's S expects it, read as any consumer of the calibration file
+/// (apply, evaluate) reads it: the report's one place that applies a calibration to a log.
+Log log_for_calibration(const std::string& path, const LogOptions& log_opt, const CalibrationFile& cal) {
+  return field_for_calibration(cal, read_whole_log(path, log_opt));
+}
+
 }  // namespace
 
 LogReport report_log(const std::string& path, const LogOptions& log_opt, const CalibrateOptions& opt, ReportOptions ropt) {
   LogReport out;
-  out.calibration = calibrate_log(path, log_opt, opt);
-  Log log = read_whole_log(path, log_opt);
-  if (out.calibration.current) log = without_current_field(log, out.calibration.current->per_ampere);
   ropt.attitude = opt.attitude;
   ropt.calibrated_on = opt.attitude_source;
-  out.html = html_report(log, out.calibration, ropt);
+  try {
+    out.calibration = calibrate_log(path, log_opt, opt);
+  } catch (const DegenerateData& e) {
+    out.refusal = e.what();
+    LogOptions keep = log_opt;
+    keep.keep_degenerate = true;  // a refusal found while reading: the log as read all the same
+    out.html = html_refused_report(read_whole_log(path, keep), out.refusal, ropt);
+    return out;
+  }
+  const CalibrationFile cal = calibration_from_json(calibration_to_json(out.calibration), path);
+  out.html = html_report(log_for_calibration(path, log_opt, cal), out.calibration, ropt);
   return out;
 }
 
@@ -33,8 +47,7 @@ LogReport report_log_with_calibration(const std::string& path, const LogOptions&
   const std::string text = read_file(cal_path);
   LogReport out;
   out.calibration = result_from_calibration_json(text, cal_path);
-  const Log log = field_for_calibration(calibration_from_json(text, cal_path), read_whole_log(path, log_opt));
-  out.html = html_report(log, out.calibration, ropt);
+  out.html = html_report(log_for_calibration(path, log_opt, calibration_from_json(text, cal_path)), out.calibration, ropt);
   return out;
 }
 

@@ -1,4 +1,4 @@
-#include "sim/report.hpp"
+#include "report/report.hpp"
 
 #include "io/text.hpp"
 #include "ironcal/distortion.hpp"
