@@ -4,12 +4,15 @@
 #include "util/memory.hpp"
 
 #include <cerrno>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <mutex>
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -17,6 +20,62 @@
 namespace ironcal::app {
 
 namespace fs = std::filesystem;
+
+namespace {
+
+// The temporary file being written, for stop_removing_tmp: a stop signal (SIGINT, SIGTERM,
+// SIGHUP) whose action ends the process would otherwise leave it beside the output.
+constexpr int kStopSignals[] = {SIGINT, SIGTERM, SIGHUP};
+constexpr size_t kSignalCount = sizeof kStopSignals / sizeof kStopSignals[0];
+char g_tmp_path[4096];
+volatile std::sig_atomic_t g_tmp_set = 0;
+struct sigaction g_previous[kSignalCount];
+std::mutex g_tmp_mutex;  // one temporary file registered at a time
+
+/// Removes the temporary file, then ends the process as the signal would have (only
+/// async-signal-safe calls: unlink, sigaction, raise).
+void stop_removing_tmp(int sig) {
+  if (g_tmp_set) ::unlink(g_tmp_path);
+  for (size_t i = 0; i < kSignalCount; ++i)
+    if (kStopSignals[i] == sig) ::sigaction(sig, &g_previous[i], nullptr);
+  ::raise(sig);  // delivered with the default action once this handler returns
+}
+
+/// While alive, a stop signal removes `tmp` before it ends the process. Only signals whose
+/// action is the default one are taken over: a program's own handler (`live` stops its loop
+/// and writes its result) or an ignored signal stays as it is.
+class TmpRemovedOnStop {
+ public:
+  explicit TmpRemovedOnStop(const std::string& tmp) : lock_(g_tmp_mutex) {
+    if (tmp.size() >= sizeof g_tmp_path) return;  // longer than any path the kernel opens
+    std::memcpy(g_tmp_path, tmp.c_str(), tmp.size() + 1);
+    g_tmp_set = 1;
+    for (size_t i = 0; i < kSignalCount; ++i) {
+      struct sigaction current {};
+      if (::sigaction(kStopSignals[i], nullptr, &current) != 0 || (current.sa_flags & SA_SIGINFO) ||
+          current.sa_handler != SIG_DFL)
+        continue;
+      g_previous[i] = current;
+      struct sigaction ours {};
+      ours.sa_handler = stop_removing_tmp;
+      sigfillset(&ours.sa_mask);  // no second signal inside the handler
+      installed_[i] = ::sigaction(kStopSignals[i], &ours, nullptr) == 0;
+    }
+  }
+  ~TmpRemovedOnStop() {
+    for (size_t i = 0; i < kSignalCount; ++i)
+      if (installed_[i]) ::sigaction(kStopSignals[i], &g_previous[i], nullptr);
+    g_tmp_set = 0;
+  }
+  TmpRemovedOnStop(const TmpRemovedOnStop&) = delete;
+  TmpRemovedOnStop& operator=(const TmpRemovedOnStop&) = delete;
+
+ private:
+  std::lock_guard<std::mutex> lock_;
+  bool installed_[kSignalCount] = {};
+};
+
+}  // namespace
 
 static bool same_file(const std::string& a, const std::string& b) {
   std::error_code ec;
@@ -41,6 +100,7 @@ void write_file_atomic(const std::string& path, const std::string& content,
     return;
   }
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  const TmpRemovedOnStop guard(tmp);
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) throw InputError(path + ": cannot write (" + std::strerror(errno) + ")");

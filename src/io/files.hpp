@@ -1,5 +1,6 @@
 // Output safety: every file is written to a temporary sibling and renamed into place, so a
-// failure never leaves a half-written output. "-" means standard output.
+// failure, or a stop signal (SIGINT, SIGTERM, SIGHUP), never leaves a half-written output or the
+// temporary file. "-" means standard output.
 #pragma once
 
 #include <cstddef>
