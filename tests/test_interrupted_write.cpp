@@ -117,25 +117,34 @@ TEST_F(InterruptedSimulate, LeavesNoTemporaryFileAndNoPartialOutput) {
                 {When::LogBeingWritten, SIGINT, "log_writing_int"},
                 {When::LogBeingWritten, SIGTERM, "log_writing_term"}};
   for (const auto& pt : points) {
-    SCOPED_TRACE(pt.tag);
-    const Outcome o = interrupt(pt.tag, pt.when, pt.sig);
-    EXPECT_TRUE(o.condition_seen || pt.when == When::AtOnce) << "the process ended before the point was reached";
-    EXPECT_TRUE(temporary_files().empty()) << temporary_files().front();
-    if (WIFSIGNALED(o.status)) {
-      EXPECT_EQ(WTERMSIG(o.status), pt.sig);
-    } else {
-      EXPECT_TRUE(WIFEXITED(o.status) && WEXITSTATUS(o.status) == 0) << "status " << o.status;
+    // The truth JSON (1 kB) is written too fast for the poll to be sure to catch it; the other
+    // points are reached in every run unless the machine stalls the poll: up to 3 runs.
+    const bool must_catch = pt.when == When::BetweenTheFiles || pt.when == When::LogBeingWritten;
+    bool caught = !must_catch;
+    for (int attempt = 0; attempt < 3; ++attempt) {
+      const std::string tag = std::string(pt.tag) + "_" + std::to_string(attempt);
+      SCOPED_TRACE(tag);
+      const Outcome o = interrupt(tag, pt.when, pt.sig);
+      caught = caught || o.condition_seen;
+      EXPECT_TRUE(temporary_files().empty()) << temporary_files().front();
+      if (WIFSIGNALED(o.status)) {
+        EXPECT_EQ(WTERMSIG(o.status), pt.sig);
+      } else {
+        EXPECT_TRUE(WIFEXITED(o.status) && WEXITSTATUS(o.status) == 0) << "status " << o.status;
+      }
+      // Each output absent or whole; the log only after the truth (simulate writes them in turn).
+      const std::string truth = p(tag + ".truth.json"), log = p(tag + ".csv");
+      if (fs::exists(truth)) {
+        EXPECT_EQ(ironcal::test::slurp(truth), whole_truth);
+      } else {
+        EXPECT_FALSE(fs::exists(log));
+        EXPECT_FALSE(o.condition_seen && must_catch) << "the point came, yet no truth JSON";
+      }
+      if (fs::exists(log)) {
+        EXPECT_TRUE(ironcal::test::slurp(log) == whole_log) << "a partial log";
+      }
+      if (caught) break;
     }
-    // Each output absent or whole; the log only after the truth (simulate writes them in turn).
-    const std::string truth = p(std::string(pt.tag) + ".truth.json"), log = p(std::string(pt.tag) + ".csv");
-    if (fs::exists(truth)) {
-      EXPECT_EQ(ironcal::test::slurp(truth), whole_truth);
-    } else {
-      EXPECT_FALSE(fs::exists(log));
-      EXPECT_TRUE(pt.when == When::AtOnce || pt.when == When::TruthBeingWritten);
-    }
-    if (fs::exists(log)) {
-      EXPECT_TRUE(ironcal::test::slurp(log) == whole_log) << "a partial log";
-    }
+    EXPECT_TRUE(caught) << pt.tag << ": the process ended before the point came, 3 times";
   }
 }
