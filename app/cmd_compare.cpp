@@ -7,10 +7,10 @@
 #include "pipeline/calibrate.hpp"
 #include "pipeline/compass_agreement.hpp"
 #include "pipeline/current_comp.hpp"
+#include "report/html_report.hpp"
+#include "report/report.hpp"
 #include "sim/evaluate.hpp"
-#include "sim/html_report.hpp"
 #include "sim/quality.hpp"
-#include "sim/report.hpp"
 #include "util/errors.hpp"
 
 #include <nlohmann/json.hpp>
