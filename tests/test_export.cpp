@@ -353,7 +353,7 @@ TEST_F(ExportCli, OutOfRangeOffsetIsRefusedUnlessForced) {
   EXPECT_FALSE(fs::exists(dir / "big.param"));
   const ironcal::test::CmdResult forced = run("export " + p("big.json") + " --format ardupilot --force -o " + p("big.param"));
   EXPECT_EQ(forced.status, 0) << forced.err;
-  EXPECT_NE(forced.err.find("warning: an offset of 2500 mGauss"), std::string::npos) << forced.err;
+  EXPECT_NE(forced.err.find("big.json: an offset of 2500 mGauss"), std::string::npos) << forced.err;
   EXPECT_EQ(parse_ardupilot(slurp(dir / "big.param")).at("COMPASS_OFS_X"), -2500);  // added: -b
 }
 

@@ -125,12 +125,12 @@ SMat px4_chain(const ParamMap& fw, int slot, bool external) {
   return affine([&](const Eigen::Vector3d& x) { return Eigen::Vector3d(Rot * px4_apply(fw, slot, x)); }, 0.1);
 }
 
-/// A calibration of the file's magnetometer field m_log = M·m_sim·u (M its axes) with body
-/// axes B: the simulator's S = [Bᵀ·S₀/u | Bᵀ·S₁·M·u].
+/// A calibration of the file's magnetometer field m_log = u·M·m_sim (M its axes) with body
+/// axes B as one of the simulator's, up to the scale 1/u: S = [Bᵀ·S₀/u | Bᵀ·S₁·M].
 SMat in_sim_axes(const SMat& S, const Eigen::Matrix3d& B, const Eigen::Matrix3d& M, double u) {
   SMat out;
   out.col(0) = B.transpose() * S.col(0) / u;
-  out.rightCols<3>() = B.transpose() * S.rightCols<3>() * M * u;
+  out.rightCols<3>() = B.transpose() * S.rightCols<3>() * M;
   return out;
 }
 
@@ -190,8 +190,9 @@ TEST(RotationTables, EntriesAreTheFirmwaresRotations) {
   for (size_t i = 0; i < ap.size(); ++i) {
     EXPECT_EQ(ap[i].id, static_cast<int>(i));
     const Eigen::Vector3d rpy = angles(ap_names[i]) * M_PI / 180;
-    // 38 is from_euler(90, 68.8, 293.3) (vector3.cpp lists its matrix): the name rounds it.
-    const double tol = i == 38 ? 0.02 : 1e-12;
+    // 38 is from_euler(90, 68.8, 293.3) (vector3.cpp lists its matrix, checked below): the
+    // name rounds it.
+    const double tol = i == 38 ? 0.03 : 1e-12;
     EXPECT_LT((rotation_matrix(ap[i]) - ardupilot_euler_matrix(rpy.x(), rpy.y(), rpy.z())).norm(), tol) << ap_names[i];
   }
   const Eigen::Vector3d v(0.3, -0.7, 0.5);
@@ -370,6 +371,25 @@ TEST(ExportOrientation, Px4SecondMagnetometerRotated) {
   EXPECT_LT(h.max_diff_deg, stated + 0.05);
 }
 
+// PX4 with a magnetometer mounted Yaw90 and no misalignment: CAL_MAG0_ROT holds the rotation
+// S needs, and the firmware's heading is ironcal's.
+TEST(ExportOrientation, Px4RotatedMagnetometerWithoutMisalignment) {
+  SimConfig cfg = procedure(11);
+  cfg.misalignment_max_deg = 0;
+  VehicleCompasses v;
+  v.orientations = {2};
+  const Vehicle veh = vehicle(cfg, SimFormat::Ulog, v);
+  const CalibrationFile cal = calibrated(veh, SimFormat::Ulog);
+  const ParamMap file = parse_params(export_calibration_file(cal, "cal.json", request("px4")).text, true);
+  EXPECT_EQ(file.at("CAL_MAG0_ROT"), 2);
+  EXPECT_EQ(file.at("CAL_MAG0_ID"), static_cast<double>(*cal.device_id));
+  const Eigen::Matrix3d B = sim_to_frd(), M = rotation_matrix(*find_rotation(px4_fixed_rotations(), 2)).transpose() * B;
+  const Headings h = headings(in_sim_axes(px4_chain(merged(cal.firmware->settings, file), 0, true), B, M, 1),
+                              in_sim_axes(cal.S, B, M, 1), veh.truth.S, veh.sim);
+  report("PX4 magnetometer 0, CAL_MAG0_ROT 2, no misalignment", h);
+  EXPECT_LT(h.firmware_rms, 1.15 * h.truth_rms);
+}
+
 // Units: a unit-less log needs --field-units (exit 2); a field of 43 "gauss" is not the Earth's
 // (exit 3, naming the flag); the flag contradicting the calibration's unit is refused.
 TEST(ExportChecks, UnitsAreDeclaredAndAnEarthField) {
@@ -418,12 +438,13 @@ TEST(ExportChecks, UnitsAreDeclaredAndAnEarthField) {
 // takes the offsets' length), PX4's 1.3 gauss per axis.
 TEST(ExportChecks, OffsetsWithinTheFirmwaresLimits) {
   SimConfig cfg = procedure(8);
-  cfg.hard_iron_max = 3.0;  // up to 1.7 gauss per axis
+  cfg.hard_iron_max = 3.0;  // up to 1.6 gauss per axis
   DataflashWriteOptions d;
   d.parameters["COMPASS_OFFS_MAX"] = 1000;
   const Vehicle bin = vehicle(cfg, SimFormat::Dataflash, {}, d);
   const CalibrationFile cal = calibrated(bin, SimFormat::Dataflash);
   ASSERT_GT(1000 * bin.truth.b.norm(), 1000);  // the case is the one tested
+  EXPECT_NO_THROW(export_calibration_file(cal, "big.json", request("c-header")));
   try {
     export_calibration_file(cal, "big.json", request("ardupilot"));
     ADD_FAILURE() << "offsets beyond COMPASS_OFFS_MAX were exported";
@@ -433,7 +454,12 @@ TEST(ExportChecks, OffsetsWithinTheFirmwaresLimits) {
   }
   const Vehicle ulg = vehicle(cfg, SimFormat::Ulog, {});
   ASSERT_GT(bin.truth.b.cwiseAbs().maxCoeff(), 1.3);
-  EXPECT_THROW(export_calibration_file(calibrated(ulg, SimFormat::Ulog), "big.json", request("px4")), DegenerateData);
+  try {
+    export_calibration_file(calibrated(ulg, SimFormat::Ulog), "big.json", request("px4"));
+    ADD_FAILURE() << "offsets beyond 1.3 gauss were exported";
+  } catch (const DegenerateData& e) {
+    EXPECT_NE(std::string(e.what()).find("MAG_MAX_OFFSET_LEN"), std::string::npos) << e.what();
+  }
   ExportRequest forced = request("px4");
   forced.force = true;
   EXPECT_FALSE(export_calibration_file(calibrated(ulg, SimFormat::Ulog), "big.json", forced).out_of_range.empty());
@@ -442,7 +468,10 @@ TEST(ExportChecks, OffsetsWithinTheFirmwaresLimits) {
 // A calibration delivered "poor" (--accept-poor beyond --max-predicted-error) needs --force.
 TEST(ExportChecks, PoorCalibrationNeedsForce) {
   VehicleCompasses v;
-  const Vehicle veh = vehicle(procedure(9), SimFormat::Dataflash, v);
+  SimConfig weak = procedure(9);  // hardly tilted, noisy: the motion leaves the calibration loose
+  weak.tilt_deg = 12;
+  weak.mag_noise = 0.02;
+  const Vehicle veh = vehicle(weak, SimFormat::Dataflash, v);
   CalibrateOptions opt;
   opt.max_predicted_error = 1e-9;
   opt.accept_poor = true;

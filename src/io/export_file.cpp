@@ -16,13 +16,16 @@ std::string num(double v, const char* fmt = "%.4g") {
   return b;
 }
 
-/// |m| = m0 / cos(inclination) of the field S maps to (the fits, without an inclination, record
-/// the mean field magnitude as horizontal_field), in the log's unit.
+/// The magnitude of the field the firmware will see, in the log's unit: S maps to |m| = m0 /
+/// cos(inclination) (the fits, without an inclination, record the mean raw magnitude as m0), and
+/// the exports scale its matrix to determinant 1, dividing by cbrt(det S[:,1:3]), which also
+/// removes the convention that sets m0.
 std::optional<double> field_magnitude(const CalibrationFile& cal) {
   if (!cal.horizontal_field || !(*cal.horizontal_field > 0)) return std::nullopt;
-  if (!cal.inclination) return *cal.horizontal_field;
-  const double c = std::cos(*cal.inclination);
-  return c > 1e-3 ? *cal.horizontal_field / c : std::optional<double>();
+  const double det = cal.S.rightCols<3>().determinant();
+  if (!(det > 0)) return std::nullopt;  // the export refuses it (split_symmetric)
+  const double m = cal.inclination ? *cal.horizontal_field / std::cos(*cal.inclination) : *cal.horizontal_field;
+  return std::isfinite(m) && m > 0 ? std::optional<double>(m / std::cbrt(det)) : std::nullopt;
 }
 
 /// Why the field is not an Earth field in the declared unit; "" when it is.

@@ -40,7 +40,7 @@ FirmwareOrientation ardupilot(const Log& log) {
     keep(p, "COMPASS_PRIO" + std::to_string(s + 1) + "_ID", f.settings);
   }
   for (const char* n : {"AHRS_ORIENTATION", "CUST_ROT_ENABLE", "CUST_ROT1_ROLL", "CUST_ROT1_PITCH", "CUST_ROT1_YAW",
-                        "CUST_ROT2_ROLL", "CUST_ROT2_PITCH", "CUST_ROT2_YAW"})
+                        "CUST_ROT2_ROLL", "CUST_ROT2_PITCH", "CUST_ROT2_YAW", "COMPASS_OFFS_MAX"})
     keep(p, n, f.settings);
   const std::string ext = ardupilot_external_param(f.slot);
   if (p.count(ext)) f.external = static_cast<int>(get(p, ext, 1));
