@@ -215,8 +215,9 @@ def test_diagnostics(sim):
 
 def test_export_out_of_range_is_exit_3(sim, cli, tmp_path):
     doc = json.loads(sim["cal_text"])
+    doc["field_units"] = "gauss"  # the simulated CSV's unit, declared
     for row in doc["S"]:
-        row[0] = 3000.0  # a hard iron beyond ArduPilot's 1800 mGauss
+        row[0] = 3.0  # a hard iron of about 3 gauss per axis, beyond ArduPilot's 1800 mGauss
     path = tmp_path / "far.json"
     path.write_text(json.dumps(doc))
     status, _, err = cli("export", path, "--format", "ardupilot")
