@@ -369,3 +369,22 @@ TEST_F(ExportCli, UnitlessCalibrationNeedsFieldUnits) {
   EXPECT_EQ(two.status, 2) << two.err;
   EXPECT_NE(two.err.find("both for compass slot 0"), std::string::npos) << two.err;
 }
+
+// The simulator's vehicle flags and a two-compass file through the CLI: compass 1 mounted Yaw90
+// (external), compass 2 internal; each calibrated with --mag, both exported into one file.
+TEST_F(ExportCli, TwoCompassesFromTheSimulatorInOneFile) {
+  ASSERT_EQ(run("simulate --seed 12 --turn 20 --format bin --compasses 2 --compass-orient 2,0 --compass-external 1,0 -o " + p("two.bin")).status, 0);
+  for (int i : {0, 1}) {
+    const ironcal::test::CmdResult c = run("calibrate " + p("two.bin") + " --mag " + std::to_string(i) + " -o " + p("c" + std::to_string(i) + ".json"));
+    ASSERT_EQ(c.status, 0) << c.err;
+  }
+  const ironcal::test::CmdResult r = run("export " + p("c0.json") + " " + p("c1.json") + " --format ardupilot -o " + p("two.param"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const ParamMap pm = parse_ardupilot(slurp(dir / "two.param"));
+  EXPECT_EQ(pm.at("COMPASS_ORIENT"), kArduPilotCustomRotation1);
+  EXPECT_GT(std::abs(pm.at("CUST_ROT1_YAW")), 80);
+  EXPECT_FALSE(pm.count("COMPASS_ORIENT2"));  // internal: AHRS_ORIENTATION applies, not COMPASS_ORIENT2
+  EXPECT_TRUE(pm.count("COMPASS_OFS2_X") && pm.count("COMPASS_OFS_X"));
+  EXPECT_NE(r.err.find("compass 2: a rotation of"), std::string::npos) << r.err;
+  EXPECT_EQ(run("simulate --compasses 2 -o " + p("x.csv")).status, 2);  // CSV has one magnetometer
+}

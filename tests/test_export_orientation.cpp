@@ -432,6 +432,13 @@ TEST(ExportChecks, UnitsAreDeclaredAndAnEarthField) {
   ExportRequest forced = request("px4");
   forced.force = true;
   EXPECT_NO_THROW(export_calibration_file(w, "wrong.json", forced));
+
+  // Where the calibration knows the World Magnetic Model's intensity, the field must be near it.
+  CalibrationFile far = calibration_from_json(calibration_to_json(calibrate(log, {})), "far.json");
+  far.model_total_field_tesla = 25e-6;  // the simulated field is 55 µT
+  EXPECT_THROW(export_calibration_file(far, "far.json", gauss), DegenerateData);
+  far.model_total_field_tesla = 50e-6;
+  EXPECT_NO_THROW(export_calibration_file(far, "far.json", gauss));
 }
 
 // Offsets beyond the firmware's own limits: the log's COMPASS_OFFS_MAX (ArduPilot's arming check
@@ -500,6 +507,9 @@ TEST(ExportChecks, FirmwareSettingsRoundTripInTheJson) {
   EXPECT_EQ(cal.firmware->firmware, "ardupilot");
   EXPECT_EQ(cal.firmware->settings.at("CUST_ROT1_YAW"), 80);
   EXPECT_LT((cal.firmware->logged - ardupilot_euler_matrix(10 * M_PI / 180, -5 * M_PI / 180, 80 * M_PI / 180)).norm(), 1e-6);
+  const CalibrationFile fm = calibration_from_json(
+      R"({"format": "ironcal.calibration.v1", "S": [[0,1,0,0],[0,0,1,0],[0,0,0,1]], "field_model": {"total_intensity_uT": 48.5}})", "fm.json");
+  EXPECT_NEAR(*fm.model_total_field_tesla, 48.5e-6, 1e-15);
   EXPECT_THROW(calibration_from_json(R"({"format": "ironcal.calibration.v1", "S": [[0,1,0,0],[0,0,1,0],[0,0,0,1]],
                                         "firmware": {"name": "ardupilot", "slot": 0, "logged_orientation": [[2,0,0],[0,1,0],[0,0,1]]}})",
                                      "bad.json"),
