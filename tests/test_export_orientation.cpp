@@ -256,7 +256,9 @@ TEST(ExportOrientation, ArduPilotExternalCompassOrient2) {
   ParamMap naive = fw;
   const Eigen::Vector3d rpy = ardupilot_euler_angles(split_symmetric(cal.S).R) * 180 / M_PI;
   naive["CUST_ROT1_ROLL"] = rpy.x(), naive["CUST_ROT1_PITCH"] = rpy.y(), naive["CUST_ROT1_YAW"] = rpy.z();
-  EXPECT_GT(evaluate_against_ground_truth(in_sim_axes(ardupilot_chain(naive, 0, A), B, B, 1000), veh.sim).rms_deg, 20);
+  const double naive_rms = evaluate_against_ground_truth(in_sim_axes(ardupilot_chain(naive, 0, A), B, B, 1000), veh.sim).rms_deg;
+  std::printf("  CUST_ROT1 holding ironcal's rotation alone (the mounting dropped): heading RMS %.2f deg\n", naive_rms);
+  EXPECT_GT(naive_rms, 20);
 }
 
 // COMPASS_EXTERNAL = 0: rotate_field applies AHRS_ORIENTATION and ignores COMPASS_ORIENT. The
