@@ -362,7 +362,7 @@ TEST(ExportOrientation, Px4SecondMagnetometerRotated) {
   const ExportResult r = export_calibration_file(cal, "cal.json", request("px4"));
   const ParamMap file = parse_params(r.text, true);
   EXPECT_EQ(file.at("CAL_MAG1_ROT"), 2);
-  EXPECT_EQ(file.at("CAL_MAG1_ID"), static_cast<double>(*cal.device_id));
+  EXPECT_EQ(static_cast<std::uint32_t>(static_cast<std::int32_t>(file.at("CAL_MAG1_ID"))), *cal.device_id);
   const Eigen::Matrix3d B = sim_to_frd(), M = rotation_matrix(*find_rotation(px4_fixed_rotations(), 2)).transpose() * B;
   const SMat chain = px4_chain(merged(cal.firmware->settings, file), 1, true);
   const Headings h = headings(in_sim_axes(chain, B, M, 1), in_sim_axes(cal.S, B, M, 1), t2.S, sim2);
@@ -384,7 +384,7 @@ TEST(ExportOrientation, Px4RotatedMagnetometerWithoutMisalignment) {
   const CalibrationFile cal = calibrated(veh, SimFormat::Ulog);
   const ParamMap file = parse_params(export_calibration_file(cal, "cal.json", request("px4")).text, true);
   EXPECT_EQ(file.at("CAL_MAG0_ROT"), 2);
-  EXPECT_EQ(file.at("CAL_MAG0_ID"), static_cast<double>(*cal.device_id));
+  EXPECT_EQ(static_cast<std::uint32_t>(static_cast<std::int32_t>(file.at("CAL_MAG0_ID"))), *cal.device_id);
   const Eigen::Matrix3d B = sim_to_frd(), M = rotation_matrix(*find_rotation(px4_fixed_rotations(), 2)).transpose() * B;
   const Headings h = headings(in_sim_axes(px4_chain(merged(cal.firmware->settings, file), 0, true), B, M, 1),
                               in_sim_axes(cal.S, B, M, 1), veh.truth.S, veh.sim);
@@ -516,4 +516,22 @@ TEST(ExportChecks, FirmwareSettingsRoundTripInTheJson) {
                                         "firmware": {"name": "ardupilot", "slot": 0, "logged_orientation": [[2,0,0],[0,1,0],[0,0,1]]}})",
                                      "bad.json"),
                InputError);
+}
+
+// A device id above 2^31 (the device type in the top byte): PX4's int32 CAL_MAGn_ID holds its bit
+// pattern, written exactly (no float rounding).
+TEST(ExportChecks, LargeDeviceIdWrittenAsPx4sInt32) {
+  ExportOptions opt;
+  opt.format = ExportFormat::Px4;
+  opt.raw_units = FieldUnits::Gauss;
+  FirmwareOrientation f;
+  f.firmware = "px4";
+  f.external = 1;
+  opt.firmware = f;
+  opt.device_id = 0xE1234567u;
+  SMat S;
+  S << -0.1, 1, 0, 0, 0.05, 0, 1, 0, 0.02, 0, 0, 1;
+  const std::string text = export_calibration(S, opt).text;
+  EXPECT_NE(text.find("param set CAL_MAG0_ID " + std::to_string(static_cast<std::int32_t>(0xE1234567u)) + "\n"), std::string::npos) << text;
+  EXPECT_NE(text.find("param set CAL_MAG0_ROT 0\n"), std::string::npos) << text;
 }

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <sstream>
 
@@ -17,9 +18,9 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-std::string num(double v) {  // round-trips a float parameter
+std::string num(double v) {  // round-trips a float parameter, and an integer one exactly
   char buf[40];
-  std::snprintf(buf, sizeof buf, "%.9g", v);
+  std::snprintf(buf, sizeof buf, v == std::round(v) && std::abs(v) < 1e15 ? "%.0f" : "%.9g", v);
   return buf;
 }
 
@@ -178,8 +179,13 @@ void residual_warning(const Eigen::Matrix3d& Q, const std::string& what, const E
   const double deg = rotation_angle_deg(Q);
   if (deg <= kRotationShownDeg) return;
   const double inclination = opt.inclination.value_or(60 * kPi / 180);
+  // A firmware log's body axes are FRD; heading_error_left_deg takes ironcal's (x right, y
+  // forward, z up): v_frd = D·v, D a half turn about (1, 1, 0)/√2.
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  if (opt.firmware) D << 0, 1, 0, 1, 0, 0, 0, 0, -1;
+  const double heading = heading_error_left_deg(D.transpose() * Q * D, inclination);
   const std::string w = what + ": a rotation of " + num(std::round(deg * 1000) / 1000) +
-                        " deg is left out; it leaves up to " + num(std::round(heading_error_left_deg(Q, inclination) * 100) / 100) +
+                        " deg is left out; it leaves up to " + num(std::round(heading * 100) / 100) +
                         " deg of heading error level (inclination " + num(std::round(inclination * 180 / kPi * 10) / 10) + " deg)";
   part.comments.push_back("warning: " + w);
   part.result.warnings.push_back(w);
@@ -346,7 +352,9 @@ CompassPart px4_part(const SymmetricSplit& s, const ExportOptions& opt) {
                               " deg the magnetometer needs (the log had " + rot + " = " + num(setting(opt, rot, 0)) + ")");
     }
     residual_warning(s.R * A * Rot.transpose(), "magnetometer " + std::to_string(slot), opt, part);
-    if (opt.device_id) part.params[px4_name(slot, "ID")] = static_cast<double>(*opt.device_id);
+    // PX4 keeps the uint32 device id in an int32 parameter (FindCurrentCalibrationIndex compares
+    // (uint32_t)CAL_MAGn_ID with it).
+    if (opt.device_id) part.params[px4_name(slot, "ID")] = static_cast<double>(static_cast<std::int32_t>(*opt.device_id));
   }
   px4_range_check(sym, slot, part);
   for (const auto& [k, v] : px4_params(sym, slot)) part.params[k] = v;
