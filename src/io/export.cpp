@@ -229,7 +229,7 @@ CompassPart ardupilot_part(const SymmetricSplit& s, const ExportOptions& opt) {
   const int external = opt.firmware ? opt.firmware->external : -1;
   const bool internal = external == 0, forced = internal && opt.forced_external;
   if (!opt.firmware)
-    part.comments.push_back("compass " + std::to_string(slot + 1) + ": the log records no orientation (not a DataFlash log): taken as an external compass logged with " + orient + " = 0");
+    part.comments.push_back("compass " + std::to_string(slot + 1) + ": the calibration records no orientation settings (a CSV log, or a calibration older than them): taken as an external compass logged with " + orient + " = 0");
   else if (external < 0)
     part.comments.push_back("compass " + std::to_string(slot + 1) + ": the log has no " + ext + ": taken as an external compass");
   Eigen::Matrix3d Anew = A;
