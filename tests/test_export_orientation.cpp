@@ -535,3 +535,35 @@ TEST(ExportChecks, LargeDeviceIdWrittenAsPx4sInt32) {
   EXPECT_NE(text.find("param set CAL_MAG0_ID " + std::to_string(static_cast<std::int32_t>(0xE1234567u)) + "\n"), std::string::npos) << text;
   EXPECT_NE(text.find("param set CAL_MAG0_ROT 0\n"), std::string::npos) << text;
 }
+
+// PX4 internal magnetometer (CAL_MAG0_ROT = -1): Magnetometer::ParametersUpdate gives it
+// SENS_BOARD_ROT, so no CAL_MAG0_ROT is written and the rest is stated.
+TEST(ExportOrientation, Px4InternalMagnetometerFollowsTheBoard) {
+  VehicleCompasses v;
+  v.external = {0};
+  v.board_orientation = 2;  // SENS_BOARD_ROT Yaw90
+  const Vehicle veh = vehicle(procedure(13), SimFormat::Ulog, v);
+  const CalibrationFile cal = calibrated(veh, SimFormat::Ulog);
+  ASSERT_TRUE(cal.firmware.has_value());
+  EXPECT_EQ(cal.firmware->external, 0);
+  const ExportResult r = export_calibration_file(cal, "cal.json", request("px4"));
+  const ParamMap file = parse_params(r.text, true);
+  EXPECT_FALSE(file.count("CAL_MAG0_ROT"));
+  const Eigen::Matrix3d B = sim_to_frd(), M = rotation_matrix(*find_rotation(px4_fixed_rotations(), 2)).transpose() * B;
+  const Headings h = headings(in_sim_axes(px4_chain(merged(cal.firmware->settings, file), 0, false), B, M, 1),
+                              in_sim_axes(cal.S, B, M, 1), veh.truth.S, veh.sim);
+  report("PX4 internal magnetometer, SENS_BOARD_ROT 2", h);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_LT(h.max_diff_deg, std::stod(r.warnings[0].substr(r.warnings[0].find("up to ") + 6)) + 0.05);
+}
+
+// Custom rotation slots: compass 1 takes CUST_ROT1, compass 2 CUST_ROT2, compass 3 none; one that
+// AHRS_ORIENTATION or a compass outside the file uses is not taken.
+TEST(ExportOrientation, CustomRotationSlots) {
+  EXPECT_EQ(ardupilot_custom_rotation_for(0, {}, {}), 101);
+  EXPECT_EQ(ardupilot_custom_rotation_for(1, {}, {}), 102);
+  EXPECT_EQ(ardupilot_custom_rotation_for(2, {}, {}), 0);
+  EXPECT_EQ(ardupilot_custom_rotation_for(0, {{"AHRS_ORIENTATION", 101}}, {}), 0);
+  EXPECT_EQ(ardupilot_custom_rotation_for(0, {{"COMPASS_ORIENT2", 101}}, {0}), 0);     // compass 2 keeps its CUST_ROT1
+  EXPECT_EQ(ardupilot_custom_rotation_for(0, {{"COMPASS_ORIENT2", 101}}, {0, 1}), 101);  // compass 2 is re-exported too
+}
