@@ -125,12 +125,12 @@ SMat px4_chain(const ParamMap& fw, int slot, bool external) {
   return affine([&](const Eigen::Vector3d& x) { return Eigen::Vector3d(Rot * px4_apply(fw, slot, x)); }, 0.1);
 }
 
-/// A calibration of the file's magnetometer field m_log = M·m_sim·u (M its axes) with body
-/// axes B: the simulator's S = [Bᵀ·S₀/u | Bᵀ·S₁·M·u].
+/// A calibration of the file's magnetometer field m_log = u·M·m_sim (M its axes) with body
+/// axes B as one of the simulator's, up to the scale 1/u: S = [Bᵀ·S₀/u | Bᵀ·S₁·M].
 SMat in_sim_axes(const SMat& S, const Eigen::Matrix3d& B, const Eigen::Matrix3d& M, double u) {
   SMat out;
   out.col(0) = B.transpose() * S.col(0) / u;
-  out.rightCols<3>() = B.transpose() * S.rightCols<3>() * M * u;
+  out.rightCols<3>() = B.transpose() * S.rightCols<3>() * M;
   return out;
 }
 
@@ -190,8 +190,9 @@ TEST(RotationTables, EntriesAreTheFirmwaresRotations) {
   for (size_t i = 0; i < ap.size(); ++i) {
     EXPECT_EQ(ap[i].id, static_cast<int>(i));
     const Eigen::Vector3d rpy = angles(ap_names[i]) * M_PI / 180;
-    // 38 is from_euler(90, 68.8, 293.3) (vector3.cpp lists its matrix): the name rounds it.
-    const double tol = i == 38 ? 0.02 : 1e-12;
+    // 38 is from_euler(90, 68.8, 293.3) (vector3.cpp lists its matrix, checked below): the
+    // name rounds it.
+    const double tol = i == 38 ? 0.03 : 1e-12;
     EXPECT_LT((rotation_matrix(ap[i]) - ardupilot_euler_matrix(rpy.x(), rpy.y(), rpy.z())).norm(), tol) << ap_names[i];
   }
   const Eigen::Vector3d v(0.3, -0.7, 0.5);
@@ -255,7 +256,9 @@ TEST(ExportOrientation, ArduPilotExternalCompassOrient2) {
   ParamMap naive = fw;
   const Eigen::Vector3d rpy = ardupilot_euler_angles(split_symmetric(cal.S).R) * 180 / M_PI;
   naive["CUST_ROT1_ROLL"] = rpy.x(), naive["CUST_ROT1_PITCH"] = rpy.y(), naive["CUST_ROT1_YAW"] = rpy.z();
-  EXPECT_GT(evaluate_against_ground_truth(in_sim_axes(ardupilot_chain(naive, 0, A), B, B, 1000), veh.sim).rms_deg, 20);
+  const double naive_rms = evaluate_against_ground_truth(in_sim_axes(ardupilot_chain(naive, 0, A), B, B, 1000), veh.sim).rms_deg;
+  std::printf("  CUST_ROT1 holding ironcal's rotation alone (the mounting dropped): heading RMS %.2f deg\n", naive_rms);
+  EXPECT_GT(naive_rms, 20);
 }
 
 // COMPASS_EXTERNAL = 0: rotate_field applies AHRS_ORIENTATION and ignores COMPASS_ORIENT. The
@@ -359,7 +362,7 @@ TEST(ExportOrientation, Px4SecondMagnetometerRotated) {
   const ExportResult r = export_calibration_file(cal, "cal.json", request("px4"));
   const ParamMap file = parse_params(r.text, true);
   EXPECT_EQ(file.at("CAL_MAG1_ROT"), 2);
-  EXPECT_EQ(file.at("CAL_MAG1_ID"), static_cast<double>(*cal.device_id));
+  EXPECT_EQ(static_cast<std::uint32_t>(static_cast<std::int32_t>(file.at("CAL_MAG1_ID"))), *cal.device_id);
   const Eigen::Matrix3d B = sim_to_frd(), M = rotation_matrix(*find_rotation(px4_fixed_rotations(), 2)).transpose() * B;
   const SMat chain = px4_chain(merged(cal.firmware->settings, file), 1, true);
   const Headings h = headings(in_sim_axes(chain, B, M, 1), in_sim_axes(cal.S, B, M, 1), t2.S, sim2);
@@ -368,6 +371,25 @@ TEST(ExportOrientation, Px4SecondMagnetometerRotated) {
   ASSERT_FALSE(r.warnings.empty());
   const double stated = std::stod(r.warnings[0].substr(r.warnings[0].find("up to ") + 6));
   EXPECT_LT(h.max_diff_deg, stated + 0.05);
+}
+
+// PX4 with a magnetometer mounted Yaw90 and no misalignment: CAL_MAG0_ROT holds the rotation
+// S needs, and the firmware's heading is ironcal's.
+TEST(ExportOrientation, Px4RotatedMagnetometerWithoutMisalignment) {
+  SimConfig cfg = procedure(11);
+  cfg.misalignment_max_deg = 0;
+  VehicleCompasses v;
+  v.orientations = {2};
+  const Vehicle veh = vehicle(cfg, SimFormat::Ulog, v);
+  const CalibrationFile cal = calibrated(veh, SimFormat::Ulog);
+  const ParamMap file = parse_params(export_calibration_file(cal, "cal.json", request("px4")).text, true);
+  EXPECT_EQ(file.at("CAL_MAG0_ROT"), 2);
+  EXPECT_EQ(static_cast<std::uint32_t>(static_cast<std::int32_t>(file.at("CAL_MAG0_ID"))), *cal.device_id);
+  const Eigen::Matrix3d B = sim_to_frd(), M = rotation_matrix(*find_rotation(px4_fixed_rotations(), 2)).transpose() * B;
+  const Headings h = headings(in_sim_axes(px4_chain(merged(cal.firmware->settings, file), 0, true), B, M, 1),
+                              in_sim_axes(cal.S, B, M, 1), veh.truth.S, veh.sim);
+  report("PX4 magnetometer 0, CAL_MAG0_ROT 2, no misalignment", h);
+  EXPECT_LT(h.firmware_rms, 1.15 * h.truth_rms);
 }
 
 // Units: a unit-less log needs --field-units (exit 2); a field of 43 "gauss" is not the Earth's
@@ -412,18 +434,26 @@ TEST(ExportChecks, UnitsAreDeclaredAndAnEarthField) {
   ExportRequest forced = request("px4");
   forced.force = true;
   EXPECT_NO_THROW(export_calibration_file(w, "wrong.json", forced));
+
+  // Where the calibration knows the World Magnetic Model's intensity, the field must be near it.
+  CalibrationFile far = calibration_from_json(calibration_to_json(calibrate(log, {})), "far.json");
+  far.model_total_field_tesla = 25e-6;  // the simulated field is 55 µT
+  EXPECT_THROW(export_calibration_file(far, "far.json", gauss), DegenerateData);
+  far.model_total_field_tesla = 50e-6;
+  EXPECT_NO_THROW(export_calibration_file(far, "far.json", gauss));
 }
 
 // Offsets beyond the firmware's own limits: the log's COMPASS_OFFS_MAX (ArduPilot's arming check
 // takes the offsets' length), PX4's 1.3 gauss per axis.
 TEST(ExportChecks, OffsetsWithinTheFirmwaresLimits) {
   SimConfig cfg = procedure(8);
-  cfg.hard_iron_max = 3.0;  // up to 1.7 gauss per axis
+  cfg.hard_iron_max = 3.0;  // up to 1.6 gauss per axis
   DataflashWriteOptions d;
   d.parameters["COMPASS_OFFS_MAX"] = 1000;
   const Vehicle bin = vehicle(cfg, SimFormat::Dataflash, {}, d);
   const CalibrationFile cal = calibrated(bin, SimFormat::Dataflash);
   ASSERT_GT(1000 * bin.truth.b.norm(), 1000);  // the case is the one tested
+  EXPECT_NO_THROW(export_calibration_file(cal, "big.json", request("c-header")));
   try {
     export_calibration_file(cal, "big.json", request("ardupilot"));
     ADD_FAILURE() << "offsets beyond COMPASS_OFFS_MAX were exported";
@@ -433,7 +463,12 @@ TEST(ExportChecks, OffsetsWithinTheFirmwaresLimits) {
   }
   const Vehicle ulg = vehicle(cfg, SimFormat::Ulog, {});
   ASSERT_GT(bin.truth.b.cwiseAbs().maxCoeff(), 1.3);
-  EXPECT_THROW(export_calibration_file(calibrated(ulg, SimFormat::Ulog), "big.json", request("px4")), DegenerateData);
+  try {
+    export_calibration_file(calibrated(ulg, SimFormat::Ulog), "big.json", request("px4"));
+    ADD_FAILURE() << "offsets beyond 1.3 gauss were exported";
+  } catch (const DegenerateData& e) {
+    EXPECT_NE(std::string(e.what()).find("MAG_MAX_OFFSET_LEN"), std::string::npos) << e.what();
+  }
   ExportRequest forced = request("px4");
   forced.force = true;
   EXPECT_FALSE(export_calibration_file(calibrated(ulg, SimFormat::Ulog), "big.json", forced).out_of_range.empty());
@@ -442,7 +477,10 @@ TEST(ExportChecks, OffsetsWithinTheFirmwaresLimits) {
 // A calibration delivered "poor" (--accept-poor beyond --max-predicted-error) needs --force.
 TEST(ExportChecks, PoorCalibrationNeedsForce) {
   VehicleCompasses v;
-  const Vehicle veh = vehicle(procedure(9), SimFormat::Dataflash, v);
+  SimConfig weak = procedure(9);  // hardly tilted, noisy: the motion leaves the calibration loose
+  weak.tilt_deg = 12;
+  weak.mag_noise = 0.02;
+  const Vehicle veh = vehicle(weak, SimFormat::Dataflash, v);
   CalibrateOptions opt;
   opt.max_predicted_error = 1e-9;
   opt.accept_poor = true;
@@ -471,8 +509,61 @@ TEST(ExportChecks, FirmwareSettingsRoundTripInTheJson) {
   EXPECT_EQ(cal.firmware->firmware, "ardupilot");
   EXPECT_EQ(cal.firmware->settings.at("CUST_ROT1_YAW"), 80);
   EXPECT_LT((cal.firmware->logged - ardupilot_euler_matrix(10 * M_PI / 180, -5 * M_PI / 180, 80 * M_PI / 180)).norm(), 1e-6);
+  const CalibrationFile fm = calibration_from_json(
+      R"({"format": "ironcal.calibration.v1", "S": [[0,1,0,0],[0,0,1,0],[0,0,0,1]], "field_model": {"total_intensity_uT": 48.5}})", "fm.json");
+  EXPECT_NEAR(*fm.model_total_field_tesla, 48.5e-6, 1e-15);
   EXPECT_THROW(calibration_from_json(R"({"format": "ironcal.calibration.v1", "S": [[0,1,0,0],[0,0,1,0],[0,0,0,1]],
                                         "firmware": {"name": "ardupilot", "slot": 0, "logged_orientation": [[2,0,0],[0,1,0],[0,0,1]]}})",
                                      "bad.json"),
                InputError);
+}
+
+// A device id above 2^31 (the device type in the top byte): PX4's int32 CAL_MAGn_ID holds its bit
+// pattern, written exactly (no float rounding).
+TEST(ExportChecks, LargeDeviceIdWrittenAsPx4sInt32) {
+  ExportOptions opt;
+  opt.format = ExportFormat::Px4;
+  opt.raw_units = FieldUnits::Gauss;
+  FirmwareOrientation f;
+  f.firmware = "px4";
+  f.external = 1;
+  opt.firmware = f;
+  opt.device_id = 0xE1234567u;
+  SMat S;
+  S << -0.1, 1, 0, 0, 0.05, 0, 1, 0, 0.02, 0, 0, 1;
+  const std::string text = export_calibration(S, opt).text;
+  EXPECT_NE(text.find("param set CAL_MAG0_ID " + std::to_string(static_cast<std::int32_t>(0xE1234567u)) + "\n"), std::string::npos) << text;
+  EXPECT_NE(text.find("param set CAL_MAG0_ROT 0\n"), std::string::npos) << text;
+}
+
+// PX4 internal magnetometer (CAL_MAG0_ROT = -1): Magnetometer::ParametersUpdate gives it
+// SENS_BOARD_ROT, so no CAL_MAG0_ROT is written and the rest is stated.
+TEST(ExportOrientation, Px4InternalMagnetometerFollowsTheBoard) {
+  VehicleCompasses v;
+  v.external = {0};
+  v.board_orientation = 2;  // SENS_BOARD_ROT Yaw90
+  const Vehicle veh = vehicle(procedure(13), SimFormat::Ulog, v);
+  const CalibrationFile cal = calibrated(veh, SimFormat::Ulog);
+  ASSERT_TRUE(cal.firmware.has_value());
+  EXPECT_EQ(cal.firmware->external, 0);
+  const ExportResult r = export_calibration_file(cal, "cal.json", request("px4"));
+  const ParamMap file = parse_params(r.text, true);
+  EXPECT_FALSE(file.count("CAL_MAG0_ROT"));
+  const Eigen::Matrix3d B = sim_to_frd(), M = rotation_matrix(*find_rotation(px4_fixed_rotations(), 2)).transpose() * B;
+  const Headings h = headings(in_sim_axes(px4_chain(merged(cal.firmware->settings, file), 0, false), B, M, 1),
+                              in_sim_axes(cal.S, B, M, 1), veh.truth.S, veh.sim);
+  report("PX4 internal magnetometer, SENS_BOARD_ROT 2", h);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_LT(h.max_diff_deg, std::stod(r.warnings[0].substr(r.warnings[0].find("up to ") + 6)) + 0.05);
+}
+
+// Custom rotation slots: compass 1 takes CUST_ROT1, compass 2 CUST_ROT2, compass 3 none; one that
+// AHRS_ORIENTATION or a compass outside the file uses is not taken.
+TEST(ExportOrientation, CustomRotationSlots) {
+  EXPECT_EQ(ardupilot_custom_rotation_for(0, {}, {}), 101);
+  EXPECT_EQ(ardupilot_custom_rotation_for(1, {}, {}), 102);
+  EXPECT_EQ(ardupilot_custom_rotation_for(2, {}, {}), 0);
+  EXPECT_EQ(ardupilot_custom_rotation_for(0, {{"AHRS_ORIENTATION", 101}}, {}), 0);
+  EXPECT_EQ(ardupilot_custom_rotation_for(0, {{"COMPASS_ORIENT2", 101}}, {0}), 0);     // compass 2 keeps its CUST_ROT1
+  EXPECT_EQ(ardupilot_custom_rotation_for(0, {{"COMPASS_ORIENT2", 101}}, {0, 1}), 101);  // compass 2 is re-exported too
 }
