@@ -295,7 +295,7 @@ TEST_F(Cli, ConvertWritesTheContractCsv) {
   const CmdResult conv = run("convert " + p("foreign.csv") + " --columns t=time -o " + p("out.csv"));
   ASSERT_EQ(conv.status, 0) << conv.err;
   const std::string out = slurp(dir / "out.csv");
-  EXPECT_EQ(out.rfind("t,gx,gy,gz,ax,ay,az,mx (gauss),my (gauss),mz (gauss)", 0), 0u) << out.substr(0, 80);
+  EXPECT_EQ(out.rfind("t,gx,gy,gz,ax,ay,az,mx,my,mz", 0), 0u) << out.substr(0, 80);
   const CmdResult a = run("calibrate " + p("log.csv") + " -o " + p("a.json"));
   const CmdResult b = run("calibrate " + p("out.csv") + " -o " + p("b.json"));
   ASSERT_EQ(b.status, 0) << b.err;

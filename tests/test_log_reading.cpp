@@ -22,6 +22,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -218,6 +219,7 @@ TEST(LogReading, EveryCompassOfALog) {
   const Eigen::Vector3d fwd(1, 0, 0);
   const CompassAgreement raw = compasses_as_logged(a, {b}, fwd).at(0);
   const CompassAgreement cal = compass_agreement(a, b, all[0].result->S, all[1].result->S, fwd, true);
+  std::printf("%s\n%s\n", format_compass_agreement(raw).c_str(), format_compass_agreement(cal).c_str());
   EXPECT_GT(raw.samples, 1000);
   EXPECT_GT(raw.rms_deg, 5.0);
   EXPECT_LT(cal.rms_deg, 1.0);

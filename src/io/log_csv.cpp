@@ -94,6 +94,11 @@ bool looks_numeric(const std::string& s) {
   const auto r = fast_float::from_chars(s.data(), s.data() + s.size(), x);
   return !s.empty() && r.ec == std::errc() && r.ptr == s.data() + s.size();
 }
+// "mx (uT)" -> "mx": the name before a unit in parentheses or brackets, as written.
+std::string without_unit(const std::string& header) {
+  const size_t paren = header.find_first_of("([");
+  return paren == std::string::npos || paren == 0 ? "" : std::string(trim_blanks(std::string_view(header).substr(0, paren)));
+}
 // Foreign headers: "Time (s)", "Gyroscope X (deg/s)", "accel_y", "Mag Z [uT]", ...
 int alias_slot(const std::string& header) {
   std::string base = lower_ascii(header);
@@ -199,6 +204,8 @@ Header resolve_header(std::string_view line, long line_no, const std::string& na
   }
   for (int s = 0; s < kSlots; ++s)
     if (h.col_of_slot[s] < 0) find(s, [&](const std::string& n) { return n == kSlotNames[s]; });
+  for (int s = 0; s < kSlots; ++s)  // the canonical name and its unit, "mx (uT)", as convert writes it
+    if (h.col_of_slot[s] < 0) find(s, [&](const std::string& n) { return without_unit(n) == kSlotNames[s]; });
   if (opt.columns.empty())
     for (int s = 0; s < kSlots; ++s)
       if (h.col_of_slot[s] < 0) find(s, [&](const std::string& n) { return alias_slot(n) == s; });

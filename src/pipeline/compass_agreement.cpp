@@ -95,7 +95,7 @@ std::string format_compass_agreement(const CompassAgreement& c) {
   std::string s = "instance " + std::to_string(c.a) + " vs " + std::to_string(c.b) +
                   (c.calibrated ? " (calibrated)" : " (as logged)") + ": ";
   if (c.samples == 0) return s + "no samples within 0.1 s of each other";
-  return s + printf_to_string("heading difference mean %+.2f°, RMS %.2f° over %ld samples", c.mean_deg, c.rms_deg, c.samples);
+  return s + printf_to_string("heading difference mean %+.2f°, RMS %.2f° over %.0f samples", c.mean_deg, c.rms_deg, double(c.samples));
 }
 
 }  // namespace ironcal::app

@@ -33,7 +33,11 @@ std::vector<MagSample> second_compass(const Log& log, const Eigen::Matrix3d& A, 
 }
 
 SimulatedFile write_simulated(const Log& log, SimTruth truth, SimFormat format, const DataflashWriteOptions& dataflash) {
-  if (format == SimFormat::Csv) return {format_log_csv(log), truth};
+  if (format == SimFormat::Csv) {  // the paper's CSV, whose header says no unit
+    Log unitless = log;
+    unitless.field_units = "log";
+    return {format_log_csv(unitless), truth};
+  }
   const Log frd = rotate_body_axes(log, sim_to_frd());
   truth.log_axes = sim_to_frd();
   if (format == SimFormat::Ulog) return {format_ulog(frd, UlogWriteOptions{}), truth};
