@@ -13,6 +13,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -164,7 +165,17 @@ TEST_F(CliLogRead, EveryCompassInOneRun) {
   ASSERT_EQ(c["compasses"].size(), 2u);
   EXPECT_EQ(c["compasses"][1]["calibrated"], true);
   EXPECT_LT(c["compasses"][1]["rms_deg"].get<double>(), 1.0);
-  // One instance that cannot be read keeps the other: a CSV has one only, so that is exit 2.
+  // A compass that gave nothing (MAG reads 0, 0, 0) fails alone: the other is written, exit 3.
+  DataflashWriteOptions dead;
+  dead.extra_mags = {second_compass(frd, Eigen::Matrix3d::Zero(), Eigen::Vector3d::Zero())};
+  write_file_atomic(p("dead.bin"), format_dataflash(frd, dead));
+  const CmdResult d = run("calibrate " + p("dead.bin") + " --mag all -o " + p("d.json"));
+  EXPECT_EQ(d.status, 3) << d.err;
+  EXPECT_NE(d.err.find("ironcal: instance 1: cannot calibrate"), std::string::npos) << d.err;
+  EXPECT_NE(d.err.find("written: " + p("d.mag0.json")), std::string::npos) << d.err;
+  EXPECT_EQ(json::parse(slurp(dir / "d.mag0.json"))["instance"], 0);
+  EXPECT_FALSE(std::filesystem::exists(p("d.mag1.json")));
+  // A CSV has one magnetometer only: --mag all on it is exit 2.
   ASSERT_EQ(run("convert " + p("two.bin") + " -o " + p("one.csv")).status, 0);
   const CmdResult csv = run("calibrate " + p("one.csv") + " --mag all -o " + p("x.json"));
   EXPECT_EQ(csv.status, 2);
