@@ -92,8 +92,12 @@ TEST_F(CliLogRead, ApplyAndEvaluateReadTheLogAsCalibrateDid) {
   const CmdResult ap = run("apply " + p("cal.json") + " " + p("mounted.csv") + " -o " + p("out.csv"));
   ASSERT_EQ(ap.status, 0) << ap.err;
   EXPECT_LT(heading_gap(first_heading(slurp(dir / "out.csv")), 120), 0.5);
-  const CmdResult ev = run("evaluate " + p("cal.json") + " " + p("mounted.csv"));
+  const CmdResult ev = run("evaluate " + p("cal.json") + " " + p("mounted.csv") + " --json");
   ASSERT_EQ(ev.status, 0) << ev.err;
+  EXPECT_LT(json::parse(ev.out)["rms_deg"].get<double>(), 0.5);
+  const CmdResult unmapped = run("evaluate " + p("cal.json") + " " + p("mounted.csv") + " --mag-axes x,y,z --json");
+  ASSERT_EQ(unmapped.status, 0) << unmapped.err;
+  EXPECT_GT(json::parse(unmapped.out)["rms_deg"].get<double>(), 2.0);
   // A flag given still wins: the wrong map gives another heading.
   ASSERT_EQ(run("apply " + p("cal.json") + " " + p("mounted.csv") + " --mag-axes x,y,z -o " + p("wrong.csv")).status, 0);
   EXPECT_GT(heading_gap(first_heading(slurp(dir / "wrong.csv")), 120), 2.0);
