@@ -53,7 +53,11 @@ void add_convert(CLI::App& app, Runner& run) {
     run = [a] {
       const Log log = read_log(a->log, a->flags.options());
       write_file_atomic(a->out, format_log_csv(log), {a->log});
-      a->flags.print(log.warnings, log.notes);
+      std::vector<std::string> warnings = log.warnings;
+      if (log.reading.forward != LogReading{}.forward)  // a CSV is read with the paper's forward axis
+        warnings.push_back(a->out + ": the CSV keeps the log's body axes, whose forward axis is " + log.reading.forward +
+                           ": give calibrate and apply --forward " + log.reading.forward);
+      a->flags.print(warnings, log.notes);
     };
   });
 }
