@@ -41,7 +41,7 @@ void add_report(CLI::App& app, Runner& run) {
       if (!a->cal.empty()) cal = read_calibration(a->cal);
       if (cal && cal->reading && a->flags.forward.empty()) ropt.attitude.forward_body = parse_forward(cal->reading->forward);
       const LogReport r = !cal ? report_log(a->log, a->log_flags.options(), opt, ropt)
-                               : report_log_with_calibration(a->log, a->log_flags.options(cal->reading), a->cal, ropt);
+                               : report_log_with_calibration(a->log, a->log_flags.options_for(*cal), a->cal, ropt);
       write_file_atomic(a->out, r.html, {a->log, a->cal});
       if (!cal) a->log_flags.print(r.calibration.warnings, r.calibration.notes);
     };

@@ -177,7 +177,7 @@ void add_apply(CLI::App& app, Runner& run) {
   cmd->callback([&run, a] {
     run = [a] {
       const CalibrationFile cal = read_calibration(a->cal);
-      const Log log = field_for_calibration(cal, read_log(a->log, a->flags.options(cal.reading)));
+      const Log log = field_for_calibration(cal, read_log(a->log, a->flags.options_for(cal)));
       write_file_atomic(a->out, apply_to_log_csv(cal.S, log, parse_forward(forward_axis(a->forward, &cal, log))),
                         {a->log, a->cal});
       a->flags.print(log.warnings, log.notes);
@@ -208,7 +208,7 @@ void add_evaluate(CLI::App& app, Runner& run) {
         const HeadingTest after = heading_test(cal.S, truth);
         std::cout << (a->json ? heading_test_json(before, after) : format_heading_test(before, after, cal.method));
       } else {
-        const Log log = field_for_calibration(cal, read_log(a->log, a->flags.options(cal.reading)));
+        const Log log = field_for_calibration(cal, read_log(a->log, a->flags.options_for(cal)));
         const GroundTruthEvaluation g = evaluate_against_ground_truth(cal.S, log);
         std::cout << (a->json ? ground_truth_json(g) : format_ground_truth(g, cal.method));
       }

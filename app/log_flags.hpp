@@ -74,6 +74,14 @@ struct LogFlags {
     return o;
   }
 
+  /// The options for a log read with calibration `cal`: its "log_reading" for the flags not
+  /// given, and the magnetometer instance it calibrated unless --mag says another.
+  app::LogOptions options_for(const app::CalibrationFile& cal) const {
+    app::LogOptions o = options(cal.reading);
+    if (mag.empty() && cal.instance >= 0) o.mag_instance = cal.instance;
+    return o;
+  }
+
   /// Prints the warnings, and with --verbose the notes first, to stderr.
   void print(const std::vector<std::string>& warnings, const std::vector<std::string>& notes) const {
     if (verbose)

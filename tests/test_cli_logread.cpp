@@ -159,6 +159,12 @@ TEST_F(CliLogRead, EveryCompassInOneRun) {
     EXPECT_EQ(j["instance"], i);
   }
   EXPECT_NE(r.out.find("instance 1 → "), std::string::npos) << r.out;
+  // apply reads the calibration's compass unless --mag names another.
+  for (const std::string mag : {"", "1", "0"})
+    ASSERT_EQ(run("apply " + p("cal.mag1.json") + " " + p("two.bin") + (mag.empty() ? "" : " --mag " + mag) + " -o " +
+                  p("ap" + mag + ".csv")).status, 0);
+  EXPECT_EQ(slurp(dir / "ap.csv"), slurp(dir / "ap1.csv"));
+  EXPECT_NE(slurp(dir / "ap.csv"), slurp(dir / "ap0.csv"));
   EXPECT_EQ(run("calibrate " + p("two.bin") + " --mag all -o -").status, 2);
   const CmdResult info = run("info " + p("two.bin"));
   ASSERT_EQ(info.status, 0) << info.err;
