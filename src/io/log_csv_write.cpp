@@ -26,7 +26,7 @@ constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
 
 // One time-ordered stream of the log: n samples, the i-th at t(i); `cells` writes its columns
 // for sample i, `blank` writes them empty.
-struct Column {
+struct CsvStream {
   size_t n = 0, next = 0;
   std::function<double(size_t)> t;
   std::function<void(std::string&, size_t)> cells;
@@ -39,7 +39,7 @@ std::string format_log_csv(const Log& log) {
   const bool utc = std::any_of(log.position.begin(), log.position.end(), [](const PositionFix& f) { return std::isfinite(f.unix_s); });
   const std::string mu = log.field_units == "log" ? "" : " (" + log.field_units + ")";
   std::string out = "t,gx,gy,gz,ax,ay,az,mx" + mu + ",my" + mu + ",mz" + mu;
-  std::vector<Column> cols;
+  std::vector<CsvStream> cols;
   cols.push_back({log.imu.size(), 0, [&](size_t i) { return log.imu[i].t; }, [&](std::string& o, size_t i) {
                     for (int a = 0; a < 3; ++a) put(o, log.imu[i].gyro[a]);
                     for (int a = 0; a < 3; ++a) put(o, log.imu[i].accel[a]);
@@ -85,12 +85,12 @@ std::string format_log_csv(const Log& log) {
   for (;;) {
     double t = inf;
     bool any = false;
-    for (const Column& c : cols)
+    for (const CsvStream& c : cols)
       if (c.next < c.n) t = std::min(t, c.t(c.next)), any = true;
     if (!any) break;
     char b[32];
     out.append(b, std::to_chars(b, b + sizeof b, t).ptr);
-    for (Column& c : cols) {
+    for (CsvStream& c : cols) {
       // !(x > t) rather than x == t, so that a NaN time cannot stall the merge.
       if (c.next < c.n && !(c.t(c.next) > t)) c.cells(out, c.next++);
       else out += c.blank;
