@@ -13,6 +13,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -91,8 +92,12 @@ TEST_F(CliLogRead, ApplyAndEvaluateReadTheLogAsCalibrateDid) {
   const CmdResult ap = run("apply " + p("cal.json") + " " + p("mounted.csv") + " -o " + p("out.csv"));
   ASSERT_EQ(ap.status, 0) << ap.err;
   EXPECT_LT(heading_gap(first_heading(slurp(dir / "out.csv")), 120), 0.5);
-  const CmdResult ev = run("evaluate " + p("cal.json") + " " + p("mounted.csv"));
+  const CmdResult ev = run("evaluate " + p("cal.json") + " " + p("mounted.csv") + " --json");
   ASSERT_EQ(ev.status, 0) << ev.err;
+  EXPECT_LT(json::parse(ev.out)["rms_deg"].get<double>(), 0.5);
+  const CmdResult unmapped = run("evaluate " + p("cal.json") + " " + p("mounted.csv") + " --mag-axes x,y,z --json");
+  ASSERT_EQ(unmapped.status, 0) << unmapped.err;
+  EXPECT_GT(json::parse(unmapped.out)["rms_deg"].get<double>(), 2.0);
   // A flag given still wins: the wrong map gives another heading.
   ASSERT_EQ(run("apply " + p("cal.json") + " " + p("mounted.csv") + " --mag-axes x,y,z -o " + p("wrong.csv")).status, 0);
   EXPECT_GT(heading_gap(first_heading(slurp(dir / "wrong.csv")), 120), 2.0);
@@ -154,6 +159,12 @@ TEST_F(CliLogRead, EveryCompassInOneRun) {
     EXPECT_EQ(j["instance"], i);
   }
   EXPECT_NE(r.out.find("instance 1 → "), std::string::npos) << r.out;
+  // apply reads the calibration's compass unless --mag names another.
+  for (const std::string mag : {"", "1", "0"})
+    ASSERT_EQ(run("apply " + p("cal.mag1.json") + " " + p("two.bin") + (mag.empty() ? "" : " --mag " + mag) + " -o " +
+                  p("ap" + mag + ".csv")).status, 0);
+  EXPECT_EQ(slurp(dir / "ap.csv"), slurp(dir / "ap1.csv"));
+  EXPECT_NE(slurp(dir / "ap.csv"), slurp(dir / "ap0.csv"));
   EXPECT_EQ(run("calibrate " + p("two.bin") + " --mag all -o -").status, 2);
   const CmdResult info = run("info " + p("two.bin"));
   ASSERT_EQ(info.status, 0) << info.err;
@@ -164,7 +175,17 @@ TEST_F(CliLogRead, EveryCompassInOneRun) {
   ASSERT_EQ(c["compasses"].size(), 2u);
   EXPECT_EQ(c["compasses"][1]["calibrated"], true);
   EXPECT_LT(c["compasses"][1]["rms_deg"].get<double>(), 1.0);
-  // One instance that cannot be read keeps the other: a CSV has one only, so that is exit 2.
+  // A compass that gave nothing (MAG reads 0, 0, 0) fails alone: the other is written, exit 3.
+  DataflashWriteOptions dead;
+  dead.extra_mags = {second_compass(frd, Eigen::Matrix3d::Zero(), Eigen::Vector3d::Zero())};
+  write_file_atomic(p("dead.bin"), format_dataflash(frd, dead));
+  const CmdResult d = run("calibrate " + p("dead.bin") + " --mag all -o " + p("d.json"));
+  EXPECT_EQ(d.status, 3) << d.err;
+  EXPECT_NE(d.err.find("ironcal: instance 1: cannot calibrate"), std::string::npos) << d.err;
+  EXPECT_NE(d.err.find("written: " + p("d.mag0.json")), std::string::npos) << d.err;
+  EXPECT_EQ(json::parse(slurp(dir / "d.mag0.json"))["instance"], 0);
+  EXPECT_FALSE(std::filesystem::exists(p("d.mag1.json")));
+  // A CSV has one magnetometer only: --mag all on it is exit 2.
   ASSERT_EQ(run("convert " + p("two.bin") + " -o " + p("one.csv")).status, 0);
   const CmdResult csv = run("calibrate " + p("one.csv") + " --mag all -o " + p("x.json"));
   EXPECT_EQ(csv.status, 2);

@@ -55,7 +55,11 @@ Eigen::Matrix3d px4_rot(const VehicleCompasses& c, size_t i) {
 
 SimulatedFile write_simulated(const Log& log, SimTruth truth, SimFormat format, const DataflashWriteOptions& dataflash,
                               const VehicleCompasses& compasses) {
-  if (format == SimFormat::Csv) return {format_log_csv(log), truth};
+  if (format == SimFormat::Csv) {  // the paper's CSV, whose header says no unit
+    Log unitless = log;
+    unitless.field_units = "log";
+    return {format_log_csv(unitless), truth};
+  }
   Log frd = rotate_body_axes(log, sim_to_frd());
   truth.log_axes = sim_to_frd();
   const size_t n = 1 + compasses.extra_mags.size();
