@@ -41,6 +41,7 @@ void add_compare(CLI::App& app, Runner& run) {
       LogOptions log_opt = a->flags.options();
       const std::optional<TimeWindow> window = log_opt.window;
       check_time_window(window);
+      log_opt.check_window = window;  // the rate is judged in the window
       log_opt.window.reset();
       const Log log = read_log(a->log, log_opt);
       const Log scored = window ? with_magnetometer_in(log, *window) : log;

@@ -647,3 +647,30 @@ TEST(DataFlash, EveryTimeTheReaderAcceptsIsWrittenAgain) {
   lenient.allow_saturation = true;
   EXPECT_EQ(parse_dataflash(again, "again.bin", lenient).imu.size(), size_t(kImu));
 }
+
+// The old layout of a second compass: its own type MAG2 (ArduCopter 3.x), chosen by --mag 1.
+TEST(DataFlash, SecondCompassAsItsOwnType) {
+  const Writer w = synthetic();
+  Writer two;
+  two.fmt(133, 25, "MAG2", "Ihhhhhhhhh", "TimeMS,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOfsX,MOfsY,MOfsZ");
+  std::string b = w.b.substr(0, w.starts[4]) + two.b;
+  for (size_t k = 4; k < w.starts.size(); ++k) {
+    const size_t end = k + 1 < w.starts.size() ? w.starts[k + 1] : w.b.size();
+    const std::string m = w.b.substr(w.starts[k], end - w.starts[k]);
+    b += m;
+    if (static_cast<uint8_t>(m[2]) != 132) continue;
+    std::string second = m;
+    second[2] = static_cast<char>(133);
+    second[3 + 4] = static_cast<char>(second[3 + 4] + 1);  // another MagX
+    b += second;
+  }
+  LogOptions opt;
+  opt.mag_instance = 1;
+  const Log log = parse_dataflash(b, "two.bin", opt);
+  ASSERT_EQ(log.mag.size(), size_t(kMag));
+  EXPECT_EQ(log.mag_instance, 1);
+  EXPECT_EQ(log.source, "dataflash MAG2");
+  EXPECT_TRUE(has(log.notes, "streams in the log: MAG (40), MAG2 (40)"));
+  const Log first = parse_dataflash(b, "two.bin", LogOptions{});
+  EXPECT_EQ(first.source, "dataflash MAG");
+}
