@@ -590,11 +590,11 @@ std::string pieces(double seconds1, int mag_every1, double gap_s, double seconds
 
 }  // namespace
 
-// The rate is the median interval's: a 10 Hz MAG with one 628 s gap is 10 Hz, the gap reported.
+// The rate within the pieces: a 10 Hz MAG with one 628 s gap is 10 Hz, the gap reported.
 TEST(DataFlash, RateByTheMedianIntervalWithTheGapReported) {
   const Log log = parse_dataflash(pieces(4, 5, 628, 4, 5), "gap.bin", LogOptions{});
   EXPECT_EQ(log.mag.size(), 80u);
-  EXPECT_TRUE(has(log.notes, "gap.bin: magnetometer rate: 10 Hz (median interval, 80 samples over 636 s; 1 gap(s): 628 s at 4.9 s)"))
+  EXPECT_TRUE(has(log.notes, "gap.bin: magnetometer rate: 10 Hz (80 samples over 636 s; 1 gap(s) left out: 628 s at 4.9 s)"))
       << (log.notes.empty() ? "" : log.notes.back());
   std::vector<double> t;
   for (const MagSample& m : log.mag) t.push_back(m.t);
@@ -603,16 +603,21 @@ TEST(DataFlash, RateByTheMedianIntervalWithTheGapReported) {
   ASSERT_EQ(r.gaps.size(), 1u);
   EXPECT_NEAR(r.gaps[0].to - r.gaps[0].from, 628.1, 1e-6);
   EXPECT_EQ(stream_rate({1.0}).hz, 0);
+  // Bursts (5 samples 2 ms apart every 0.1 s) are about 52 Hz, not the 500 Hz of the median interval.
+  std::vector<double> bursts;
+  for (int k = 0; k < 100; ++k) bursts.push_back(0.1 * (k / 5) + 0.002 * (k % 5));
+  EXPECT_NEAR(stream_rate(bursts).hz, 99.0 / (0.1 * 19 + 0.008), 1e-9);
 }
 
-// calibrate --from/--to reads the whole log (for the attitude) but judges the rate in the window.
+// calibrate --from/--to reads the whole log (for the attitude) but judges the rate in the window:
+// 200 samples at 1 Hz and 100 at 10 Hz are 1.42 Hz, the last 10 s alone 10 Hz.
 TEST(DataFlash, RateIsJudgedInsideTheCheckWindow) {
   const std::string b = pieces(200, 50, 0, 10, 5);  // MAG at 1 Hz for 200 s, then at 10 Hz
   try {
     parse_dataflash(b, "slow.bin", LogOptions{});
     ADD_FAILURE() << "a magnetometer logged mostly at 1 Hz was accepted";
   } catch (const DegenerateData& e) {
-    EXPECT_NE(std::string(e.what()).find("slow.bin: the magnetometer (MAG) is logged at 1 Hz (median interval"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("slow.bin: the magnetometer (MAG) is logged at 1.42 Hz (300 samples over 210 s)"), std::string::npos)
         << e.what();
   }
   LogOptions opt;

@@ -250,17 +250,17 @@ void check_mag_rate(Log& log, const std::string& fname, const std::string& sourc
   if (t.size() < 2) return;  // check_log reports too few samples
   const StreamRate r = stream_rate(t);
   const std::string within = w && (t.front() > log.mag.front().t || t.back() < log.mag.back().t) ? " between --from and --to" : "";
-  std::string gaps;
-  for (size_t i = 0; i < r.gaps.size() && i < 5; ++i)
-    gaps += (i ? ", " : "") + format_number(r.gaps[i].to - r.gaps[i].from) + " s at " + format_number(r.gaps[i].from) + " s";
-  if (r.gaps.size() > 5) gaps += ", ...";
-  log.notes.push_back(fname + ": magnetometer rate" + within + ": " + format_number(r.hz) + " Hz (median interval, " +
-                      std::to_string(t.size()) + " samples over " + format_number(t.back() - t.front()) + " s" +
-                      (r.gaps.empty() ? ")" : "; " + std::to_string(r.gaps.size()) + " gap(s): " + gaps + ")"));
+  std::string what = std::to_string(t.size()) + " samples over " + format_number(t.back() - t.front()) + " s";
+  if (!r.gaps.empty()) {
+    what += "; " + std::to_string(r.gaps.size()) + " gap(s) left out: ";
+    for (size_t i = 0; i < r.gaps.size() && i < 5; ++i)
+      what += (i ? ", " : "") + format_number(r.gaps[i].to - r.gaps[i].from) + " s at " + format_number(r.gaps[i].from) + " s";
+    if (r.gaps.size() > 5) what += ", ...";
+  }
+  log.notes.push_back(fname + ": magnetometer rate" + within + ": " + format_number(r.hz) + " Hz (" + what + ")");
   if (r.hz >= kMinMagRateHz) return;
   throw DegenerateData(fname + ": the magnetometer (" + source + ") is logged at " + format_number(r.hz) + " Hz" + within +
-                       " (median interval; " + std::to_string(t.size()) + " samples over " + format_number(t.back() - t.front()) +
-                       " s), too slow to follow a turn (" + format_number(kMinMagRateHz) + " Hz needed)" + advice);
+                       " (" + what + "), too slow to follow a turn (" + format_number(kMinMagRateHz) + " Hz needed)" + advice);
 }
 
 }  // namespace detail
@@ -271,11 +271,15 @@ StreamRate stream_rate(const std::vector<double>& t) {
   for (size_t k = 1; k < t.size(); ++k)
     if (t[k] > t[k - 1]) dt.push_back(t[k] - t[k - 1]);
   if (dt.empty()) return r;
-  const double med = median(dt);
-  r.hz = 1 / med;
-  const double gap = std::max(10 * med, 1.0);
+  const double gap = std::max(10 * median(dt), 1.0);
+  double gap_time = 0;
   for (size_t k = 1; k < t.size(); ++k)
-    if (t[k] - t[k - 1] > gap) r.gaps.push_back({t[k - 1], t[k]});
+    if (t[k] - t[k - 1] > gap) {
+      r.gaps.push_back({t[k - 1], t[k]});
+      gap_time += t[k] - t[k - 1];
+    }
+  const double span = t.back() - t.front() - gap_time;
+  r.hz = span > 0 ? double(t.size() - 1 - r.gaps.size()) / span : 0;
   return r;
 }
 

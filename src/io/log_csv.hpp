@@ -50,11 +50,11 @@ struct LogOptions {
 /// Below this magnetometer rate (Hz) the heading cannot follow a turn: DegenerateData.
 constexpr double kMinMagRateHz = 5.0;
 
-/// A stream's rate from the median interval between its samples, so that a stop (the logger
-/// paused, a dropout) does not lower it, and the gaps: intervals longer than
-/// max(10 median intervals, 1 s), where it stopped and took up again.
+/// A stream's rate within its pieces, so that a stop (the logger paused, a dropout) does not
+/// lower it: the gaps are the intervals longer than max(10 median intervals, 1 s), and the rate is
+/// the samples' intervals over the time between the gaps.
 struct StreamRate {
-  double hz = 0;  ///< 1 / median interval; 0 with fewer than 2 samples or no positive interval
+  double hz = 0;  ///< 0 with fewer than 2 samples or no time between the gaps
   std::vector<TimeSpan> gaps;
 };
 StreamRate stream_rate(const std::vector<double>& t);

@@ -28,7 +28,7 @@ StreamInfo stream_of(const std::string& name, const std::string& units, const st
   t.reserve(samples.size());
   for (const Sample& x : samples) t.push_back(x.t);
   for (size_t i = 1; i < t.size(); ++i) s.max_gap_s = std::max(s.max_gap_s, t[i] - t[i - 1]);
-  s.rate_hz = stream_rate(t).hz;  // the median interval's: a stop in the log does not lower it
+  s.rate_hz = stream_rate(t).hz;  // within the pieces between gaps: a stop does not lower it
   return s;
 }
 

@@ -16,7 +16,7 @@ struct StreamInfo {
   std::string name, units;
   long samples = 0;
   double from = 0, to = 0;  ///< s
-  double rate_hz = 0;       ///< 1 / the median interval (stream_rate)
+  double rate_hz = 0;       ///< within the pieces between gaps (stream_rate)
   double max_gap_s = 0;     ///< longest step between consecutive samples
 };
 
