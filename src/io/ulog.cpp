@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <climits>
+#include <cfloat>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -202,7 +203,7 @@ std::string read_vehicle_magnetometer(const ulog::File& f, const ulog::Subscript
   const auto* dev = field(s, "device_id", Basic::UInt32, 1, fname, true);
   const uint32_t id0 = device_id_of(s);
   const Px4MagCalibration cal = px4_mag_calibration(f.parameters, id0, fname);
-  uint32_t changed = 0;
+  uint32_t changed = 0, beyond = 0;
   bool have_last = false;
   double last_t = -INFINITY;
   for (const auto& d : s.data) {
@@ -213,8 +214,10 @@ std::string read_vehicle_magnetometer(const ulog::File& f, const ulog::Subscript
     last_t = t;
     if (dev && ulog::value_at(d.payload, *dev, 0) != double(id0)) { ++changed; continue; }  // another sensor selected
     const Eigen::Vector3d m = vec3(d.payload, *mag);
-    if (!m.allFinite()) continue;
-    add_mag(log, opt, t, dev && id0 ? px4_uncorrect(cal, m) : m, d.offset, nullptr, have_last);
+    const Eigen::Vector3d raw = dev && id0 ? px4_uncorrect(cal, m) : m;
+    // sensor_mag holds floats: a field beyond them is no sensor's (a calibration that cannot be undone)
+    if (!(raw.allFinite() && raw.cwiseAbs().maxCoeff() <= FLT_MAX)) { ++beyond; continue; }
+    add_mag(log, opt, t, raw, d.offset, nullptr, have_last);
   }
   for (int i = 0; i < 3; ++i) columns[i] = "vehicle_magnetometer.magnetometer_ga[" + std::to_string(i) + "]";
   log.mag_instance = s.multi_id;
@@ -233,6 +236,9 @@ std::string read_vehicle_magnetometer(const ulog::File& f, const ulog::Subscript
   if (changed)
     log.warnings.push_back(fname + ": vehicle_magnetometer switched to another sensor in " + std::to_string(changed) +
                            " messages (device_id other than " + hex_id(id0) + "); those are left out");
+  if (beyond)
+    log.notes.push_back(fname + ": " + std::to_string(beyond) +
+                        " vehicle_magnetometer messages whose field is not finite once un-applied were dropped");
   if (cal.power_compensated)
     log.warnings.push_back(fname + ": CAL_MAG_COMP_TYP with non-zero CAL_MAG" + std::to_string(cal.slot) +
                            "_*COMP: the firmware's power compensation is NOT un-applied (the log's throttle or "

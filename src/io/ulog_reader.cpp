@@ -132,9 +132,16 @@ void Parser::skip(size_t off, const Unparsed& u) {
 }
 
 void Parser::skip_notes() {
-  for (const auto& [key, s] : skips_)
+  constexpr size_t kMaxNotes = 20;  // a garbled file can make thousands of kinds
+  size_t shown = 0, rest = 0;
+  for (const auto& [key, s] : skips_) {
+    if (shown++ >= kMaxNotes) { rest += s.count; continue; }
     f_.notes.push_back(name_ + ":" + std::to_string(s.first) + ": " + s.why + "; skipped" +
                        (s.count > 1 ? " (" + std::to_string(s.count) + " such messages)" : ""));
+  }
+  if (rest)
+    f_.notes.push_back(name_ + ": " + std::to_string(rest) + " further messages of " + std::to_string(shown - kMaxNotes) +
+                       " other kinds skipped");
 }
 
 void Parser::dispatch(size_t off, char type, std::string_view body) {
