@@ -592,11 +592,11 @@ std::string pieces(double seconds1, int mag_every1, double gap_s, double seconds
 
 }  // namespace
 
-// The rate is the median interval's: a 10 Hz MAG with one 628 s gap is 10 Hz, the gap reported.
+// The rate within the pieces: a 10 Hz MAG with one 628 s gap is 10 Hz, the gap reported.
 TEST(DataFlash, RateByTheMedianIntervalWithTheGapReported) {
   const Log log = parse_dataflash(pieces(4, 5, 628, 4, 5), "gap.bin", LogOptions{});
   EXPECT_EQ(log.mag.size(), 80u);
-  EXPECT_TRUE(has(log.notes, "gap.bin: magnetometer rate: 10 Hz (median interval, 80 samples over 636 s; 1 gap(s): 628 s at 4.9 s)"))
+  EXPECT_TRUE(has(log.notes, "gap.bin: magnetometer rate: 10 Hz (80 samples over 636 s; 1 gap(s) left out: 628 s at 4.9 s)"))
       << (log.notes.empty() ? "" : log.notes.back());
   std::vector<double> t;
   for (const MagSample& m : log.mag) t.push_back(m.t);
@@ -605,16 +605,21 @@ TEST(DataFlash, RateByTheMedianIntervalWithTheGapReported) {
   ASSERT_EQ(r.gaps.size(), 1u);
   EXPECT_NEAR(r.gaps[0].to - r.gaps[0].from, 628.1, 1e-6);
   EXPECT_EQ(stream_rate({1.0}).hz, 0);
+  // Bursts (5 samples 2 ms apart every 0.1 s) are about 52 Hz, not the 500 Hz of the median interval.
+  std::vector<double> bursts;
+  for (int k = 0; k < 100; ++k) bursts.push_back(0.1 * (k / 5) + 0.002 * (k % 5));
+  EXPECT_NEAR(stream_rate(bursts).hz, 99.0 / (0.1 * 19 + 0.008), 1e-9);
 }
 
-// calibrate --from/--to reads the whole log (for the attitude) but judges the rate in the window.
+// calibrate --from/--to reads the whole log (for the attitude) but judges the rate in the window:
+// 200 samples at 1 Hz and 100 at 10 Hz are 1.42 Hz, the last 10 s alone 10 Hz.
 TEST(DataFlash, RateIsJudgedInsideTheCheckWindow) {
   const std::string b = pieces(200, 50, 0, 10, 5);  // MAG at 1 Hz for 200 s, then at 10 Hz
   try {
     parse_dataflash(b, "slow.bin", LogOptions{});
     ADD_FAILURE() << "a magnetometer logged mostly at 1 Hz was accepted";
   } catch (const DegenerateData& e) {
-    EXPECT_NE(std::string(e.what()).find("slow.bin: the magnetometer (MAG) is logged at 1 Hz (median interval"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("slow.bin: the magnetometer (MAG) is logged at 1.42 Hz (300 samples over 210 s)"), std::string::npos)
         << e.what();
   }
   LogOptions opt;
@@ -648,4 +653,31 @@ TEST(DataFlash, EveryTimeTheReaderAcceptsIsWrittenAgain) {
   LogOptions lenient;
   lenient.allow_saturation = true;
   EXPECT_EQ(parse_dataflash(again, "again.bin", lenient).imu.size(), size_t(kImu));
+}
+
+// The old layout of a second compass: its own type MAG2 (ArduCopter 3.x), chosen by --mag 1.
+TEST(DataFlash, SecondCompassAsItsOwnType) {
+  const Writer w = synthetic();
+  Writer two;
+  two.fmt(133, 25, "MAG2", "Ihhhhhhhhh", "TimeMS,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOfsX,MOfsY,MOfsZ");
+  std::string b = w.b.substr(0, w.starts[4]) + two.b;
+  for (size_t k = 4; k < w.starts.size(); ++k) {
+    const size_t end = k + 1 < w.starts.size() ? w.starts[k + 1] : w.b.size();
+    const std::string m = w.b.substr(w.starts[k], end - w.starts[k]);
+    b += m;
+    if (static_cast<uint8_t>(m[2]) != 132) continue;
+    std::string second = m;
+    second[2] = static_cast<char>(133);
+    second[3 + 4] = static_cast<char>(second[3 + 4] + 1);  // another MagX
+    b += second;
+  }
+  LogOptions opt;
+  opt.mag_instance = 1;
+  const Log log = parse_dataflash(b, "two.bin", opt);
+  ASSERT_EQ(log.mag.size(), size_t(kMag));
+  EXPECT_EQ(log.mag_instance, 1);
+  EXPECT_EQ(log.source, "dataflash MAG2");
+  EXPECT_TRUE(has(log.notes, "streams in the log: MAG (40), MAG2 (40)"));
+  const Log first = parse_dataflash(b, "two.bin", LogOptions{});
+  EXPECT_EQ(first.source, "dataflash MAG");
 }
