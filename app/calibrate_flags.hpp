@@ -27,6 +27,8 @@ inline Eigen::Vector3d parse_forward(const std::string& spec) {
 struct CalibrateFlags {
   std::string method = "refined", forward = "+y", attitude = "strapdown";
   double inclination = NAN, heading0 = NAN, horizontal_field = NAN;  ///< deg, deg, log units
+  double inclination_sigma = rad2deg(app::CalibrateOptions{}.inclination_sigma);  ///< deg
+  double heading0_sigma = rad2deg(app::CalibrateOptions{}.heading0_sigma);          ///< deg
   bool no_gyro_bias = false, no_split = false;
   double gate = app::CalibrateOptions{}.refined.gate_chi2;
   bool weight_by_time = false, accept_poor = false;
@@ -52,6 +54,12 @@ struct CalibrateFlags {
     cmd->add_option("--method", method, "refined (default) | ekf14 | kf12 | sphere | ellipsoid")->capture_default_str();
     cmd->add_option("--inclination", inclination, "guess of the inclination, deg (kf12 trusts it)");
     cmd->add_option("--heading0", heading0, "guess of the initial heading, deg (kf12 trusts it)");
+    cmd->add_option("--inclination-sigma", inclination_sigma,
+                    "1σ of the --inclination guess, deg (refined: its prior; kf12: enters its predicted error)")
+        ->capture_default_str();
+    cmd->add_option("--heading0-sigma", heading0_sigma,
+                    "1σ of the --heading0 guess, deg (refined: its prior; kf12: enters its predicted error)")
+        ->capture_default_str();
     cmd->add_option("--horizontal-field", horizontal_field, "m0 in log units that S maps to (default: from the data)");
     cmd->add_option("--forward", forward, "body forward axis: +y, -x, ...")->capture_default_str();
     cmd->add_option("--attitude", attitude,
@@ -78,6 +86,9 @@ struct CalibrateFlags {
       throw InputError("--attitude: expected strapdown, ground-truth or log, got \"" + attitude + "\"");
     if (!std::isnan(inclination)) opt.inclination = deg2rad(inclination);
     if (!std::isnan(heading0)) opt.heading0 = deg2rad(heading0);
+    if (!(inclination_sigma > 0) || !(heading0_sigma > 0)) throw InputError("--inclination-sigma, --heading0-sigma: must be positive");
+    opt.inclination_sigma = deg2rad(inclination_sigma);
+    opt.heading0_sigma = deg2rad(heading0_sigma);
     if (!std::isnan(horizontal_field)) {
       if (!(horizontal_field > 0)) throw InputError("--horizontal-field: must be positive");
       opt.horizontal_field = horizontal_field;

@@ -51,16 +51,25 @@ FilterSetup filter_setup(const std::vector<Observation>& obs, const CalibrateOpt
   return f;
 }
 
-CalibrationResult run_kf12(const std::vector<Observation>& obs, const FilterSetup& f) {
+namespace {
+
+Kf12State<double> run_kf12_pass(const std::vector<Observation>& obs, const FilterSetup& f, double heading0, double inclination) {
   Kf12Params<double> p;
   p.horizontal_field = f.m0;
-  p.inclination = f.inclination;
-  p.heading0 = f.heading0;
+  p.inclination = inclination;
+  p.heading0 = heading0;
   p.measurement_sigma = f.sigma;
   p.prior_sigma_offset = f.field_norm;
   Kf12State<double> s = kf12_init(p);
   const Eigen::Vector3d field_sd = kf12_field_in_strapdown_frame(p);
   for (const Observation& o : obs) kf12_step<double>(s, p, field_sd, o.q_b2t, o.m_raw);
+  return s;
+}
+
+}  // namespace
+
+CalibrationResult run_kf12(const std::vector<Observation>& obs, const FilterSetup& f, const CalibrateOptions& opt) {
+  const Kf12State<double> s = run_kf12_pass(obs, f, f.heading0, f.inclination);
   CalibrationResult r;
   r.S = kf12_calibration(s);
   r.has_field = true;
@@ -73,6 +82,17 @@ CalibrationResult run_kf12(const std::vector<Observation>& obs, const FilterSetu
   Eigen::Matrix<double, 3, 4> sig;
   for (int i = 0; i < 12; ++i) sig(i / 4, i % 4) = std::sqrt(P(i, i));
   r.S_sigma = sig;
+  // kf12 trusts ψ0 and θ: their errors move S by dS/dψ0·δψ0 + dS/dθ·δθ (central differences of
+  // the filter run again), added to its covariance (docs/derivation.md, "The honest prediction").
+  const double h = 1e-3;
+  const Eigen::Matrix<double, 12, 1> dpsi =
+      (run_kf12_pass(obs, f, f.heading0 + h, f.inclination).x -
+       run_kf12_pass(obs, f, f.heading0 - h, f.inclination).x) / (2 * h);
+  const Eigen::Matrix<double, 12, 1> dtheta =
+      (run_kf12_pass(obs, f, f.heading0, f.inclination + h).x -
+       run_kf12_pass(obs, f, f.heading0, f.inclination - h).x) / (2 * h);
+  r.S_covariance = P + dpsi * dpsi.transpose() * (opt.heading0_sigma * opt.heading0_sigma) +
+                   dtheta * dtheta.transpose() * (opt.inclination_sigma * opt.inclination_sigma);
   return r;
 }
 
@@ -97,6 +117,7 @@ CalibrationResult ekf14_result(const Ekf14State<double>& s, const FilterSetup& f
   const Ekf14Matrix<double> P = ekf14_covariance(s);
   r.heading0_sigma = std::sqrt(P(kHeading0, kHeading0));
   r.inclination_sigma = std::sqrt(P(kTanIncl, kTanIncl)) / (1 + s.x(kTanIncl) * s.x(kTanIncl));
+  r.S_covariance = P.topLeftCorner<12, 12>();
   r.samples_used = s.counters.updated;
   r.samples_rejected = s.counters.refused + s.counters.gated;
   Eigen::Matrix<double, 3, 4> sig;
@@ -253,7 +274,7 @@ struct PrecisionVerdict {
   std::optional<std::string> warning;
 };
 
-PrecisionVerdict judge_precision(const CalibrationResult& r, const CalibrateOptions& opt) {
+PrecisionVerdict judge_precision(const CalibrationResult& r, const CalibrateOptions& opt, const HonestVerdict& honest) {
   PrecisionVerdict v;
   const HeadingPrediction& p = r.prediction;
   if (!p.available) return v;
@@ -264,10 +285,12 @@ PrecisionVerdict judge_precision(const CalibrationResult& r, const CalibrateOpti
   // The prediction scales with the residual: with residuals at the noise it would be this.
   const double if_fitting = std::isfinite(ratio) && ratio > 1 ? p.rms_deg[t] / ratio : p.rms_deg[t];
   const bool fit_limits = std::isfinite(ratio) && ratio > kFitsNoiseRatio && !(if_fitting > kMarginalDeg);
-  v.limited_by = fit_limits ? "fit" : "motion";
+  v.limited_by = honest.cause ? honest.limited_by : fit_limits ? "fit" : "motion";
   const bool tilt_matters = p.rms_deg[2] > 1.5 * p.rms_deg[0];
   char cause[480];
-  if (fit_limits)
+  if (honest.cause)
+    std::snprintf(cause, sizeof cause, "%s", honest.cause->c_str());
+  else if (fit_limits)
     std::snprintf(cause, sizeof cause,
                   "the data do not fit the model: the residual %.3g is %.1f× the magnetometer's noise at rest (%.3g), and "
                   "with residuals at the noise the motion would give %.2f°: the field is not the same everywhere the device "
@@ -299,6 +322,19 @@ PrecisionVerdict judge_precision(const CalibrationResult& r, const CalibrateOpti
 
 namespace {
 CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOptions& opt_in);
+
+bool is_fit(Method m) { return m == Method::Sphere || m == Method::Ellipsoid; }
+
+/// A fit on a log without gyros cannot be checked against an attitude, and its own information
+/// cannot see the magnetometer-to-IMU rotation: refused, or with accept_poor delivered poor.
+void refuse_unchecked_fit(CalibrationResult& r, const CalibrateOptions& opt) {
+  const std::string msg = std::string(to_string(r.method)) +
+                          ": the log has no gyro, so nothing checks the fit, whose own residual cannot see the "
+                          "magnetometer-to-IMU rotation nor its heading error";
+  if (!opt.accept_poor) throw DegenerateData(r.log_path + ": no trustworthy calibration: " + msg + "; log the IMU with the magnetometer, or --accept-poor writes it anyway");
+  r.poor = true;
+  r.warnings.push_back("poor (written because of --accept-poor): " + msg);
+}
 }  // namespace
 
 CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
@@ -319,8 +355,10 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
                              "(b + c·I; --no-current turns this off)");
   }
   CalibrationResult r;
-  if (opt.method == Method::Sphere || opt.method == Method::Ellipsoid) {
+  const bool has_attitude = opt.attitude_source != AttitudeSource::Strapdown || log.imu.size() >= 2;
+  if (is_fit(opt.method) && !has_attitude) {
     r = run_attitude_free_fit(opt.window ? with_magnetometer_in(log, *opt.window) : log, opt.method, opt);
+    refuse_unchecked_fit(r, opt);
   } else if (opt.refined.current_compensation && opt.split_on_change) {
     // The current's field looks like changes of the distortion: find c on the whole log first,
     // then look for changes in the field without it.
@@ -422,7 +460,8 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   GlobalInitResult<double> gi = global_init(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs, opt);
   align_chain_headings(obs, gi, main);
   SegmentChoice seg;
-  if (opt.split_on_change) {
+  const bool split = opt.split_on_change && !is_fit(opt.method);  // the fits take every sample
+  if (split) {
     seg = split_on_change(log, al, std::move(obs), opt, gi);
     obs = std::move(seg.obs);
     gi = seg.gi;
@@ -444,6 +483,9 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     r = run_refined(log, al, obs, refined_opt, gi);
     if (opt.refined.current_compensation) r = refine_with_current(log, al, obs, refined_opt, gi, std::move(r));
     append(warnings, std::exchange(r.warnings, {}));
+  } else if (is_fit(opt.method)) {
+    r = run_attitude_free_fit(opt.window ? with_magnetometer_in(log, *opt.window) : log, opt.method, opt);
+    r.warnings.clear();  // the log's, already in `warnings`
   } else {
     if (chain_count(obs) > 1) {  // the paper's filters follow one continuous attitude
       obs = chain_subset(obs, main);
@@ -452,7 +494,7 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     }
     const FilterSetup f = filter_setup(obs, opt, gi);
     if (opt.method == Method::Kf12) {
-      r = run_kf12(obs, f);
+      r = run_kf12(obs, f, opt);
     } else {
       r = ekf14_result(run_ekf14_pass(obs, f, identity_calibration<double>(), f.heading0, f.inclination), f);
     }
@@ -464,15 +506,16 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   r.method = opt.method;
   r.log_path = log.path;
   r.static_period_s = al.static_start ? al.t_static_end - al.t_start : 0.0;
-  r.change_detection_ran = opt.split_on_change;
+  r.change_detection_ran = split;
   r.distortion = seg.distortion;
   r.segment_used = seg.segment_used;
   fill_soft_hard(r);
   if (!use_truth) r.noise_at_rest = magnetometer_noise_at_rest(log, al);
   r.prediction = predict_heading_error(r);
-  PrecisionVerdict verdict = judge_precision(r, opt);
+  const HonestVerdict honest = honest_prediction(log, al, obs, opt, r, warnings);
+  PrecisionVerdict verdict = judge_precision(r, opt, honest);
   r.limited_by = std::move(verdict.limited_by);
-  r.poor = verdict.poor;
+  r.poor = r.poor || verdict.poor;
   if (verdict.warning) warnings.push_back(std::move(*verdict.warning));
   append(warnings, r.warnings);
   r.warnings = std::move(warnings);

@@ -27,7 +27,24 @@ CalibrationResult ekf14_result(const Ekf14State<double>& s, const FilterSetup& f
 CalibrationResult run_refined(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
                               const CalibrateOptions& opt, const GlobalInitResult<double>& gi);
 
+/// The σ of the refinement's prior on the gyro-bias change: the alignment's, clamped (refined.cpp).
+Eigen::Vector3d gyro_bias_prior_sigma(const Alignment& al);
+
 /// The attitude-independent baselines, sphere and ellipsoid (fits.cpp).
 CalibrationResult run_attitude_free_fit(const Log& log, Method method, const CalibrateOptions& opt);
+
+/// What the check against the log's attitude (honest.cpp) says limits a result, for the verdict:
+/// a cause and CalibrationResult::limited_by, empty when the motion or the fit does.
+struct HonestVerdict {
+  std::optional<std::string> cause;
+  std::string limited_by;
+};
+
+/// Sets r.prediction of a non-default method from its own covariance (r.S_covariance) and the
+/// check against the log's attitude, and for any method adds the unmodelled current's heading
+/// error. Throws DegenerateData when the check finds no information or, unless accept_poor (then
+/// r.poor and a warning), a residual far above the noise.
+HonestVerdict honest_prediction(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
+                                const CalibrateOptions& opt, CalibrationResult& r, std::vector<std::string>& warnings);
 
 }  // namespace ironcal::app::detail

@@ -1,13 +1,33 @@
 // The heading error a calibration's covariance predicts (docs/accuracy.md, "predicted error"):
-// stored once in CalibrationResult::prediction by calibrate(), read by the reports.
+// stored once in CalibrationResult::prediction by calibrate(), read by the reports. Every term is
+// a 1-σ RMS over the 12 points of the heading test per tilt (0/30/60°), at a field (m0, θ).
 #pragma once
 
 #include "pipeline/calibrate.hpp"
+
+#include <initializer_list>
 
 namespace ironcal::app {
 
 /// Propagates S's covariance to the heading at the 12 points of the heading test per tilt
 /// (0/30/60°) at the estimated field. Not available without a covariance or a field.
 HeadingPrediction predict_heading_error(const CalibrationResult& r);
+
+/// The same from S, its covariance and a field (m0 in S's units, inclination rad).
+HeadingPrediction predict_heading_error(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Matrix<double, 12, 12>& S_cov,
+                                        double m0, double inclination);
+
+/// RMS of the heading difference between S and S_ref at the test points, the raw readings made
+/// by S_ref's distortion: the error of S if S_ref were right.
+HeadingPrediction heading_difference(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Matrix<double, 3, 4>& S_ref,
+                                     double m0, double inclination);
+
+/// The heading error of a field c·I left in the raw readings (c per A, I of mean square
+/// amps_mean_square A², about 0 A or Ī), through S at the test points.
+HeadingPrediction current_heading_error(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Vector3d& c,
+                                        double amps_mean_square, double m0, double inclination);
+
+/// Root of the sum of squares per tilt of the available terms; available when any is.
+HeadingPrediction combine_rss(std::initializer_list<HeadingPrediction> terms);
 
 }  // namespace ironcal::app

@@ -186,6 +186,11 @@ RefineParams<double> refine_params(const CalibrateOptions& opt) {
 
 }  // namespace
 
+Eigen::Vector3d gyro_bias_prior_sigma(const Alignment& al) {
+  return al.bias_from_rest ? al.gyro_bias_sigma.cwiseMax(kBiasInstability).cwiseMin(kBiasPriorMaxSigma)
+                           : al.gyro_bias_sigma.cwiseMax(kFittedBiasMinSigma).cwiseMin(kFittedBiasMaxSigma);
+}
+
 CalibrationResult run_refined(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
                               const CalibrateOptions& opt, const GlobalInitResult<double>& gi) {
   const RefineParams<double> params = refine_params(opt);
@@ -216,10 +221,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   const int chains = chain_count(obs), ref = main_chain(obs);
   std::vector<RefineChain<double>> chain_state(chains);
   for (RefineChain<double>& c : chain_state) c.psi = est.p(kRefHeading0);
-  const Eigen::Vector3d bias_sigma = al.bias_from_rest
-                                         ? al.gyro_bias_sigma.cwiseMax(kBiasInstability).cwiseMin(kBiasPriorMaxSigma)
-                                         : al.gyro_bias_sigma.cwiseMax(kFittedBiasMinSigma).cwiseMin(kFittedBiasMaxSigma);
-  const Problem pb{log, f.m0, refine_priors(opt, bias_sigma), params};
+  const Problem pb{log, f.m0, refine_priors(opt, gyro_bias_prior_sigma(al)), params};
   RefinePass<double> pass;
   std::unique_ptr<SampleSet> all;  // the last phase's, on every sample: the result reads it
   for (size_t i = 0; i < schedule.phases.size(); ++i) {
