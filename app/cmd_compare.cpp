@@ -80,6 +80,7 @@ void add_compare(CLI::App& app, Runner& run) {
         CalibrateOptions opt;
         opt.method = m;
         opt.window = window;
+        opt.accept_poor = true;  // a poor method is a row with its predicted error, not a refusal
         if (!std::isnan(a->inclination)) opt.inclination = deg2rad(a->inclination);
         if (!std::isnan(a->heading0)) opt.heading0 = deg2rad(a->heading0);
         try {

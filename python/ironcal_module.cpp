@@ -102,6 +102,8 @@ cli::CalibrateFlags calibrate_flags(Keywords& kw, const std::string& method) {
   kw.take("attitude", f.attitude);
   kw.take("inclination_deg", f.inclination);
   kw.take("heading0_deg", f.heading0);
+  kw.take("inclination_sigma_deg", f.inclination_sigma);
+  kw.take("heading0_sigma_deg", f.heading0_sigma);
   kw.take("horizontal_field", f.horizontal_field);
   bool on = true;
   if (kw.take("gyro_bias", on)) f.no_gyro_bias = !on;

@@ -12,6 +12,7 @@
 #include "sim/evaluate.hpp"
 #include "sim/report.hpp"
 #include "sim/simulate.hpp"
+#include "util/errors.hpp"
 
 #include <gtest/gtest.h>
 #include <filesystem>
@@ -47,6 +48,8 @@ TEST(Broad, InjectedDistortionWithMisalignment) {
   const CalibrationResult refined = calibrate(distorted, CalibrateOptions{});
   CalibrateOptions ell_opt;
   ell_opt.method = Method::Ellipsoid;
+  EXPECT_THROW(calibrate(distorted, ell_opt), DegenerateData);  // it cannot see the rotation, and says so
+  ell_opt.accept_poor = true;
   const CalibrationResult ellipsoid = calibrate(distorted, ell_opt);
   const GroundTruthEvaluation ours = evaluate_against_ground_truth(refined.S, distorted);
   const GroundTruthEvaluation theirs = evaluate_against_ground_truth(ellipsoid.S, distorted);

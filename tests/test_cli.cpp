@@ -63,10 +63,12 @@ TEST_F(Cli, SimulateCalibrateEvaluateApply) {
 TEST_F(Cli, EveryMethodWritesTheSameContract) {
   ASSERT_EQ(run("simulate --seed 4 -o " + p("log.csv") + " --truth " + p("truth.json")).status, 0);
   for (const char* m : {"refined", "ekf14", "kf12", "sphere", "ellipsoid"}) {
-    const CmdResult r = run("calibrate " + p("log.csv") + " --method " + m + " --heading0 0 --inclination 56.8 -o " + p("cal.json"));
+    const CmdResult r = run("calibrate " + p("log.csv") + " --method " + m + " --heading0 0 --inclination 56.8 --accept-poor -o " + p("cal.json"));
     ASSERT_EQ(r.status, 0) << m << ": " << r.err;
     const nlohmann::json j = nlohmann::json::parse(slurp(dir / "cal.json"));
     EXPECT_EQ(j["method"], m);
+    EXPECT_EQ(j["predicted_heading_error_deg"].size(), 3u) << m;
+    EXPECT_TRUE(j["diagnostics"]["quality"] == "ok" || j["diagnostics"]["quality"] == "poor") << m;
     EXPECT_EQ(j["soft_iron"].size(), 3u);
     EXPECT_EQ(j["hard_iron"].size(), 3u);
   }

@@ -60,6 +60,7 @@ TEST(Current, CouplingRecoveredAndTheHeadingWithIt) {
     CalibrateOptions no_split;  // the current's field looks like changes of the distortion
     no_split.split_on_change = false;
     no_split.refined.current_auto = false;
+    no_split.accept_poor = true;  // refused otherwise: the unmodelled current enters its prediction
     const CalibrationResult plain = calibrate(log, no_split);
     EXPECT_GT(heading_test(plain.S, truth).worst_max_abs_deg(), 2 * heading_test(r.S, truth).worst_max_abs_deg())
         << "seed " << seed << ": the current should matter";

@@ -327,10 +327,10 @@ bool is_fit(Method m) { return m == Method::Sphere || m == Method::Ellipsoid; }
 
 /// A fit on a log without gyros cannot be checked against an attitude, and its own information
 /// cannot see the magnetometer-to-IMU rotation: refused, or with accept_poor delivered poor.
-void refuse_unchecked_fit(CalibrationResult& r, const CalibrateOptions& opt) {
-  const std::string msg = std::string(to_string(r.method)) +
-                          ": the log has no gyro, so nothing checks the fit, whose own residual cannot see the "
-                          "magnetometer-to-IMU rotation nor its heading error";
+void refuse_unchecked_fit(CalibrationResult& r, const CalibrateOptions& opt, const std::string& why) {
+  const std::string msg = std::string(to_string(r.method)) + ": " + why +
+                          ", so nothing checks the fit, whose own residual cannot see the magnetometer-to-IMU rotation "
+                          "nor its heading error";
   if (!opt.accept_poor) throw DegenerateData(r.log_path + ": no trustworthy calibration: " + msg + "; log the IMU with the magnetometer, or --accept-poor writes it anyway");
   r.poor = true;
   r.warnings.push_back("poor (written because of --accept-poor): " + msg);
@@ -358,7 +358,17 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   const bool has_attitude = opt.attitude_source != AttitudeSource::Strapdown || log.imu.size() >= 2;
   if (is_fit(opt.method) && !has_attitude) {
     r = run_attitude_free_fit(opt.window ? with_magnetometer_in(log, *opt.window) : log, opt.method, opt);
-    refuse_unchecked_fit(r, opt);
+    refuse_unchecked_fit(r, opt, "the log has no gyro");
+  } else if (is_fit(opt.method)) {
+    try {
+      r = calibrate_attitude_based(log, opt);
+    } catch (const DegenerateData& e) {  // the log's attitude cannot check the fit
+      if (!opt.accept_poor)
+        throw DegenerateData(std::string(e.what()) + " (" + to_string(opt.method) + " needs no gyro itself, but nothing would "
+                             "check it: --accept-poor writes it unchecked, marked poor)");
+      r = run_attitude_free_fit(opt.window ? with_magnetometer_in(log, *opt.window) : log, opt.method, opt);
+      refuse_unchecked_fit(r, opt, std::string("the log's attitude cannot check it (") + e.what() + ")");
+    }
   } else if (opt.refined.current_compensation && opt.split_on_change) {
     // The current's field looks like changes of the distortion: find c on the whole log first,
     // then look for changes in the field without it.

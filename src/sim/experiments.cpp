@@ -21,6 +21,7 @@ CaseRun run_case(const Log& log, const SimTruth& truth, Method method, const Pap
   opt.method = method;
   opt.heading0 = deg2rad(truth.config.heading0_deg + c.heading0_error_deg);
   opt.inclination = deg2rad(truth.config.inclination_deg + c.inclination_error_deg);
+  opt.accept_poor = true;  // the paper's cases measure the filters' errors, refused or not
   CaseRun run;
   run.calibration = calibrate(log, opt);
   run.heading = heading_test(run.calibration.S, truth);
