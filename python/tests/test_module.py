@@ -177,13 +177,15 @@ def test_bad_option_is_input_error(sim):
 
 
 def test_options_reach_the_library(sim, cli):
-    status, _, err = cli("calibrate", sim["log"], "--method", "ellipsoid", "--from", "5", "-o", sim["dir"] / "e.json")
+    status, _, err = cli("calibrate", sim["log"], "--method", "ellipsoid", "--from", "5", "--heading0-sigma", "2", "--accept-poor",
+                         "-o", sim["dir"] / "e.json")
     assert status == 0, err
     with open(sim["dir"] / "e.json") as f:
         want = json.load(f)
-    cal = ironcal.calibrate_log(sim["log"], method="ellipsoid", from_s=5)
+    cal = ironcal.calibrate_log(sim["log"], method="ellipsoid", from_s=5, heading0_sigma_deg=2, accept_poor=True)
     assert cal.method == "ellipsoid"
     assert np.array_equal(cal.S, np.array(want["S"], dtype=float))
+    assert want["diagnostics"]["quality"] == "poor"  # the ellipsoid cannot see the 3° misalignment, and says so
 
 
 def test_json_round_trip(sim):

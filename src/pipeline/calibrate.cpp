@@ -363,9 +363,11 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
     try {
       r = calibrate_attitude_based(log, opt);
     } catch (const DegenerateData& e) {  // the log's attitude cannot check the fit
+      const std::string why = e.what();
+      if (why.find("--accept-poor") != std::string::npos) throw;  // the check's own verdict
       if (!opt.accept_poor)
-        throw DegenerateData(std::string(e.what()) + " (" + to_string(opt.method) + " needs no gyro itself, but nothing would "
-                             "check it: --accept-poor writes it unchecked, marked poor)");
+        throw DegenerateData(why + " (" + to_string(opt.method) + " needs no gyro itself, but nothing would check it: "
+                             "--accept-poor writes it unchecked, marked poor)");
       r = run_attitude_free_fit(opt.window ? with_magnetometer_in(log, *opt.window) : log, opt.method, opt);
       refuse_unchecked_fit(r, opt, std::string("the log's attitude cannot check it (") + e.what() + ")");
     }
