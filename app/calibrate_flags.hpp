@@ -27,7 +27,7 @@ inline Eigen::Vector3d parse_forward(const std::string& spec) {
 struct CalibrateFlags {
   std::string method = "refined", forward = "+y", attitude = "strapdown";
   double inclination = NAN, heading0 = NAN, horizontal_field = NAN;  ///< deg, deg, log units
-  bool no_gyro_bias = false, no_split = false;
+  bool no_gyro_bias = false, no_split = false, no_time_offset = false;
   double gate = app::CalibrateOptions{}.refined.gate_chi2;
   bool weight_by_time = false, accept_poor = false;
   double max_predicted_error = rad2deg(app::CalibrateOptions{}.max_predicted_error);  ///< deg
@@ -59,6 +59,7 @@ struct CalibrateFlags {
                     "attitude estimate, whose heading came from this magnetometer)")
         ->capture_default_str()->check(CLI::IsMember({"strapdown", "ground-truth", "log"}));
     cmd->add_flag("--no-gyro-bias", no_gyro_bias, "refined: keep the static period's gyro bias fixed");
+    cmd->add_flag("--no-time-offset", no_time_offset, "refined: do not estimate the magnetometer's time offset");
     cmd->add_option("--gate", gate, "refined: χ²(3) gate on disturbed samples, 0 = off")->capture_default_str();
     cmd->add_flag("--weight-by-time", weight_by_time,
                   "refined: every sample counts in full (default: consecutive samples within 0.6° of attitude, at rest or "
@@ -83,6 +84,7 @@ struct CalibrateFlags {
       opt.horizontal_field = horizontal_field;
     }
     opt.refined.estimate_gyro_bias = !no_gyro_bias;
+    opt.refined.estimate_time_offset = !no_time_offset;
     if (attitude == "ground-truth") opt.attitude_source = AttitudeSource::GroundTruth;
     if (attitude == "log") opt.attitude_source = AttitudeSource::FlightController;
     opt.refined.gate_chi2 = gate;

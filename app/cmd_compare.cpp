@@ -4,6 +4,7 @@
 #include "ironcal/distortion.hpp"
 #include "log_flags.hpp"
 #include "pipeline/calibrate.hpp"
+#include "pipeline/current_comp.hpp"
 #include "sim/evaluate.hpp"
 #include "sim/html_report.hpp"
 #include "sim/quality.hpp"
@@ -55,7 +56,10 @@ void add_compare(CLI::App& app, Runner& run) {
                (truth ? "--truth" : log_truth ? "the log's ground truth" : "nothing: no ground truth") + ")\n";
       std::vector<std::pair<std::string, LogQuality>> rows;
       std::vector<ComparedMethod> side_by_side;
-      auto add_row = [&](const std::string& name, const Eigen::Matrix<double, 3, 4>& S, const HeadingPrediction& pred) {
+      auto add_row = [&](const std::string& name, const Eigen::Matrix<double, 3, 4>& S, const HeadingPrediction& pred,
+                         double time_offset_s) {
+        // The magnetometer read when it was measured (field_for_calibration's time offset).
+        const Log scored_at = with_magnetometer_time_offset(scored, time_offset_s);
         char line[200];
         if (truth) {
           const HeadingTest t = heading_test(S, *truth);
@@ -64,18 +68,18 @@ void add_compare(CLI::App& app, Runner& run) {
           for (const TiltResult& r : t.tilts)
             out[name][std::to_string(static_cast<int>(r.tilt_deg))] = {{"max_deg", r.max_abs_deg}, {"std_deg", r.std_deg}, {"rms_deg", r.rms_deg}};
         } else if (log_truth) {
-          const GroundTruthEvaluation g = evaluate_against_ground_truth(S, scored);
+          const GroundTruthEvaluation g = evaluate_against_ground_truth(S, scored_at);
           std::snprintf(line, sizeof line, "%-10s %7.3f  %7.3f  %7.3f", name.c_str(), g.rms_deg, g.p95_deg, g.max_deg);
           out[name] = {{"rms_deg", g.rms_deg}, {"p95_deg", g.p95_deg}, {"max_deg", g.max_deg}, {"samples", g.samples}};
         } else {
           std::snprintf(line, sizeof line, "%-10s", name.c_str());
         }
-        const LogQuality q = evaluate_log_quality(S, scored);
+        const LogQuality q = evaluate_log_quality(S, scored_at);
         out[name]["quality"] = quality_json(q, pred);
         table += line + format_quality(q, pred) + "\n";
         rows.emplace_back(name, q);
       };
-      add_row("none", identity_calibration<double>(), HeadingPrediction{});
+      add_row("none", identity_calibration<double>(), HeadingPrediction{}, 0.0);
       for (Method m : {Method::Refined, Method::Ekf14, Method::Kf12, Method::Ellipsoid, Method::Sphere}) {
         CalibrateOptions opt;
         opt.method = m;
@@ -84,7 +88,7 @@ void add_compare(CLI::App& app, Runner& run) {
         if (!std::isnan(a->heading0)) opt.heading0 = deg2rad(a->heading0);
         try {
           const CalibrationResult r = calibrate(log, opt);
-          add_row(to_string(m), r.S, r.prediction);
+          add_row(to_string(m), r.S, r.prediction, r.magnetometer_time_offset_s.value_or(0));
           side_by_side.push_back({to_string(m), r, "", rows.back().second});
         } catch (const DegenerateData& e) {  // one method's failure is a row, not the end
           table += std::string(to_string(m)) + "  cannot calibrate: " + e.what() + "\n";

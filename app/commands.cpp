@@ -50,6 +50,8 @@ void add_simulate(CLI::App& app, Runner& run) {
   cmd->add_option("--static", cfg->static_s, "static period at the start, s")->capture_default_str();
   cmd->add_option("--turn", cfg->turn_s, "duration of each turn, s")->capture_default_str();
   cmd->add_option("--mag-noise", cfg->mag_noise, "magnetometer noise σ, gauss")->capture_default_str();
+  cmd->add_option("--mag-delay", cfg->mag_delay_s, "magnetometer delay, s: the sample stamped t reads the field at t − this")
+      ->capture_default_str();
   cmd->add_option("--gyro-noise", cfg->gyro_noise, "gyro noise σ per sample, rad/s")->capture_default_str();
   cmd->add_option("--gyro-bias", cfg->gyro_bias_max, "gyro bias, each axis within ±this, rad/s")->capture_default_str();
   cmd->add_option("--hard-iron", cfg->hard_iron_max, "hard iron, each axis within ±this × |field|")->capture_default_str();

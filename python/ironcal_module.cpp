@@ -106,6 +106,8 @@ cli::CalibrateFlags calibrate_flags(Keywords& kw, const std::string& method) {
   bool on = true;
   if (kw.take("gyro_bias", on)) f.no_gyro_bias = !on;
   on = true;
+  if (kw.take("time_offset", on)) f.no_time_offset = !on;
+  on = true;
   if (kw.take("split", on)) f.no_split = !on;
   kw.take("gate", f.gate);
   kw.take("weight_by_time", f.weight_by_time);
@@ -277,6 +279,10 @@ PYBIND11_MODULE(ironcal, m) {
       .def_property_readonly("horizontal_field", [](const Calibration& c) { return opt(c.file.horizontal_field); })
       .def_property_readonly("field_units", [](const Calibration& c) { return c.file.field_units; })
       .def_property_readonly("current_per_ampere", [](const Calibration& c) { return opt(c.file.current_per_ampere); })
+      .def_property_readonly("magnetometer_time_offset_s", [](const Calibration& c) { return c.file.magnetometer_time_offset_s; },
+                             "s: the sample stamped t was measured at t - offset (0 when not estimated)")
+      .def_property_readonly("magnetometer_time_offset_sigma_s",
+                             [](const Calibration& c) { return c.r() ? opt(c.r()->magnetometer_time_offset_sigma_s) : py::none(); })
       .def_property_readonly("gyro_bias", [](const Calibration& c) { return c.r() ? opt(c.r()->gyro_bias) : py::none(); }, "rad/s")
       .def_property_readonly("gyro_bias_sigma", [](const Calibration& c) { return c.r() ? opt(c.r()->gyro_bias_sigma) : py::none(); })
       .def_property_readonly("residual_rms", [](const Calibration& c) { return c.r() ? py::cast(c.r()->residual_rms) : py::none(); })

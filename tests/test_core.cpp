@@ -271,22 +271,31 @@ TEST(Refine, JacobianMatchesNumericDifferentiation) {
     Eigen::Matrix3d G;
     for (int i = 0; i < 9; ++i) G(i) = 10 * u(rng);
     const Eigen::Vector3d m(u(rng), u(rng), u(rng));
+    const Eigen::Vector3d omega = 10 * Eigen::Vector3d(u(rng), u(rng), u(rng));  // rad/s
+    p(kRefTimeOffset) = u(rng) / 3;                                              // s
     const double m0 = 0.3;
-    RefineJacobian<double> J;
-    refine_residual<double>(p, m0, R, G, m, &J);
-    // The bias columns are the derivative of the exact model R(δb) = Exp(−G δb)·R at δb = 0.
+    // The bias columns are the derivative of the exact model R(δb) = Exp(−G δb)·R at δb = 0; the
+    // time offset's, of R·Exp(−τω) at any τ.
     auto f = [&](const RefineVector<double>& pp) {
       RefineVector<double> q = pp;
-      q.tail<3>().setZero();
-      const Eigen::Matrix3d Rb = quat_exp<double>(-G * pp.tail<3>()).toRotationMatrix() * R;
-      return refine_residual<double>(q, m0, Rb, G, m);
+      q.segment<3>(kRefGyroBias).setZero();
+      const Eigen::Matrix3d Rb = quat_exp<double>(-G * pp.segment<3>(kRefGyroBias)).toRotationMatrix() * R;
+      return refine_residual<double>(q, m0, Rb, G, m, nullptr, omega);
     };
     RefineVector<double> p0 = p;
-    p0.tail<3>().setZero();
+    p0.segment<3>(kRefGyroBias).setZero();
     const auto Jn = numeric_jacobian<kRefSize>(f, p0);
     RefineJacobian<double> J0;
-    refine_residual<double>(p0, m0, R, G, m, &J0);
+    refine_residual<double>(p0, m0, R, G, m, &J0, omega);
     EXPECT_LT((J0 - Jn).cwiseAbs().maxCoeff(), 1e-6) << "trial " << trial;
+    EXPECT_GT(J0.col(kRefTimeOffset).norm(), 1e-3) << "trial " << trial;
+    // The rotated attitude is the one at t − τ: the field a body turning at ω would read then.
+    const Eigen::Matrix3d R_then = R * quat_exp<double>(-p0(kRefTimeOffset) * omega).toRotationMatrix();
+    RefineVector<double> no_offset = p0;
+    no_offset(kRefTimeOffset) = 0;
+    EXPECT_LT((refine_residual<double>(no_offset, m0, R_then, G, m) - refine_residual<double>(p0, m0, R, G, m, nullptr, omega))
+                  .norm(),
+              1e-12);
   }
 }
 
@@ -306,9 +315,10 @@ TEST(Refine, StructuredNormalEquationsEqualTheDenseOnes) {
     Eigen::Matrix3d G;
     for (int i = 0; i < 9; ++i) G(i) = 10 * u(rng);
     const Eigen::Vector3d m(u(rng), u(rng), u(rng));
+    const Eigen::Vector3d omega = 5 * Eigen::Vector3d(u(rng), u(rng), u(rng));
     const double w = 1 + u(rng);
-    dense.add(J, refine_residual<double>(p, m0, R, G, m, &J), w);
-    structured.add(refine_linearize<double>(model, R, G, m), w);
+    dense.add(J, refine_residual<double>(p, m0, R, G, m, &J, omega), w);
+    structured.add(refine_linearize<double>(model, R, G, m, omega), w);
   }
   dense.add_prior(kRefHeading0, 0.1, 0.2);
   structured.add_prior(kRefHeading0, 0.1, 0.2);

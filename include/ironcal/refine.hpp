@@ -3,11 +3,12 @@
 //
 // Residual of one sample (the model of eq. 12 written without the division by tan θ, so that it
 // holds at any inclination, zero included):
-//   r = R_ψ0 · Exp(−G·δb) · R_b2t · S·φ − m0·[0, 1, −tan θ]ᵀ
-// with parameters p = [S (12, eq. 4), ψ0, tan θ, δb (gyro bias correction, rad/s)] and G the
-// strapdown's bias sensitivity (strapdown.hpp). Gauss–Newton iterates on Σ rᵀr/σ²: each pass
-// streams the samples once and accumulates JᵀJ (17×17, from its Kronecker structure) and Jᵀr;
-// nothing grows with the log.
+//   r = R_ψ0 · Exp(−G·δb) · R_b2t · Exp(−τ·ω) · S·φ − m0·[0, 1, −tan θ]ᵀ
+// with parameters p = [S (12, eq. 4), ψ0, tan θ, δb (gyro bias correction, rad/s), τ (the
+// magnetometer's time offset, s)], G the strapdown's bias sensitivity (strapdown.hpp) and ω the
+// body rate: a sample stamped t was measured at t − τ, where the attitude is R_b2t·Exp(−τ·ω).
+// Gauss–Newton iterates on Σ rᵀr/σ²: each pass streams the samples once and accumulates JᵀJ
+// (18×18, from its Kronecker structure) and Jᵀr; nothing grows with the log.
 //
 // Global initialisation (docs/derivation.md, "closed form"): for a fixed field direction
 // e = R_ψ0ᵀ·[0, 1, −tan θ]ᵀ = [−sin ψ0, cos ψ0, −tan θ]ᵀ the best S is linear least squares, and
@@ -24,19 +25,21 @@
 namespace ironcal {
 
 /// Named indices of the refinement's parameter vector.
-enum RefineIndex : int { kRefHeading0 = 12, kRefTanIncl = 13, kRefGyroBias = 14, kRefSize = 17 };
+enum RefineIndex : int { kRefHeading0 = 12, kRefTanIncl = 13, kRefGyroBias = 14, kRefTimeOffset = 17, kRefSize = 18 };
+/// The parameters after S (ψ0, tan θ, δb, τ): the dense part of J.
+constexpr int kRefRest = kRefSize - 12;
 
 template <typename Scalar> using RefineVector = Eigen::Matrix<Scalar, kRefSize, 1>;
 template <typename Scalar> using RefineMatrix = Eigen::Matrix<Scalar, kRefSize, kRefSize>;
 template <typename Scalar> using RefineJacobian = Eigen::Matrix<Scalar, 3, kRefSize>;
 
 /// One sample's residual and the non-trivial parts of its Jacobian J = [A ⊗ φᵀ | J_rest]
-/// (J_rest: the columns of ψ0, tan θ and δb; A = R_ψ0·Exp(−G·δb)·R_b2t).
+/// (J_rest: the columns of ψ0, tan θ, δb and τ; A = R_ψ0·Exp(−G·δb)·R_b2t·Exp(−τ·ω)).
 template <typename Scalar> struct RefineLinearization {
   Vec3<Scalar> r;
   Mat3<Scalar> A;
   Vec4<Scalar> phi;
-  Eigen::Matrix<Scalar, 3, 5> J_rest;
+  Eigen::Matrix<Scalar, 3, kRefRest> J_rest;
 };
 
 /// What the residual needs from p, computed once per pass instead of once per sample.
@@ -46,71 +49,82 @@ template <typename Scalar> struct RefineModel {
   Vec3<Scalar> field;  ///< m0·[0, 1, −tan θ]ᵀ
   Vec3<Scalar> db;     ///< δb
   Scalar m0 = 0;
+  Scalar tau = 0;      ///< τ, s
   RefineModel() = default;
   RefineModel(const RefineVector<Scalar>& p, Scalar m0_)
       : S(s_from_state<Scalar>(p)), Rpsi(heading_rotation(p(kRefHeading0))),
-        field(0, m0_, -m0_ * p(kRefTanIncl)), db(p.template tail<3>()), m0(m0_) {}
+        field(0, m0_, -m0_ * p(kRefTanIncl)), db(p.template segment<3>(kRefGyroBias)), m0(m0_),
+        tau(p(kRefTimeOffset)) {}
 };
 
 /// Linearises the model (header). A non-zero δb rotates the attitude by Exp(−G·δb), the one-step
 /// first-order model of a bias change; for large G·δb chain the attitude instead
-/// (BiasCorrectionChain, strapdown.hpp) and linearise at δb = 0, as the app does.
+/// (BiasCorrectionChain, strapdown.hpp) and linearise at δb = 0, as the app does. `omega` is the
+/// body rate at the sample (rad/s): the field turns in the body as dm/dt = −ω × m, so the τ
+/// column is −A·(ω × S·φ); without it τ is not observed (its prior holds it).
 template <typename Scalar>
 RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, const Mat3<Scalar>& R_b2t,
-                                             const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw) {
+                                             const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw,
+                                             const Vec3<Scalar>& omega = Vec3<Scalar>::Zero()) {
   RefineLinearization<Scalar> out;
   Mat3<Scalar> R = R_b2t;
   if (model.db.squaredNorm() > 0) R = quat_exp<Scalar>(-(bias_sensitivity * model.db)).toRotationMatrix() * R_b2t;
+  if (model.tau != 0) R = R * quat_exp<Scalar>(-model.tau * omega).toRotationMatrix();
   out.phi = regressor(m_raw);
-  const Vec3<Scalar> v = R * (model.S * out.phi);
+  const Vec3<Scalar> Sphi = model.S * out.phi;
+  const Vec3<Scalar> v = R * Sphi;
   const Vec3<Scalar> w = model.Rpsi * v;
   out.r = w - model.field;
   out.A = model.Rpsi * R;
   out.J_rest.col(0) = Vec3<Scalar>(w.y(), -w.x(), 0);
   out.J_rest.col(1) = Vec3<Scalar>(0, 0, model.m0);
   // Exact at δb = 0; for small G·δb the Gauss–Newton step needs no more.
-  out.J_rest.template rightCols<3>() = model.Rpsi * skew(v) * bias_sensitivity;
+  out.J_rest.template block<3, 3>(0, kRefGyroBias - 12) = model.Rpsi * skew(v) * bias_sensitivity;
+  // Exp(−τω) and [ω]× commute: exact at any τ.
+  out.J_rest.col(kRefTimeOffset - 12) = -(out.A * omega.cross(Sphi));
   return out;
 }
 
-/// Residual r of one sample (header) and optionally its full Jacobian J_r_wrt_p (3×17).
+/// Residual r of one sample (header) and optionally its full Jacobian J_r_wrt_p (3×18).
 template <typename Scalar>
 Vec3<Scalar> refine_residual(const RefineVector<Scalar>& p, Scalar m0, const Mat3<Scalar>& R_b2t,
                              const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw,
-                             RefineJacobian<Scalar>* J_r_wrt_p = nullptr) {
-  const RefineLinearization<Scalar> lin = refine_linearize(RefineModel<Scalar>(p, m0), R_b2t, bias_sensitivity, m_raw);
+                             RefineJacobian<Scalar>* J_r_wrt_p = nullptr,
+                             const Vec3<Scalar>& omega = Vec3<Scalar>::Zero()) {
+  const RefineLinearization<Scalar> lin =
+      refine_linearize(RefineModel<Scalar>(p, m0), R_b2t, bias_sensitivity, m_raw, omega);
   if (J_r_wrt_p) {
     RefineJacobian<Scalar>& J = *J_r_wrt_p;
     for (int i = 0; i < 3; ++i)
       for (int j = 0; j < 3; ++j) J.template block<1, 4>(i, 4 * j) = lin.A(i, j) * lin.phi.transpose();
-    J.template rightCols<5>() = lin.J_rest;
+    J.template rightCols<kRefRest>() = lin.J_rest;
   }
   return lin.r;
 }
 
 /// Normal equations of the refinement from the structure of J. A is a rotation, so JᵀJ's
 /// 12×12 block is Σ (AᵀA) ⊗ φφᵀ = I₃ ⊗ Σφφᵀ, its S×rest block Σ φ ⊗ (Aᵀ·J_rest) and Jᵀr's S part
-/// Σ φ ⊗ (Aᵀr): about 180 multiply-adds a sample instead of the ~460 of a dense 17×17 rank-3
+/// Σ φ ⊗ (Aᵀr): about 200 multiply-adds a sample instead of the ~510 of a dense 18×18 rank-3
 /// update (docs/performance.md). Memory is constant: one streaming pass per iteration.
 template <typename Scalar> struct RefineNormalEquations {
   Eigen::Matrix<Scalar, 4, 4> Phi = Eigen::Matrix<Scalar, 4, 4>::Zero();      ///< Σ w φφᵀ
-  Eigen::Matrix<Scalar, 12, 5> C = Eigen::Matrix<Scalar, 12, 5>::Zero();      ///< S × rest
-  Eigen::Matrix<Scalar, 5, 5> E = Eigen::Matrix<Scalar, 5, 5>::Zero();        ///< rest × rest
+  Eigen::Matrix<Scalar, 12, kRefRest> C = Eigen::Matrix<Scalar, 12, kRefRest>::Zero();  ///< S × rest
+  Eigen::Matrix<Scalar, kRefRest, kRefRest> E = Eigen::Matrix<Scalar, kRefRest, kRefRest>::Zero();  ///< rest × rest
   RefineVector<Scalar> Jtr = RefineVector<Scalar>::Zero();
   Scalar cost = 0;  ///< Σ weight·|r|² (+ priors)
   long samples = 0;
 
   void add(const RefineLinearization<Scalar>& lin, Scalar weight) {
-    const Eigen::Matrix<Scalar, 3, 5> AtJ = lin.A.transpose() * lin.J_rest;
+    const Eigen::Matrix<Scalar, 3, kRefRest> AtJ = lin.A.transpose() * lin.J_rest;
     const Vec3<Scalar> Atr = lin.A.transpose() * lin.r;
     const Vec4<Scalar> wphi = weight * lin.phi;
     Phi.noalias() += wphi * lin.phi.transpose();
     for (int j = 0; j < 3; ++j) {
-      C.template block<4, 5>(4 * j, 0).noalias() += wphi * AtJ.row(j);
+      C.template block<4, kRefRest>(4 * j, 0).noalias() += wphi * AtJ.row(j);
       Jtr.template segment<4>(4 * j) += wphi * Atr(j);
     }
     E.noalias() += (weight * lin.J_rest.transpose()).lazyProduct(lin.J_rest);
-    Jtr.template tail<5>().noalias() += weight * (lin.J_rest.transpose() * lin.r);
+    Jtr.template tail<kRefRest>().noalias() += weight * (lin.J_rest.transpose() * lin.r);
     cost += weight * lin.r.squaredNorm();
     ++samples;
   }
@@ -133,9 +147,9 @@ template <typename Scalar> struct RefineNormalEquations {
     for (int a = 0; a < 3; ++a)
       for (int b = 0; b < 3; ++b)
         H.template block<4, 4>(4 * a, 4 * b) = a == b ? Phi : Eigen::Matrix<Scalar, 4, 4>::Zero();
-    H.template topRightCorner<12, 5>() = C;
-    H.template bottomLeftCorner<5, 12>() = C.transpose();
-    H.template bottomRightCorner<5, 5>() = E;
+    H.template topRightCorner<12, kRefRest>() = C;
+    H.template bottomLeftCorner<kRefRest, 12>() = C.transpose();
+    H.template bottomRightCorner<kRefRest, kRefRest>() = E;
     return H;
   }
 };

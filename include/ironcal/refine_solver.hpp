@@ -1,10 +1,10 @@
 // The default method's solver (docs/derivation.md §4, "refinement", "attitude chains", "gate"):
-// Gauss–Newton over every sample on p = [S, ψ0, tan θ, δb] (refine.hpp, the residual of eq. 14
+// Gauss–Newton over every sample on p = [S, ψ0, tan θ, δb, τ] (refine.hpp, the residual of eq. 14
 // without the division by tan θ), with
 // - every attitude chain's own initial heading eliminated by a Schur complement,
 // - the attitude re-expressed for each bias change (BiasCorrectionChain, strapdown.hpp),
 // - χ² gating of disturbed samples on a robust σ, stage by stage until the gate settles,
-// - priors on δb, and on ψ0 and the inclination where they are known.
+// - priors on δb and τ, and on ψ0 and the inclination where they are known.
 // Header-only, no heap, no exceptions: the caller owns every buffer (RefineWorkspace), and a
 // pass may sum its samples as two parts through the caller's `Parts` policy (two threads in the
 // app, one after the other here), with a split that depends on the sample count only, so the
@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstddef>
 #include <type_traits>
+#include <utility>
 
 namespace ironcal {
 
@@ -53,10 +54,12 @@ template <typename Scalar> struct RefineParams {
   float samples_per_run = 3;
 };
 
-/// Gaussian priors, radians: on the bias change δb always (σ per axis), on ψ0 and the
-/// inclination θ where a guess is given.
+/// Gaussian priors, radians: on the bias change δb always (σ per axis), on the magnetometer's
+/// time offset τ always (s; the default holds it at 0), on ψ0 and the inclination θ where a
+/// guess is given.
 template <typename Scalar> struct RefinePriors {
   Vec3<Scalar> bias_sigma = Vec3<Scalar>::Constant(Scalar(1e-9));
+  Scalar time_offset = 0, time_offset_sigma = Scalar(1e-9);
   bool has_heading0 = false, has_inclination = false;
   Scalar heading0 = 0, heading0_sigma = 1, inclination = 0, inclination_sigma = 1;
 };
@@ -82,8 +85,8 @@ template <typename Scalar> struct RefineWorkspace {
   int ref = 0;              ///< the chain whose heading is p's
 };
 
-/// The state of the iterations. p's last three entries are the bias change since the
-/// integration; the other chains' headings are in RefineWorkspace::chains.
+/// The state of the iterations. p's δb is the bias change since the integration; the other
+/// chains' headings are in RefineWorkspace::chains.
 template <typename Scalar> struct RefineEstimate {
   RefineVector<Scalar> p = RefineVector<Scalar>::Zero();
   Scalar sigma2 = 1;
@@ -138,6 +141,14 @@ Scalar refine_attitude_weights(Span<const Sample> obs, Span<float> w, const Refi
 
 namespace refine_detail {
 
+/// The sample's body rate where its type has one (`omega`, rad/s), else zero (τ unobserved).
+template <class Sample, class = void> struct HasOmega : std::false_type {};
+template <class Sample> struct HasOmega<Sample, decltype(void(std::declval<const Sample&>().omega))> : std::true_type {};
+template <typename Scalar, class Sample> Vec3<Scalar> body_rate(const Sample& o) {
+  if constexpr (HasOmega<Sample>::value) return o.omega.template cast<Scalar>();
+  else return Vec3<Scalar>::Zero();
+}
+
 /// Steps the bias chain to sample o; a new attitude chain starts it afresh.
 template <typename Scalar, class Sample>
 void chain_to(BiasCorrectionChain<Scalar>& chain, int& chain_index, const Sample& o) {
@@ -167,9 +178,9 @@ PartSums accumulate_part(const RefineWorkspace<Scalar>& ws, Span<const Sample> o
     RefineLinearization<Scalar> lin;
     if (chained) {
       chain_to(chain, chain_index, o);
-      lin = refine_linearize<Scalar>(c.model, chain.R, chain.G, o.m_raw);
+      lin = refine_linearize<Scalar>(c.model, chain.R, chain.G, o.m_raw, body_rate<Scalar>(o));
     } else {
-      lin = refine_linearize<Scalar>(c.model, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw);
+      lin = refine_linearize<Scalar>(c.model, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, body_rate<Scalar>(o));
     }
     const Scalar r2 = lin.r.squaredNorm();
     ws.r2[i] = r2;
@@ -232,17 +243,18 @@ void refine_accumulate(RefinePass<Scalar>& pass, const RefineWorkspace<Scalar>& 
                        const RefineParams<Scalar>& par, Parts&& parts = Parts()) {
   pass.sigma2 = sigma2;
   const Scalar w = Scalar(1) / sigma2;
-  // p's last three entries are the bias change: the chain applies it to the attitude, and the
-  // model is linearised at δb = 0 on the chained attitude.
+  // p's δb is the bias change: the chain applies it to the attitude, and the model is
+  // linearised at δb = 0 on the chained attitude.
   RefineVector<Scalar> p_lin = est.p;
-  p_lin.template tail<3>().setZero();
+  p_lin.template segment<3>(kRefGyroBias).setZero();
   for (std::size_t c = 0; c < ws.chains.size(); ++c) {
     RefineVector<Scalar> p_c = p_lin;
     if (static_cast<int>(c) != ws.ref) p_c(kRefHeading0) = ws.chains[c].psi;
     ws.chains[c].model = RefineModel<Scalar>(p_c, m0);
   }
-  const bool chained = est.p.template tail<3>().squaredNorm() > 0;
-  const BiasCorrectionChain<Scalar> chain(est.p.template tail<3>());
+  const Vec3<Scalar> db = est.p.template segment<3>(kRefGyroBias);
+  const bool chained = db.squaredNorm() > 0;
+  const BiasCorrectionChain<Scalar> chain(db);
   const std::size_t n = obs.size();
   const std::size_t split = n < par.parallel_samples ? n : chained ? n / 3 * 2 : n / 2;
   char* rejected = gated ? ws.rejected.ptr : nullptr;
@@ -272,6 +284,7 @@ void refine_accumulate(RefinePass<Scalar>& pass, const RefineWorkspace<Scalar>& 
 template <typename Scalar>
 void refine_add_priors(const RefinePriors<Scalar>& pr, const RefineEstimate<Scalar>& est, NormalEquations<Scalar, kRefSize>& ne) {
   for (int i = 0; i < 3; ++i) ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), pr.bias_sigma(i));
+  ne.add_prior(kRefTimeOffset, est.p(kRefTimeOffset) - pr.time_offset, pr.time_offset_sigma);
   if (pr.has_heading0) ne.add_prior(kRefHeading0, wrap_pi(est.p(kRefHeading0) - pr.heading0), pr.heading0_sigma);
   if (pr.has_inclination) {
     const Scalar t = est.p(kRefTanIncl);

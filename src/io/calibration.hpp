@@ -94,6 +94,8 @@ struct CalibrationResult {
   std::vector<std::string> warnings;  ///< what a user must act on
   std::vector<std::string> notes;     ///< what was read and done (Log::notes and the pipeline's)
   std::string log_path;
+  /// refined: when the sample stamped t was measured, t − offset (s), and its 1σ.
+  std::optional<double> magnetometer_time_offset_s, magnetometer_time_offset_sigma_s;
 };
 
 }  // namespace ironcal::app

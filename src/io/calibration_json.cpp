@@ -80,6 +80,11 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
                              {"current_range_a", {c.amps_min, c.amps_max}},
                              {"iterations", c.iterations}};
   }
+  if (r.magnetometer_time_offset_s) {  // the sample stamped t was measured at t − offset
+    j["magnetometer_time_offset_s"] = *r.magnetometer_time_offset_s;
+    if (r.magnetometer_time_offset_sigma_s)
+      j["uncertainty_1sigma"]["magnetometer_time_offset_s"] = *r.magnetometer_time_offset_sigma_s;
+  }
   const json extra = json::parse(extra_json_object);
   for (auto it = extra.begin(); it != extra.end(); ++it) j[it.key()] = it.value();
   return j.dump(2) + "\n";
@@ -136,6 +141,10 @@ CalibrationFile calibration_from_json(const std::string& text, const std::string
     if (!per.is_array() || per.size() != 3 || !per[0].is_number() || !per[1].is_number() || !per[2].is_number())
       throw InputError(name + ": field \"current_coupling\": expected {\"per_ampere\": [3 numbers], ...}");
     c.current_per_ampere = Eigen::Vector3d(per[0].get<double>(), per[1].get<double>(), per[2].get<double>());
+  }
+  if (auto tau = number("magnetometer_time_offset_s")) {
+    if (!(std::abs(*tau) <= 1)) throw InputError(name + ": field \"magnetometer_time_offset_s\": expected seconds within ±1");
+    c.magnetometer_time_offset_s = *tau;
   }
   return c;
 }

@@ -21,6 +21,8 @@ struct CalibrationFile {
   /// c of b(t) = b + c·I(t) (field units per A), where the calibration estimated it: the raw
   /// field is m − c·I before S applies.
   std::optional<Eigen::Vector3d> current_per_ampere;
+  /// "magnetometer_time_offset_s": the sample stamped t was measured at t − offset; 0 when absent.
+  double magnetometer_time_offset_s = 0;
 };
 
 /// Extra fields a caller may add (predicted accuracy, say), as a JSON object text.

@@ -306,6 +306,37 @@ ExportResult export_calibration(const Eigen::Matrix<double, 3, 4>& S, const Expo
   return px4_text(s, opt, opt.format == ExportFormat::Qgc);
 }
 
+// PX4: EKF2_MAG_DELAY (ms, 0 to 300, float, reboot required; src/modules/ekf2/params_magnetometer.yaml)
+// is subtracted from each sample's stamp (EstimatorInterface::setMagData, estimator_interface.cpp):
+// the same sign as the offset. ArduPilot EKF3 has no parameter: magDelay_ms = 60 is a constant
+// of NavEKF3 (AP_NavEKF3.h), subtracted in NavEKF3_core::readMagData.
+void add_magnetometer_time_offset(ExportFormat format, double offset_s, ExportResult& r) {
+  const double ms = offset_s * 1000, rounded = std::round(ms * 10) / 10;  // the parameter's one decimal
+  char text[320];
+  if (format == ExportFormat::Px4 || format == ExportFormat::Qgc) {
+    const double delay = std::clamp(rounded, 0.0, 300.0);  // the parameter's range
+    if (delay != rounded)
+      r.warnings.push_back("the magnetometer time offset " + num(rounded) + " ms is outside EKF2_MAG_DELAY's 0 to 300 ms: " +
+                           num(delay) + " written");
+    std::snprintf(text, sizeof text, "# EKF2_MAG_DELAY: the magnetometer's time offset to the IMU, %.1f ms (reboot required)\n%s",
+                  ms, format == ExportFormat::Qgc ? "1\t1\tEKF2_MAG_DELAY\t" : "param set EKF2_MAG_DELAY ");
+    r.text += text + num(delay) + (format == ExportFormat::Qgc ? "\t9\n" : "\n");
+  } else if (format == ExportFormat::ArduPilot) {
+    std::snprintf(text, sizeof text,
+                  "# magnetometer time offset to the IMU %.1f ms: ArduPilot's EKF3 has no parameter for it (its "
+                  "magnetometer delay is a fixed 60 ms)\n",
+                  ms);
+    r.text += text;
+  } else {  // C header: before its closing guard
+    std::snprintf(text, sizeof text,
+                  "/* The sample stamped t was measured at t - this (s): pair it with the attitude then. */\n"
+                  "static const float ironcal_mag_time_offset_s = %.9ef;\n\n",
+                  offset_s);
+    const size_t end = r.text.rfind("#endif");
+    r.text.insert(end == std::string::npos ? r.text.size() : end, text);
+  }
+}
+
 Eigen::Vector3d px4_apply(const ParamMap& p, int i, const Eigen::Vector3d& raw) {
   const Eigen::Vector3d off(px4_value(p, i, "XOFF"), px4_value(p, i, "YOFF"), px4_value(p, i, "ZOFF"));
   const double xo = px4_value(p, i, "XODIAG"), yo = px4_value(p, i, "YODIAG"), zo = px4_value(p, i, "ZODIAG");

@@ -73,4 +73,8 @@ ExportResult export_calibration(const Eigen::Matrix<double, 3, 4>& S, const Expo
 /// scale·(raw − OFF), scale = [XSCALE XODIAG YODIAG; XODIAG YSCALE ZODIAG; YODIAG ZODIAG ZSCALE].
 Eigen::Vector3d px4_apply(const ParamMap& p, int instance, const Eigen::Vector3d& raw);
 
+/// Adds the magnetometer's time offset (s; the sample stamped t was measured at t − offset) to an
+/// export where the firmware has a parameter for it (PX4 EKF2_MAG_DELAY), else says it has none.
+void add_magnetometer_time_offset(ExportFormat format, double offset_s, ExportResult& r);
+
 }  // namespace ironcal::app

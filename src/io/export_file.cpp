@@ -16,6 +16,7 @@ ExportResult export_calibration_file(const CalibrationFile& cal, const std::stri
   opt.ardupilot_custom_rotation = req.custom_rotation;
   opt.inclination = cal.inclination;
   ExportResult r = export_calibration(cal.S, opt);
+  if (cal.magnetometer_time_offset_s != 0) add_magnetometer_time_offset(opt.format, cal.magnetometer_time_offset_s, r);
   if (!r.out_of_range.empty() && !req.force)
     throw DegenerateData(name + ": " + r.out_of_range.front() + " (--force writes it anyway)");
   return r;

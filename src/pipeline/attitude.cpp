@@ -63,6 +63,11 @@ Alignment align_on_static_start(const Log& log, const AttitudeOptions& opt) {
 
 namespace {
 
+/// The body rate that turns q_from into q_to in dt (rad/s, body axes); zero for dt ≤ 0.
+Eigen::Vector3d body_rate(const Eigen::Quaterniond& q_from, const Eigen::Quaterniond& q_to, double dt) {
+  return dt > 0 ? Eigen::Vector3d(quat_log<double>(q_from.conjugate() * q_to) / dt) : Eigen::Vector3d::Zero();
+}
+
 /// The quasi-static samples whose specific force is taken for gravity when a chain has no rest.
 
 /// One chain of the integration (integrate_observations).
@@ -106,6 +111,7 @@ struct ChainRun {
         o.m_raw = log.mag[m].mag;
         o.q_b2t = interpolate(q_prev, sd.q_b2t, a);
         o.bias_sensitivity = (1 - a) * g_prev + a * sd.bias_sensitivity;
+        o.omega = body_rate(q_prev, sd.q_b2t, span);
         o.line = log.mag[m].line;
         o.chain = index;
         out.push_back(o);
@@ -202,6 +208,7 @@ std::vector<Observation> given_attitude_observations(const Log& log, const std::
     o.m_raw = m.mag;
     o.q_b2t = a.q_b2t.slerp(b.t > a.t ? (m.t - a.t) / (b.t - a.t) : 0.0, b.q_b2t);
     o.bias_sensitivity.setZero();
+    o.omega = body_rate(a.q_b2t, b.q_b2t, b.t - a.t);
     o.line = m.line;
     out.push_back(o);
   }

@@ -17,6 +17,7 @@ struct Observation {
   Eigen::Vector3d m_raw;
   Eigen::Quaterniond q_b2t;         ///< strapdown attitude, integrated from heading 0
   Eigen::Matrix3d bias_sensitivity; ///< G at this time, zero at its chain's anchor (strapdown.hpp)
+  Eigen::Vector3d omega = Eigen::Vector3d::Zero();  ///< body rate there, rad/s (the time offset's Jacobian)
   int line = 0;
   int chain = 0;                    ///< attitude chain (Alignment::chains); each has its own heading
 };

@@ -24,6 +24,8 @@ enum class AttitudeSource { Strapdown, GroundTruth, FlightController };
 /// The default method's own options (Method::Refined; the other methods ignore them).
 struct RefinedOptions {
   bool estimate_gyro_bias = true;  ///< jointly with the 14 parameters (--no-gyro-bias: off)
+  /// The magnetometer's time offset relative to the IMU, jointly (--no-time-offset: off, held at 0).
+  bool estimate_time_offset = true;
   double gate_chi2 = RefineParams<double>{}.gate_chi2;  ///< χ²(3) at 0.999; 0 = keep every sample
   int max_iterations = RefineParams<double>{}.max_iterations;
   /// Consecutive samples within 0.6° of attitude (a rest, a slow turn) count as at most 3

@@ -115,12 +115,20 @@ CurrentStep fit_current_step(const std::vector<Observation>& obs, const std::vec
   return step;
 }
 
+Log with_magnetometer_time_offset(Log log, double offset_s) {
+  if (offset_s != 0)
+    for (MagSample& m : log.mag) m.t -= offset_s;  // one shift keeps the stream in order
+  return log;
+}
+
 Log field_for_calibration(const CalibrationFile& cal, Log log) {
-  if (!cal.current_per_ampere) return log;
-  if (log.current.empty())
-    throw InputError(log.path + ": the calibration corrects for the battery current (\"current_coupling\"), but this log "
-                                "has no current stream");
-  return without_current_field(std::move(log), *cal.current_per_ampere);
+  if (cal.current_per_ampere) {
+    if (log.current.empty())
+      throw InputError(log.path + ": the calibration corrects for the battery current (\"current_coupling\"), but this log "
+                                  "has no current stream");
+    log = without_current_field(std::move(log), *cal.current_per_ampere);
+  }
+  return with_magnetometer_time_offset(std::move(log), cal.magnetometer_time_offset_s);
 }
 
 }  // namespace ironcal::app

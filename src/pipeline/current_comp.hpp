@@ -46,8 +46,13 @@ CurrentStep fit_current_step(const std::vector<Observation>& obs, const std::vec
                              const std::vector<Eigen::Vector3d>& target, const Eigen::Matrix<double, 3, 4>& S,
                              const std::string& path, double min_spread_a = 0.5);
 
+/// The log with each magnetometer sample stamped when it was measured: t − offset_s
+/// ("magnetometer_time_offset_s"), so the attitude and the truth are read at that time.
+Log with_magnetometer_time_offset(Log log, double offset_s);
+
 /// The log as the calibration's S expects it: with c·I(t) taken off the magnetometer where the
-/// calibration has a current coupling. InputError when it has one and the log has no current.
+/// calibration has a current coupling (InputError when the log has no current), and its
+/// magnetometer stamped by the calibration's time offset (with_magnetometer_time_offset).
 Log field_for_calibration(const CalibrationFile& cal, Log log);
 
 }  // namespace ironcal::app

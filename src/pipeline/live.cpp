@@ -82,7 +82,10 @@ void LiveSession::add_mag(const MagSample& s) {
       ekf_params_.prior_sigma_offset = norm;
       ekf_ = ekf14_init<double>(ekf_params_, c.heading0.value_or(0.0), incl);
     }
-    ekf14_step<double>(*ekf_, ekf_params_, strapdown_.q_b2t, s.mag);
+    // The attitude when the sample was measured, by the accepted calibration's time offset.
+    const double tau = calibration_ ? calibration_->magnetometer_time_offset_s.value_or(0.0) : 0.0;
+    const Eigen::Quaterniond q = strapdown_.q_b2t * quat_exp<double>(-tau * strapdown_.last_rate);
+    ekf14_step<double>(*ekf_, ekf_params_, q, s.mag);
     status_.ekf_inclination = ekf14_inclination(*ekf_);
     status_.ekf_heading0 = wrap_pi((*ekf_).x(kHeading0));
     if (!status_.done && s.t >= next_refine_t_) {

@@ -31,6 +31,11 @@ constexpr double kBiasPriorMaxSigma = 0.005;  // rad/s
 // Without a rest the bias comes from the gyro–gravity fit, whose own σ ignores the linear
 // accelerations and timing jitter of hand-held motion; up to a cheap MEMS gyro's ~3°/s.
 constexpr double kFittedBiasMinSigma = 0.002, kFittedBiasMaxSigma = 0.05;  // rad/s
+// A bias change beyond this many σ of its prior is more than the rest allows: reported.
+constexpr double kBiasShiftWarnSigmas = 3;
+// The magnetometer's time offset: free within a few samples of a 100 Hz stream (its σ only keeps
+// a motion without turns well-posed).
+constexpr double kTimeOffsetPriorSigma = 0.05;  // s
 
 // A long log's coarse phases run on about this many samples (every k-th) and only bring the
 // start near, so they stop at a decrease of 1 χ² (docs/performance.md).
@@ -83,6 +88,7 @@ const char* parameter_group(int i) {
   if (i < 12) return i % 4 == 0 ? "hard-iron offsets" : (i >= 8 ? "the vertical axis (S row 3)" : "soft-iron gains");
   if (i == kRefHeading0) return "the initial heading";
   if (i == kRefTanIncl) return "the inclination";
+  if (i == kRefTimeOffset) return "the magnetometer time offset";
   return "the gyro bias";
 }
 
@@ -164,6 +170,7 @@ void solve_stages(const Problem& pb, const SampleSet& set, int first_stage, int 
 RefinePriors<double> refine_priors(const CalibrateOptions& opt, const Eigen::Vector3d& bias_sigma) {
   RefinePriors<double> pr;
   if (opt.refined.estimate_gyro_bias) pr.bias_sigma = bias_sigma;
+  if (opt.refined.estimate_time_offset) pr.time_offset_sigma = kTimeOffsetPriorSigma;
   if (opt.heading0) {
     pr.has_heading0 = true;
     pr.heading0 = *opt.heading0;
@@ -240,7 +247,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   }
   const std::vector<char>& rejected = all->rejected;
   const RefineVector<double>& p = est.p;
-  const Eigen::Vector3d bias = al.gyro_bias + est.p.tail<3>();
+  const Eigen::Vector3d bias = al.gyro_bias + est.p.segment<3>(kRefGyroBias);
   const int iterations = est.iterations;
 
   const long used = pass.used;
@@ -271,7 +278,24 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   r.S_sigma = sig;
   if (opt.refined.estimate_gyro_bias) {
     r.gyro_bias = bias;
-    r.gyro_bias_sigma = cov.bottomRightCorner<3, 3>().diagonal().cwiseSqrt();
+    r.gyro_bias_sigma = cov.block<3, 3>(kRefGyroBias, kRefGyroBias).diagonal().cwiseSqrt();
+  }
+  if (opt.refined.estimate_gyro_bias) {  // the rest measured the bias: say when the fit overrules it
+    const Eigen::Vector3d z = p.segment<3>(kRefGyroBias).cwiseQuotient(pb.priors.bias_sigma);
+    if (z.cwiseAbs().maxCoeff() > kBiasShiftWarnSigmas) {
+      char msg[400];
+      std::snprintf(msg, sizeof msg,
+                    "the fit moved the gyro bias by [%.5f %.5f %.5f] rad/s, up to %.0f σ of what the %s allows: the "
+                    "attitude bends to what the model lacks (field inhomogeneity along the path, timing, fast motion); "
+                    "--no-gyro-bias keeps the bias measured",
+                    p(kRefGyroBias), p(kRefGyroBias + 1), p(kRefGyroBias + 2), z.cwiseAbs().maxCoeff(),
+                    al.bias_from_rest ? "rest" : "gyro–gravity fit");
+      r.warnings.push_back(msg);
+    }
+  }
+  if (opt.refined.estimate_time_offset) {
+    r.magnetometer_time_offset_s = p(kRefTimeOffset);
+    r.magnetometer_time_offset_sigma_s = std::sqrt(cov(kRefTimeOffset, kRefTimeOffset));
   }
   r.residual_rms = std::sqrt(pass.sum_sq_used / std::max(1.0, 3.0 * used));
 

@@ -51,6 +51,11 @@ std::string format_summary(const CalibrationResult& r) {
     std::snprintf(line, sizeof line, "gyro bias: [% .5f % .5f % .5f] rad/s\n", (*r.gyro_bias)(0), (*r.gyro_bias)(1), (*r.gyro_bias)(2));
     o << line;
   }
+  if (r.magnetometer_time_offset_s) {
+    std::snprintf(line, sizeof line, "magnetometer time offset: %.1f ± %.1f ms (measured that long before its stamp)\n",
+                  1000 * *r.magnetometer_time_offset_s, 1000 * r.magnetometer_time_offset_sigma_s.value_or(NAN));
+    o << line;
+  }
   if (r.current) {
     const CurrentCoupling& c = *r.current;
     std::snprintf(line, sizeof line, "current coupling c: [% .4g % .4g % .4g] ± [%.2g %.2g %.2g] per A (%.1f–%.1f A, %d refinements)\n",

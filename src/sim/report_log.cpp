@@ -22,6 +22,7 @@ LogReport report_log(const std::string& path, const LogOptions& log_opt, const C
   out.calibration = calibrate_log(path, log_opt, opt);
   Log log = read_whole_log(path, log_opt);
   if (out.calibration.current) log = without_current_field(log, out.calibration.current->per_ampere);
+  log = with_magnetometer_time_offset(std::move(log), out.calibration.magnetometer_time_offset_s.value_or(0));
   ropt.attitude = opt.attitude;
   ropt.calibrated_on = opt.attitude_source;
   out.html = html_report(log, out.calibration, ropt);

@@ -90,6 +90,7 @@ Log simulate(const SimConfig& c, SimTruth* truth_out) {
     throw InputError("simulate: rate and durations must be positive");
   const bool flight = c.profile == SimProfile::Flight;
   const double battery_hz = c.battery.rate_hz.value_or(flight ? 10 : 0), gnss_hz = c.site.rate_hz.value_or(flight ? 5 : 0);
+  if (!(std::abs(c.mag_delay_s) <= 1)) throw InputError("simulate: --mag-delay must be within ±1 s");
   if (!(battery_hz >= 0) || !(gnss_hz >= 0) || !c.current_coupling.allFinite())
     throw InputError("simulate: the battery and GNSS rates must not be negative, the coupling finite");
   std::mt19937_64 rng(c.seed);
@@ -126,7 +127,8 @@ Log simulate(const SimConfig& c, SimTruth* truth_out) {
     mag.t = t;
     mag.line = imu.line;
     const Eigen::Vector3d b_now = truth.b + c.current_coupling * p.current_a;
-    mag.mag = distort<double>(truth.k, b_now, p.q.conjugate() * field);
+    const Eigen::Quaterniond q_measured = c.mag_delay_s != 0 ? motion_at(c, plan, t - c.mag_delay_s).q : p.q;
+    mag.mag = distort<double>(truth.k, b_now, q_measured.conjugate() * field);
     for (int a = 0; a < 3; ++a) mag.mag(a) += c.mag_noise * gauss(rng);
     if (t >= c.magnet_from && t < c.magnet_to) mag.mag += c.magnet_b;
     TruthSample gt;
@@ -184,6 +186,7 @@ std::string truth_to_json(const SimTruth& t) {
     j["magnet"] = {{"from_s", c.magnet_from}, {"to_s", c.magnet_to}, {"hard_iron", {c.magnet_b(0), c.magnet_b(1), c.magnet_b(2)}}};
   j["profile"] = c.profile == SimProfile::Flight ? "flight" : "procedure";
   j["current_coupling_per_a"] = {c.current_coupling(0), c.current_coupling(1), c.current_coupling(2)};
+  if (c.mag_delay_s != 0) j["mag_delay_s"] = c.mag_delay_s;
   if (!t.log_axes.isIdentity(0) || t.log_units_per_gauss != 1)
     j["log_frame"] = {{"axes_from_simulator", matrix_json(t.log_axes)}, {"units_per_gauss", t.log_units_per_gauss}};
   return j.dump(2) + "\n";
@@ -207,6 +210,7 @@ SimTruth truth_from_json(const std::string& text, const std::string& name) {
     t.config.inclination_deg = j.at("inclination_deg").get<double>();
     t.config.heading0_deg = j.value("initial_heading_deg", 0.0);
     t.config.horizontal_field = j.value("horizontal_field", 1.0);
+    t.config.mag_delay_s = j.value("mag_delay_s", 0.0);
     if (j.contains("current_coupling_per_a"))
       for (int r = 0; r < 3; ++r) t.config.current_coupling(r) = j.at("current_coupling_per_a").at(r).get<double>();
     if (j.contains("log_frame")) {

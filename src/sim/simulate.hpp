@@ -68,6 +68,8 @@ struct SimConfig {
   Eigen::Vector3d current_coupling = Eigen::Vector3d::Zero();
   BatteryProfile battery;
   GnssSite site;
+  /// The magnetometer's delay (s): the sample stamped t reads the field at t − mag_delay_s.
+  double mag_delay_s = 0;
 };
 
 struct SimTruth {
