@@ -237,3 +237,16 @@ def test_threads_calibrate_in_parallel(sim):
     with ThreadPoolExecutor(2) as pool:  # the GIL is released: both run, and give the one result
         a, b = pool.map(lambda _: ironcal.calibrate_log(sim["log"]), range(2))
     assert np.array_equal(a.S, b.S)
+
+
+def test_time_offset_estimated_and_read_back(cli, tmp_path):
+    log = str(tmp_path / "late.csv")
+    assert cli("simulate", "--seed", "3", "--mag-delay", "0.02", "-o", log)[0] == 0
+    cal = ironcal.calibrate_log(log)
+    assert abs(cal.magnetometer_time_offset_s - 0.02) < 0.001
+    assert 0 < cal.magnetometer_time_offset_sigma_s < 0.002
+    back = ironcal.Calibration.from_json(cal.to_json())
+    assert back.magnetometer_time_offset_s == cal.magnetometer_time_offset_s
+    off = ironcal.calibrate_log(log, time_offset=False)
+    assert off.magnetometer_time_offset_s == 0 and off.magnetometer_time_offset_sigma_s is None
+    assert "EKF2_MAG_DELAY" in ironcal.export(cal, "px4")
