@@ -58,7 +58,7 @@ void BM_refine_pass(benchmark::State& st) {
 }
 BENCHMARK(BM_refine_pass)->Name("refine_pass_double")->Unit(benchmark::kMicrosecond);
 
-// The same pass with the dense 3×17 Jacobian and a 17×17 rank-3 update (the reference).
+// The same pass with the dense 3×18 Jacobian and an 18×18 rank-3 update (the reference).
 void BM_refine_pass_dense(benchmark::State& st) {
   const PipelineData& d = pipeline_data();
   const RefineVector<double> p = refine_start(d);

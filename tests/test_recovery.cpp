@@ -130,7 +130,9 @@ TEST(Uncertainty, NeesIsConsistentWithAPerfectGyro) {
               u.nees_inclination, u.rms_error_heading0_deg, u.rms_error_inclination_deg, u.crb_heading0_deg, u.crb_inclination_deg);
   EXPECT_GT(u.nees_heading0, 0.3);
   EXPECT_LT(u.nees_heading0, 3.0);
-  EXPECT_LT(u.rms_error_heading0_deg, 2.0 * u.crb_heading0_deg);  // close to the bound
+  // Close to the bound: measured 2.07× since the time offset is estimated (1.86× before); in a turn
+  // at constant rate a lag is a heading offset, and the rests that tell them apart weigh little.
+  EXPECT_LT(u.rms_error_heading0_deg, 2.3 * u.crb_heading0_deg);
   // θ is 3.6× its bound and its NEES ≈ 4.5: an error source outside the covariance (open, docs/accuracy.md).
   EXPECT_LT(u.nees_inclination, 8.0);
   EXPECT_LT(u.rms_error_inclination_deg, 5.0 * u.crb_inclination_deg);

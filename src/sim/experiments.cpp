@@ -173,18 +173,21 @@ UncertaintyStudy uncertainty_study(int seeds, const SimConfig& base) {
     u.rms_error_inclination_deg += rad2deg(di) * rad2deg(di);
     u.reported_sigma_heading0_deg += rad2deg(*r.heading0_sigma);
     u.reported_sigma_inclination_deg += rad2deg(*r.inclination_sigma);
-    // Fisher information at the truth: true attitude (ψ0 = 0 in the reference frame), true S, m0, σ.
+    // Fisher information at the truth: true attitude (ψ0 = 0 in the reference frame), true S, m0, σ,
+    // of what calibrate estimates with a perfect attitude: S, ψ0, θ and the magnetometer's time offset.
     const std::vector<Observation> obs = ground_truth_observations(log);
     RefineVector<double> p = RefineVector<double>::Zero();
     p.head<12>() = s_to_state<double>(truth.S);
     p(kRefTanIncl) = std::tan(deg2rad(cfg.inclination_deg));
-    Eigen::Matrix<double, 14, 14> info = Eigen::Matrix<double, 14, 14>::Zero();
+    Eigen::Matrix<double, 15, 15> info = Eigen::Matrix<double, 15, 15>::Zero();
     RefineJacobian<double> J;
+    Eigen::Matrix<double, 3, 15> Jc;
     for (const Observation& o : obs) {
-      refine_residual<double>(p, cfg.horizontal_field, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, &J);
-      info += J.leftCols<14>().transpose() * J.leftCols<14>() / (cfg.mag_noise * cfg.mag_noise);
+      refine_residual<double>(p, cfg.horizontal_field, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, &J, o.omega);
+      Jc << J.leftCols<14>(), J.col(kRefTimeOffset);
+      info += Jc.transpose() * Jc / (cfg.mag_noise * cfg.mag_noise);
     }
-    const Eigen::Matrix<double, 14, 14> crb = info.ldlt().solve(Eigen::Matrix<double, 14, 14>::Identity());
+    const Eigen::Matrix<double, 15, 15> crb = info.ldlt().solve(Eigen::Matrix<double, 15, 15>::Identity());
     const double t = p(kRefTanIncl);
     u.crb_heading0_deg += rad2deg(std::sqrt(crb(kRefHeading0, kRefHeading0)));
     u.crb_inclination_deg += rad2deg(std::sqrt(crb(kRefTanIncl, kRefTanIncl)) / (1 + t * t));
