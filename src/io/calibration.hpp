@@ -102,6 +102,8 @@ struct CalibrationResult {
   std::optional<FirmwareOrientation> firmware;
   /// The World Magnetic Model's total intensity (T) where the log's location was known.
   std::optional<double> model_total_field_tesla;
+  /// refined: when the sample stamped t was measured, t − offset (s), and its 1σ.
+  std::optional<double> magnetometer_time_offset_s, magnetometer_time_offset_sigma_s;
 };
 
 }  // namespace ironcal::app

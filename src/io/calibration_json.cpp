@@ -174,6 +174,11 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
   j["log_reading"] = log_reading_json(r.reading, r.field_units);
   if (r.firmware) j["firmware"] = firmware_json(*r.firmware);
   if (r.model_total_field_tesla) j["field_model"] = {{"total_intensity_uT", *r.model_total_field_tesla * 1e6}};
+  if (r.magnetometer_time_offset_s) {  // the sample stamped t was measured at t − offset
+    j["magnetometer_time_offset_s"] = *r.magnetometer_time_offset_s;
+    if (r.magnetometer_time_offset_sigma_s)
+      j["uncertainty_1sigma"]["magnetometer_time_offset_s"] = *r.magnetometer_time_offset_sigma_s;
+  }
   const json extra = json::parse(extra_json_object);
   for (auto it = extra.begin(); it != extra.end(); ++it) j[it.key()] = it.value();
   return j.dump(2) + "\n";
@@ -243,6 +248,10 @@ CalibrationFile calibration_from_json(const std::string& text, const std::string
         !(fm["total_intensity_uT"].get<double>() > 0))
       throw InputError(name + ": field \"field_model\": expected {\"total_intensity_uT\": a positive number}");
     c.model_total_field_tesla = fm["total_intensity_uT"].get<double>() * 1e-6;
+  }
+  if (auto tau = number("magnetometer_time_offset_s")) {
+    if (!(std::abs(*tau) <= 1)) throw InputError(name + ": field \"magnetometer_time_offset_s\": expected seconds within ±1");
+    c.magnetometer_time_offset_s = *tau;
   }
   return c;
 }

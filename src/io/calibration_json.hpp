@@ -27,6 +27,8 @@ struct CalibrationFile {
   std::optional<FirmwareOrientation> firmware;  ///< "firmware": the log's orientation settings
   std::string quality;                          ///< diagnostics.quality: "ok", "poor" or "" (absent)
   std::optional<double> model_total_field_tesla;  ///< "field_model".total_intensity_uT
+  /// "magnetometer_time_offset_s": the sample stamped t was measured at t − offset; 0 when absent.
+  double magnetometer_time_offset_s = 0;
 };
 
 /// Extra fields a caller may add (predicted accuracy, say), as a JSON object text.

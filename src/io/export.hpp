@@ -101,4 +101,8 @@ int ardupilot_custom_rotation_for(int slot, const ParamMap& log, const std::vect
 /// scale·(raw − OFF), scale = [XSCALE XODIAG YODIAG; XODIAG YSCALE ZODIAG; YODIAG ZODIAG ZSCALE].
 Eigen::Vector3d px4_apply(const ParamMap& p, int instance, const Eigen::Vector3d& raw);
 
+/// Adds the magnetometer's time offset (s; the sample stamped t was measured at t − offset) to an
+/// export where the firmware has a parameter for it (PX4 EKF2_MAG_DELAY), else says it has none.
+void add_magnetometer_time_offset(ExportFormat format, double offset_s, ExportResult& r);
+
 }  // namespace ironcal::app

@@ -90,6 +90,12 @@ ExportResult export_calibration_files(const std::vector<std::pair<CalibrationFil
   for (const ExportItem& it : items) slots.push_back(it.opt.instance);
   for (ExportItem& it : items) it.opt.slots_in_file = slots;
   ExportResult r = export_calibrations(items);
+  // One estimator delay serves every compass (PX4 EKF2_MAG_DELAY): the first calibration's.
+  for (const auto& [cal, name] : cals)
+    if (cal.magnetometer_time_offset_s != 0) {
+      add_magnetometer_time_offset(parse_export_format(req.format), cal.magnetometer_time_offset_s, r);
+      break;
+    }
   const std::string file = cals.size() == 1 ? cals.front().second + ": " : "";
   for (const std::string& o : r.out_of_range) problems.push_back(file + o);
   if (!problems.empty() && !req.force) throw DegenerateData(problems.front() + " (--force writes it anyway)");
