@@ -1,5 +1,6 @@
 // Quality of a calibration from the log alone (src/sim/quality.hpp) and `compare` without
 // ground truth: in memory on simulations and through the CLI (the real HMC5883L log: tests/shared).
+#include "io/log_csv.hpp"
 #include "sim/quality.hpp"
 #include "sim/simulate.hpp"
 
@@ -10,6 +11,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -132,4 +134,71 @@ TEST_F(CompareCli, WithGroundTruthKeepsTheTrueErrorAndAddsQuality) {
   j = nlohmann::json::parse(out);
   EXPECT_LT(j["refined"]["60"]["max_deg"].get<double>(), 0.5);
   EXPECT_LT(j["refined"]["quality"]["field_spread_pct"].get<double>(), 1.0);
+}
+
+namespace {
+
+// Equal to the last bit (NaN equal to NaN): the screen only skips windows, never changes one.
+void expect_same_quality(const LogQuality& a, const LogQuality& b, const std::string& what) {
+  auto same = [](double x, double y) { return (std::isnan(x) && std::isnan(y)) || x == y; };
+  EXPECT_EQ(a.samples, b.samples) << what;
+  EXPECT_EQ(a.dip_samples, b.dip_samples) << what;
+  EXPECT_EQ(a.heading_windows, b.heading_windows) << what;
+  EXPECT_TRUE(same(a.field_mean, b.field_mean)) << what;
+  EXPECT_TRUE(same(a.field_spread, b.field_spread)) << what;
+  EXPECT_TRUE(same(a.dip_mean, b.dip_mean)) << what;
+  EXPECT_TRUE(same(a.dip_std, b.dip_std)) << what;
+  EXPECT_TRUE(same(a.heading_rms, b.heading_rms)) << what << ": " << a.heading_rms << " vs " << b.heading_rms;
+}
+
+// A distortion that is neither the identity nor anyone's calibration, in the log's units.
+Eigen::Matrix<double, 3, 4> some_distortion(const Log& log) {
+  double scale = 0;
+  for (const MagSample& m : log.mag) scale = std::max(scale, m.mag.norm());
+  Eigen::Matrix<double, 3, 4> S = identity_calibration<double>();
+  S.col(0) << 0.05 * scale, -0.03 * scale, 0.02 * scale;
+  S.block<3, 3>(0, 1) += Eigen::Matrix3d((Eigen::Matrix3d() << 0.04, 0.01, -0.02, 0.01, -0.03, 0.015, -0.02, 0.015, 0.02).finished());
+  return S;
+}
+
+// The screened scan against the straightforward one on `log` for several thresholds.
+void expect_screen_changes_nothing(const Log& log, const std::string& name, long min_windows) {
+  long windows = 0;
+  for (const Eigen::Matrix<double, 3, 4>& S : {identity_calibration<double>(), some_distortion(log)})
+    for (double min_turn : {0.1745, 0.02, 0.6})
+      for (double window_s : {2.0, 0.7}) {
+        QualityParams p;
+        p.min_turn = min_turn, p.window_s = window_s;
+        const LogQuality fast = evaluate_log_quality(S, log, p), ref = evaluate_log_quality(S, log, p, WindowScan::EveryWindow);
+        expect_same_quality(fast, ref, name + " min_turn " + std::to_string(min_turn) + " window " + std::to_string(window_s));
+        if (min_turn == 0.1745 && window_s == 2.0) windows = ref.heading_windows;
+      }
+  EXPECT_GE(windows, min_windows) << name;  // the default windows exist: the comparison means something
+}
+
+}  // namespace
+
+TEST(LogQuality, ScreenedWindowsEqualEveryWindowOnShippedLogs) {
+  const std::string data = std::string(IRONCAL_SOURCE_DIR) + "/tests/data/";
+  expect_screen_changes_nothing(read_log(data + "broad01_excerpt.csv", LogOptions{}), "broad01", 20);
+  expect_screen_changes_nothing(read_log(data + "broad32_excerpt.csv", LogOptions{}), "broad32", 1);
+  expect_screen_changes_nothing(read_log(data + "saturated_gyro.csv", LogOptions{}), "saturated_gyro", 0);
+}
+
+TEST(LogQuality, ScreenedWindowsEqualEveryWindowOnSimulationsWithGaps) {
+  for (std::uint64_t seed : {1u, 4u}) {
+    SimConfig cfg;
+    cfg.seed = seed;
+    cfg.rate_hz = seed == 1 ? 100 : 200;
+    SimTruth truth;
+    Log log = simulate(cfg, &truth);
+    expect_screen_changes_nothing(log, "sim " + std::to_string(seed), 50);
+    // IMU gaps of 0.15 s (kept) and 0.3 s (refused) inside turns and at rest.
+    for (double at : {5.0, 20.0, 33.3, 50.0}) {
+      const double len = at < 30 ? 0.3 : 0.15;
+      log.imu.erase(std::remove_if(log.imu.begin(), log.imu.end(), [&](const ImuSample& s) { return s.t > at && s.t < at + len; }),
+                    log.imu.end());
+    }
+    expect_screen_changes_nothing(log, "sim with gaps " + std::to_string(seed), 50);
+  }
 }

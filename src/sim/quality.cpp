@@ -52,13 +52,60 @@ std::optional<Eigen::Quaterniond> integrate(const std::vector<ImuSample>& imu, s
   return s.q_b2t;
 }
 
+// The gyro turn over IMU samples (j0, j1] as a running product of strapdown_step's increments,
+// slid forward with the windows, so that a window the gyros cannot have turned min_turn (or with
+// an IMU gap) is refused in constant time instead of integrated. Restarted on the window's own
+// samples when it moves back or after as many removals as it holds, so its rounding (~1e-12 rad
+// at 30 000 samples a window) stays that of one window, far inside kScreenMargin.
+class TurnScreen {
+ public:
+  static constexpr double kScreenMargin = 1e-6;  // rad; closer to min_turn: integrated as before
+
+  TurnScreen(const std::vector<ImuSample>& imu, double max_gap) : imu_(imu), max_gap_(max_gap) {}
+
+  // True when window_error would find a gap or a turn below min_turn from j0 to j1 (j0 < j1).
+  bool refuses(size_t j0, size_t j1, double min_turn) {
+    if (j0 < from_ || j1 < to_ || j0 >= to_ || removed_ > to_ - from_) restart(j0);
+    for (; to_ < j1; ++to_) {
+      if (gap_at(to_ + 1)) last_gap_ = to_ + 1;
+      q_ = (q_ * increment(to_ + 1)).normalized();
+    }
+    for (; from_ < j0; ++from_, ++removed_) q_ = (increment(from_ + 1).conjugate() * q_).normalized();
+    return last_gap_ > j0 || quat_log<double>(q_).norm() < min_turn - kScreenMargin;
+  }
+
+ private:
+  bool gap_at(size_t j) const { return imu_[j].t - imu_[j - 1].t > max_gap_; }
+
+  // strapdown_step from sample j − 1 to j with no bias: the mean rate's exponential.
+  Eigen::Quaterniond increment(size_t j) const {
+    const double dt = imu_[j].t - imu_[j - 1].t;
+    if (!(dt > 0)) return Eigen::Quaterniond::Identity();
+    return quat_exp<double>(0.5 * (imu_[j].gyro + imu_[j - 1].gyro) * dt);
+  }
+
+  void restart(size_t j0) {
+    from_ = to_ = j0, removed_ = 0, last_gap_ = 0;
+    q_.setIdentity();
+  }
+
+  const std::vector<ImuSample>& imu_;
+  double max_gap_;
+  size_t from_ = 0, to_ = 0, removed_ = 0;
+  size_t last_gap_ = 0;  // the latest j in (from_ at the last restart, to_] after a gap; 0: none
+  Eigen::Quaterniond q_ = Eigen::Quaterniond::Identity();
+};
+
 // Heading inconsistency of one window (rad): start attitude from the accelerometer and the
 // calibrated field (field due north), turned by the gyros to the end, its tilt replaced by the
 // accelerometer's there (smallest rotation); the error is the azimuth of the calibrated field
-// in that predicted attitude. NaN when the window does not qualify.
-double window_error(const Eigen::Matrix<double, 3, 4>& S, const Log& log, size_t i, size_t k, const QualityParams& p) {
+// in that predicted attitude. NaN when the window does not qualify. `screen` (may be null)
+// refuses in constant time the windows the integration would refuse.
+double window_error(const Eigen::Matrix<double, 3, 4>& S, const Log& log, size_t i, size_t k, const QualityParams& p,
+                    TurnScreen* screen) {
   const size_t j0 = nearest_imu(log.imu, log.mag[i].t), j1 = nearest_imu(log.imu, log.mag[k].t);
   if (j1 <= j0 || !quasi_static(log.imu[j0], p) || !quasi_static(log.imu[j1], p)) return kNaN;
+  if (screen && screen->refuses(j0, j1, p.min_turn)) return kNaN;
   const Eigen::Quaterniond q0 = field_north_attitude(log.imu[j0].accel, compensate<double>(S, log.mag[i].mag));
   const std::optional<Eigen::Quaterniond> q1 = integrate(log.imu, j0, j1, q0, p.max_imu_gap_s);
   if (!q1 || quat_log<double>(q0.conjugate() * *q1).norm() < p.min_turn) return kNaN;
@@ -67,9 +114,11 @@ double window_error(const Eigen::Matrix<double, 3, 4>& S, const Log& log, size_t
   return wrap_pi(azimuth<double>(q1_level * compensate<double>(S, log.mag[k].mag)));
 }
 
-Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p) {
+Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p, WindowScan scan) {
   Moments e;
   if (log.imu.size() < 2) return e;
+  std::optional<TurnScreen> screen;
+  if (scan == WindowScan::Screened) screen.emplace(log.imu, p.max_imu_gap_s);
   double next_start = -std::numeric_limits<double>::infinity();
   size_t k = 0;
   for (size_t i = 0; i < log.mag.size(); ++i) {
@@ -77,7 +126,7 @@ Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, con
     while (k < log.mag.size() && log.mag[k].t < log.mag[i].t + p.window_s) ++k;
     if (k == log.mag.size()) break;
     if (log.mag[k].t - log.mag[i].t > p.window_s + p.max_imu_gap_s) continue;  // magnetometer gap
-    const double err = window_error(S, log, i, k, p);
+    const double err = window_error(S, log, i, k, p, screen ? &*screen : nullptr);
     if (std::isnan(err)) continue;
     e.add(err);
     next_start = log.mag[i].t + p.window_step_s;
@@ -87,7 +136,7 @@ Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, con
 
 }  // namespace
 
-LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p) {
+LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p, WindowScan scan) {
   Moments field, dip;
   for (const MagSample& m : log.mag) {
     const Eigen::Vector3d cal = compensate<double>(S, m.mag);
@@ -97,7 +146,7 @@ LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log&
     if (!quasi_static(s, p) || cal.norm() == 0) continue;
     dip.add(std::asin(std::clamp(-cal.normalized().dot(s.accel.normalized()), -1.0, 1.0)));  // up = specific force
   }
-  const Moments heading = heading_errors(S, log, p);
+  const Moments heading = heading_errors(S, log, p, scan);
   LogQuality q;
   q.samples = field.n;
   q.field_mean = field.mean();

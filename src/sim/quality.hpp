@@ -42,7 +42,14 @@ size_t nearest_imu(const std::vector<ImuSample>& imu, double t);
 /// The quality measures' quasi-static test: the accelerometer reads gravity and the gyro is still.
 bool quasi_static(const ImuSample& s, const QualityParams& p);
 
-LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p = {});
+/// How the heading windows are tried. Screened refuses in constant time each window the gyros
+/// cannot have turned min_turn (or with an IMU gap) and integrates the rest: the same windows and
+/// numbers in time linear in the log. EveryWindow integrates every candidate (time ∝ samples ×
+/// window), the straightforward reference of the tests and the bench.
+enum class WindowScan { Screened, EveryWindow };
+
+LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p = {},
+                                WindowScan scan = WindowScan::Screened);
 
 /// Which method the evidence favours: the lowest heading inconsistency with the gyros, as long as
 /// the best of them is under `trusted_heading` (rad); otherwise (gyro and magnetometer axes that do
