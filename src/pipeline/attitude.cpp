@@ -190,6 +190,7 @@ std::vector<Observation> ground_truth_observations(const Log& log, bool moving_o
 std::vector<Observation> given_attitude_observations(const Log& log, const std::vector<TruthSample>& att,
                                                      double max_gap_s, bool moving_only) {
   std::vector<Observation> out;
+  out.reserve(log.mag.size());  // at most one per sample: no regrowth copies of a long log
   size_t j = 0;
   for (const MagSample& m : log.mag) {
     while (j + 1 < att.size() && att[j + 1].t < m.t) ++j;

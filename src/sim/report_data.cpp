@@ -37,18 +37,20 @@ double circular_mean(const std::vector<double>& a) {
   return std::atan2(s, c);
 }
 
-/// For each magnetometer sample, the attitude in the navigation frame from the gyros (none
-/// outside the integrated stream). The main chain starts at `heading0` where given; any other
-/// chain (and the main one without it) where the calibrated field's mean azimuth is north.
+/// For each displayed magnetometer sample (`shown`, ascending indices), the attitude in the
+/// navigation frame from the gyros (none outside the integrated stream). The main chain starts at
+/// `heading0` where given; any other chain (and the main one without it) where the calibrated
+/// field's mean azimuth is north.
 struct GyroAttitude {
   std::vector<std::optional<Eigen::Quaterniond>> q_nav;
   std::vector<Observation> obs;
   std::string note;
 };
 
-GyroAttitude gyro_attitude(const Log& log, const CalibrationResult& r, const AttitudeOptions& opt, std::optional<double> heading0) {
+GyroAttitude gyro_attitude(const Log& log, const std::vector<size_t>& shown, const CalibrationResult& r, const AttitudeOptions& opt,
+                           std::optional<double> heading0) {
   GyroAttitude g;
-  g.q_nav.resize(log.mag.size());
+  g.q_nav.resize(shown.size());
   try {
     const Alignment al = plan_attitude(log, opt);
     g.obs = integrate_observations(log, al, r.gyro_bias.value_or(al.gyro_bias), opt).obs;
@@ -62,11 +64,13 @@ GyroAttitude gyro_attitude(const Log& log, const CalibrationResult& r, const Att
   std::vector<double> offset(az.size());
   for (size_t c = 0; c < az.size(); ++c)
     offset[c] = (static_cast<int>(c) == main && heading0) ? *heading0 : -circular_mean(az[c]);
-  size_t k = 0;  // obs are magnetometer samples in time order
+  size_t k = 0, d = 0;  // obs are magnetometer samples in time order
   for (const Observation& o : g.obs) {
     while (k < log.mag.size() && log.mag[k].t < o.t) ++k;
     if (k == log.mag.size()) break;
-    if (log.mag[k].t == o.t) g.q_nav[k] = heading_quat(offset[o.chain]) * o.q_b2t;
+    while (d < shown.size() && shown[d] < k) ++d;
+    if (d == shown.size()) break;
+    if (shown[d] == k && log.mag[k].t == o.t) g.q_nav[d] = heading_quat(offset[o.chain]) * o.q_b2t;
   }
   return g;
 }
@@ -114,7 +118,7 @@ SphereCoverage sphere_coverage(const std::vector<Eigen::Vector3d>& directions_bo
 json report_series(const Log& log, const CalibrationResult& r, const ReportOptions& opt) {
   const std::vector<size_t> idx = display_indices(log.mag.size(), static_cast<size_t>(std::max(opt.max_points_per_plot, 1)));
   const bool strapdown_heading0 = r.has_field && opt.calibrated_on == AttitudeSource::Strapdown;
-  const GyroAttitude gyro = gyro_attitude(log, r, opt.attitude, strapdown_heading0 ? std::optional<double>(r.heading0) : std::nullopt);
+  const GyroAttitude gyro = gyro_attitude(log, idx, r, opt.attitude, strapdown_heading0 ? std::optional<double>(r.heading0) : std::nullopt);
   const Eigen::Vector3d& fwd = opt.attitude.forward_body;
   const QualityParams qp;
   std::optional<double> truth_offset;  // the reference frame's north against magnetic north
@@ -130,8 +134,8 @@ json report_series(const Log& log, const CalibrationResult& r, const ReportOptio
   json h_mag = json::array(), h_gyro = json::array(), h_truth = json::array(), e_gyro = json::array(), e_truth = json::array();
   json cov_az = json::array(), cov_el = json::array();
   size_t ti = 0;
-  for (size_t i : idx) {
-    const MagSample& m = log.mag[i];
+  for (size_t d = 0; d < idx.size(); ++d) {
+    const MagSample& m = log.mag[idx[d]];
     const Eigen::Vector3d c = compensate<double>(r.S, m.mag);
     t.push_back(num(m.t));
     for (int a = 0; a < 3; ++a) raw[a].push_back(num(m.mag(a))), cal[a].push_back(num(c(a)));
@@ -148,9 +152,9 @@ json report_series(const Log& log, const CalibrationResult& r, const ReportOptio
       }
       // Tilt-compensated with the gyro attitude's roll and pitch where there is one (the
       // accelerometer's tilt is off while the device accelerates), else the accelerometer's.
-      const Eigen::Quaterniond level = gyro.q_nav[i] ? *gyro.q_nav[i] : align<double>(s.accel, 0.0, fwd);
+      const Eigen::Quaterniond level = gyro.q_nav[d] ? *gyro.q_nav[d] : align<double>(s.accel, 0.0, fwd);
       mag_h = tilt_compensated_heading<double>(level, c, fwd);
-      if (gyro.q_nav[i]) gyro_h = heading_of<double>(*gyro.q_nav[i], fwd);
+      if (gyro.q_nav[d]) gyro_h = heading_of<double>(*gyro.q_nav[d], fwd);
     }
     while (ti < truth.size() && truth[ti].t < m.t) ++ti;
     if (truth_offset && ti < truth.size() && truth[ti].t == m.t) truth_h = heading_of<double>(truth[ti].q_b2t, fwd) - *truth_offset;

@@ -18,9 +18,15 @@ Log read_whole_log(const std::string& path, LogOptions o) {
 }  // namespace
 
 LogReport report_log(const std::string& path, const LogOptions& log_opt, const CalibrateOptions& opt, ReportOptions ropt) {
+  // calibrate_log's reading, once: the ground truth, which calibrate does not use unless it is
+  // the attitude, stays in for the page.
+  LogOptions read_opt = log_opt;
+  read_opt.read_ground_truth = read_opt.read_ground_truth || opt.attitude_source == AttitudeSource::GroundTruth;
+  Log log = read_whole_log(path, read_opt);
+  CalibrateOptions window_opt = opt;
+  window_opt.window = log_opt.window;
   LogReport out;
-  out.calibration = calibrate_log(path, log_opt, opt);
-  Log log = read_whole_log(path, log_opt);
+  out.calibration = calibrate(log, window_opt);
   if (out.calibration.current) log = without_current_field(log, out.calibration.current->per_ampere);
   ropt.attitude = opt.attitude;
   ropt.calibrated_on = opt.attitude_source;
