@@ -171,17 +171,17 @@ void expect_screen_changes_nothing(const Log& log, const std::string& name, long
         p.min_turn = min_turn, p.window_s = window_s;
         const LogQuality fast = evaluate_log_quality(S, log, p), ref = evaluate_log_quality(S, log, p, WindowScan::EveryWindow);
         expect_same_quality(fast, ref, name + " min_turn " + std::to_string(min_turn) + " window " + std::to_string(window_s));
-        if (min_turn == 0.1745 && window_s == 2.0) windows = ref.heading_windows;
+        windows += ref.heading_windows;
       }
-  EXPECT_GE(windows, min_windows) << name;  // the default windows exist: the comparison means something
+  EXPECT_GE(windows, min_windows) << name;  // windows exist: the comparison means something
 }
 
 }  // namespace
 
 TEST(LogQuality, ScreenedWindowsEqualEveryWindowOnShippedLogs) {
   const std::string data = std::string(IRONCAL_SOURCE_DIR) + "/tests/data/";
-  expect_screen_changes_nothing(read_log(data + "broad01_excerpt.csv", LogOptions{}), "broad01", 20);
-  expect_screen_changes_nothing(read_log(data + "broad32_excerpt.csv", LogOptions{}), "broad32", 1);
+  expect_screen_changes_nothing(read_log(data + "broad01_excerpt.csv", LogOptions{}), "broad01", 40);
+  expect_screen_changes_nothing(read_log(data + "broad32_excerpt.csv", LogOptions{}), "broad32", 20);
   expect_screen_changes_nothing(read_log(data + "saturated_gyro.csv", LogOptions{}), "saturated_gyro", 0);
 }
 
@@ -192,13 +192,13 @@ TEST(LogQuality, ScreenedWindowsEqualEveryWindowOnSimulationsWithGaps) {
     cfg.rate_hz = seed == 1 ? 100 : 200;
     SimTruth truth;
     Log log = simulate(cfg, &truth);
-    expect_screen_changes_nothing(log, "sim " + std::to_string(seed), 50);
+    expect_screen_changes_nothing(log, "sim " + std::to_string(seed), 500);
     // IMU gaps of 0.15 s (kept) and 0.3 s (refused) inside turns and at rest.
     for (double at : {5.0, 20.0, 33.3, 50.0}) {
       const double len = at < 30 ? 0.3 : 0.15;
       log.imu.erase(std::remove_if(log.imu.begin(), log.imu.end(), [&](const ImuSample& s) { return s.t > at && s.t < at + len; }),
                     log.imu.end());
     }
-    expect_screen_changes_nothing(log, "sim with gaps " + std::to_string(seed), 50);
+    expect_screen_changes_nothing(log, "sim with gaps " + std::to_string(seed), 500);
   }
 }
