@@ -1,4 +1,5 @@
 #include "pipeline/attitude.hpp"
+#include "pipeline/given_attitude.hpp"
 
 #include "util/errors.hpp"
 #include "util/memory.hpp"
@@ -184,13 +185,19 @@ bool quasi_static(const ImuSample& s, const Eigen::Vector3d& gyro_bias, const At
 }
 
 std::vector<Observation> ground_truth_observations(const Log& log, bool moving_only) {
-  return given_attitude_observations(log, log.truth, 0.1, moving_only);
+  return given_attitude_observations(log, log.truth, kGroundTruthMaxGap, moving_only);
 }
 
 std::vector<Observation> given_attitude_observations(const Log& log, const std::vector<TruthSample>& att,
                                                      double max_gap_s, bool moving_only) {
   std::vector<Observation> out;
   out.reserve(log.mag.size());  // at most one per sample: no regrowth copies of a long log
+  for_each_given_attitude(log, att, max_gap_s, moving_only, [&](const Observation& o) { out.push_back(o); });
+  return out;
+}
+
+void for_each_given_attitude(const Log& log, const std::vector<TruthSample>& att, double max_gap_s, bool moving_only,
+                             const std::function<void(const Observation&)>& each) {
   size_t j = 0;
   for (const MagSample& m : log.mag) {
     while (j + 1 < att.size() && att[j + 1].t < m.t) ++j;
@@ -204,9 +211,8 @@ std::vector<Observation> given_attitude_observations(const Log& log, const std::
     o.q_b2t = a.q_b2t.slerp(b.t > a.t ? (m.t - a.t) / (b.t - a.t) : 0.0, b.q_b2t);
     o.bias_sensitivity.setZero();
     o.line = m.line;
-    out.push_back(o);
+    each(o);
   }
-  return out;
 }
 
 }  // namespace ironcal::app

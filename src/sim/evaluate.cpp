@@ -1,7 +1,7 @@
 #include "sim/evaluate.hpp"
 
 #include "ironcal/distortion.hpp"
-#include "pipeline/attitude.hpp"
+#include "pipeline/given_attitude.hpp"
 #include "util/errors.hpp"
 
 #include <algorithm>
@@ -45,9 +45,10 @@ HeadingTest heading_test(const Eigen::Matrix<double, 3, 4>& S_log, const SimTrut
 
 GroundTruthEvaluation evaluate_against_ground_truth(const Eigen::Matrix<double, 3, 4>& S, const Log& log) {
   if (log.truth.size() < 2) throw InputError(log.path + ": no ground-truth columns (gt_qw, gt_qx, gt_qy, gt_qz) to evaluate against");
-  std::vector<double> err;
-  for (const Observation& o : ground_truth_observations(log, log.has_moving_column))
-    err.push_back(heading_error<double>(o.q_b2t, compensate<double>(S, o.m_raw)));
+  std::vector<double> err;  // of ground_truth_observations, one at a time
+  err.reserve(log.mag.size());
+  for_each_given_attitude(log, log.truth, kGroundTruthMaxGap, log.has_moving_column,
+                          [&](const Observation& o) { err.push_back(heading_error<double>(o.q_b2t, compensate<double>(S, o.m_raw))); });
   if (err.empty()) throw InputError(log.path + ": no magnetometer sample has a ground-truth attitude");
   double s = 0, c = 0;
   for (double e : err) s += std::sin(e), c += std::cos(e);

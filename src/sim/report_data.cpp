@@ -3,6 +3,7 @@
 #include "ironcal/distortion.hpp"
 #include "ironcal/strapdown.hpp"
 #include "pipeline/chains.hpp"
+#include "pipeline/given_attitude.hpp"
 #include "pipeline/motion.hpp"
 #include "sim/quality.hpp"
 #include "util/errors.hpp"
@@ -122,18 +123,23 @@ json report_series(const Log& log, const CalibrationResult& r, const ReportOptio
   const Eigen::Vector3d& fwd = opt.attitude.forward_body;
   const QualityParams qp;
   std::optional<double> truth_offset;  // the reference frame's north against magnetic north
-  std::vector<Observation> truth;
+  std::vector<std::optional<Eigen::Quaterniond>> truth_q(idx.size());  // at each drawn sample
   if (log.truth.size() >= 2) {
-    truth = given_attitude_observations(log, log.truth, 0.5);
-    std::vector<double> az;
-    for (const Observation& o : truth) az.push_back(azimuth<double>(o.q_b2t * compensate<double>(r.S, o.m_raw)));
-    if (!az.empty()) truth_offset = circular_mean(az);
+    double sin_sum = 0, cos_sum = 0;  // circular_mean's sums, in its order
+    size_t n = 0, d = 0;
+    for_each_given_attitude(log, log.truth, 0.5, false, [&](const Observation& o) {
+      const double az = azimuth<double>(o.q_b2t * compensate<double>(r.S, o.m_raw));
+      sin_sum += std::sin(az), cos_sum += std::cos(az), ++n;
+      while (d < idx.size() && log.mag[idx[d]].t < o.t) ++d;  // a drawn sample takes the first at its time
+      for (size_t e = d; e < idx.size() && log.mag[idx[e]].t == o.t; ++e)
+        if (!truth_q[e]) truth_q[e] = o.q_b2t;
+    });
+    if (n) truth_offset = std::atan2(sin_sum, cos_sum);
   }
   json t = json::array(), raw = json::array({json::array(), json::array(), json::array()}), cal = raw;
   json f_raw = json::array(), f_cal = json::array(), d_raw = json::array(), d_cal = json::array();
   json h_mag = json::array(), h_gyro = json::array(), h_truth = json::array(), e_gyro = json::array(), e_truth = json::array();
   json cov_az = json::array(), cov_el = json::array();
-  size_t ti = 0;
   for (size_t d = 0; d < idx.size(); ++d) {
     const MagSample& m = log.mag[idx[d]];
     const Eigen::Vector3d c = compensate<double>(r.S, m.mag);
@@ -156,8 +162,7 @@ json report_series(const Log& log, const CalibrationResult& r, const ReportOptio
       mag_h = tilt_compensated_heading<double>(level, c, fwd);
       if (gyro.q_nav[d]) gyro_h = heading_of<double>(*gyro.q_nav[d], fwd);
     }
-    while (ti < truth.size() && truth[ti].t < m.t) ++ti;
-    if (truth_offset && ti < truth.size() && truth[ti].t == m.t) truth_h = heading_of<double>(truth[ti].q_b2t, fwd) - *truth_offset;
+    if (truth_offset && truth_q[d]) truth_h = heading_of<double>(*truth_q[d], fwd) - *truth_offset;
     d_raw.push_back(num(dip_raw));
     d_cal.push_back(num(dip_cal));
     h_mag.push_back(num(std::isnan(mag_h) ? NAN : heading_deg(mag_h)));
