@@ -55,8 +55,8 @@ std::optional<Eigen::Quaterniond> integrate(const std::vector<ImuSample>& imu, s
 // The gyro turn over IMU samples (j0, j1] as a running product of strapdown_step's increments,
 // slid forward with the windows, so that a window the gyros cannot have turned min_turn (or with
 // an IMU gap) is refused in constant time instead of integrated. Restarted on the window's own
-// samples when it moves back or after as many removals as it holds, so its rounding (~1e-12 rad
-// at 30 000 samples a window) stays that of one window, far inside kScreenMargin.
+// samples when it moves back or after as many removals as it holds, so its rounding stays that of
+// a few windows' products (under 1e-10 rad at 30 000 samples a window), far inside kScreenMargin.
 class TurnScreen {
  public:
   static constexpr double kScreenMargin = 1e-6;  // rad; closer to min_turn: integrated as before
