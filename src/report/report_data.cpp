@@ -3,6 +3,7 @@
 #include "ironcal/distortion.hpp"
 #include "ironcal/strapdown.hpp"
 #include "pipeline/chains.hpp"
+#include "pipeline/given_attitude.hpp"
 #include "pipeline/motion.hpp"
 #include "sim/quality.hpp"
 #include "util/errors.hpp"
@@ -37,18 +38,20 @@ double circular_mean(const std::vector<double>& a) {
   return std::atan2(s, c);
 }
 
-/// For each magnetometer sample, the attitude in the navigation frame from the gyros (none
-/// outside the integrated stream). The main chain starts at `heading0` where given; any other
-/// chain (and the main one without it) where the calibrated field's mean azimuth is north.
+/// For each displayed magnetometer sample (`shown`, ascending indices), the attitude in the
+/// navigation frame from the gyros (none outside the integrated stream). The main chain starts at
+/// `heading0` where given; any other chain (and the main one without it) where the calibrated
+/// field's mean azimuth is north.
 struct GyroAttitude {
   std::vector<std::optional<Eigen::Quaterniond>> q_nav;
   std::vector<Observation> obs;
   std::string note;
 };
 
-GyroAttitude gyro_attitude(const Log& log, const CalibrationResult& r, const AttitudeOptions& opt, std::optional<double> heading0) {
+GyroAttitude gyro_attitude(const Log& log, const std::vector<size_t>& shown, const CalibrationResult& r, const AttitudeOptions& opt,
+                           std::optional<double> heading0) {
   GyroAttitude g;
-  g.q_nav.resize(log.mag.size());
+  g.q_nav.resize(shown.size());
   try {
     const Alignment al = plan_attitude(log, opt);
     g.obs = integrate_observations(log, al, r.gyro_bias.value_or(al.gyro_bias), opt).obs;
@@ -62,11 +65,13 @@ GyroAttitude gyro_attitude(const Log& log, const CalibrationResult& r, const Att
   std::vector<double> offset(az.size());
   for (size_t c = 0; c < az.size(); ++c)
     offset[c] = (static_cast<int>(c) == main && heading0) ? *heading0 : -circular_mean(az[c]);
-  size_t k = 0;  // obs are magnetometer samples in time order
+  size_t k = 0, d = 0;  // obs are magnetometer samples in time order
   for (const Observation& o : g.obs) {
     while (k < log.mag.size() && log.mag[k].t < o.t) ++k;
     if (k == log.mag.size()) break;
-    if (log.mag[k].t == o.t) g.q_nav[k] = heading_quat(offset[o.chain]) * o.q_b2t;
+    while (d < shown.size() && shown[d] < k) ++d;
+    if (d == shown.size()) break;
+    if (shown[d] == k && log.mag[k].t == o.t) g.q_nav[d] = heading_quat(offset[o.chain]) * o.q_b2t;
   }
   return g;
 }
@@ -121,24 +126,29 @@ SphereCoverage sphere_coverage(const std::vector<Eigen::Vector3d>& directions_bo
 json report_series(const Log& log, const CalibrationResult& r, const ReportOptions& opt) {
   const std::vector<size_t> idx = display_indices(log.mag.size(), static_cast<size_t>(std::max(opt.max_points_per_plot, 1)));
   const bool strapdown_heading0 = r.has_field && opt.calibrated_on == AttitudeSource::Strapdown;
-  const GyroAttitude gyro = gyro_attitude(log, r, opt.attitude, strapdown_heading0 ? std::optional<double>(r.heading0) : std::nullopt);
+  const GyroAttitude gyro = gyro_attitude(log, idx, r, opt.attitude, strapdown_heading0 ? std::optional<double>(r.heading0) : std::nullopt);
   const Eigen::Vector3d& fwd = opt.attitude.forward_body;
   const QualityParams qp;
   std::optional<double> truth_offset;  // the reference frame's north against magnetic north
-  std::vector<Observation> truth;
+  std::vector<std::optional<Eigen::Quaterniond>> truth_q(idx.size());  // at each drawn sample
   if (log.truth.size() >= 2) {
-    truth = given_attitude_observations(log, log.truth, 0.5);
-    std::vector<double> az;
-    for (const Observation& o : truth) az.push_back(azimuth<double>(o.q_b2t * compensate<double>(r.S, o.m_raw)));
-    if (!az.empty()) truth_offset = circular_mean(az);
+    double sin_sum = 0, cos_sum = 0;  // circular_mean's sums, in its order
+    size_t n = 0, d = 0;
+    for_each_given_attitude(log, log.truth, 0.5, false, [&](const Observation& o) {
+      const double az = azimuth<double>(o.q_b2t * compensate<double>(r.S, o.m_raw));
+      sin_sum += std::sin(az), cos_sum += std::cos(az), ++n;
+      while (d < idx.size() && log.mag[idx[d]].t < o.t) ++d;  // a drawn sample takes the first at its time
+      for (size_t e = d; e < idx.size() && log.mag[idx[e]].t == o.t; ++e)
+        if (!truth_q[e]) truth_q[e] = o.q_b2t;
+    });
+    if (n) truth_offset = std::atan2(sin_sum, cos_sum);
   }
   json t = json::array(), raw = json::array({json::array(), json::array(), json::array()}), cal = raw;
   json f_raw = json::array(), f_cal = json::array(), d_raw = json::array(), d_cal = json::array();
   json h_mag = json::array(), h_gyro = json::array(), h_truth = json::array(), e_gyro = json::array(), e_truth = json::array();
   json cov_az = json::array(), cov_el = json::array();
-  size_t ti = 0;
-  for (size_t i : idx) {
-    const MagSample& m = log.mag[i];
+  for (size_t d = 0; d < idx.size(); ++d) {
+    const MagSample& m = log.mag[idx[d]];
     const Eigen::Vector3d c = compensate<double>(r.S, m.mag);
     t.push_back(num(m.t));
     for (int a = 0; a < 3; ++a) raw[a].push_back(num(m.mag(a))), cal[a].push_back(num(c(a)));
@@ -155,12 +165,11 @@ json report_series(const Log& log, const CalibrationResult& r, const ReportOptio
       }
       // Tilt-compensated with the gyro attitude's roll and pitch where there is one (the
       // accelerometer's tilt is off while the device accelerates), else the accelerometer's.
-      const Eigen::Quaterniond level = gyro.q_nav[i] ? *gyro.q_nav[i] : align<double>(s.accel, 0.0, fwd);
+      const Eigen::Quaterniond level = gyro.q_nav[d] ? *gyro.q_nav[d] : align<double>(s.accel, 0.0, fwd);
       mag_h = tilt_compensated_heading<double>(level, c, fwd);
-      if (gyro.q_nav[i]) gyro_h = heading_of<double>(*gyro.q_nav[i], fwd);
+      if (gyro.q_nav[d]) gyro_h = heading_of<double>(*gyro.q_nav[d], fwd);
     }
-    while (ti < truth.size() && truth[ti].t < m.t) ++ti;
-    if (truth_offset && ti < truth.size() && truth[ti].t == m.t) truth_h = heading_of<double>(truth[ti].q_b2t, fwd) - *truth_offset;
+    if (truth_offset && truth_q[d]) truth_h = heading_of<double>(*truth_q[d], fwd) - *truth_offset;
     d_raw.push_back(num(dip_raw));
     d_cal.push_back(num(dip_cal));
     h_mag.push_back(num(std::isnan(mag_h) ? NAN : heading_deg(mag_h)));

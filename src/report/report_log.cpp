@@ -27,19 +27,30 @@ Log log_for_calibration(const std::string& path, const LogOptions& log_opt, cons
 LogReport report_log(const std::string& path, const LogOptions& log_opt, const CalibrateOptions& opt, ReportOptions ropt) {
   LogReport out;
   ropt.attitude = opt.attitude;
-  ropt.attitude.forward_body = parse_forward(out.calibration.reading.forward);  // the axis calibrate used
   ropt.calibrated_on = opt.attitude_source;
+  // calibrate_log's reading, once: the ground truth, which calibrate does not use unless it is
+  // the attitude, stays in for the page.
+  LogOptions read_opt = log_opt;
+  read_opt.check_window = log_opt.window;  // the rate is judged where the calibration looks
+  read_opt.window.reset();
+  read_opt.read_ground_truth = read_opt.read_ground_truth || opt.attitude_source == AttitudeSource::GroundTruth;
+  CalibrateOptions window_opt = opt;
+  window_opt.window = log_opt.window;
+  Log log;
   try {
-    out.calibration = calibrate_log(path, log_opt, opt);
+    log = read_log(path, read_opt);
+    out.calibration = calibrate(log, window_opt);
   } catch (const DegenerateData& e) {
     out.refusal = e.what();
-    LogOptions keep = log_opt;
-    keep.keep_degenerate = true;  // a refusal found while reading: the log as read all the same
-    out.html = html_refused_report(read_whole_log(path, keep), out.refusal, ropt);
+    read_opt.keep_degenerate = true;  // a refusal found while reading: the log as read all the same
+    Log refused = read_log(path, read_opt);
+    if (opt.forward_from_log) ropt.attitude.forward_body = parse_forward(refused.reading.forward);
+    out.html = html_refused_report(refused, out.refusal, ropt);
     return out;
   }
+  ropt.attitude.forward_body = parse_forward(out.calibration.reading.forward);  // the axis calibrate used
   const CalibrationFile cal = calibration_from_json(calibration_to_json(out.calibration), path);
-  out.html = html_report(log_for_calibration(path, log_opt, cal), out.calibration, ropt);
+  out.html = html_report(field_for_calibration(cal, std::move(log)), out.calibration, ropt);
   return out;
 }
 
