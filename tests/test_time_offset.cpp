@@ -111,6 +111,8 @@ TEST(TimeOffset, ExportedAsPx4MagDelayAndNamedWhereNoParameterExists) {
   cal.method = "refined";
   cal.S << 0.01, 1, 0, 0, -0.02, 0, 1, 0, 0.03, 0, 0, 1;
   cal.field_units = "gauss";
+  cal.horizontal_field = 0.2;  // an Earth field in gauss (|m| 0.4 G), which every export checks
+  cal.inclination = deg2rad(60);
   cal.magnetometer_time_offset_s = 0.0123;
   const ExportResult px4 = export_calibration_file(cal, "c.json", {"px4", "", 0, false, true});
   EXPECT_NE(px4.text.find("\nparam set EKF2_MAG_DELAY 12.3\n"), std::string::npos) << px4.text;

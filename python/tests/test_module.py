@@ -254,4 +254,4 @@ def test_time_offset_estimated_and_read_back(cli, tmp_path):
     assert back.magnetometer_time_offset_s == cal.magnetometer_time_offset_s
     off = ironcal.calibrate_log(log, time_offset=False)
     assert off.magnetometer_time_offset_s == 0 and off.magnetometer_time_offset_sigma_s is None
-    assert "EKF2_MAG_DELAY" in ironcal.export(cal, "px4")
+    assert "EKF2_MAG_DELAY" in ironcal.export(cal, "px4", field_units="gauss")
