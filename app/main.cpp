@@ -37,7 +37,9 @@ int main(int argc, char** argv) {
     std::cerr << "ironcal: " << e.what() << "\n";
     return 2;
   } catch (const ironcal::app::DegenerateData& e) {
-    std::cerr << "ironcal: cannot calibrate: " << e.what() << "\n";
+    // export refuses parameters it will not hand a vehicle; the others, data that cannot be calibrated
+    const bool exporting = !app.get_subcommands().empty() && app.get_subcommands().front()->get_name() == "export";
+    std::cerr << "ironcal: " << (exporting ? "not exported: " : "cannot calibrate: ") << e.what() << "\n";
     return 3;
   } catch (const std::exception& e) {
     std::cerr << "ironcal: internal error: " << e.what() << "\n";

@@ -18,7 +18,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-std::string num(double v) {  // round-trips a float parameter, and an integer one exactly
+std::string param_number(double v) {  // round-trips a float parameter, and an integer one exactly
   char buf[40];
   std::snprintf(buf, sizeof buf, v == std::round(v) && std::abs(v) < 1e15 ? "%.0f" : "%.9g", v);
   return buf;
@@ -55,7 +55,7 @@ Symmetric symmetric_part(const SymmetricSplit& s, double unit) {
 /// Below this the rotation is rounding, not a misalignment: nothing to hold or report.
 constexpr double kRotationShownDeg = 0.01;
 
-std::string rotation_deg_text(const SymmetricSplit& s) { return num(std::round(s.rotation_deg * 1000) / 1000); }
+std::string rotation_deg_text(const SymmetricSplit& s) { return param_number(std::round(s.rotation_deg * 1000) / 1000); }
 
 /// The rotation a symmetric matrix drops, the heading error it leaves, and the nearest fixed
 /// orientation step (both firmwares' enums hold 45°/90° steps only).
@@ -63,15 +63,15 @@ std::string rotation_note(const SymmetricSplit& s, const ExportOptions& opt, con
   std::ostringstream o;
   const Eigen::Vector3d& a = s.rotation_axis;
   const double inclination = opt.inclination.value_or(60 * kPi / 180);
-  o << "residual rotation " << rotation_deg_text(s) << " deg about [" << num(a.x()) << " "
-    << num(a.y()) << " " << num(a.z()) << "] is left out (the firmware's soft-iron matrix is symmetric): it leaves up to "
-    << num(std::round(heading_error_left_deg(s.R, inclination) * 100) / 100) << " deg of heading error level (inclination "
-    << num(std::round(inclination * 180 / kPi * 10) / 10) << " deg)";
+  o << "residual rotation " << rotation_deg_text(s) << " deg about [" << param_number(a.x()) << " "
+    << param_number(a.y()) << " " << param_number(a.z()) << "] is left out (the firmware's soft-iron matrix is symmetric): it leaves up to "
+    << param_number(std::round(heading_error_left_deg(s.R, inclination) * 100) / 100) << " deg of heading error level (inclination "
+    << param_number(std::round(inclination * 180 / kPi * 10) / 10) << " deg)";
   const double step = std::round(s.rotation_deg / 45.0) * 45.0;
   Eigen::Index axis;
   const bool principal = a.cwiseAbs().maxCoeff(&axis) > std::cos(5 * kPi / 180);
   if (step > 0 && std::abs(s.rotation_deg - step) < 3 && principal)
-    o << "; it is within 3 deg of " << num(step) << " deg about " << (a(axis) < 0 ? "-" : "+") << char('x' + axis)
+    o << "; it is within 3 deg of " << param_number(step) << " deg about " << (a(axis) < 0 ? "-" : "+") << char('x' + axis)
       << ": check " << orient_param << " (it holds 45/90 deg steps)";
   else
     o << "; " << orient_param << " holds only 45/90 deg steps, none close to it";
@@ -184,9 +184,9 @@ void residual_warning(const Eigen::Matrix3d& Q, const std::string& what, const E
   Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
   if (opt.firmware) D << 0, 1, 0, 1, 0, 0, 0, 0, -1;
   const double heading = heading_error_left_deg(D.transpose() * Q * D, inclination);
-  const std::string w = what + ": a rotation of " + num(std::round(deg * 1000) / 1000) +
-                        " deg is left out; it leaves up to " + num(std::round(heading * 100) / 100) +
-                        " deg of heading error level (inclination " + num(std::round(inclination * 180 / kPi * 10) / 10) + " deg)";
+  const std::string w = what + ": a rotation of " + param_number(std::round(deg * 1000) / 1000) +
+                        " deg is left out; it leaves up to " + param_number(std::round(heading * 100) / 100) +
+                        " deg of heading error level (inclination " + param_number(std::round(inclination * 180 / kPi * 10) / 10) + " deg)";
   part.comments.push_back("warning: " + w);
   part.result.warnings.push_back(w);
 }
@@ -245,7 +245,7 @@ CompassPart ardupilot_part(const SymmetricSplit& s, const ExportOptions& opt) {
       if (opt.firmware || fixed.id != 0) part.params[orient] = fixed.id;  // without a log's setting 0 is left as it is
       if (fixed.residual_deg > kRotationShownDeg)
         part.comments.push_back(orient + " = " + std::to_string(fixed.id) + ", the fixed orientation nearest to the " +
-                                num(std::round(rotation_angle_deg(want) * 1000) / 1000) + " deg it needs" +
+                                param_number(std::round(rotation_angle_deg(want) * 1000) / 1000) + " deg it needs" +
                                 (opt.ardupilot_custom_rotation ? " (no custom rotation is free for compass " + std::to_string(slot + 1) +
                                                                      ": AP_CustomRotations holds two, CUST_ROT1 for compass 1 and CUST_ROT2 for compass 2, unless AHRS_ORIENTATION or another compass uses them)"
                                                                : " (--no-custom-rotation)"));
@@ -260,8 +260,8 @@ CompassPart ardupilot_part(const SymmetricSplit& s, const ExportOptions& opt) {
       Anew = ardupilot_euler_matrix(rpy.x() * kPi / 180, rpy.y() * kPi / 180, rpy.z() * kPi / 180);
       part.comments.push_back(orient + " = " + std::to_string(custom) + " holds the magnetometer's orientation composed with ironcal's " +
                               rotation_deg_text(s) + " deg rotation (" + k + "*, ArduPilot 4.2 or later); the log had " +
-                              (internal ? "AHRS_ORIENTATION = " + num(setting(opt, "AHRS_ORIENTATION", 0))
-                                        : orient + " = " + num(setting(opt, orient, 0))));
+                              (internal ? "AHRS_ORIENTATION = " + param_number(setting(opt, "AHRS_ORIENTATION", 0))
+                                        : orient + " = " + param_number(setting(opt, orient, 0))));
       part.result.warnings.push_back(orient + " = " + std::to_string(custom) + " holds the magnetometer's rotation (" + k +
                                      "*): load the file, reboot, load it again, reboot (CUST_ROT_ENABLE)");
     }
@@ -284,8 +284,8 @@ CompassPart ardupilot_part(const SymmetricSplit& s, const ExportOptions& opt) {
   // AP_Arming::compass_checks: "Compass offsets too high" when |offsets| > COMPASS_OFFS_MAX.
   const double offs_max = setting(opt, "COMPASS_OFFS_MAX", 1800);  // AP_COMPASS_OFFSETS_MAX_DEFAULT
   if (sym.b.norm() > offs_max)
-    part.result.out_of_range.push_back("an offset of " + num(std::round(sym.b.norm())) + " mGauss (compass " + std::to_string(slot + 1) +
-                                       ", length) exceeds " + num(offs_max) + (opt.firmware && opt.firmware->settings.count("COMPASS_OFFS_MAX") ? ", the log's" : ", the default") +
+    part.result.out_of_range.push_back("an offset of " + param_number(std::round(sym.b.norm())) + " mGauss (compass " + std::to_string(slot + 1) +
+                                       ", length) exceeds " + param_number(offs_max) + (opt.firmware && opt.firmware->settings.count("COMPASS_OFFS_MAX") ? ", the log's" : ", the default") +
                                        " COMPASS_OFFS_MAX: ArduPilot's arming check refuses it");
   if (opt.current_per_ampere) {
     // correct_field (ArduPilot ≥ 3.5) adds MOT·current after the matrix: MOT·I = −IRON·T·c·I.
@@ -301,11 +301,11 @@ CompassPart ardupilot_part(const SymmetricSplit& s, const ExportOptions& opt) {
 void px4_range_check(const Symmetric& sym, int slot, CompassPart& part) {
   for (int k = 0; k < 3; ++k)
     if (!(sym.M(k, k) >= 0.1 && sym.M(k, k) <= 3.0))  // CAL_MAGn_*SCALE min/max, sensors/module.yaml
-      part.result.out_of_range.push_back(px4_name(slot, "") + char('X' + k) + "SCALE " + num(sym.M(k, k)) +
+      part.result.out_of_range.push_back(px4_name(slot, "") + char('X' + k) + "SCALE " + param_number(sym.M(k, k)) +
                                          " is outside PX4's range 0.1 to 3.0");
   // commander/mag_calibration.cpp MAG_MAX_OFFSET_LEN: "the mag will saturate in some directions".
   if (sym.b.cwiseAbs().maxCoeff() > 1.3)
-    part.result.out_of_range.push_back("an offset of " + num(sym.b.cwiseAbs().maxCoeff()) + " gauss (" + px4_name(slot, "*OFF") +
+    part.result.out_of_range.push_back("an offset of " + param_number(sym.b.cwiseAbs().maxCoeff()) + " gauss (" + px4_name(slot, "*OFF") +
                                        ") exceeds 1.3, PX4's MAG_MAX_OFFSET_LEN (its own calibration warns of large offsets)");
 }
 
@@ -339,7 +339,7 @@ CompassPart px4_part(const SymmetricSplit& s, const ExportOptions& opt) {
     Eigen::Matrix3d Rot;
     if (opt.firmware->external == 0) {
       const FixedRotation* b = find_rotation(px4_fixed_rotations(), static_cast<int>(setting(opt, "SENS_BOARD_ROT", 0)));
-      if (!b) throw InputError(opt.source + ": SENS_BOARD_ROT = " + num(setting(opt, "SENS_BOARD_ROT", 0)) + " is not a PX4 rotation (0-41)");
+      if (!b) throw InputError(opt.source + ": SENS_BOARD_ROT = " + param_number(setting(opt, "SENS_BOARD_ROT", 0)) + " is not a PX4 rotation (0-41)");
       Rot = L * rotation_matrix(*b);
       part.comments.push_back("magnetometer " + std::to_string(slot) + " is internal (" + rot +
                               " = -1): Magnetometer::ParametersUpdate gives it SENS_BOARD_ROT, so " + rot + " is not written");
@@ -348,8 +348,8 @@ CompassPart px4_part(const SymmetricSplit& s, const ExportOptions& opt) {
       Rot = L * e.matrix;
       part.params[rot] = e.id;
       part.comments.push_back(rot + " = " + std::to_string(e.id) + ", the rotation nearest to the " +
-                              num(std::round(rotation_angle_deg(L.transpose() * s.R * A) * 1000) / 1000) +
-                              " deg the magnetometer needs (the log had " + rot + " = " + num(setting(opt, rot, 0)) + ")");
+                              param_number(std::round(rotation_angle_deg(L.transpose() * s.R * A) * 1000) / 1000) +
+                              " deg the magnetometer needs (the log had " + rot + " = " + param_number(setting(opt, rot, 0)) + ")");
     }
     residual_warning(s.R * A * Rot.transpose(), "magnetometer " + std::to_string(slot), opt, part);
     // PX4 keeps the uint32 device id in an int32 parameter (FindCurrentCalibrationIndex compares
@@ -399,7 +399,7 @@ ExportResult assemble(const std::vector<ExportItem>& items, const std::vector<Co
   for (size_t i = 0; i < items.size(); ++i) {
     const SymmetricSplit s = split_symmetric(items[i].S);
     o << "# " << (ardupilot ? "compass " + std::to_string(items[i].opt.instance + 1) : "CAL_MAG" + std::to_string(items[i].opt.instance))
-      << ": soft-iron matrix scaled to determinant 1 (divided by " << num(s.det_scale)
+      << ": soft-iron matrix scaled to determinant 1 (divided by " << param_number(s.det_scale)
       << "), so the corrected field keeps the raw magnitude; offsets in " << units_name(fw) << " (raw log in "
       << units_name(items[i].opt.raw_units) << ")\n";
   }
@@ -422,9 +422,9 @@ ExportResult assemble(const std::vector<ExportItem>& items, const std::vector<Co
   }
   if (qgc) o << "#\n# Vehicle-Id Component-Id Name Value Type\n";
   for (const auto& [name, value] : params) {
-    if (ardupilot) o << name << "," << num(value) << "\n";
-    else if (qgc) o << "1\t1\t" << name << "\t" << num(value) << "\t" << (integer_param(name) ? 6 : 9) << "\n";
-    else o << "param set " << name << " " << num(value) << "\n";
+    if (ardupilot) o << name << "," << param_number(value) << "\n";
+    else if (qgc) o << "1\t1\t" << name << "\t" << param_number(value) << "\t" << (integer_param(name) ? 6 : 9) << "\n";
+    else o << "param set " << name << " " << param_number(value) << "\n";
   }
   r.text = o.str();
   return r;
@@ -504,11 +504,11 @@ void add_magnetometer_time_offset(ExportFormat format, double offset_s, ExportRe
   if (format == ExportFormat::Px4 || format == ExportFormat::Qgc) {
     const double delay = std::clamp(rounded, 0.0, 300.0);  // the parameter's range
     if (delay != rounded)
-      r.warnings.push_back("the magnetometer time offset " + num(rounded) + " ms is outside EKF2_MAG_DELAY's 0 to 300 ms: " +
-                           num(delay) + " written");
+      r.warnings.push_back("the magnetometer time offset " + param_number(rounded) + " ms is outside EKF2_MAG_DELAY's 0 to 300 ms: " +
+                           param_number(delay) + " written");
     std::snprintf(text, sizeof text, "# EKF2_MAG_DELAY: the magnetometer's time offset to the IMU, %.1f ms (reboot required)\n%s",
                   ms, format == ExportFormat::Qgc ? "1\t1\tEKF2_MAG_DELAY\t" : "param set EKF2_MAG_DELAY ");
-    r.text += text + num(delay) + (format == ExportFormat::Qgc ? "\t9\n" : "\n");
+    r.text += text + param_number(delay) + (format == ExportFormat::Qgc ? "\t9\n" : "\n");
   } else if (format == ExportFormat::ArduPilot) {
     std::snprintf(text, sizeof text,
                   "# magnetometer time offset to the IMU %.1f ms: ArduPilot's EKF3 has no parameter for it (its "

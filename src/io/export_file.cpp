@@ -10,7 +10,7 @@ namespace ironcal::app {
 
 namespace {
 
-std::string num(double v, const char* fmt = "%.4g") {
+std::string short_number(double v, const char* fmt = "%.4g") {
   char b[48];
   std::snprintf(b, sizeof b, fmt, v);
   return b;
@@ -33,15 +33,16 @@ std::string earth_field_problem(const CalibrationFile& cal, FieldUnits units, co
   const std::optional<double> m = field_magnitude(cal);
   if (!m) return "the calibration records no field magnitude (horizontal_field), so its unit cannot be checked";
   const double ut = *m * unit_factor(units, FieldUnits::MicroTesla);
-  const std::string what = "the calibrated field of " + num(*m) + " " + unit_name + " is " + num(ut) + " uT";
+  const std::string what = "the calibrated field of " + short_number(*m) + " " + unit_name +
+                           (units == FieldUnits::MicroTesla ? std::string() : " (" + short_number(ut) + " uT)");
   if (ut < kEarthFieldMinUt || ut > kEarthFieldMaxUt)
-    return what + ", not an Earth field (" + num(kEarthFieldMinUt) + " to " + num(kEarthFieldMaxUt) +
+    return what + ", not an Earth field (" + short_number(kEarthFieldMinUt) + " to " + short_number(kEarthFieldMaxUt) +
            " uT): the unit is wrong (declare the log's own with --field-units)";
   if (cal.model_total_field_tesla) {
     const double model = *cal.model_total_field_tesla * 1e6;
     if (ut > model * kModelFieldFactor || ut < model / kModelFieldFactor)
-      return what + ", not the World Magnetic Model's " + num(model) + " uT at the log's location (within " +
-             num(kModelFieldFactor) + "x): the unit is wrong (declare the log's own with --field-units) or the field is disturbed";
+      return what + ", not the World Magnetic Model's " + short_number(model) + " uT at the log's location (within " +
+             short_number(kModelFieldFactor) + "x): the unit is wrong (declare the log's own with --field-units) or the field is disturbed";
   }
   return "";
 }

@@ -11,7 +11,7 @@ namespace ironcal::app {
 
 namespace {
 
-constexpr double kDeg = 3.14159265358979323846 / 180;
+constexpr double kRadPerDeg = 3.14159265358979323846 / 180;
 
 double get(const ParamMap& p, const std::string& n, double fallback) {
   const auto it = p.find(n);
@@ -84,15 +84,15 @@ std::string ardupilot_external_param(int slot) {
 std::optional<Eigen::Matrix3d> ardupilot_rotation(const ParamMap& p, int value) {
   if (value == kArduPilotCustomRotation1 || value == kArduPilotCustomRotation1 + 1) {
     const std::string k = "CUST_ROT" + std::to_string(value - kArduPilotCustomRotation1 + 1) + "_";
-    return ardupilot_euler_matrix(get(p, k + "ROLL", 0) * kDeg, get(p, k + "PITCH", 0) * kDeg, get(p, k + "YAW", 0) * kDeg);
+    return ardupilot_euler_matrix(get(p, k + "ROLL", 0) * kRadPerDeg, get(p, k + "PITCH", 0) * kRadPerDeg, get(p, k + "YAW", 0) * kRadPerDeg);
   }
   if (const FixedRotation* r = find_rotation(ardupilot_fixed_rotations(), value)) return rotation_matrix(*r);
   return std::nullopt;
 }
 
 Eigen::Matrix3d px4_level_adjustment(const ParamMap& p) {
-  return ardupilot_euler_matrix(get(p, "SENS_BOARD_X_OFF", 0) * kDeg, get(p, "SENS_BOARD_Y_OFF", 0) * kDeg,
-                                get(p, "SENS_BOARD_Z_OFF", 0) * kDeg);
+  return ardupilot_euler_matrix(get(p, "SENS_BOARD_X_OFF", 0) * kRadPerDeg, get(p, "SENS_BOARD_Y_OFF", 0) * kRadPerDeg,
+                                get(p, "SENS_BOARD_Z_OFF", 0) * kRadPerDeg);
 }
 
 std::optional<FirmwareOrientation> firmware_orientation(const Log& log) {
