@@ -77,8 +77,8 @@ if(IRONCAL_PYTHON)
   endif()
 endif()
 
-# The CLI's and the tests' sources five to a translation unit: each of them otherwise compiles
-# CLI11's or gtest's inline functions again.
+# The CLI's sources five to a translation unit: each of them otherwise compiles CLI11's inline
+# functions again.
 file(GLOB IRONCAL_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/app/*.cpp)
 add_executable(ironcal ${IRONCAL_CLI_SOURCES})
 target_link_libraries(ironcal PRIVATE ironcal_app)
@@ -92,7 +92,9 @@ find_package(GTest REQUIRED)
 file(GLOB IRONCAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
 add_executable(ironcal_tests ${IRONCAL_TEST_SOURCES})
 target_precompile_headers(ironcal_tests PRIVATE <gtest/gtest.h> <Eigen/Dense>)
-set_target_properties(ironcal_tests PROPERTIES UNITY_BUILD ${IRONCAL_UNITY} UNITY_BUILD_BATCH_SIZE 5)
+# The tests are compiled one source to a unit: each defines its own fixtures and helpers in an
+# anonymous namespace, and any new test file reshuffles the units so that two of them collide.
+set_target_properties(ironcal_tests PROPERTIES UNITY_BUILD OFF)
 # g++ warns when a fixture of a test's anonymous namespace is the base of a test defined in a file
 # other than the unit's own, as every source of a unity unit is: harmless here.
 target_compile_options(ironcal_tests PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-subobject-linkage>)
