@@ -427,8 +427,13 @@ PYBIND11_MODULE(ironcal, m) {
 
   m.def("export", [](const Calibration& c, const std::string& format, int instance, const std::string& field_units,
                      bool force, bool custom_rotation, const std::optional<std::string>& name, bool forced_external) {
-    const ExportResult r = export_calibration_file(c.file, name.value_or(c.name),
-                                                   {format, field_units, instance, force, custom_rotation, forced_external});
+    ExportResult r;
+    try {
+      r = export_calibration_file(c.file, name.value_or(c.name), {format, field_units, instance, force, custom_rotation, forced_external});
+    } catch (const DegenerateData& e) {  // the CLI's word for a refused export
+      PyErr_SetString(g_degenerate, (std::string("not exported: ") + e.what()).c_str());
+      throw py::error_already_set();
+    }
     if (!r.out_of_range.empty() || !r.warnings.empty()) {
       py::module_ warnings = py::module_::import("warnings");
       for (const std::string& w : r.out_of_range) warnings.attr("warn")(w);
