@@ -20,5 +20,6 @@ void add_export(CLI::App& app, Runner& run);
 void add_field(CLI::App& app, Runner& run);
 void add_report(CLI::App& app, Runner& run);
 void add_live(CLI::App& app, Runner& run);
+void add_crosstrial(CLI::App& app, Runner& run);
 
 }  // namespace ironcal::cli

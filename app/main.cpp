@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   ironcal::cli::add_field(app, run);
   ironcal::cli::add_report(app, run);
   ironcal::cli::add_live(app, run);
+  ironcal::cli::add_crosstrial(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

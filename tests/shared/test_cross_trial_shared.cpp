@@ -1,0 +1,44 @@
+// Cross-trial validation (sim/cross_trial.hpp, docs/accuracy.md "Cross-trial") on BROAD trials
+// 01, 02, 08 and 32 (from 100 s, after the magnet) of ../shared/data, each with
+// tests/test_broad.cpp's distortion injected: the calibration of each applied to the others.
+#include "sim/cross_trial.hpp"
+
+#include <gtest/gtest.h>
+#include <filesystem>
+
+using namespace ironcal::app;
+
+namespace {
+
+std::vector<CrossTrialLog> broad_rotation_trials() {
+  std::vector<CrossTrialLog> logs;
+  for (const char* name : {"01_undisturbed_slow_rotation_A.csv", "02_undisturbed_slow_rotation_B.csv",
+                           "08_undisturbed_fast_rotation_with_breaks_A.csv", "32_disturbed_attached_magnet_1cm.csv"}) {
+    const std::string path = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/broad/" + name;
+    if (!std::filesystem::exists(path)) return {};
+    CrossTrialLog l;
+    l.name = std::string(name).substr(0, 2);
+    l.log = with_distortion(read_log(path, LogOptions{}), default_test_distortion());
+    if (l.name == "32") l.window = TimeWindow{100.0, std::numeric_limits<double>::infinity()};
+    logs.push_back(std::move(l));
+  }
+  return logs;
+}
+
+void print(const char* label, const CrossTrialTable& t) { std::printf("%s\n%s", label, format_cross_trial(t).c_str()); }
+
+}  // namespace
+
+TEST(SharedCrossTrial, BroadRotationTrials) {
+  const std::vector<CrossTrialLog> logs = broad_rotation_trials();
+  if (logs.empty()) GTEST_SKIP() << "../shared/data/broad not found";
+  CrossTrialOptions opt;
+  opt.distortion = default_test_distortion();
+  const CrossTrialTable with = cross_trial(logs, opt);
+  print("with the time offset", with);
+  opt.calibrate.refined.estimate_time_offset = false;
+  const CrossTrialTable without = cross_trial(logs, opt);
+  print("without the time offset", without);
+  ASSERT_EQ(with.pairs.size(), 16u);
+  // BOUNDS
+}
