@@ -7,6 +7,7 @@
 #include "log_flags.hpp"
 #include "sim/cross_trial.hpp"
 
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
 
@@ -46,6 +47,17 @@ CrossTrialLog read_spec(const std::string& spec, const LogFlags& flags) {
   return l;
 }
 
+/// Each log named by its file name up to the first '_' ("01" of 01_slow_rotation.csv) where
+/// those are distinct, else by its file name.
+void short_names(std::vector<CrossTrialLog>& logs) {
+  std::vector<std::string> names;
+  for (const CrossTrialLog& l : logs) names.push_back(l.name.substr(0, l.name.find('_')));
+  std::vector<std::string> sorted = names;
+  std::sort(sorted.begin(), sorted.end());
+  if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end()) return;
+  for (std::size_t i = 0; i < logs.size(); ++i) logs[i].name = names[i];
+}
+
 }  // namespace
 
 void add_crosstrial(CLI::App& app, Runner& run) {
@@ -61,8 +73,8 @@ void add_crosstrial(CLI::App& app, Runner& run) {
   auto a = std::make_shared<Args>();
   cmd->add_option("logs", a->logs, "logs with ground truth (gt_q*), LOG@FROM[:TO] for a window of one")->required()->expected(2, -1);
   cmd->add_option("--distortion", a->distortion,
-                  "default: inject tests/test_broad.cpp's distortion into every log | none: the logs carry one already "
-                  "(the factory calibration is then the identity)")
+                  "default: inject tests/test_broad.cpp's distortion (b in µT) into every log | none: inject nothing, "
+                  "the logs as they are (the factory calibration is then the identity)")
       ->capture_default_str()->check(CLI::IsMember({"default", "none"}));
   cmd->add_option("--json", a->json, "also write the table as JSON to this file");
   cmd->add_option("--table-field", a->table_field, "horizontal field of the rotation-table test, log units")->capture_default_str();
@@ -84,6 +96,7 @@ void add_crosstrial(CLI::App& app, Runner& run) {
         l.log = with_distortion(std::move(l.log), opt.distortion);
         logs.push_back(std::move(l));
       }
+      short_names(logs);
       const CrossTrialTable t = cross_trial(logs, opt);
       std::cout << format_cross_trial(t);
       if (!a->json.empty()) write_file_atomic(a->json, cross_trial_json(t), a->logs);

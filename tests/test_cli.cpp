@@ -304,3 +304,22 @@ TEST_F(Cli, ConvertWritesTheContractCsv) {
   EXPECT_EQ(nlohmann::json::parse(slurp(dir / "a.json"))["S"], nlohmann::json::parse(slurp(dir / "b.json"))["S"]);
   EXPECT_EQ(run("convert " + p("log.csv") + " -o " + p("log.csv")).status, 2);  // never overwrites its input
 }
+
+TEST_F(Cli, CrossTrialOfTwoSimulatedLogs) {
+  for (const char* seed : {"1", "2"})
+    ASSERT_EQ(run(std::string("simulate --hard-iron 0 --soft-iron 0 --misalignment 0 --seed ") + seed + " -o " +
+                  p(std::string("s") + seed + "_log.csv")).status, 0);
+  const std::string logs = p("s1_log.csv") + " " + p("s2_log.csv");
+  const CmdResult r = run("crosstrial " + logs + " --distortion none --table-field 0.3 --table-inclination 56.8 --json " + p("x.json"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("  s1   "), std::string::npos) << r.out;  // named by the file name up to its first _
+  EXPECT_NE(r.out.find("-> s2 "), std::string::npos) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(slurp(dir / "x.json"));
+  EXPECT_EQ(j["pairs"].size(), 4u);
+  EXPECT_EQ(j["calibrations"].size(), 2u);
+  EXPECT_GT(j["worst_ratio"].get<double>(), 0);
+  EXPECT_NE(run("crosstrial " + p("s1_log.csv")).status, 0);  // one log: nothing to cross
+  const CmdResult bad = run("crosstrial " + logs + "@abc");
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("LOG@FROM[:TO]"), std::string::npos) << bad.err;
+}

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 #include <filesystem>
+#include <limits>
 
 using namespace ironcal::app;
 
@@ -40,5 +41,18 @@ TEST(SharedCrossTrial, BroadRotationTrials) {
   const CrossTrialTable without = cross_trial(logs, opt);
   print("without the time offset", without);
   ASSERT_EQ(with.pairs.size(), 16u);
-  // BOUNDS
+  // Measured (docs/accuracy.md): with the offset median 0.95×, worst 1.15×; without 1.17×, 1.75×.
+  EXPECT_LT(with.median, 1.1);
+  EXPECT_LT(with.worst, 1.4);
+  EXPECT_LT(with.in_log_median, 1.0);
+  EXPECT_LT(with.median, without.median);  // the time offset is what generalises
+  EXPECT_LT(without.worst, 2.2);
+  for (const CrossTrialTable* t : {&with, &without})
+    for (std::size_t i = 0; i < t->calibrations.size(); ++i)
+      for (int k = 0; k < 3; ++k)  // the rotation-table difference from the factory, within 2σ + 1°
+        EXPECT_LT(t->calibrations[i].table_rms_deg[k], 2 * t->calibrations[i].predicted_deg[k] + 1) << t->names[i] << " tilt " << k;
+  for (const CrossTrialCalibration& c : with.calibrations) {  // the magnetometer lags the gyro by about 10 ms
+    EXPECT_GT(c.time_offset_s, 0.005);
+    EXPECT_LT(c.time_offset_s, 0.02);
+  }
 }
