@@ -99,7 +99,9 @@ void add_crosstrial(CLI::App& app, Runner& run) {
       short_names(logs);
       const CrossTrialTable t = cross_trial(logs, opt);
       std::cout << format_cross_trial(t);
-      if (!a->json.empty()) write_file_atomic(a->json, cross_trial_json(t), a->logs);
+      std::vector<std::string> inputs;
+      for (const CrossTrialLog& l : logs) inputs.push_back(l.log.path);
+      if (!a->json.empty()) write_file_atomic(a->json, cross_trial_json(t), inputs);
     };
   });
 }
