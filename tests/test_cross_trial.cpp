@@ -65,6 +65,7 @@ TEST(CrossTrial, TableOfThreeSimulatedLogs) {
     EXPECT_DOUBLE_EQ(p.ratio, p.rms_deg / p.factory_rms_deg);
     // No model mismatch: a calibration holds on the other motions as on its own.
     EXPECT_LT(p.ratio, 1.2) << p.from << " on " << p.to;
+    EXPECT_NEAR(p.shifted_ratio, p.ratio, 0.05);  // no delay simulated: the offsets are ~1 ms
     if (p.from != p.to) cross.push_back(p.ratio);
   }
   EXPECT_LE(t.median, t.p90);

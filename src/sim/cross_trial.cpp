@@ -87,7 +87,7 @@ CrossTrialTable cross_trial(const std::vector<CrossTrialLog>& logs, const CrossT
     scored.push_back(scored_samples(l));
     factory_rms.push_back(evaluate_against_ground_truth(factory, scored.back()).rms_deg);
   }
-  std::vector<double> cross, own;
+  std::vector<double> cross, own, cross_shifted;
   for (std::size_t a = 0; a < logs.size(); ++a) {
     CalibrateOptions copt = opt.calibrate;
     copt.window = logs[a].window;
@@ -101,7 +101,11 @@ CrossTrialTable cross_trial(const std::vector<CrossTrialLog>& logs, const CrossT
       p.rms_deg = evaluate_against_ground_truth(r.S, field_for_calibration(f, scored[b])).rms_deg;
       p.factory_rms_deg = factory_rms[b];
       p.ratio = p.rms_deg / p.factory_rms_deg;
+      p.shifted_factory_rms_deg =
+          evaluate_against_ground_truth(factory, with_magnetometer_time_offset(scored[b], f.magnetometer_time_offset_s)).rms_deg;
+      p.shifted_ratio = p.rms_deg / p.shifted_factory_rms_deg;
       (a == b ? own : cross).push_back(p.ratio);
+      if (a != b) cross_shifted.push_back(p.shifted_ratio);
       t.pairs.push_back(p);
     }
   }
@@ -109,6 +113,9 @@ CrossTrialTable cross_trial(const std::vector<CrossTrialLog>& logs, const CrossT
   t.p90 = quantile(cross, 0.9);
   t.worst = quantile(cross, 1.0);
   t.in_log_median = quantile(own, 0.5);
+  t.shifted_median = quantile(cross_shifted, 0.5);
+  t.shifted_p90 = quantile(cross_shifted, 0.9);
+  t.shifted_worst = quantile(cross_shifted, 1.0);
   return t;
 }
 
@@ -116,8 +123,9 @@ std::string format_cross_trial(const CrossTrialTable& t) {
   std::string out = "calibration of -> applied to: heading RMS against the truth (× the factory calibration's)\n";
   char line[256];
   for (const CrossTrialPair& p : t.pairs) {
-    std::snprintf(line, sizeof line, "  %-12s -> %-12s %7.2f° (%.2f× factory %.2f°)%s\n", t.names[p.from].c_str(),
-                  t.names[p.to].c_str(), p.rms_deg, p.ratio, p.factory_rms_deg, p.from == p.to ? "  in-log" : "");
+    std::snprintf(line, sizeof line, "  %-12s -> %-12s %7.2f° (%.2f× factory %.2f°; %.2f× it shifted alike %.2f°)%s\n",
+                  t.names[p.from].c_str(), t.names[p.to].c_str(), p.rms_deg, p.ratio, p.factory_rms_deg, p.shifted_ratio,
+                  p.shifted_factory_rms_deg, p.from == p.to ? "  in-log" : "");
     out += line;
   }
   out += "calibration: time offset, inclination, rotation-table difference from the factory (predicted 1σ) at 0/30/60° tilt\n";
@@ -130,6 +138,9 @@ std::string format_cross_trial(const CrossTrialTable& t) {
   }
   std::snprintf(line, sizeof line, "cross-trial × factory: median %.2f×, 90th percentile %.2f×, worst %.2f× over %zu pairs; in-log median %.2f×\n",
                 t.median, t.p90, t.worst, t.pairs.size() - t.calibrations.size(), t.in_log_median);
+  out += line;
+  std::snprintf(line, sizeof line, "× the factory read with the same time offset: median %.2f×, 90th percentile %.2f×, worst %.2f×\n",
+                t.shifted_median, t.shifted_p90, t.shifted_worst);
   return out + line;
 }
 
@@ -151,11 +162,16 @@ std::string cross_trial_json(const CrossTrialTable& t) {
                           {"applied_to", t.names[p.to]},
                           {"rms_deg", p.rms_deg},
                           {"factory_rms_deg", p.factory_rms_deg},
-                          {"ratio", p.ratio}});
+                          {"ratio", p.ratio},
+                          {"shifted_factory_rms_deg", p.shifted_factory_rms_deg},
+                          {"shifted_ratio", p.shifted_ratio}});
   j["median_ratio"] = t.median;
   j["p90_ratio"] = t.p90;
   j["worst_ratio"] = t.worst;
   j["in_log_median_ratio"] = t.in_log_median;
+  j["shifted_median_ratio"] = t.shifted_median;
+  j["shifted_p90_ratio"] = t.shifted_p90;
+  j["shifted_worst_ratio"] = t.shifted_worst;
   return j.dump(2) + "\n";
 }
 

@@ -59,6 +59,9 @@ struct CrossTrialPair {
   double rms_deg = 0;          ///< heading RMS against `to`'s ground truth
   double factory_rms_deg = 0;  ///< the factory calibration's on `to`, as logged
   double ratio = 0;            ///< rms_deg / factory_rms_deg
+  /// The factory calibration's on `to` read with the same time offset, and rms_deg over it:
+  /// what S gains once the offset's share is taken out.
+  double shifted_factory_rms_deg = 0, shifted_ratio = 0;
 };
 
 struct CrossTrialTable {
@@ -67,6 +70,7 @@ struct CrossTrialTable {
   std::vector<CrossTrialPair> pairs;                ///< every (from, to), row by row
   /// Over the pairs from ≠ to; in_log_median over from == to.
   double median = 0, p90 = 0, worst = 0, in_log_median = 0;
+  double shifted_median = 0, shifted_p90 = 0, shifted_worst = 0;  ///< of shifted_ratio, from ≠ to
 };
 
 /// Calibrates each log with opt.calibrate (its window replaced by the log's), and scores every

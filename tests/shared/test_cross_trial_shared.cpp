@@ -47,6 +47,8 @@ TEST(SharedCrossTrial, BroadRotationTrials) {
   EXPECT_LT(with.in_log_median, 1.0);
   EXPECT_LT(with.median, without.median);  // the time offset is what generalises
   EXPECT_LT(without.worst, 2.2);
+  EXPECT_LT(with.shifted_worst, 1.7);  // measured 1.38× of the factory read with the same offset
+  EXPECT_GT(with.shifted_median, with.median);  // the gain over the factory as logged is the offset's
   for (const CrossTrialTable* t : {&with, &without})
     for (std::size_t i = 0; i < t->calibrations.size(); ++i)
       for (int k = 0; k < 3; ++k)  // the rotation-table difference from the factory, within 2σ + 1°
