@@ -17,7 +17,7 @@ namespace ironcal::cli {
 inline Eigen::Vector3d parse_forward(const std::string& spec) { return app::parse_forward(spec); }
 
 struct CalibrateFlags {
-  std::string method = "refined", forward, attitude = "strapdown";  ///< forward empty: the log's
+  std::string method = "refined", forward, attitude = "auto";  ///< forward empty: the log's
   double inclination = NAN, heading0 = NAN, horizontal_field = NAN;  ///< deg, deg, log units
   double inclination_sigma = rad2deg(app::CalibrateOptions{}.inclination_sigma);  ///< deg
   double heading0_sigma = rad2deg(app::CalibrateOptions{}.heading0_sigma);          ///< deg
@@ -56,9 +56,11 @@ struct CalibrateFlags {
     cmd->add_option("--forward", forward,
                     "body forward axis: +y, -x, ... (default: the log's, +x for DataFlash and ULog (FRD), +y for a CSV)");
     cmd->add_option("--attitude", attitude,
-                    "strapdown (the IMU's gyros) | ground-truth (the log's gt_q* columns) | log (the flight controller's "
-                    "attitude estimate, whose heading came from this magnetometer)")
-        ->capture_default_str()->check(CLI::IsMember({"strapdown", "ground-truth", "log"}));
+                    "auto (the gyro where it agrees with the flight controller's attitude, that attitude where the IMU "
+                    "is missing or cannot be integrated) | gyro (the IMU's gyros; also: strapdown) | ground-truth (the "
+                    "log's gt_q* columns) | log (the flight controller's attitude estimate, whose heading came from "
+                    "this magnetometer)")
+        ->capture_default_str()->check(CLI::IsMember({"auto", "gyro", "strapdown", "ground-truth", "log"}));
     cmd->add_flag("--no-gyro-bias", no_gyro_bias, "refined: keep the static period's gyro bias fixed");
     cmd->add_flag("--no-time-offset", no_time_offset, "refined: do not estimate the magnetometer's time offset");
     cmd->add_option("--gate", gate, "refined: χ²(3) gate on disturbed samples, 0 = off")->capture_default_str();
@@ -76,8 +78,8 @@ struct CalibrateFlags {
     using namespace app;
     CalibrateOptions opt;
     opt.method = parse_method(method);
-    if (attitude != "strapdown" && attitude != "ground-truth" && attitude != "log")
-      throw InputError("--attitude: expected strapdown, ground-truth or log, got \"" + attitude + "\"");
+    if (attitude != "auto" && attitude != "gyro" && attitude != "strapdown" && attitude != "ground-truth" && attitude != "log")
+      throw InputError("--attitude: expected auto, gyro, ground-truth or log, got \"" + attitude + "\"");
     if (!std::isnan(inclination)) opt.inclination = deg2rad(inclination);
     if (!std::isnan(heading0)) opt.heading0 = deg2rad(heading0);
     if (!(inclination_sigma > 0) || !(heading0_sigma > 0)) throw InputError("--inclination-sigma, --heading0-sigma: must be positive");
@@ -89,6 +91,7 @@ struct CalibrateFlags {
     }
     opt.refined.estimate_gyro_bias = !no_gyro_bias;
     opt.refined.estimate_time_offset = !no_time_offset;
+    if (attitude == "gyro" || attitude == "strapdown") opt.attitude_source = AttitudeSource::Strapdown;
     if (attitude == "ground-truth") opt.attitude_source = AttitudeSource::GroundTruth;
     if (attitude == "log") opt.attitude_source = AttitudeSource::FlightController;
     opt.refined.gate_chi2 = gate;

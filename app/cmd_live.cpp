@@ -101,6 +101,7 @@ void run_live(const Args& a) {
   if (a.out == a.device && a.device != "-") throw InputError("-o: " + a.out + " is the input");
   LiveOptions opt;
   opt.calibrate = a.cal.options();
+  if (opt.calibrate.attitude_source == AttitudeSource::Auto) opt.calibrate.attitude_source = AttitudeSource::Strapdown;
   if (opt.calibrate.attitude_source != AttitudeSource::Strapdown)
     throw InputError("--attitude: live integrates the gyros (strapdown); the stream's other attitudes are not read");
   opt.target = deg2rad(a.target_deg);

@@ -59,6 +59,17 @@ struct HeadingPrediction {
   double rms_deg[3] = {0, 0, 0};
 };
 
+/// The attitude source calibrate() used: "gyro", "log" or "ground-truth", why, and where the
+/// gyro's integral was checked against the log's attitude, their agreement (NaN: not checked).
+struct AttitudeSourceRecord {
+  std::string chosen, reason;
+  int windows = 0;                  ///< windows of the check
+  double window_s = 0;              ///< their length
+  double rotation_rms_deg = std::numeric_limits<double>::quiet_NaN();  ///< gyro Δ vs log Δ, per window
+  double tilt_rms_deg = std::numeric_limits<double>::quiet_NaN();      ///< at each window's end
+  double imu_rate_hz = 0;           ///< median rate of the IMU samples, 0 without
+};
+
 struct CalibrationResult {
   Method method = Method::Refined;
   Eigen::Matrix<double, 3, 4> S;
@@ -94,6 +105,8 @@ struct CalibrationResult {
   std::optional<std::uint32_t> device_id;    ///< Log::mag_device_id
   std::optional<CurrentCoupling> current;   ///< c of b + c·I, where --current estimated it
   bool poor = false;  ///< delivered beyond max_predicted_error_deg because accept_poor
+  /// Where the attitude came from and why (pipeline/attitude_choice.hpp); chosen empty: not recorded.
+  AttitudeSourceRecord attitude_source;
   std::vector<std::string> warnings;  ///< what a user must act on
   std::vector<std::string> notes;     ///< what was read and done (Log::notes and the pipeline's)
   std::string log_path;

@@ -150,6 +150,18 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
     d["information_condition"] = r.information_condition;
   }
   d["static_period_s"] = r.static_period_s;
+  if (!r.attitude_source.chosen.empty()) {
+    const AttitudeSourceRecord& a = r.attitude_source;
+    json as = {{"chosen", a.chosen}, {"reason", a.reason}};
+    if (a.imu_rate_hz > 0) as["imu_rate_hz"] = a.imu_rate_hz;
+    if (a.windows > 0) {
+      as["windows"] = a.windows;
+      as["window_s"] = a.window_s;
+      as["gyro_vs_log_rotation_rms_deg"] = a.rotation_rms_deg;
+      as["gyro_vs_log_tilt_rms_deg"] = a.tilt_rms_deg;
+    }
+    d["attitude_source"] = as;
+  }
   if (std::isfinite(r.noise_at_rest)) d["magnetometer_noise_at_rest"] = r.noise_at_rest;
   if (!r.limited_by.empty()) d["limited_by"] = r.limited_by;
   d["quality"] = r.poor ? "poor" : "ok";

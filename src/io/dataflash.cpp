@@ -110,7 +110,7 @@ std::array<const df::Column*, 3> xyz(const df::Format& fmt, const std::string& s
 size_t read_imu(const df::File& f, const std::string& fname, const LogOptions& opt, Log& log) {
   const auto ss = streams(f, "IMU", fname);
   const auto best = std::max_element(ss.begin(), ss.end(), [](auto& a, auto& b) { return a.msgs.size() < b.msgs.size(); });
-  if (best == ss.end() || best->msgs.empty()) throw InputError(fname + ": no IMU messages: the log has no IMU stream to read");
+  if (best == ss.end() || best->msgs.empty()) return 0;  // parse_dataflash: the log's attitude may stand in
   const df::Format& fm = *best->fmt;
   const Clock clk = clock_of(fm, fname);
   const auto gyr = xyz(fm, "Gyr", fname), acc = xyz(fm, "Acc", fname);
@@ -335,6 +335,10 @@ Log parse_dataflash(std::string_view bytes, const std::string& name, const LogOp
       log.notes.push_back(fname + ": firmware: " + t);
   const size_t outside = read_imu(f, fname, opt, log);
   read_dataflash_extra_streams(f, fname, log);
+  if (log.imu.empty() && log.fc_attitude.size() < 2)
+    throw InputError(fname + ": no IMU messages: the log has no IMU stream to read, nor an attitude estimate (XKQ, NKQ, ATT)");
+  if (log.imu.empty())
+    log.notes.push_back(fname + ": no IMU messages: the flight controller's attitude stands in for the gyro");
   std::array<std::string, 3> mag_cols;
   try {
     mag_cols = read_mag(f, fname, opt, log);

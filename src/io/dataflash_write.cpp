@@ -40,6 +40,8 @@ constexpr Layout kMag{37, "MAG", "QBhhhhhhhhhBI", "TimeUS,I,MagX,MagY,MagZ,OfsX,
                       "s#GGGGGGGGG-s", "F-CCCCCCCCC-F"};
 constexpr Layout kBat{38, "BAT", "QBfffffcfBBB", "TimeUS,Inst,Volt,VoltR,Curr,CurrTot,EnrgTot,Temp,Res,RemPct,H,SH",
                       "s#vvAaXOw%-%", "F-000C0?0000"};
+// EKF3's attitude (libraries/AP_NavEKF3/LogStructure.h, log_XKQ): body → NED quaternion of core C.
+constexpr Layout kXkq{40, "XKQ", "QBffff", "TimeUS,C,Q1,Q2,Q3,Q4", "s#----", "F-????"};
 constexpr Layout kGps{39, "GPS", "QBBIHBcLLeffffB", "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ,Yaw,U",
                       "s#-s-S-DUmnhnh-", "F--C-0BGGB000--"};
 
@@ -184,6 +186,15 @@ std::string gps_message(const PositionFix& p) {
   return m.bytes();
 }
 
+std::string xkq_message(const TruthSample& a) {
+  // The inverse of ned_to_navigation (conventions.hpp): the reader's dataflash_aux read_attitude.
+  const double h = std::sqrt(0.5);
+  const Eigen::Quaterniond q = (Eigen::Quaterniond(0, h, h, 0).conjugate() * a.q_b2t).normalized();
+  Message m(kXkq);
+  m << us(a.t) << 0.0 << q.w() << q.x() << q.y() << q.z();
+  return m.bytes();
+}
+
 ParamMap parameters(const Log& log, const DataflashWriteOptions& opt, size_t compasses) {
   ParamMap p{{"AHRS_ORIENTATION", 0}, {"COMPASS_ORIENT", 0}};
   for (size_t i = 0; i < compasses; ++i) {
@@ -215,6 +226,7 @@ std::string format_dataflash(const Log& log, const DataflashWriteOptions& opt) {
   std::vector<Layout> layouts{kFmt, kParm, kMsg, kUnit, kMult, kFmtu, kImu, kMag};
   if (!log.current.empty()) layouts.push_back(kBat);
   if (!log.position.empty()) layouts.push_back(kGps);
+  if (!log.fc_attitude.empty()) layouts.push_back(kXkq);
   const double t0 = log.imu.empty() ? 0 : us(log.imu.front().t);
   std::string out = header_messages(layouts, parameters(log, opt, mags.size()), opt.firmware, t0);
 
@@ -248,6 +260,8 @@ std::string format_dataflash(const Log& log, const DataflashWriteOptions& opt) {
                      [&](size_t i) { return bat_message(log.current[i], mah[i], wh[i]); }});
   streams.push_back({log.position.size(), [&](size_t i) { return to_microseconds(log.position[i].t); },
                      [&](size_t i) { return gps_message(log.position[i]); }});
+  streams.push_back({log.fc_attitude.size(), [&](size_t i) { return to_microseconds(log.fc_attitude[i].t); },
+                     [&](size_t i) { return xkq_message(log.fc_attitude[i]); }});
   return out + merge_in_time(streams);
 }
 

@@ -213,7 +213,8 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
   const auto accel_line = [&](size_t k) { return readings ? (*readings)[k].line : log.imu[k].line; };
   const std::string& f = ctx.name;
   const std::string where = ctx.windowed ? " between --from and --to" : "";
-  if (log.imu.size() < 10)
+  const bool attitude_only = log.imu.empty() && log.fc_attitude.size() >= 2;  // the log's attitude stands in
+  if (log.imu.size() < 10 && !attitude_only)
     throw InputError(f + ": only " + std::to_string(log.imu.size()) + " IMU samples" + where +
                      " (rows with gyro and an accelerometer reading); need at least 10");
   if (log.mag.size() < 10)

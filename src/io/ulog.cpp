@@ -94,8 +94,7 @@ struct ImuRead {
 
 ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions& opt, Log& log) {
   const ulog::Subscription* s = pick(f, "sensor_combined", -1, fname);
-  if (!s || s->data.empty())
-    throw InputError(fname + ": no sensor_combined data: the log has no IMU stream to read" + unreadable(f, "sensor_combined"));
+  if (!s || s->data.empty()) return {};  // parse_ulog: vehicle_attitude may stand in
   using ulog::Basic;
   const auto* ts = field(*s, "timestamp", Basic::UInt64, 1, fname);
   const auto* gyro = field(*s, "gyro_rad", Basic::Float, 3, fname);
@@ -357,6 +356,11 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   log.source = "ulog " + source;
   warn_dropouts(f, fname, log);
   read_ulog_extra_streams(f, fname, log);
+  if (log.imu.empty() && log.fc_attitude.size() < 2)
+    throw InputError(fname + ": no sensor_combined data: the log has no IMU stream to read, nor vehicle_attitude" +
+                     unreadable(f, "sensor_combined"));
+  if (log.imu.empty())
+    log.notes.push_back(fname + ": no sensor_combined data: the flight controller's attitude (vehicle_attitude) stands in for the gyro");
   const auto rot = f.parameters.find("SENS_BOARD_ROT");
   if (source != "sensor_combined.magnetometer_ga" && rot != f.parameters.end() && rot->second != 0)
     log.notes.push_back(fname + ": SENS_BOARD_ROT = " + format_number(rot->second, "%.0f") +

@@ -3,6 +3,7 @@
 #include "ironcal/ekf14.hpp"
 #include "ironcal/kf12.hpp"
 #include "ironcal/refine.hpp"
+#include "pipeline/attitude_choice.hpp"
 #include "pipeline/calibrate_internal.hpp"
 #include "pipeline/chains.hpp"
 #include "pipeline/current_comp.hpp"
@@ -335,6 +336,21 @@ void refuse_unchecked_fit(CalibrationResult& r, const CalibrateOptions& opt, con
   r.poor = true;
   r.warnings.push_back("poor (written because of --accept-poor): " + msg);
 }
+
+/// Sets opt.attitude_source to the source used (Auto: choose_attitude's) and says which, and why.
+AttitudeChoice resolve_attitude_source(const Log& log, CalibrateOptions& opt) {
+  if (opt.attitude_source == AttitudeSource::Auto) {
+    AttitudeChoice c = choose_attitude(log);
+    opt.attitude_source = c.use_log ? AttitudeSource::FlightController : AttitudeSource::Strapdown;
+    return c;
+  }
+  AttitudeChoice c;
+  c.use_log = opt.attitude_source == AttitudeSource::FlightController;
+  c.record.chosen = c.use_log ? "log" : opt.attitude_source == AttitudeSource::GroundTruth ? "ground-truth" : "gyro";
+  c.record.reason = "--attitude " + c.record.chosen;
+  if (c.use_log) c.warnings.push_back("--attitude log: the flight controller's attitude; " + fc_attitude_heading_caveat());
+  return c;
+}
 }  // namespace
 
 CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
@@ -355,6 +371,7 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
     model_notes.push_back("the battery current varies in this log: its field is estimated with the calibration "
                           "(b + c·I; --no-current turns this off)");
   }
+  const AttitudeChoice choice = resolve_attitude_source(log, opt);
   CalibrationResult r;
   const bool has_attitude = opt.attitude_source != AttitudeSource::Strapdown || log.imu.size() >= 2;
   if (is_fit(opt.method) && !has_attitude) {
@@ -384,8 +401,11 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   } else {
     r = calibrate_attitude_based(log, opt);
   }
+  r.warnings.insert(r.warnings.begin(), choice.warnings.begin(), choice.warnings.end());
   r.warnings.insert(r.warnings.end(), model_warnings.begin(), model_warnings.end());
+  r.notes.insert(r.notes.end(), choice.notes.begin(), choice.notes.end());
   r.notes.insert(r.notes.end(), model_notes.begin(), model_notes.end());
+  r.attitude_source = choice.record;
   if (prior) {
     char b[200];
     std::snprintf(b, sizeof b, "World Magnetic Model at %s (%.4f°, %.4f°, %.0f m, %.2f): inclination %.2f°, horizontal field %.3f µT",
@@ -452,9 +472,6 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     throw InputError(log.path + ": --attitude ground-truth needs the gt_qw, gt_qx, gt_qy, gt_qz columns");
   if (use_fc && log.fc_attitude.size() < 2)
     throw InputError(log.path + ": --attitude log: the log has no attitude estimate (ULog vehicle_attitude, DataFlash XKQ, NKQ or ATT)");
-  if (use_fc)
-    warnings.push_back("--attitude log: the flight controller's attitude; its heading came from this magnetometer through "
-                       "the firmware's own calibration, so that calibration's heading errors are in the attitude");
   Alignment al;
   if (!use_truth) {
     require_gyro_follows_gravity(log, opt.attitude);

@@ -18,8 +18,9 @@ namespace ironcal::app {
 
 /// Where the attitude of each magnetometer sample comes from: the IMU's gyros (strapdown), the
 /// log's ground truth (gt_q*), or the flight controller's own estimate (Log::fc_attitude), whose
-/// heading itself came from this magnetometer (docs/logs.md).
-enum class AttitudeSource { Strapdown, GroundTruth, FlightController };
+/// heading itself came from this magnetometer (docs/logs.md); Auto: the gyro where it agrees with
+/// the flight controller's attitude or the log has none, else that attitude (attitude_choice.hpp).
+enum class AttitudeSource { Strapdown, GroundTruth, FlightController, Auto };
 
 /// The default method's own options (Method::Refined; the other methods ignore them).
 struct RefinedOptions {
@@ -57,7 +58,7 @@ struct CalibrateOptions {
   double inclination_sigma = deg2rad(5.0);  ///< rad, uncertainty of the guess, used as a prior
   double heading0_sigma = deg2rad(15.0);    ///< rad
   std::optional<double> horizontal_field;  ///< m0 in log units; default from the data
-  AttitudeSource attitude_source = AttitudeSource::Strapdown;
+  AttitudeSource attitude_source = AttitudeSource::Auto;
   /// Magnetometer samples used; unset: all. The attitude is still integrated from the log's first
   /// static period, so a segment need not start at rest (a magnet attached mid-log, say).
   std::optional<TimeWindow> window;

@@ -49,6 +49,9 @@ LogReport report_log(const std::string& path, const LogOptions& log_opt, const C
     return out;
   }
   ropt.attitude.forward_body = parse_forward(out.calibration.reading.forward);  // the axis calibrate used
+  const std::string& chosen = out.calibration.attitude_source.chosen;  // what Auto resolved to
+  if (chosen == "gyro") ropt.calibrated_on = AttitudeSource::Strapdown;
+  if (chosen == "log") ropt.calibrated_on = AttitudeSource::FlightController;
   const CalibrationFile cal = calibration_from_json(calibration_to_json(out.calibration), path);
   out.html = html_report(field_for_calibration(cal, std::move(log)), out.calibration, ropt);
   return out;

@@ -25,6 +25,7 @@ Log rotate_body_axes(Log log, const Eigen::Matrix3d& R) {
   for (MagSample& s : log.mag) s.mag = R * s.mag;
   const Eigen::Quaterniond q_new2old(Eigen::Matrix3d(R.transpose()));
   for (TruthSample& s : log.truth) s.q_b2t = (s.q_b2t * q_new2old).normalized();
+  for (TruthSample& s : log.fc_attitude) s.q_b2t = (s.q_b2t * q_new2old).normalized();
   return log;
 }
 

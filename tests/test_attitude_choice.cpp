@@ -1,0 +1,178 @@
+// --attitude auto (pipeline/attitude_choice.hpp): the gyro where it agrees with the flight
+// controller's attitude, that attitude where the IMU is missing or logged as slow snapshots.
+#include "io/dataflash.hpp"
+#include "io/log_csv.hpp"
+#include "ironcal/conventions.hpp"
+#include "pipeline/attitude_choice.hpp"
+#include "pipeline/calibrate.hpp"
+#include "sim/evaluate.hpp"
+#include "sim/simulate.hpp"
+#include "sim/vehicle_log.hpp"
+#include "util/errors.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+using namespace ironcal;
+using namespace ironcal::app;
+
+namespace {
+
+SimConfig flight_config() {
+  SimConfig cfg;
+  cfg.profile = SimProfile::Flight;
+  cfg.seed = 3;
+  return cfg;
+}
+
+/// The truth at 25 Hz turned by a heading offset, as a flight controller logs its estimate (its
+/// north need not be magnetic north).
+void add_fc_attitude(Log& log) {
+  const Eigen::Quaterniond offset = heading_quat(deg2rad(7.0));
+  for (size_t i = 0; i < log.truth.size(); i += 4) {
+    TruthSample a = log.truth[i];
+    a.q_b2t = offset * a.q_b2t;
+    log.fc_attitude.push_back(a);
+  }
+}
+
+/// A vibration of the gyro at 24.5 Hz (rad/s amplitude on x and y): a 100 Hz log integrates it
+/// to nothing, snapshots at 25 Hz alias it to 0.5 Hz, an attitude swing of several degrees.
+void add_vibration(Log& log, double amplitude) {
+  const double w = 2 * M_PI * 24.5;
+  for (ImuSample& s : log.imu) s.gyro += amplitude * Eigen::Vector3d(std::sin(w * s.t), std::cos(w * s.t), 0);
+}
+
+/// Every `keep`-th IMU sample: the snapshots an ArduPilot log of that era holds.
+void decimate_imu(Log& log, size_t keep) {
+  std::vector<ImuSample> kept;
+  for (size_t i = 0; i < log.imu.size(); i += keep) kept.push_back(log.imu[i]);
+  log.imu = std::move(kept);
+}
+
+/// The largest RMS heading error of the heading test's tilts (evaluate --truth's figure).
+double worst_rms_deg(const HeadingTest& h) {
+  double worst = 0;
+  for (const TiltResult& t : h.tilts) worst = std::max(worst, t.rms_deg);
+  return worst;
+}
+
+bool any_of(const std::vector<std::string>& v, const std::string& text) {
+  for (const std::string& s : v)
+    if (s.find(text) != std::string::npos) return true;
+  return false;
+}
+
+}  // namespace
+
+// With a good IMU the gyro agrees with the log's attitude: auto takes the gyro, and the result is
+// today's default's (the strapdown's) to the bit.
+TEST(AttitudeChoice, NormalFlightKeepsTheGyro) {
+  SimTruth truth;
+  Log log = simulate(flight_config(), &truth);
+  add_fc_attitude(log);
+  const AttitudeChoice c = choose_attitude(log);
+  EXPECT_FALSE(c.use_log);
+  EXPECT_GE(c.record.windows, 3);
+  EXPECT_LT(c.record.rotation_rms_deg, 2.0);
+  std::printf("normal flight: %d windows, rotation %.3f° RMS, tilt %.3f° RMS, IMU %.0f Hz\n", c.record.windows,
+              c.record.rotation_rms_deg, c.record.tilt_rms_deg, c.record.imu_rate_hz);
+  CalibrateOptions gyro;
+  gyro.attitude_source = AttitudeSource::Strapdown;
+  const CalibrationResult a = calibrate(log, CalibrateOptions{}), g = calibrate(log, gyro);
+  EXPECT_EQ(a.attitude_source.chosen, "gyro");
+  EXPECT_EQ(g.attitude_source.chosen, "gyro");
+  EXPECT_EQ(a.S, g.S);
+  EXPECT_TRUE(a.gyro_bias.has_value());
+  EXPECT_TRUE(any_of(a.notes, "attitude source: the gyro"));
+}
+
+// IMU snapshots at 25 Hz on a vehicle that turns: the gyro's integral disagrees, auto takes the
+// log's attitude, warns with the reason and the heading caveat, and calibrates.
+TEST(AttitudeChoice, SnapshotImuTakesTheLogsAttitude) {
+  SimTruth truth;
+  Log log = simulate(flight_config(), &truth);
+  add_fc_attitude(log);
+  add_vibration(log, 0.3);
+  decimate_imu(log, 4);
+  const AttitudeChoice c = choose_attitude(log);
+  std::printf("25 Hz snapshots: %d windows, rotation %.3f° RMS, tilt %.3f° RMS, IMU %.0f Hz\n", c.record.windows,
+              c.record.rotation_rms_deg, c.record.tilt_rms_deg, c.record.imu_rate_hz);
+  ASSERT_TRUE(c.use_log);
+  EXPECT_GT(c.record.rotation_rms_deg, 2.0);
+  const CalibrationResult r = calibrate(log, CalibrateOptions{});
+  EXPECT_EQ(r.attitude_source.chosen, "log");
+  EXPECT_FALSE(r.gyro_bias.has_value());
+  EXPECT_TRUE(any_of(r.warnings, "cannot be integrated"));
+  EXPECT_TRUE(any_of(r.warnings, "its heading came from this magnetometer"));
+  const double rms = worst_rms_deg(heading_test(r.S, truth));
+  std::printf("25 Hz snapshots, auto: heading test RMS %.3f°\n", rms);
+  EXPECT_LT(rms, 1.0);
+}
+
+// No IMU at all: the log's attitude, the reason named.
+TEST(AttitudeChoice, NoImuTakesTheLogsAttitude) {
+  SimTruth truth;
+  Log log = simulate(flight_config(), &truth);
+  add_fc_attitude(log);
+  log.imu.clear();
+  const CalibrationResult r = calibrate(log, CalibrateOptions{});
+  EXPECT_EQ(r.attitude_source.chosen, "log");
+  EXPECT_NE(r.attitude_source.reason.find("no IMU"), std::string::npos);
+  const double rms = worst_rms_deg(heading_test(r.S, truth));
+  std::printf("no IMU, auto: heading test RMS %.3f°\n", rms);
+  EXPECT_LT(rms, 1.0);
+}
+
+// A log CSV without the flight controller's attitude: the gyro, as before auto existed.
+TEST(AttitudeChoice, CsvWithoutFcAttitudeIsUnchanged) {
+  SimTruth truth;
+  const Log sim = simulate(flight_config(), &truth);
+  const Log log = parse_log(format_log_csv(sim), "f.csv", {});
+  ASSERT_TRUE(log.fc_attitude.empty());
+  CalibrateOptions gyro;
+  gyro.attitude_source = AttitudeSource::Strapdown;
+  const CalibrationResult a = calibrate(log, CalibrateOptions{}), g = calibrate(log, gyro);
+  EXPECT_EQ(a.attitude_source.chosen, "gyro");
+  EXPECT_NE(a.attitude_source.reason.find("no flight-controller attitude"), std::string::npos);
+  EXPECT_EQ(a.S, g.S);
+}
+
+// An ArduPilot log of the flight with XKQ: with IMU snapshots at 25 Hz, and with no IMU messages
+// at all (an ArduPlane log of MAG and the attitude): read, and calibrated on the log's attitude.
+TEST(AttitudeChoice, DataflashWithoutUsableImu) {
+  for (const size_t keep : {size_t(4), size_t(0)}) {
+    SimTruth truth;
+    Log log = simulate(flight_config(), &truth);
+    add_fc_attitude(log);
+    add_vibration(log, 0.3);
+    if (keep) decimate_imu(log, keep);
+    else log.imu.clear();
+    const SimulatedFile file = write_simulated(log, truth, SimFormat::Dataflash);
+    const Log back = parse_dataflash(file.bytes, "f.bin", {});
+    ASSERT_EQ(back.fc_attitude.size(), log.fc_attitude.size());
+    EXPECT_EQ(back.imu.empty(), keep == 0);
+    if (!keep) EXPECT_TRUE(any_of(back.notes, "no IMU messages"));
+    const CalibrationResult r = calibrate(back, CalibrateOptions{});
+    EXPECT_EQ(r.attitude_source.chosen, "log");
+    const double rms = worst_rms_deg(heading_test(r.S, file.truth));
+    std::printf("DataFlash, IMU %s, auto: heading test RMS %.3f°\n", keep ? "at 25 Hz" : "removed", rms);
+    EXPECT_LT(rms, 1.0);
+  }
+  // Neither an IMU nor an attitude: refused, naming both.
+  SimTruth truth;
+  Log log = simulate(flight_config(), &truth);
+  log.imu.clear();
+  const SimulatedFile file = write_simulated(log, truth, SimFormat::Dataflash);
+  try {
+    parse_dataflash(file.bytes, "f.bin", {});
+    ADD_FAILURE() << "a log with neither IMU nor attitude was read";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("nor an attitude estimate"), std::string::npos);
+  }
+}
+
