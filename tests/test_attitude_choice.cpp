@@ -2,9 +2,11 @@
 // controller's attitude, that attitude where the IMU is missing or logged as slow snapshots.
 #include "io/dataflash.hpp"
 #include "io/log_csv.hpp"
+#include "io/ulog.hpp"
 #include "ironcal/conventions.hpp"
 #include "pipeline/attitude_choice.hpp"
 #include "pipeline/calibrate.hpp"
+#include "pipeline/log_info.hpp"
 #include "sim/evaluate.hpp"
 #include "sim/simulate.hpp"
 #include "sim/vehicle_log.hpp"
@@ -142,7 +144,7 @@ TEST(AttitudeChoice, CsvWithoutFcAttitudeIsUnchanged) {
   EXPECT_EQ(a.S, g.S);
 }
 
-// An ArduPilot log of the flight with XKQ: with IMU snapshots at 25 Hz, and with no IMU messages
+// The flight as an ArduPilot log with XKQ and as a ULog with vehicle_attitude: with IMU snapshots at 25 Hz, and with no IMU messages
 // at all (an ArduPlane log of MAG and the attitude): read, and calibrated on the log's attitude.
 TEST(AttitudeChoice, DataflashWithoutUsableImu) {
   for (const size_t keep : {size_t(4), size_t(0)}) {
@@ -152,16 +154,22 @@ TEST(AttitudeChoice, DataflashWithoutUsableImu) {
     add_vibration(log, 0.3);
     if (keep) decimate_imu(log, keep);
     else log.imu.clear();
-    const SimulatedFile file = write_simulated(log, truth, SimFormat::Dataflash);
-    const Log back = parse_dataflash(file.bytes, "f.bin", {});
-    ASSERT_EQ(back.fc_attitude.size(), log.fc_attitude.size());
-    EXPECT_EQ(back.imu.empty(), keep == 0);
-    if (!keep) EXPECT_TRUE(any_of(back.notes, "no IMU messages"));
-    const CalibrationResult r = calibrate(back, CalibrateOptions{});
-    EXPECT_EQ(r.attitude_source.chosen, "log");
-    const double rms = worst_rms_deg(heading_test(r.S, file.truth));
-    std::printf("DataFlash, IMU %s, auto: heading test RMS %.3f°\n", keep ? "at 25 Hz" : "removed", rms);
-    EXPECT_LT(rms, 1.0);
+    for (const SimFormat format : {SimFormat::Dataflash, SimFormat::Ulog}) {
+      const bool df = format == SimFormat::Dataflash;
+      const SimulatedFile file = write_simulated(log, truth, format);
+      const Log back = df ? parse_dataflash(file.bytes, "f.bin", {}) : parse_ulog(file.bytes, "f.ulg", {});
+      ASSERT_EQ(back.fc_attitude.size(), log.fc_attitude.size());
+      EXPECT_EQ(back.imu.empty(), keep == 0);
+      if (!keep) EXPECT_TRUE(any_of(back.notes, df ? "no IMU messages" : "no sensor_combined data"));
+      const CalibrationResult r = calibrate(back, CalibrateOptions{});
+      EXPECT_EQ(r.attitude_source.chosen, "log");
+      const LogInfo info = describe_log(back, AttitudeOptions{});  // `info` says what calibrate takes
+      EXPECT_EQ(info.attitude_source, "log");
+      EXPECT_EQ(info.refusal, "");
+      const double rms = worst_rms_deg(heading_test(r.S, file.truth));
+      std::printf("%s, IMU %s, auto: heading test RMS %.3f°\n", df ? "DataFlash" : "ULog", keep ? "at 25 Hz" : "removed", rms);
+      EXPECT_LT(rms, 1.0);
+    }
   }
   // Neither an IMU nor an attitude: refused, naming both.
   SimTruth truth;
@@ -174,5 +182,12 @@ TEST(AttitudeChoice, DataflashWithoutUsableImu) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("nor an attitude estimate"), std::string::npos);
   }
+  try {
+    parse_ulog(write_simulated(log, truth, SimFormat::Ulog).bytes, "f.ulg", {});
+    ADD_FAILURE() << "a ULog with neither IMU nor attitude was read";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("nor vehicle_attitude"), std::string::npos);
+  }
 }
+
 

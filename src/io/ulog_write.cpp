@@ -48,6 +48,10 @@ constexpr char kSensorGps[] =
     "float rtcm_injection_rate;uint16_t automatic_gain_control;uint8_t fix_type;uint8_t jamming_state;"
     "uint8_t spoofing_state;bool vel_ned_valid;uint8_t satellites_used;uint8_t selected_rtcm_instance;"
     "bool rtcm_crc_failed;uint8_t rtcm_msg_used;uint8_t[2] _padding0;";
+// msg/VehicleAttitude.msg: q (Hamilton w, x, y, z) FRD body → NED; the logger pads to 8 bytes.
+constexpr char kVehicleAttitude[] =
+    "vehicle_attitude:uint64_t timestamp;uint64_t timestamp_sample;float[4] q;float[4] delta_q_reset;"
+    "uint8_t quat_reset_counter;uint8_t[7] _padding0;";
 
 constexpr uint32_t kVersionRelease = 0x011002FF;  // v1.16.2 release (spec: 0xAABBCCTT, TT 255 = release)
 constexpr int32_t kSdlogProfile = 1 | (1 << 11);  // default set + high rate sensors (sensor_mag every 10 ms)
@@ -218,11 +222,24 @@ std::string gps_payload(const Topic& t, const PositionFix& s) {
   return p.bytes();
 }
 
+std::string attitude_payload(const Topic& t, const TruthSample& a) {
+  // The inverse of ned_to_navigation (conventions.hpp), which ulog_aux's reader applies.
+  const double h = std::sqrt(0.5);
+  const Eigen::Quaterniond q = (Eigen::Quaterniond(0, h, h, 0).conjugate() * a.q_b2t).normalized();
+  Payload p(t);
+  const uint64_t us = to_microseconds(a.t);
+  p.set<uint64_t>("timestamp", us);
+  p.set<uint64_t>("timestamp_sample", us);
+  const double c[4] = {q.w(), q.x(), q.y(), q.z()};
+  for (size_t i = 0; i < 4; ++i) p.set<float>("q", static_cast<float>(c[i]), i);
+  return p.bytes();
+}
+
 }  // namespace
 
 std::string format_ulog(const Log& log, const UlogWriteOptions& opt) {
   const double to_gauss = field_factor(log, FieldUnits::Gauss);
-  const Topic combined(kSensorCombined), mag(kSensorMag), battery(kBatteryStatus), gps(kSensorGps);
+  const Topic combined(kSensorCombined), mag(kSensorMag), battery(kBatteryStatus), gps(kSensorGps), attitude(kVehicleAttitude);
   std::vector<const std::vector<MagSample>*> mags{&log.mag};
   std::vector<uint32_t> ids{opt.mag_device_id};
   for (const UlogMagInstance& m : opt.extra_magnetometers) mags.push_back(&m.samples), ids.push_back(m.device_id);
@@ -234,6 +251,7 @@ std::string format_ulog(const Log& log, const UlogWriteOptions& opt) {
   std::vector<const Topic*> topics{&combined, &mag};
   if (!log.current.empty()) topics.push_back(&battery);
   if (!log.position.empty()) topics.push_back(&gps);
+  if (!log.fc_attitude.empty()) topics.push_back(&attitude);
   for (const Topic* t : topics) out += message('F', t->format());
   out += parameters(opt, mags.size());
 
@@ -270,6 +288,11 @@ std::string format_ulog(const Log& log, const UlogWriteOptions& opt) {
     const uint16_t gid = subscribe(gps, 0);
     streams.push_back({log.position.size(), [&](size_t i) { return to_microseconds(log.position[i].t); },
                        [&, gid](size_t i) { return data(gid, gps_payload(gps, log.position[i])); }});
+  }
+  if (!log.fc_attitude.empty()) {
+    const uint16_t aid = subscribe(attitude, 0);
+    streams.push_back({log.fc_attitude.size(), [&](size_t i) { return to_microseconds(log.fc_attitude[i].t); },
+                       [&, aid](size_t i) { return data(aid, attitude_payload(attitude, log.fc_attitude[i])); }});
   }
   return out + merge_in_time(streams);
 }

@@ -11,6 +11,9 @@
 
 namespace ironcal::app {
 
+/// s; a flight controller logs its attitude at 10-50 Hz: observations slerp across up to this.
+constexpr double kFcAttitudeMaxGap = 0.5;
+
 /// The check of the gyro against the log's attitude: windows of this length, and the RMS of the
 /// relative rotation's disagreement (after the mean gyro bias) that still counts as agreement.
 struct AttitudeChoiceOptions {

@@ -479,8 +479,8 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     append(warnings, al.warnings);
   }
   std::vector<Observation> obs;
-  if (use_fc) {  // a flight controller logs its attitude at 10-50 Hz: slerp across up to half a second
-    obs = given_attitude_observations(log, log.fc_attitude, 0.5);
+  if (use_fc) {
+    obs = given_attitude_observations(log, log.fc_attitude, kFcAttitudeMaxGap);
   } else if (use_truth) {
     obs = ground_truth_observations(log);
   } else {

@@ -3,6 +3,7 @@
 #include "io/log_csv.hpp"
 #include "io/text.hpp"
 #include "ironcal/conventions.hpp"
+#include "pipeline/attitude_choice.hpp"
 #include "pipeline/chains.hpp"
 #include "pipeline/motion.hpp"
 #include "util/errors.hpp"
@@ -45,6 +46,20 @@ LogInfo describe_log(const Log& log, const AttitudeOptions& opt) {
   info.notes = log.notes;
   info.refusal = log.refusal;
   if (!info.refusal.empty()) return info;
+  if (log.fc_attitude.size() >= 2)
+    info.streams.push_back(stream_of("flight controller's attitude", "body→navigation quaternion", log.fc_attitude));
+  const AttitudeChoice choice = choose_attitude(log);  // what calibrate's default (--attitude auto) takes
+  info.warnings.insert(info.warnings.end(), choice.warnings.begin(), choice.warnings.end());
+  info.notes.insert(info.notes.end(), choice.notes.begin(), choice.notes.end());
+  if (choice.use_log) {
+    info.attitude_source = "log";
+    try {
+      require_calibration_motion(log.path, given_attitude_observations(log, log.fc_attitude, kFcAttitudeMaxGap));
+    } catch (const DegenerateData& e) {
+      info.refusal = e.what();
+    }
+    return info;
+  }
   try {
     info.axes = check_gyro_axes(log, opt);
     info.axes_flag = gyro_axes_flag(log, info.axes.best);
@@ -81,12 +96,15 @@ std::string format_log_info(const LogInfo& info, bool notes) {
   } else {
     const Alignment& al = info.plan;
     o << "calibrate will use:\n";
-    if (al.static_start)
+    if (info.attitude_source == "log")
+      o << "  the flight controller's attitude (the log's), not the gyro\n";
+    else if (al.static_start)
       o << printf_to_string("  a static start of %.1f s (gyro bias and tilt from it)\n", al.t_static_end - al.t_start);
     else if (al.bias_from_rest)
       o << printf_to_string("  no static start; gyro bias from the rest at %.1f–%.1f s\n", al.rest_from, al.rest_to);
     else o << "  no rest of 1 s: gyro bias from the gyro–gravity fit\n";
-    o << printf_to_string("  gyro bias [%.5f %.5f %.5f] rad/s\n", al.gyro_bias.x(), al.gyro_bias.y(), al.gyro_bias.z());
+    if (info.attitude_source != "log")
+      o << printf_to_string("  gyro bias [%.5f %.5f %.5f] rad/s\n", al.gyro_bias.x(), al.gyro_bias.y(), al.gyro_bias.z());
     for (size_t k = 0; k < al.chains.size(); ++k) {
       const AttitudeChain& c = al.chains[k];
       o << printf_to_string("  attitude piece %.0f: %.3f–%.3f s", k + 1, c.t_from, c.t_to)
@@ -117,6 +135,7 @@ std::string log_info_json(const LogInfo& info) {
     j["refusal"] = info.refusal;
   } else {
     const Alignment& al = info.plan;
+    j["attitude_source"] = info.attitude_source;
     j["static_start_s"] = al.static_start ? al.t_static_end - al.t_start : 0.0;
     j["bias_source"] = al.static_start ? "static start" : al.bias_from_rest ? "rest" : "gyro-gravity fit";
     j["gyro_bias_rad_s"] = {al.gyro_bias.x(), al.gyro_bias.y(), al.gyro_bias.z()};

@@ -29,6 +29,7 @@ struct LogInfo {
   std::vector<std::string> notes;      ///< the reader's: what was read and how
   std::vector<std::string> warnings;   ///< the reader's and the plan's
   std::string refusal;                 ///< why calibrate would stop before the fit (exit 3), else empty
+  std::string attitude_source = "gyro";  ///< what calibrate's default takes: "gyro" or "log" (attitude_choice.hpp)
   AxisCheck axes;
   GyroAxes axes_flag;  ///< the --gyro-axes that makes them agree, composed with the map given
   std::vector<CompassAgreement> compasses;  ///< the magnetometer read against each other instance
