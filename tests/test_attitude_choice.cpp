@@ -116,6 +116,25 @@ TEST(AttitudeChoice, SnapshotImuTakesTheLogsAttitude) {
   EXPECT_LT(rms, 1.0);
 }
 
+// An IMU logged with a 1 s gap every 3 s: the gyro's integral cannot cross them, the log's
+// attitude is taken and the calibration is as good as with it forced.
+TEST(AttitudeChoice, GappyImuTakesTheLogsAttitude) {
+  SimTruth truth;
+  Log log = simulate(flight_config(), &truth);
+  add_fc_attitude(log);
+  std::vector<ImuSample> kept;
+  for (const ImuSample& s : log.imu)
+    if (std::fmod(s.t, 3.0) < 2.0) kept.push_back(s);
+  log.imu = std::move(kept);
+  const AttitudeChoice c = choose_attitude(log);
+  std::printf("1 s gaps every 3 s: %d windows, rotation %.3f° RMS, tilt %.3f° RMS\n", c.record.windows,
+              c.record.rotation_rms_deg, c.record.tilt_rms_deg);
+  EXPECT_TRUE(c.use_log);
+  CalibrateOptions forced;
+  forced.attitude_source = AttitudeSource::FlightController;
+  EXPECT_EQ(calibrate(log, CalibrateOptions{}).S, calibrate(log, forced).S);
+}
+
 // No IMU at all: the log's attitude, the reason named.
 TEST(AttitudeChoice, NoImuTakesTheLogsAttitude) {
   SimTruth truth;
