@@ -21,7 +21,7 @@ struct CalibrateFlags {
   double inclination = NAN, heading0 = NAN, horizontal_field = NAN;  ///< deg, deg, log units
   double inclination_sigma = rad2deg(app::CalibrateOptions{}.inclination_sigma);  ///< deg
   double heading0_sigma = rad2deg(app::CalibrateOptions{}.heading0_sigma);          ///< deg
-  bool no_gyro_bias = false, no_split = false, no_time_offset = false;
+  bool no_gyro_bias = false, no_split = false, no_time_offset = false, no_prior = false;
   double gate = app::CalibrateOptions{}.refined.gate_chi2;
   bool weight_by_time = false, accept_poor = false;
   double max_predicted_error = rad2deg(app::CalibrateOptions{}.max_predicted_error);  ///< deg
@@ -61,6 +61,7 @@ struct CalibrateFlags {
         ->capture_default_str()->check(CLI::IsMember({"strapdown", "ground-truth", "log"}));
     cmd->add_flag("--no-gyro-bias", no_gyro_bias, "refined: keep the static period's gyro bias fixed");
     cmd->add_flag("--no-time-offset", no_time_offset, "refined: do not estimate the magnetometer's time offset");
+    cmd->add_flag("--no-prior", no_prior, "refined: do not take the firmware log's own calibration as a prior on S");
     cmd->add_option("--gate", gate, "refined: χ²(3) gate on disturbed samples, 0 = off")->capture_default_str();
     cmd->add_flag("--weight-by-time", weight_by_time,
                   "refined: every sample counts in full (default: consecutive samples within 0.6° of attitude, at rest or "
@@ -89,6 +90,7 @@ struct CalibrateFlags {
     }
     opt.refined.estimate_gyro_bias = !no_gyro_bias;
     opt.refined.estimate_time_offset = !no_time_offset;
+    opt.refined.log_prior = !no_prior;
     if (attitude == "ground-truth") opt.attitude_source = AttitudeSource::GroundTruth;
     if (attitude == "log") opt.attitude_source = AttitudeSource::FlightController;
     opt.refined.gate_chi2 = gate;

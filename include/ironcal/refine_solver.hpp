@@ -62,7 +62,30 @@ template <typename Scalar> struct RefinePriors {
   Scalar time_offset = 0, time_offset_sigma = Scalar(1e-9);
   bool has_heading0 = false, has_inclination = false;
   Scalar heading0 = 0, heading0_sigma = 1, inclination = 0, inclination_sigma = 1;
+  /// A prior on S up to its scale (a firmware's calibration, docs/derivation.md "the log's
+  /// calibration as a prior"): s in s_to_state order, σ per coefficient.
+  bool has_s = false;
+  Eigen::Matrix<Scalar, 12, 1> s = Eigen::Matrix<Scalar, 12, 1>::Zero(), s_sigma = Eigen::Matrix<Scalar, 12, 1>::Ones();
 };
+
+/// The information of the S prior on S's 12 coefficients: Σ ((x − k·s)/σ)² minimised over the
+/// scale k is xᵀΛx with Λ = W − W s sᵀ W / (sᵀ W s), W = diag(1/σ²). The overall scale is
+/// free because S's is set by the field m0 the refinement normalises to, not by the firmware's.
+template <typename Scalar> Eigen::Matrix<Scalar, 12, 12> refine_s_prior_information(const RefinePriors<Scalar>& pr) {
+  const Eigen::Matrix<Scalar, 12, 1> w = pr.s_sigma.cwiseProduct(pr.s_sigma).cwiseInverse();
+  const Eigen::Matrix<Scalar, 12, 1> ws = w.cwiseProduct(pr.s);
+  Eigen::Matrix<Scalar, 12, 12> info = w.asDiagonal();
+  const Scalar n = pr.s.dot(ws);
+  if (n > 0) info -= ws * ws.transpose() / n;
+  return info;
+}
+
+/// The scale k that brings the S prior closest to `x` (refine_s_prior_information).
+template <typename Scalar> Scalar refine_s_prior_scale(const RefinePriors<Scalar>& pr, const Eigen::Matrix<Scalar, 12, 1>& x) {
+  const Eigen::Matrix<Scalar, 12, 1> ws = pr.s_sigma.cwiseProduct(pr.s_sigma).cwiseInverse().cwiseProduct(pr.s);
+  const Scalar n = pr.s.dot(ws);
+  return n > 0 ? x.dot(ws) / n : Scalar(1);
+}
 
 /// One attitude chain's share of a pass: its sums, its heading, and the back-substitution of
 /// that heading once eliminated: δψ_c = −(g_c + h_c·δp)/H_c.
@@ -289,6 +312,13 @@ void refine_add_priors(const RefinePriors<Scalar>& pr, const RefineEstimate<Scal
   if (pr.has_inclination) {
     const Scalar t = est.p(kRefTanIncl);
     ne.add_prior(kRefTanIncl, t - std::tan(pr.inclination), pr.inclination_sigma * (1 + t * t));
+  }
+  if (pr.has_s) {
+    const Eigen::Matrix<Scalar, 12, 12> info = refine_s_prior_information(pr);
+    const Eigen::Matrix<Scalar, 12, 1> x = est.p.template head<12>(), g = info * x;
+    ne.JtJ.template topLeftCorner<12, 12>() += info;  // information() reads the upper triangle
+    ne.Jtr.template head<12>() += g;
+    ne.cost += x.dot(g);
   }
 }
 

@@ -59,6 +59,14 @@ struct HeadingPrediction {
   double rms_deg[3] = {0, 0, 0};
 };
 
+/// refined: the log's calibration as a prior on S (pipeline/calibration_prior.hpp), and which of
+/// S's coefficients the flight changed (moved more than the prior's σ, or determined to under half
+/// of it) and which it kept at the prior.
+struct PriorUse {
+  std::string source;
+  std::vector<std::string> kept, changed;
+};
+
 struct CalibrationResult {
   Method method = Method::Refined;
   Eigen::Matrix<double, 3, 4> S;
@@ -104,6 +112,7 @@ struct CalibrationResult {
   std::optional<double> model_total_field_tesla;
   /// refined: when the sample stamped t was measured, t − offset (s), and its 1σ.
   std::optional<double> magnetometer_time_offset_s, magnetometer_time_offset_sigma_s;
+  std::optional<PriorUse> prior;  ///< refined, when the log's calibration was the prior
 };
 
 }  // namespace ironcal::app

@@ -38,6 +38,9 @@ struct RefinedOptions {
   /// Turn current_compensation on by itself when the log's current varies (σ ≥ 1 A over the
   /// magnetometer samples), since a drone's wires then move the field (--no-current: off).
   bool current_auto = true;
+  /// Start from the log's own calibration as a prior on S (pipeline/calibration_prior.hpp) where
+  /// a firmware log carries one (--no-prior: off).
+  bool log_prior = true;
   /// Logs with more magnetometer samples than this are first solved on a subsample (the coarse
   /// phases of solve_schedule, refined.cpp); fewer take the plain schedule.
   std::size_t coarse_phase_above = 100000;

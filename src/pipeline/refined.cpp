@@ -3,6 +3,7 @@
 // a coarse phase for long logs, and the result's covariances and diagnostics.
 #include "ironcal/refine_solver.hpp"
 #include "pipeline/calibrate_internal.hpp"
+#include "pipeline/calibration_prior.hpp"
 #include "pipeline/chains.hpp"
 #include "pipeline/motion.hpp"
 #include "util/errors.hpp"
@@ -191,6 +192,43 @@ RefineParams<double> refine_params(const CalibrateOptions& opt) {
   return par;
 }
 
+/// Starts S at the prior, with the heading and inclination that put its mean corrected field on
+/// the model's (eq. 14): the closed form's start may lie in a valley the motion leaves flat (a
+/// rotation of S about the vertical against ψ0 in level flight) far from the prior.
+void start_from_prior(const std::vector<Observation>& obs, const RefinePriors<double>& pr, RefineEstimate<double>& est) {
+  const Eigen::Matrix<double, 3, 4> S = s_from_state<double>(pr.s);
+  Eigen::Vector3d n = Eigen::Vector3d::Zero();
+  for (const Observation& o : obs) n += o.q_b2t * compensate(S, o.m_raw);
+  const double h = std::hypot(n.x(), n.y());
+  if (!(h > 0)) return;
+  const double psi = std::atan2(-n.x(), n.y()), tan_incl = -n.z() / h;
+  est.p.head<12>() = pr.s;
+  est.p(kRefHeading0) = psi;
+  est.p(kRefTanIncl) = tan_incl;
+}
+
+/// Which coefficients the flight changed: moved by more than the prior's σ (at the fitted
+/// scale), or determined to under half the prior's σ; the rest it kept at the prior.
+PriorUse prior_use(const CalibrationPrior& prior, const RefinePriors<double>& pr, const RefineVector<double>& p,
+                   const RefineMatrix<double>& cov, std::vector<std::string>& notes) {
+  constexpr double kDetermined = 0.5;
+  PriorUse u;
+  u.source = prior.source;
+  const Eigen::Matrix<double, 12, 1> x = p.head<12>();
+  const double k = refine_s_prior_scale(pr, x);
+  for (int i = 0; i < 12; ++i) {
+    const bool moved = std::abs(x(i) - k * pr.s(i)) > pr.s_sigma(i);
+    const bool determined = std::sqrt(cov(i, i)) < kDetermined * pr.s_sigma(i);
+    (moved || determined ? u.changed : u.kept).push_back(s_coefficient_name(i));
+  }
+  std::string note = "prior: the log's calibration (" + prior.source + "); the flight changed " +
+                     std::to_string(u.changed.size()) + " of S's 12 coefficients";
+  for (size_t i = 0; i < u.changed.size(); ++i) note += (i ? ", " : ": ") + u.changed[i];
+  if (!u.kept.empty()) note += "; kept at the prior: " + std::to_string(u.kept.size());
+  notes.push_back(note + " (--no-prior: start from nothing)");
+  return u;
+}
+
 }  // namespace
 
 Eigen::Vector3d gyro_bias_prior_sigma(const Alignment& al) {
@@ -224,11 +262,17 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
       if (std::isfinite(rms_ekf) && rms_ekf < rms_gi) est.p.head<14>() = ekf.x;
     }
   }
+  const std::optional<CalibrationPrior> prior = opt.refined.log_prior ? calibration_prior(log) : std::nullopt;
+  RefinePriors<double> priors = refine_priors(opt, gyro_bias_prior_sigma(al));
+  if (prior) {
+    priors = with_calibration_prior(priors, *prior, obs);
+    start_from_prior(obs, priors, est);
+  }
   // Chains start in the reference chain's frame (calibrate.cpp aligns them), so at its heading.
   const int chains = chain_count(obs), ref = main_chain(obs);
   std::vector<RefineChain<double>> chain_state(chains);
   for (RefineChain<double>& c : chain_state) c.psi = est.p(kRefHeading0);
-  const Problem pb{log, f.m0, refine_priors(opt, gyro_bias_prior_sigma(al)), params};
+  const Problem pb{log, f.m0, priors, params};
   RefinePass<double> pass;
   std::unique_ptr<SampleSet> all;  // the last phase's, on every sample: the result reads it
   for (size_t i = 0; i < schedule.phases.size(); ++i) {
@@ -254,17 +298,19 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
 
   const long used = pass.used;
   const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * used - kRefSize);
-  // The information matrix was weighted with the pass's σ²; rescale it to the a-posteriori noise.
-  RefineMatrix<double> info = pass.ne.information() * (pass.sigma2 / sigma2_post);
+  // The information matrix was weighted with the pass's σ²; rescale the data's to the
+  // a-posteriori noise (the S prior's is in its own σ, not the noise's).
+  RefineMatrix<double> s_prior_info = RefineMatrix<double>::Zero();
+  if (pb.priors.has_s) s_prior_info.topLeftCorner<12, 12>() = refine_s_prior_information(pb.priors);
+  const double inflation = refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(std::as_const(all->rejected)));
+  RefineMatrix<double> info = (pass.ne.information() - s_prior_info) * (pass.sigma2 / sigma2_post) / inflation + s_prior_info;
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
     throw DegenerateData(log.path + ": " + describe_unobservable(info));
   // Batch-means inflation of the covariance (refine_correlation_inflation): consecutive residuals
   // are correlated; a cluster-robust sandwich predicts far too small an error on real logs
   // (docs/accuracy.md §3).
-  const RefineMatrix<double> cov =
-      refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(rejected)) *
-      ldlt.solve(RefineMatrix<double>::Identity());
+  const RefineMatrix<double> cov = ldlt.solve(RefineMatrix<double>::Identity());
 
   CalibrationResult r;
   r.S = s_from_state<double>(p);
@@ -300,6 +346,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     r.magnetometer_time_offset_sigma_s = std::sqrt(cov(kRefTimeOffset, kRefTimeOffset));
   }
   r.residual_rms = std::sqrt(pass.sum_sq_used / std::max(1.0, 3.0 * used));
+  if (prior) r.prior = prior_use(*prior, pb.priors, p, cov, r.notes);
 
   // From the gate's last decision, which the ranges and the count at rest below also read (the
   // last pass may have been weighted with the one before: they differ by < 1e-4 of the weight).
