@@ -114,6 +114,8 @@ cli::CalibrateFlags calibrate_flags(Keywords& kw, const std::string& method) {
   on = true;
   if (kw.take("time_offset", on)) f.no_time_offset = !on;
   on = true;
+  if (kw.take("prior", on)) f.no_prior = !on;
+  on = true;
   if (kw.take("split", on)) f.no_split = !on;
   kw.take("gate", f.gate);
   kw.take("weight_by_time", f.weight_by_time);
