@@ -101,8 +101,6 @@ bool has(const std::vector<std::string>& lines, const std::string& part) {
 }
 // A warning or a note (what was read and how).
 bool mentions(const Log& log, const std::string& part) { return has(log.warnings, part) || has(log.notes, part); }
-bool any_warning(const Log& log, const std::string& part) { return mentions(log, part); }
-bool any_note(const Log& log, const std::string& part) { return has(log.notes, part); }
 
 std::string input_error(const std::string& bytes) {
   try {
