@@ -6,8 +6,13 @@
 #include "pipeline/calibration_prior.hpp"
 #include "sim/evaluate.hpp"
 #include "sim/vehicle_log.hpp"
+#include "util/errors.hpp"
 
 #include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <utility>
 
 namespace ironcal::app {
 namespace {
@@ -71,6 +76,75 @@ TEST(CalibrationPrior, RichMotionDeterminesWhatThePriorSays) {
     EXPECT_NEAR(with.rms30, without.rms30, 0.02) << factor;
     const std::vector<std::string>& changed = with.r.prior->changed;
     if (factor != 1.0) EXPECT_NE(std::find(changed.begin(), changed.end(), "offset_x"), changed.end());
+  }
+}
+
+/// A simulated DataFlash log of `cfg` whose firmware holds the truth's correction with its
+/// offsets moved by `offset_error` (mG, FRD) and its matrix scaled per axis by `scale_error`.
+struct PriorLog {
+  Log log;
+  SimTruth truth;
+};
+PriorLog prior_log(const SimConfig& cfg, const Eigen::Vector3d& offset_error = Eigen::Vector3d::Zero(),
+                   const Eigen::Vector3d& scale_error = Eigen::Vector3d::Ones()) {
+  SimTruth truth;
+  const Log sim = simulate(cfg, &truth);
+  const SimulatedFile plain = write_simulated(sim, truth, SimFormat::Dataflash);
+  ArduPilotCompass c = truth_correction(plain.truth, 1.0);
+  c.offsets += offset_error;
+  c.iron = scale_error.asDiagonal() * c.iron;
+  c.iron = ((c.iron + c.iron.transpose()) / 2).eval();
+  DataflashWriteOptions dopt;
+  dopt.compass_cals = {c};
+  const SimulatedFile file = write_simulated(sim, truth, SimFormat::Dataflash, dopt);
+  return {parse_dataflash(file.bytes, "prior.bin", LogOptions{}), file.truth};
+}
+
+// A level-only procedure (no tilt: the vertical is not observable) with the firmware's calibration:
+// refused without the prior; with it answered (or refused for its predicted error, honestly),
+// and an answer is no worse than the prior at any tilt and within its predicted error (2σ + 0.2°).
+TEST(CalibrationPrior, LevelOnlyMotionIsAnsweredFromAGoodPrior) {
+  int answered = 0;
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    SimConfig cfg;
+    cfg.seed = seed;
+    cfg.tilt_deg = 0;
+    const PriorLog pl = prior_log(cfg);
+    EXPECT_THROW(calibrate_with(pl.log, pl.truth, false), DegenerateData) << seed;
+    PriorRun with;
+    try {
+      with = calibrate_with(pl.log, pl.truth, true);
+    } catch (const DegenerateData& e) {
+      std::printf("seed %d refused: %s\n", int(seed), e.what());
+      EXPECT_NE(std::string(e.what()).find("predicted heading error"), std::string::npos) << seed;
+      continue;
+    }
+    ++answered;
+    const HeadingTest mine = heading_test(with.r.S, pl.truth), prior = heading_test(calibration_prior(pl.log)->S, pl.truth);
+    for (int t = 0; t < 3; ++t) {
+      std::printf("seed %d tilt %.0f: error %.3f° (prior %.3f°), predicted %.3f°\n", int(seed), mine.tilts[t].tilt_deg,
+                  mine.tilts[t].rms_deg, prior.tilts[t].rms_deg, with.r.prediction.rms_deg[t]);
+      EXPECT_LE(mine.tilts[t].rms_deg, prior.tilts[t].rms_deg + 0.05) << seed << " tilt " << t;
+      EXPECT_LT(mine.tilts[t].rms_deg, 2 * with.r.prediction.rms_deg[t] + 0.2) << seed << " tilt " << t;
+    }
+    const std::vector<std::string>& kept = with.r.prior->kept;
+    EXPECT_NE(std::find(kept.begin(), kept.end(), "k_zz"), kept.end()) << seed;  // level: the vertical stays
+  }
+  EXPECT_GE(answered, 2);
+}
+
+// Wrong priors (offsets 150–250 mG off, one axis's scale 10 % off) on the full procedure: the
+// data override them, and the answer is as good as without the prior.
+TEST(CalibrationPrior, RichMotionOverridesAWrongPrior) {
+  const Eigen::Vector3d offsets(150, -120, 100), none = Eigen::Vector3d::Zero(), ones = Eigen::Vector3d::Ones();
+  for (const auto& [offset, scale] : {std::pair{offsets, ones}, std::pair{none, Eigen::Vector3d(1, 1, 1.1)}}) {
+    const PriorLog pl = prior_log(SimConfig{}, offset, scale);
+    const PriorRun with = calibrate_with(pl.log, pl.truth, true), without = calibrate_with(pl.log, pl.truth, false);
+    const HeadingTest prior = heading_test(calibration_prior(pl.log)->S, pl.truth);
+    std::printf("wrong prior: error at 30° %.3f° (without the prior %.3f°, the prior %.3f°)\n", with.rms30, without.rms30,
+                prior.tilts[1].rms_deg);
+    EXPECT_LT(with.rms30, without.rms30 + 0.05);
+    EXPECT_LT(with.rms30, prior.tilts[1].rms_deg);
   }
 }
 

@@ -66,6 +66,11 @@ template <typename Scalar> struct RefinePriors {
   /// calibration as a prior"): s in s_to_state order, σ per coefficient.
   bool has_s = false;
   Eigen::Matrix<Scalar, 12, 1> s = Eigen::Matrix<Scalar, 12, 1>::Zero(), s_sigma = Eigen::Matrix<Scalar, 12, 1>::Ones();
+  /// Errors in variables: the magnetometer's noise n in the regressor φ adds σn²·|S₃ₓ₃|² to each
+  /// sample's expected |r|², information the data do not carry, which shrinks the entries of S
+  /// the motion leaves flat (k_zz in level flight). This is σn²·Σw/σ² of the pass, subtracted
+  /// (0: none; only with the S prior, which keeps the normal equations positive definite).
+  Scalar s_regressor_noise = 0;
 };
 
 /// The information of the S prior on S's 12 coefficients: Σ ((x − k·s)/σ)² minimised over the
@@ -319,6 +324,12 @@ void refine_add_priors(const RefinePriors<Scalar>& pr, const RefineEstimate<Scal
     ne.JtJ.template topLeftCorner<12, 12>() += info;  // information() reads the upper triangle
     ne.Jtr.template head<12>() += g;
     ne.cost += x.dot(g);
+    for (int i = 0; i < 12 && pr.s_regressor_noise > 0; ++i) {
+      if (i % 4 == 0) continue;  // offsets: the regressor's 1 carries no noise
+      ne.JtJ(i, i) -= pr.s_regressor_noise;
+      ne.Jtr(i) -= pr.s_regressor_noise * x(i);
+      ne.cost -= pr.s_regressor_noise * x(i) * x(i);
+    }
   }
 }
 

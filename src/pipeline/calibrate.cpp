@@ -5,6 +5,7 @@
 #include "ironcal/refine.hpp"
 #include "pipeline/attitude_choice.hpp"
 #include "pipeline/calibrate_internal.hpp"
+#include "pipeline/calibration_prior.hpp"
 #include "pipeline/chains.hpp"
 #include "pipeline/current_comp.hpp"
 #include "pipeline/gyro_gravity.hpp"
@@ -137,8 +138,13 @@ void append(std::vector<std::string>& to, const std::vector<std::string>& from) 
   to.insert(to.end(), from.begin(), from.end());
 }
 
+/// The log's calibration, where the refinement takes it as a prior (RefinedOptions::log_prior).
+std::optional<CalibrationPrior> used_prior(const Log& log, const CalibrateOptions& opt) {
+  return opt.method == Method::Refined && opt.refined.log_prior ? calibration_prior(log) : std::nullopt;
+}
+
 GlobalInitResult<double> global_init(const std::string& path, const std::vector<Observation>& obs,
-                                     const CalibrateOptions& opt) {
+                                     const CalibrateOptions& opt, const std::optional<CalibrationPrior>& prior = std::nullopt) {
   GlobalInitAccumulator<double> acc;
   for (const Observation& o : obs) acc.add(o.q_b2t.toRotationMatrix(), o.m_raw);
   GlobalInitResult<double> gi = solve_global_init(acc, 1.0);
@@ -149,6 +155,7 @@ GlobalInitResult<double> global_init(const std::string& path, const std::vector<
     gi.tan_incl = -gi.tan_incl;
     gi.heading0 = wrap_pi(gi.heading0 + M_PI);
   }
+  if (!gi.ok && prior) return prior_start(obs, prior->S);  // the motion leaves the closed form open
   if (!gi.ok) {
     const std::string missing = describe_missing_motion(obs);
     throw DegenerateData(path + ": " + (missing.empty() ? "the magnetometer readings do not follow the rotation the gyros "
@@ -251,8 +258,9 @@ SegmentChoice split_on_change(const Log& log, const Alignment& al, std::vector<O
   keep_time_window(c.obs, TimeWindow{d.use_from, d.use_to});
   c.segment_used = TimeRange{d.use_from, d.use_to, static_cast<int>(c.obs.size())};
   try {
-    require_calibration_motion(log.path, c.obs);
-    c.gi = global_init(log.path, c.obs, opt);
+    const std::optional<CalibrationPrior> prior = used_prior(log, opt);
+    require_calibration_motion(log.path, c.obs, prior.has_value());
+    c.gi = global_init(log.path, c.obs, opt, prior);
   } catch (const DegenerateData& e) {
     throw DegenerateData(std::string(e.what()) + " (in " + used + ", the segment with the most rotation between changes of the distortion at " +
                          times_of(d.changes) + "; --no-split uses the whole log)");
@@ -490,9 +498,10 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   }
   if (opt.window) keep_time_window(obs, *opt.window);
   const int main = main_chain(obs);
-  require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs);
+  const std::optional<CalibrationPrior> prior = used_prior(log, opt);
+  require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs, prior.has_value());
   if (!use_truth) require_magnetometer_follows(log, al, obs);
-  GlobalInitResult<double> gi = global_init(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs, opt);
+  GlobalInitResult<double> gi = global_init(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs, opt, prior);
   align_chain_headings(obs, gi, main);
   SegmentChoice seg;
   const bool split = opt.split_on_change && !is_fit(opt.method);  // the fits take every sample

@@ -2,6 +2,10 @@
 
 #include "io/ardupilot_compass.hpp"
 #include "io/ulog_calibration.hpp"
+#include "ironcal/distortion.hpp"
+
+#include <algorithm>
+#include <cmath>
 
 namespace ironcal::app {
 namespace {
@@ -67,6 +71,20 @@ RefinePriors<double> with_calibration_prior(RefinePriors<double> pr, const Calib
                              : (col - 1 == row ? kPriorDiagonalSigma : kPriorOffDiagonalSigma) * scale;
   }
   return pr;
+}
+
+GlobalInitResult<double> prior_start(const std::vector<Observation>& obs, const Eigen::Matrix<double, 3, 4>& S) {
+  Eigen::Vector3d n = Eigen::Vector3d::Zero();
+  for (const Observation& o : obs) n += o.q_b2t * compensate(S, o.m_raw);
+  n /= std::max<double>(1, obs.size());
+  GlobalInitResult<double> gi;
+  const double h = std::hypot(n.x(), n.y());
+  if (!(h > 0)) return gi;
+  gi.ok = true;
+  gi.S = S / h;
+  gi.heading0 = std::atan2(-n.x(), n.y());
+  gi.tan_incl = -n.z() / h;
+  return gi;
 }
 
 const char* s_coefficient_name(int i) {

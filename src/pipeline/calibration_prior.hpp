@@ -4,6 +4,7 @@
 #pragma once
 
 #include "io/log.hpp"
+#include "ironcal/refine.hpp"
 #include "ironcal/refine_solver.hpp"
 #include "pipeline/attitude.hpp"
 
@@ -34,6 +35,11 @@ constexpr double kPriorOffsetSigma = 0.05, kPriorDiagonalSigma = 0.03, kPriorOff
 /// the raw field's (the scale S takes with m0 = |raw|·cos θ), with the σ above.
 RefinePriors<double> with_calibration_prior(RefinePriors<double> pr, const CalibrationPrior& prior,
                                             const std::vector<Observation>& obs);
+
+/// The closed form's result from the prior alone, for a motion that leaves the closed form open:
+/// S at the prior scaled to a unit horizontal field, with the heading and inclination that put its
+/// mean corrected field on the model's (eq. 14); not ok when that field has no horizontal part.
+GlobalInitResult<double> prior_start(const std::vector<Observation>& obs, const Eigen::Matrix<double, 3, 4>& S);
 
 /// The names of S's 12 coefficients in s_to_state order (offset_x, k_xx, k_xy, k_xz, offset_y, ...).
 const char* s_coefficient_name(int i);

@@ -58,13 +58,14 @@ std::string describe_missing_motion(const std::vector<Observation>& obs) {
   return msg;
 }
 
-void require_calibration_motion(const std::string& path, const std::vector<Observation>& obs) {
+void require_calibration_motion(const std::string& path, const std::vector<Observation>& obs, bool prior) {
   if (obs.size() < 50) {
     char msg[200];
     std::snprintf(msg, sizeof msg, "%s: only %zu magnetometer samples inside the integrated attitude stream "
                   "(50 needed): record the whole procedure", path.c_str(), obs.size());
     throw DegenerateData(msg);
   }
+  if (prior) return;
   const std::string missing = describe_missing_motion(obs);
   if (!missing.empty()) throw DegenerateData(path + ": " + missing);
 }

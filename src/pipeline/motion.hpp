@@ -19,8 +19,10 @@ MotionSummary summarize_motion(const std::vector<Observation>& obs);
 /// What the user must do for the missing motion, as one sentence (empty when nothing is missing).
 std::string describe_missing_motion(const std::vector<Observation>& obs);
 
-/// Throws DegenerateData (exit 3) naming the missing motion when a calibration cannot be had.
-void require_calibration_motion(const std::string& path, const std::vector<Observation>& obs);
+/// Throws DegenerateData (exit 3) naming the missing motion when a calibration cannot be had;
+/// with `prior` (the log's calibration stands in for what the motion leaves open) only too few
+/// samples are refused.
+void require_calibration_motion(const std::string& path, const std::vector<Observation>& obs, bool prior = false);
 
 /// Throws DegenerateData (exit 3) when the magnetometer's spread over the motion is within a few
 /// times its noise at rest (the alignment's static period): a stuck or disconnected sensor, or the

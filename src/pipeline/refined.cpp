@@ -10,6 +10,7 @@
 #include "util/memory.hpp"
 #include "util/parallel.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -196,15 +197,11 @@ RefineParams<double> refine_params(const CalibrateOptions& opt) {
 /// the model's (eq. 14): the closed form's start may lie in a valley the motion leaves flat (a
 /// rotation of S about the vertical against ψ0 in level flight) far from the prior.
 void start_from_prior(const std::vector<Observation>& obs, const RefinePriors<double>& pr, RefineEstimate<double>& est) {
-  const Eigen::Matrix<double, 3, 4> S = s_from_state<double>(pr.s);
-  Eigen::Vector3d n = Eigen::Vector3d::Zero();
-  for (const Observation& o : obs) n += o.q_b2t * compensate(S, o.m_raw);
-  const double h = std::hypot(n.x(), n.y());
-  if (!(h > 0)) return;
-  const double psi = std::atan2(-n.x(), n.y()), tan_incl = -n.z() / h;
+  const GlobalInitResult<double> start = prior_start(obs, s_from_state<double>(pr.s));
+  if (!start.ok) return;
   est.p.head<12>() = pr.s;
-  est.p(kRefHeading0) = psi;
-  est.p(kRefTanIncl) = tan_incl;
+  est.p(kRefHeading0) = start.heading0;
+  est.p(kRefTanIncl) = start.tan_incl;
 }
 
 /// Which coefficients the flight changed: moved by more than the prior's σ (at the fitted
@@ -227,6 +224,70 @@ PriorUse prior_use(const CalibrationPrior& prior, const RefinePriors<double>& pr
   if (!u.kept.empty()) note += "; kept at the prior: " + std::to_string(u.kept.size());
   notes.push_back(note + " (--no-prior: start from nothing)");
   return u;
+}
+
+/// The S prior against data whose residuals are correlated (refine_correlation_inflation) and
+/// whose regressor is noisy: after the first solve, the prior is weighted against the data's
+/// information as the covariance will count it (σ² a posteriori, the inflation), the noise's
+/// false information on S's matrix is taken out (RefinePriors::s_regressor_noise, from the noise at
+/// rest), and the solve continues on all samples. Otherwise the many correlated samples of a weak
+/// motion outweigh the prior in the directions the motion does not determine and pull S along
+/// the field's inhomogeneity and the noise. Returns the priors the solve used and, in
+/// `counted`, the S prior as the covariance counts it (its σ, widened where the data overrode it).
+struct WeighedPrior {
+  RefinePriors<double> solved, counted;
+};
+WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEstimate<double>& est,
+                                     RefinePass<double>& pass, double noise_at_rest) {
+  RefinePriors<double> pr = pb.priors;
+  WeighedPrior out{pr, pr};
+  const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * pass.used - kRefSize);
+  const double inflation = refine_correlation_inflation(span_of(set.r), span_of(set.rejected));
+  const double data_share = pass.sigma2 / sigma2_post / inflation;  // the data's information as counted / as solved
+  if (!(data_share > 0) || !std::isfinite(data_share)) return out;
+  pr.s_sigma *= std::sqrt(data_share);
+  if (std::isfinite(noise_at_rest)) {
+    // The noise's share, at most kNoiseShare of the readings' least spread (weighted, about
+    // their mean): a noise at rest above what the motion shows would make the sums indefinite.
+    constexpr double kNoiseShare = 0.9;
+    double weight = 0;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d sum_sq = Eigen::Matrix3d::Zero();
+    for (size_t i = 0; i < set.obs.size(); ++i) {
+      if (set.rejected[i]) continue;
+      const double w = set.weight[i];
+      weight += w;
+      sum += w * set.obs[i].m_raw;
+      sum_sq += w * set.obs[i].m_raw * set.obs[i].m_raw.transpose();
+    }
+    if (weight > 0) {
+      const Eigen::Matrix3d spread = sum_sq / weight - (sum / weight) * (sum / weight).transpose();
+      const double least = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(spread, Eigen::EigenvaluesOnly).eigenvalues()(0);
+      pr.s_regressor_noise = std::min(noise_at_rest * noise_at_rest, kNoiseShare * std::max(0.0, least)) * weight / est.sigma2;
+    }
+  }
+  // A wrong prior: where the data pull a coefficient beyond kPriorConsistent of the prior's σ,
+  // that σ widens to the pull (a Huber prior, reweighted until it settles), so that what the data
+  // determine overrides the prior; what they do not determine stays at it.
+  constexpr double kPriorConsistent = 2;
+  constexpr int kPriorRounds = 6;
+  const Eigen::Matrix<double, 12, 1> sigma = pr.s_sigma;  // as solved
+  Eigen::Matrix<double, 12, 1> widen = Eigen::Matrix<double, 12, 1>::Ones();
+  for (int round = 0; round < kPriorRounds; ++round) {
+    pr.s_sigma = sigma.cwiseProduct(widen);
+    const RefineStatus s = refine_iterate(set.ws, span_of(set.obs), pb.m0, pr, pb.params, true, est, pass, 0.0,
+                                          pb.params.stop_decrease, ThreadedParts{});
+    if (s == RefineStatus::Unobservable) throw DegenerateData(pb.log.path + ": " + describe_unobservable(pass.ne.information()) +
+                                                              " with the log's calibration as the prior (--no-prior: without it)");
+    const Eigen::Matrix<double, 12, 1> x = est.p.head<12>();
+    const Eigen::Matrix<double, 12, 1> pull = x - refine_s_prior_scale(pb.priors, x) * pb.priors.s;
+    const Eigen::Matrix<double, 12, 1> next = (pull.cwiseQuotient(pb.priors.s_sigma).cwiseAbs() / kPriorConsistent).cwiseMax(1.0);
+    if (((next - widen).array().abs() <= 0.05 * widen.array()).all()) break;
+    widen = next.cwiseMax(widen);
+  }
+  out.solved = pr;
+  out.counted.s_sigma = pb.priors.s_sigma.cwiseProduct(widen);
+  return out;
 }
 
 }  // namespace
@@ -291,6 +352,8 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     if (ph.noise_after) est.sigma2 = refine_residual_variance(set->ws);
     if (i + 1 == schedule.phases.size()) all = std::move(set);
   }
+  const WeighedPrior weighted =
+      prior ? reweigh_s_prior(pb, *all, est, pass, magnetometer_noise_at_rest(log, al)) : WeighedPrior{pb.priors, pb.priors};
   const std::vector<char>& rejected = all->rejected;
   const RefineVector<double>& p = est.p;
   const Eigen::Vector3d bias = al.gyro_bias + est.p.segment<3>(kRefGyroBias);
@@ -300,10 +363,15 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * used - kRefSize);
   // The information matrix was weighted with the pass's σ²; rescale the data's to the
   // a-posteriori noise (the S prior's is in its own σ, not the noise's).
-  RefineMatrix<double> s_prior_info = RefineMatrix<double>::Zero();
-  if (pb.priors.has_s) s_prior_info.topLeftCorner<12, 12>() = refine_s_prior_information(pb.priors);
+  // With the S prior, the solve weighted it as reweigh_s_prior did (its share of the normal
+  // equations is replaced by the prior's own information, in its own σ).
+  RefineMatrix<double> s_prior_info = RefineMatrix<double>::Zero(), s_prior_solved = RefineMatrix<double>::Zero();
+  if (pb.priors.has_s) {
+    s_prior_info.topLeftCorner<12, 12>() = refine_s_prior_information(weighted.counted);
+    s_prior_solved.topLeftCorner<12, 12>() = refine_s_prior_information(weighted.solved);
+  }
   const double inflation = refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(std::as_const(all->rejected)));
-  RefineMatrix<double> info = (pass.ne.information() - s_prior_info) * (pass.sigma2 / sigma2_post) / inflation + s_prior_info;
+  RefineMatrix<double> info = (pass.ne.information() - s_prior_solved) * (pass.sigma2 / sigma2_post) / inflation + s_prior_info;
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
     throw DegenerateData(log.path + ": " + describe_unobservable(info));
