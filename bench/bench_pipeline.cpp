@@ -1,6 +1,10 @@
 // Cost of the pipeline's stages per sample (strapdown, one refinement pass), of log parsing
 // (MB/s) and of a whole calibrate() on 100 000 and 1 000 000 simulated samples.
 #include "bench_data.hpp"
+#include "io/dataflash.hpp"
+#include "io/dataflash_write.hpp"
+#include "io/ulog.hpp"
+#include "io/ulog_write.hpp"
 
 #include <benchmark/benchmark.h>
 
@@ -158,6 +162,31 @@ void BM_parse_log(benchmark::State& st) {
 }
 BENCHMARK(BM_parse_log)->Name("parse_log")->UseRealTime()->Args({100000, 1})->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_parse_log)->Name("parse_log_one_thread")->UseRealTime()->Args({100000, 0})->Unit(benchmark::kMillisecond)->Iterations(3);
+
+// The binary readers on the same simulated log (items = IMU samples): the ULog and DataFlash
+// files `simulate --format ulg|bin` writes, parsed from memory as read_log parses a mapped file.
+const std::string& sim_binary(long samples, bool ulog) {
+  static std::map<std::pair<long, bool>, std::unique_ptr<std::string>> cache;
+  auto& slot = cache[{samples, ulog}];
+  if (!slot)
+    slot = std::make_unique<std::string>(ulog ? app::format_ulog(sim_log(samples), app::UlogWriteOptions{})
+                                              : app::format_dataflash(sim_log(samples), app::DataflashWriteOptions{}));
+  return *slot;
+}
+void BM_parse_binary(benchmark::State& st) {
+  const bool ulog = st.range(1) != 0;
+  const std::string& bytes = sim_binary(st.range(0), ulog);
+  for (auto _ : st) {
+    app::Log log = ulog ? app::parse_ulog(bytes, "bench.ulg", app::LogOptions{})
+                        : app::parse_dataflash(bytes, "bench.bin", app::LogOptions{});
+    benchmark::DoNotOptimize(log.mag.data());
+  }
+  st.SetBytesProcessed(int64_t(st.iterations()) * int64_t(bytes.size()));
+  st.SetItemsProcessed(int64_t(st.iterations()) * st.range(0));
+  st.counters["MB"] = double(bytes.size()) / 1e6;
+}
+BENCHMARK(BM_parse_binary)->Name("parse_ulog")->UseRealTime()->Args({100000, 1})->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_parse_binary)->Name("parse_dataflash")->UseRealTime()->Args({100000, 0})->Unit(benchmark::kMillisecond)->Iterations(3);
 
 // The default method (refined) end to end on an in-memory log; items = magnetometer samples.
 // Wall time (UseRealTime): the passes and the parse run on two threads.

@@ -4,7 +4,7 @@
 // simulated at a given rate (the heading windows hold 2 s × rate IMU samples).
 #include "bench_data.hpp"
 #include "sim/quality.hpp"
-#include "sim/report_data.hpp"
+#include "report/report_data.hpp"
 
 #include <benchmark/benchmark.h>
 

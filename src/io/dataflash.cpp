@@ -15,6 +15,7 @@
 #include "io/dataflash_reader.hpp"
 #include "io/text.hpp"
 #include "util/errors.hpp"
+#include "util/memory.hpp"
 
 #include <algorithm>
 #include <climits>
@@ -117,6 +118,7 @@ size_t read_imu(const df::File& f, const std::string& fname, const LogOptions& o
   const double sign = opt.accel_sign == AccelSign::Gravity ? -1.0 : 1.0;
   double last_t = -INFINITY;
   size_t outside = 0, nonfinite = 0;
+  reserve_huge(log.imu, best->msgs.size(), true);  // sized once: growing it copies and faults in fresh pages
   for (const df::Message* m : best->msgs) {
     const double t = df::value(*m, *clk.col) * clk.scale;
     if (t < last_t)
@@ -259,6 +261,7 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
   const std::string sfx = si ? std::to_string(si + 1) : "";
   size_t zero = 0, unhealthy = 0;
   double last_t = -INFINITY;
+  reserve_huge(log.mag, s->msgs.size(), true);
   for (const df::Message* m : s->msgs) {
     const double t = df::value(*m, *clk.col) * clk.scale;
     if (t < last_t)

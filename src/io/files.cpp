@@ -141,13 +141,13 @@ std::string read_file(const std::string& path) {
   return text;
 }
 
-InputFile::InputFile(const std::string& path) {
+InputFile::InputFile(const std::string& path, bool populate) {
   struct stat st {};
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd >= 0 && ::fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
     // MAP_POPULATE: the parse reads every page, and mapping them in one call costs less than a
     // page fault per 4 KB (docs/performance.md).
-    void* p = ::mmap(nullptr, static_cast<size_t>(st.st_size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+    void* p = ::mmap(nullptr, static_cast<size_t>(st.st_size), PROT_READ, MAP_PRIVATE | (populate ? MAP_POPULATE : 0), fd, 0);
     if (p != MAP_FAILED) {
       ::madvise(p, static_cast<size_t>(st.st_size), MADV_SEQUENTIAL);
       mapped_ = static_cast<const char*>(p);
@@ -156,6 +156,10 @@ InputFile::InputFile(const std::string& path) {
   }
   if (fd >= 0) ::close(fd);
   if (!mapped_) copy_ = read_file(path);  // pipes, empty files, or mmap refused: its messages
+}
+
+void InputFile::populate() const {
+  if (mapped_) populate_for_reading(mapped_, size_);
 }
 
 InputFile::~InputFile() {

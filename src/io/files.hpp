@@ -22,10 +22,14 @@ void write_file_atomic(const std::string& path, const std::string& content, cons
 std::string read_file(const std::string& path);
 
 /// A whole input file, mapped read-only where it is a regular file (no copy, no zeroed buffer),
-/// read into memory otherwise. Same errors as read_file.
+/// read into memory otherwise. Same errors as read_file. With `populate` its pages are faulted
+/// in at once; without, a reader that goes through it once faults them in as it goes
+/// (MappedReadWindow, util/memory.hpp) or calls populate().
 class InputFile {
  public:
-  explicit InputFile(const std::string& path);
+  explicit InputFile(const std::string& path, bool populate = true);
+  bool mapped() const { return mapped_ != nullptr; }
+  void populate() const;
   ~InputFile();
   InputFile(const InputFile&) = delete;
   InputFile& operator=(const InputFile&) = delete;

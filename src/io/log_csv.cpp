@@ -362,7 +362,7 @@ void read_extras(const double* v, unsigned present, double t, bool keep, int lin
 // `reserve_end` bounds the text the part's buffers are sized for (the whole file for the first).
 void parse_rows(const char* b, const char* e, const char* reserve_end, char eol, long first_line,
                 const Header& h, const Scales& sc, const LogOptions& opt, const std::string& fname,
-                bool first_part, Part& out) {
+                bool first_part, bool mapped_file, Part& out) {
   long line_no = first_line;
   const auto fail = [&](long line, std::string_view col, const std::string& msg) {
     const std::string where = fname + ":" + std::to_string(line);
@@ -375,7 +375,9 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
   FillAhead<std::vector<TruthSample>> truth_ahead;
   FillAhead<std::vector<detail::Reading>> accel_ahead;
   const char* p = b;
+  MappedReadWindow window(b, e, mapped_file);
   while (p < e) {
+    window(p);
     const std::string_view line = next_line(p, e, eol);
     const char *lbeg = line.data(), *lend = lbeg + line.size();
     ++line_no;
@@ -519,10 +521,10 @@ bool merge_parts(Part& a, Part& b) {
 }  // namespace
 
 Log read_log(const std::string& path, const LogOptions& opt) {
-  const InputFile file(path);
-  if (is_ulog(file.text())) return parse_ulog(file.text(), path, opt);  // recognised by content
-  if (is_dataflash(file.text())) return parse_dataflash(file.text(), path, opt);
-  return parse_log(file.text(), path, opt);
+  const InputFile file(path, false);
+  if (is_ulog(file.text())) return file.populate(), parse_ulog(file.text(), path, opt);  // recognised by content
+  if (is_dataflash(file.text())) return file.populate(), parse_dataflash(file.text(), path, opt);
+  return detail::parse_log_in_parts(file.text(), path, opt, detail::kParseInPartsBytes, file.mapped());
 }
 
 Log parse_log(std::string_view text, const std::string& name, const LogOptions& opt) {
@@ -530,7 +532,7 @@ Log parse_log(std::string_view text, const std::string& name, const LogOptions& 
 }
 
 Log detail::parse_log_in_parts(std::string_view text, const std::string& name, const LogOptions& opt,
-                               size_t min_bytes_to_split) {
+                               size_t min_bytes_to_split, bool mapped_file) {
   validate_options(opt);
   const std::string fname = sanitize(name, 4096);  // for messages: one line whatever the path
   Log log;
@@ -588,14 +590,14 @@ Log detail::parse_log_in_parts(std::string_view text, const std::string& name, c
   if (split) {
     Part later;
     try {
-      run_in_parallel([&] { parse_rows(p, split + 1, end, eol, line_no, h, sc, opt, fname, true, part); },
-                      [&] { parse_rows(split + 1, end, end, eol, 0, h, sc, opt, fname, false, later); });
+      run_in_parallel([&] { parse_rows(p, split + 1, end, eol, line_no, h, sc, opt, fname, true, mapped_file, part); },
+                      [&] { parse_rows(split + 1, end, end, eol, 0, h, sc, opt, fname, false, mapped_file, later); });
       merged = merge_parts(part, later);
     } catch (const InputError&) {
     }
     if (!merged) part = Part{};
   }
-  if (!merged) parse_rows(p, end, end, eol, line_no, h, sc, opt, fname, true, part);
+  if (!merged) parse_rows(p, end, end, eol, line_no, h, sc, opt, fname, true, mapped_file, part);
 
   if (part.data_rows == 0) throw InputError(fname + ": no data rows after the header");
   log.imu = std::move(part.imu);
@@ -684,7 +686,7 @@ LineSamples LogCsvLines::push(std::string_view line) {
     return {};
   }
   const char* b = line.data();
-  parse_rows(b, b + line.size(), b + line.size(), '\n', s.line_no - 1, *s.header, s.scales, s.opt, s.fname, true, s.part);
+  parse_rows(b, b + line.size(), b + line.size(), '\n', s.line_no - 1, *s.header, s.scales, s.opt, s.fname, true, false, s.part);
   LineSamples out;
   if (!s.part.imu.empty()) out.imu = s.part.imu.back();
   if (!s.part.mag.empty()) out.mag = s.part.mag.back();

@@ -150,9 +150,10 @@ namespace detail {
 /// Above this much text after the header, parse_log parses two halves on two threads.
 constexpr size_t kParseInPartsBytes = size_t(8) << 20;
 /// parse_log with the split threshold as a parameter (0: never split), for the tests that the
-/// split changes nothing.
+/// split changes nothing. `mapped_file`: the text is a read-only file mapping, whose pages the
+/// parse faults in ahead and releases behind it (MappedReadWindow).
 Log parse_log_in_parts(std::string_view text, const std::string& name, const LogOptions& opt,
-                       size_t min_bytes_to_split);
+                       size_t min_bytes_to_split, bool mapped_file = false);
 /// One accelerometer reading as logged (the IMU samples may repeat it when accel is slower).
 struct Reading {
   Eigen::Vector3d v;

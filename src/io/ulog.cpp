@@ -12,6 +12,7 @@
 #include "io/ulog_calibration.hpp"
 #include "io/ulog_reader.hpp"
 #include "util/errors.hpp"
+#include "util/memory.hpp"
 
 #include <algorithm>
 #include <climits>
@@ -106,6 +107,7 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
   size_t invalid = 0, before_accel = 0, nonfinite = 0;
   double last_t = -INFINITY, rel_max = 0;
   const double sign = opt.accel_sign == AccelSign::Gravity ? -1.0 : 1.0;
+  reserve_huge(log.imu, s->data.size(), true);  // sized once: growing it copies and faults in fresh pages
   for (const auto& d : s->data) {
     const double t = ulog::value_at(d.payload, *ts, 0) * 1e-6;
     if (t < last_t)
@@ -258,6 +260,7 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
                                     field(*s, "z", Basic::Float, 1, fname)};
     const auto* dev = field(*s, "device_id", Basic::UInt32, 1, fname, true);
     double last_t = -INFINITY;
+    reserve_huge(log.mag, s->data.size(), true);
     for (const auto& d : s->data) {
       const double t = ulog::value_at(d.payload, sample ? *sample : *ts, 0) * 1e-6;
       if (t < last_t)

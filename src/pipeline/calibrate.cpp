@@ -490,9 +490,13 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   }
   if (opt.window) keep_time_window(obs, *opt.window);
   const int main = main_chain(obs);
-  require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs);
+  // The main chain's samples; no copy of a log of one chain (a ?: of a copy and obs would copy obs).
+  std::vector<Observation> main_only = chain_count(obs) > 1 ? chain_subset(obs, main) : std::vector<Observation>();
+  const std::vector<Observation>& main_obs = main_only.empty() ? obs : main_only;
+  require_calibration_motion(log.path, main_obs);
   if (!use_truth) require_magnetometer_follows(log, al, obs);
-  GlobalInitResult<double> gi = global_init(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs, opt);
+  GlobalInitResult<double> gi = global_init(log.path, main_obs, opt);
+  std::vector<Observation>().swap(main_only);
   align_chain_headings(obs, gi, main);
   SegmentChoice seg;
   const bool split = opt.split_on_change && !is_fit(opt.method);  // the fits take every sample

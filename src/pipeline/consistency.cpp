@@ -97,8 +97,10 @@ AttitudeCheck check_against_attitude(const Log& log, const std::vector<Observati
     return c;
   }
   fit_field(obs_in, S, c);
-  std::vector<Observation> obs = obs_in;
+  std::vector<Observation> corrected;  // a copy only when the current's field is taken out
   if (!opt.current_modelled && current_field_visible(log)) {
+    corrected = obs_in;
+    std::vector<Observation>& obs = corrected;
     // The residual regressed on the current, attitude and field held (current_comp.hpp).
     const std::vector<double> amps = current_at(log, obs);
     const Eigen::Vector3d field_sd = heading_rotation(c.heading0).transpose() * earth_field(c.m0, c.inclination);
@@ -115,7 +117,7 @@ AttitudeCheck check_against_attitude(const Log& log, const std::vector<Observati
     c.amps_mean_square = mean * mean + c.amps_sigma * c.amps_sigma;
     for (size_t i = 0; i < obs.size(); ++i) obs[i].m_raw -= step.c * (amps[i] - mean);  // the reference without it
   }
-  if (opt.reference) fit_reference(obs, S, opt, c);
+  if (opt.reference) fit_reference(corrected.empty() ? obs_in : corrected, S, opt, c);
   return c;
 }
 

@@ -68,7 +68,8 @@ LogInfo describe_log(const Log& log, const AttitudeOptions& opt) {
     // What calibrate checks next: the motion of the main attitude piece, and that the
     // magnetometer follows it.
     const std::vector<Observation> obs = integrate_observations(log, info.plan, info.plan.gyro_bias, opt).obs;
-    require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main_chain(obs)) : obs);
+    if (chain_count(obs) > 1) require_calibration_motion(log.path, chain_subset(obs, main_chain(obs)));
+    else require_calibration_motion(log.path, obs);
     require_magnetometer_follows(log, info.plan, obs);
   } catch (const DegenerateData& e) {
     info.refusal = e.what();

@@ -17,6 +17,42 @@ void prefer_huge_pages(const void* data, size_t bytes, bool populate = false);
 /// for a range about to be written; contents are unchanged. A no-op where unsupported.
 void populate_for_writing(const void* data, size_t bytes);
 
+/// Faults in the pages of a mapped file's [data, data + bytes) in one call (MADV_POPULATE_READ).
+void populate_for_reading(const void* data, size_t bytes);
+
+/// Drops the whole pages of a mapped file's [data, data + bytes) from the process's memory; the
+/// page cache keeps them and a later read faults them in again. Only for read-only file mappings
+/// (anonymous memory would read back as zeros).
+void release_mapped_pages(const void* data, size_t bytes);
+
+/// A sequential reader of a mapped file: faults in the text `step` bytes ahead of the reader in
+/// one call and releases what it has read, so a file of any size costs about 2 steps of memory,
+/// not its size. Inactive (every call a no-op) for text that is not a file mapping.
+class MappedReadWindow {
+ public:
+  MappedReadWindow(const char* begin, const char* end, bool active, size_t step = size_t(8) << 20)
+      : begin_(begin), end_(end), next_(begin), step_(step), active_(active) {}
+  /// The reader is at p (begin <= p <= end).
+  void operator()(const char* p) {
+    if (!active_ || p < next_) return;
+    if (static_cast<size_t>(p - begin_) > step_) {
+      release_mapped_pages(begin_, static_cast<size_t>(p - step_ - begin_));
+      begin_ = p - step_;
+    }
+    const size_t ahead = std::min(static_cast<size_t>(end_ - p), 2 * step_);
+    populate_for_reading(p, ahead);
+    active_ = ahead == 2 * step_;  // the rest is in
+    next_ = p + step_;
+  }
+
+ private:
+  const char* begin_;
+  const char* end_;
+  const char* next_;
+  size_t step_;
+  bool active_;
+};
+
 /// Keeps the next `ahead_bytes` of a vector's reserved storage faulted in while it fills, so a
 /// buffer whose final size is only estimated pays one call per step, not a fault per 4 KB page,
 /// and no more than one step beyond what it uses.
