@@ -121,6 +121,29 @@ TEST(Recovery, LongLogCoarsePhasesAgreeWithThePlainSchedule) {
   EXPECT_LT(inclination, 0.05);
 }
 
+// A very long log calibrates every k-th magnetometer sample (calibrate.cpp, observation_stride):
+// on the 114 000-sample log thinned 1 in 6, the calibration stays within its own σ of the one on
+// every sample, and as close to the truth.
+TEST(Recovery, ThinnedLongLogAgreesWithEverySample) {
+  SimConfig cfg;
+  cfg.seed = 2;
+  cfg.rate_hz = 1500;
+  SimTruth truth;
+  const Log log = simulate(cfg, &truth);
+  const CalibrationResult all = calibrate(log, CalibrateOptions{});
+  CalibrateOptions thin_opt;
+  thin_opt.refined.thin_above = log.mag.size() / 6 + 1;
+  const CalibrationResult thin = calibrate(log, thin_opt);
+  ASSERT_TRUE(all.S_sigma && thin.S_sigma);
+  EXPECT_NEAR(double(thin.samples_used + thin.samples_rejected), double(all.samples_used + all.samples_rejected) / 6, 3.0);
+  const double worst_s = ((thin.S - all.S).cwiseAbs().array() / all.S_sigma->array()).maxCoeff();
+  const double e_all = heading_test(all.S, truth).worst_max_abs_deg(), e_thin = heading_test(thin.S, truth).worst_max_abs_deg();
+  std::printf("thinned 1 in 6 against every sample: S within %.2f σ; worst heading error %.3f° against %.3f°\n", worst_s,
+              e_thin, e_all);
+  EXPECT_LT(worst_s, 1.0);
+  EXPECT_LT(e_thin, 2 * e_all + 0.05);
+}
+
 TEST(Uncertainty, NeesIsConsistentWithAPerfectGyro) {
   SimConfig base;
   base.gyro_noise = 0;

@@ -411,7 +411,10 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
     }
     if ((present & kSampleBits) == 0) continue;
     if (++out.data_rows == 1) {  // growing big vectors costs more than the parse: size from the first row
-      const size_t rows = static_cast<size_t>(reserve_end - lbeg) / std::max<size_t>(p - lbeg, 40) + 16;
+      // An eighth more: later rows may be longer (more digits), and one growth copies the whole
+      // vector into fresh pages; storage reserved and never written costs no memory.
+      const size_t est = static_cast<size_t>(reserve_end - lbeg) / std::max<size_t>(p - lbeg, 40);
+      const size_t rows = est + est / 8 + 16;
       reserve_huge(out.imu, rows);
       reserve_huge(out.mag, rows);
       if (h.col_of_slot[kQw] >= 0 && h.slot_of_col[h.col_of_slot[kQw]] == kQw) reserve_huge(out.truth, rows);
@@ -473,13 +476,15 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
   out.last_line = line_no;
 }
 
-template <class Sample> void append_shifted(std::vector<Sample>& dst, const std::vector<Sample>& src, size_t from, long lines) {
+// Appends src[from..] to dst, then frees src (the merge's peak is then one part less).
+template <class Sample> void append_shifted(std::vector<Sample>& dst, std::vector<Sample>& src, size_t from, long lines) {
   reserve_huge(dst, dst.size() + src.size() - from);
   populate_for_writing(dst.data() + dst.size(), (src.size() - from) * sizeof(Sample));
   for (size_t i = from; i < src.size(); ++i) {
     dst.push_back(src[i]);
     dst.back().line = line_int(dst.back().line + lines);
   }
+  std::vector<Sample>().swap(src);
 }
 
 // Appends the later part to `a` as if its rows had been parsed after a's; `a` is then the
@@ -522,7 +527,11 @@ bool merge_parts(Part& a, Part& b) {
 
 Log read_log(const std::string& path, const LogOptions& opt) {
   const InputFile file(path, false);
-  if (is_ulog(file.text())) return file.populate(), parse_ulog(file.text(), path, opt);  // recognised by content
+  if (is_ulog(file.text())) {  // recognised by content
+    LogOptions mapped = opt;
+    mapped.mapped_file = file.mapped();
+    return parse_ulog(file.text(), path, mapped);
+  }
   if (is_dataflash(file.text())) return file.populate(), parse_dataflash(file.text(), path, opt);
   return detail::parse_log_in_parts(file.text(), path, opt, detail::kParseInPartsBytes, file.mapped());
 }
@@ -592,6 +601,7 @@ Log detail::parse_log_in_parts(std::string_view text, const std::string& name, c
     try {
       run_in_parallel([&] { parse_rows(p, split + 1, end, eol, line_no, h, sc, opt, fname, true, mapped_file, part); },
                       [&] { parse_rows(split + 1, end, end, eol, 0, h, sc, opt, fname, false, mapped_file, later); });
+      if (mapped_file) release_mapped_pages(text.data(), text.size());  // the merge reads no text
       merged = merge_parts(part, later);
     } catch (const InputError&) {
     }

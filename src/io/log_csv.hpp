@@ -47,6 +47,9 @@ struct LogOptions {
   std::optional<TimeWindow> check_window;
   /// --mag-units: uT | gauss | mGauss; empty: from the header ("mx (uT)") or the format, else "log".
   std::string mag_units;
+  /// The bytes are a read-only file mapping (read_log sets it): a binary reader going through
+  /// them faults pages in ahead and releases those behind (MappedReadWindow, util/memory.hpp).
+  bool mapped_file = false;
 };
 
 /// Below this magnetometer rate (Hz) the heading cannot follow a turn: DegenerateData.

@@ -87,6 +87,18 @@ std::string unreadable(const ulog::File& f, const std::string& topic) {
   return it == f.unreadable.end() ? "" : " (" + topic + " was skipped: " + it->second + ")";
 }
 
+/// A pass over one topic's messages in a mapped file: MappedReadWindow over the bytes they span.
+class MappedPayloads {
+ public:
+  MappedPayloads(const std::vector<ulog::DataMessage>& data, bool mapped_file)
+      : window_(data.empty() ? nullptr : data.front().payload.data(),
+                data.empty() ? nullptr : data.back().payload.data() + data.back().payload.size(), mapped_file && !data.empty()) {}
+  void operator()(const ulog::DataMessage& d) { window_(d.payload.data()); }
+
+ private:
+  MappedReadWindow window_;
+};
+
 struct ImuRead {
   std::vector<detail::Reading> readings;  // valid accelerometer readings
   bool readings_are_imu = true;
@@ -108,7 +120,9 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
   double last_t = -INFINITY, rel_max = 0;
   const double sign = opt.accel_sign == AccelSign::Gravity ? -1.0 : 1.0;
   reserve_huge(log.imu, s->data.size(), true);  // sized once: growing it copies and faults in fresh pages
+  MappedPayloads window(s->data, opt.mapped_file);
   for (const auto& d : s->data) {
+    window(d);
     const double t = ulog::value_at(d.payload, *ts, 0) * 1e-6;
     if (t < last_t)
       throw InputError(fname + ":" + std::to_string(d.offset) + ": sensor_combined timestamp goes backwards (" +
@@ -261,7 +275,9 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     const auto* dev = field(*s, "device_id", Basic::UInt32, 1, fname, true);
     double last_t = -INFINITY;
     reserve_huge(log.mag, s->data.size(), true);
+    MappedPayloads window(s->data, opt.mapped_file);
     for (const auto& d : s->data) {
+      window(d);
       const double t = ulog::value_at(d.payload, sample ? *sample : *ts, 0) * 1e-6;
       if (t < last_t)
         throw InputError(fname + ":" + std::to_string(d.offset) + ": sensor_mag time goes backwards (" +
@@ -342,7 +358,7 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   detail::validate_options(opt);
   std::string fname;  // one line whatever the path
   for (char c : name) fname += (static_cast<unsigned char>(c) < 0x20) ? '?' : c;
-  const ulog::File f = ulog::read(bytes, fname);
+  const ulog::File f = ulog::read(bytes, fname, opt.mapped_file);
   Log log;
   log.path = name;
   log.gyro_axes = opt.gyro_axes;

@@ -6,6 +6,7 @@
 #include "io/ulog_reader.hpp"
 
 #include "util/errors.hpp"
+#include "util/memory.hpp"
 
 #include <algorithm>
 #include <cstring>
@@ -54,7 +55,7 @@ struct BadFormat {
 class Parser {
  public:
   Parser(std::string_view bytes, const std::string& name) : b_(bytes), name_(name) {}
-  File run();
+  File run(bool mapped_file);
 
  private:
   [[noreturn]] void fail(size_t off, const std::string& msg) const {
@@ -76,6 +77,9 @@ class Parser {
   std::string key_value(char type, std::string_view body, size_t skip, double* number);
   void subscribe(size_t off, std::string_view body);
   void data(size_t off, std::string_view body);
+  // 'D' messages per msg_id, from a walk over the message headers before the parse, so that each
+  // subscription's vector is sized once (where the walk loses its way, the vectors just grow).
+  void count_data(bool mapped_file);
   size_t size_of(const std::string& format, int depth);
 
   std::string_view b_;
@@ -88,20 +92,25 @@ class Parser {
   std::map<std::string, Skip> skips_;  // by Unparsed::key, in key order
   std::map<uint16_t, std::string> ignored_;  // msg_id -> topic of a skipped subscription
   std::map<uint16_t, size_t> active_;  // msg_id -> index in f_.subscriptions
+  std::vector<FieldRef> timestamp_;    // by index in f_.subscriptions: its uint64 timestamp (Nested: none)
+  std::vector<uint32_t> data_count_ = std::vector<uint32_t>(65536, 0);  // count_data's, by msg_id
   std::map<std::string, size_t> sizes_;
   bool in_data_ = false;
   double last_t_ = 0;
 };
 
-File Parser::run() {
+File Parser::run(bool mapped_file) {
   if (b_.size() < sizeof kMagic || std::memcmp(b_.data(), kMagic, sizeof kMagic) != 0)
     fail(0, "not a ULog file (no ULog magic)");
   if (b_.size() < kHeaderBytes)
     fail(b_.size(), "the file ends inside the 16-byte ULog header");
   f_.version = static_cast<unsigned char>(b_[7]);
   f_.start_us = le(b_, 8, 8);
+  count_data(mapped_file);
   size_t pos = kHeaderBytes, next_append = 0;
+  MappedReadWindow window(b_.data(), b_.data() + b_.size(), mapped_file);
   while (pos < b_.size()) {
+    window(b_.data() + pos);
     const auto& app = f_.appended_offsets;
     while (next_append < app.size() && app[next_append] <= pos) ++next_append;
     const size_t limit = next_append < app.size() ? app[next_append] : b_.size();
@@ -124,6 +133,18 @@ File Parser::run() {
   }
   skip_notes();
   return std::move(f_);
+}
+
+void Parser::count_data(bool mapped_file) {
+  size_t pos = kHeaderBytes;
+  MappedReadWindow window(b_.data(), b_.data() + b_.size(), mapped_file);
+  while (pos + 3 <= b_.size()) {
+    window(b_.data() + pos);
+    const size_t size = le(b_, pos, 2);
+    if (pos + 3 + size > b_.size()) break;
+    if (b_[pos + 2] == 'D' && size >= 2) ++data_count_[le(b_, pos + 3, 2)];
+    pos += 3 + size;
+  }
 }
 
 void Parser::skip(size_t off, const Unparsed& u) {
@@ -346,6 +367,9 @@ void Parser::subscribe(size_t off, std::string_view body) {
                           "; its 'D' messages are left out");
   }
   active_[s.msg_id] = f_.subscriptions.size();
+  reserve_huge(s.data, data_count_[s.msg_id]);
+  const auto ts = s.fields.find("timestamp");  // looked up once, not per 'D' message
+  timestamp_.push_back(ts != s.fields.end() && ts->second.basic == Basic::UInt64 && ts->second.count == 1 ? ts->second : FieldRef{});
   f_.subscriptions.push_back(std::move(s));
 }
 
@@ -366,9 +390,8 @@ void Parser::data(size_t off, std::string_view body) {
             " bytes; its format needs " +
             (s.min_size == s.size ? std::to_string(s.size) : std::to_string(s.min_size) + "-" + std::to_string(s.size)));
   s.data.push_back({payload, off});
-  const auto ts = s.fields.find("timestamp");
-  if (ts != s.fields.end() && ts->second.basic == Basic::UInt64 && ts->second.count == 1)
-    last_t_ = std::max(last_t_, value_at(payload, ts->second, 0) * 1e-6);
+  const FieldRef& ts = timestamp_[it->second];
+  if (ts.basic == Basic::UInt64) last_t_ = std::max(last_t_, value_at(payload, ts, 0) * 1e-6);
 }
 
 }  // namespace
@@ -394,7 +417,7 @@ Basic basic_of(std::string_view t) {
   return Basic::Nested;
 }
 
-File read(std::string_view bytes, const std::string& name) { return Parser(bytes, name).run(); }
+File read(std::string_view bytes, const std::string& name, bool mapped_file) { return Parser(bytes, name).run(mapped_file); }
 
 double value_at(std::string_view p, const FieldRef& f, size_t index) {
   const size_t n = basic_size(f.basic), at = f.offset + index * n;

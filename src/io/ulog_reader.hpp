@@ -79,8 +79,9 @@ size_t basic_size(Basic t);
 /// The basic type named `t` ("float", "uint64_t", ...), or Nested for any other name.
 Basic basic_of(std::string_view t);
 
-/// Parses the whole file. `name` is used in messages.
-File read(std::string_view bytes, const std::string& name);
+/// Parses the whole file. `name` is used in messages. `mapped_file`: the bytes are a read-only
+/// file mapping, whose pages the walk faults in ahead and releases behind it.
+File read(std::string_view bytes, const std::string& name, bool mapped_file = false);
 
 /// Little-endian value of a basic type at payload[offset + index*size]; caller checked bounds.
 double value_at(std::string_view payload, const FieldRef& f, size_t index);

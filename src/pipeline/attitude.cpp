@@ -103,7 +103,8 @@ struct ChainRun {
     add_gravity(log.imu[i]);
     double t_prev = sd.t;
     auto emit_until = [&](double t_now) {
-      while (m < log.mag.size() && log.mag[m].t <= t_now) {
+      for (; m < log.mag.size() && log.mag[m].t <= t_now; ++m) {
+        if (m % std::max<std::size_t>(opt.mag_stride, 1) != 0) continue;
         const double t_mag = log.mag[m].t;
         const double span = t_now - t_prev;
         const double a = span > 0 ? (t_mag - t_prev) / span : 1.0;
@@ -116,7 +117,6 @@ struct ChainRun {
         o.line = log.mag[m].line;
         o.chain = index;
         out.push_back(o);
-        ++m;
       }
     };
     emit_until(sd.t);
@@ -166,7 +166,7 @@ IntegratedObservations integrate_observations(const Log& log, const Alignment& a
                                               const AttitudeOptions& opt) {
   IntegratedObservations result;
   std::vector<Observation>& out = result.obs;
-  reserve_huge(out, log.mag.size() + 1, true);
+  reserve_huge(out, log.mag.size() / std::max<std::size_t>(opt.mag_stride, 1) + 1, true);
   ChainRun run{log, opt, gyro_bias, result.warnings, out};
   if (al.chains.empty()) {  // the paper's case: one chain from the static start
     AttitudeChain c;

@@ -30,6 +30,9 @@ struct AttitudeOptions {
   /// A sample whose specific force is within quasi_static_accel of gravity while the gyro turns
   /// slower than quasi_static_rate is taken to measure gravity (hand-held motion: ~0.3 m/s²).
   double gravity = kStandardGravity<double>, quasi_static_accel = 0.5, quasi_static_rate = 1.0;  ///< m/s², m/s², rad/s
+  /// Every mag_stride-th magnetometer sample (by its index in the log) becomes an observation;
+  /// the gyro is integrated at every IMU sample all the same (calibrate thins long logs).
+  std::size_t mag_stride = 1;
 };
 
 /// A span of the log the gyro integration can cross: it ends at an IMU gap or a saturated gyro

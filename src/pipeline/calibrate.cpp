@@ -464,6 +464,14 @@ CalibrationResult refine_with_current(const Log& log, const Alignment& al, std::
   return r;
 }
 
+/// The default method on a long log calibrates every k-th magnetometer sample (k = ⌈N / thin_above⌉):
+/// neighbouring samples of a fast magnetometer share nearly one attitude and one spot of the
+/// field, and each observation costs memory and time in every pass (docs/performance.md).
+std::size_t observation_stride(const Log& log, const CalibrateOptions& opt) {
+  const std::size_t n = log.mag.size(), most = std::max<std::size_t>(opt.refined.thin_above, 1);
+  return opt.method == Method::Refined && n > most ? (n + most - 1) / most : 1;
+}
+
 CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOptions& opt) {
   std::vector<std::string> warnings = log.warnings;
   const bool use_truth = opt.attitude_source != AttitudeSource::Strapdown;  // an attitude given, no gyro in the loop
@@ -479,12 +487,14 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     append(warnings, al.warnings);
   }
   std::vector<Observation> obs;
+  AttitudeOptions integration = opt.attitude;
   if (use_fc) {
     obs = given_attitude_observations(log, log.fc_attitude, kFcAttitudeMaxGap);
   } else if (use_truth) {
     obs = ground_truth_observations(log);
   } else {
-    IntegratedObservations integrated = integrate_observations(log, al, al.gyro_bias, opt.attitude);
+    integration.mag_stride = observation_stride(log, opt);
+    IntegratedObservations integrated = integrate_observations(log, al, al.gyro_bias, integration);
     obs = std::move(integrated.obs);
     append(warnings, integrated.warnings);
   }
@@ -559,6 +569,10 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   append(warnings, r.warnings);
   r.warnings = std::move(warnings);
   r.notes.insert(r.notes.begin(), log.notes.begin(), log.notes.end());
+  if (integration.mag_stride > 1)
+    r.notes.push_back(std::to_string(log.mag.size()) + " magnetometer samples (more than " + std::to_string(opt.refined.thin_above) +
+                      "): 1 in " + std::to_string(integration.mag_stride) +
+                      " calibrated, the gyro integrated at every IMU sample");
   return r;
 }
 

@@ -46,6 +46,9 @@ struct RefinedOptions {
   /// Logs with more magnetometer samples than this are first solved on a subsample (the coarse
   /// phases of solve_schedule, refined.cpp); fewer take the plain schedule.
   std::size_t coarse_phase_above = 100000;
+  /// Logs with more magnetometer samples than this calibrate on every k-th, k = ⌈N / it⌉, so
+  /// that memory and time stay bounded (docs/performance.md); fewer use every sample.
+  std::size_t thin_above = 250000;
 };
 
 /// The paper's filters' options (Method::Ekf14, Method::Kf12).
