@@ -52,9 +52,15 @@ GyroAttitude gyro_attitude(const Log& log, const std::vector<size_t>& shown, con
                            std::optional<double> heading0) {
   GyroAttitude g;
   g.q_nav.resize(shown.size());
+  // A log that calibrate thins (observation_stride) is drawn from the same 1 in k samples: a drawn
+  // sample takes the attitude of the kept one at or before it, at most k − 1 samples earlier.
+  const size_t most = std::max<size_t>(RefinedOptions{}.thin_above, 1);
+  const size_t stride = log.mag.size() > most ? (log.mag.size() + most - 1) / most : 1;
   try {
     const Alignment al = plan_attitude(log, opt);
-    g.obs = integrate_observations(log, al, r.gyro_bias.value_or(al.gyro_bias), opt).obs;
+    AttitudeOptions thinned = opt;
+    thinned.mag_stride = stride;
+    g.obs = integrate_observations(log, al, r.gyro_bias.value_or(al.gyro_bias), thinned).obs;
   } catch (const DegenerateData& e) {
     g.note = e.what();
     return g;
@@ -71,7 +77,8 @@ GyroAttitude gyro_attitude(const Log& log, const std::vector<size_t>& shown, con
     if (k == log.mag.size()) break;
     while (d < shown.size() && shown[d] < k) ++d;
     if (d == shown.size()) break;
-    if (shown[d] == k && log.mag[k].t == o.t) g.q_nav[d] = heading_quat(offset[o.chain]) * o.q_b2t;
+    if (log.mag[k].t != o.t) continue;
+    for (; d < shown.size() && shown[d] < k + stride; ++d) g.q_nav[d] = heading_quat(offset[o.chain]) * o.q_b2t;
   }
   return g;
 }
