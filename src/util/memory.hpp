@@ -30,7 +30,7 @@ void release_mapped_pages(const void* data, size_t bytes);
 /// not its size. Inactive (every call a no-op) for text that is not a file mapping.
 class MappedReadWindow {
  public:
-  MappedReadWindow(const char* begin, const char* end, bool active, size_t step = size_t(4) << 20)
+  MappedReadWindow(const char* begin, const char* end, bool active, size_t step = size_t(2) << 20)
       : begin_(begin), end_(end), next_(begin), step_(step), active_(active) {}
   /// The reader is at p (begin <= p <= end).
   void operator()(const char* p) {
