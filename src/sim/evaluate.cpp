@@ -63,8 +63,10 @@ GroundTruthEvaluation evaluate_against_ground_truth(const Eigen::Matrix<double, 
     g.max_deg = std::max(g.max_deg, e);
   }
   g.rms_deg = std::sqrt(sq / err.size());
-  std::sort(err.begin(), err.end());
-  g.p95_deg = err[std::min(err.size() - 1, static_cast<size_t>(0.95 * err.size()))];
+  // The 95th percentile is the one element a full sort would put there: nth_element, in linear time.
+  const auto p95 = err.begin() + static_cast<std::ptrdiff_t>(std::min(err.size() - 1, static_cast<size_t>(0.95 * err.size())));
+  std::nth_element(err.begin(), p95, err.end());
+  g.p95_deg = *p95;
   return g;
 }
 
