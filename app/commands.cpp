@@ -52,6 +52,17 @@ void add_simulate(CLI::App& app, Runner& run) {
   cmd->add_option("--mag-noise", cfg->mag_noise, "magnetometer noise σ, gauss")->capture_default_str();
   cmd->add_option("--mag-delay", cfg->mag_delay_s, "magnetometer delay, s: the sample stamped t reads the field at t − this")
       ->capture_default_str();
+  cmd->add_option("--mag-rate", cfg->mag_rate_hz, "magnetometer samples per second (default: --rate; PX4 logs sensor_mag at 1 Hz by default)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--imu-rate", cfg->imu_log_rate_hz, "IMU samples logged per second, snapshots of the rate (ArduPilot: 25 Hz; default: --rate)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--fc-attitude", cfg->fc_attitude_hz,
+                  "ulg, bin: log the flight controller's attitude (vehicle_attitude, XKQ) at this rate, Hz: the true attitude")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--gyro-vibration", cfg->gyro_vibration, "a 24.5 Hz vibration of the gyro on body x and y, this amplitude, rad/s")
+      ->capture_default_str();
+  cmd->add_option("--laps", cfg->flight_laps, "flight: fly the legs with their four turns this many times")
+      ->capture_default_str()->check(CLI::Range(1, 1000));
   cmd->add_option("--gyro-noise", cfg->gyro_noise, "gyro noise σ per sample, rad/s")->capture_default_str();
   cmd->add_option("--gyro-bias", cfg->gyro_bias_max, "gyro bias, each axis within ±this, rad/s")->capture_default_str();
   cmd->add_option("--hard-iron", cfg->hard_iron_max, "hard iron, each axis within ±this × |field|")->capture_default_str();
@@ -102,8 +113,9 @@ void add_simulate(CLI::App& app, Runner& run) {
       SimTruth truth;
       const Log log = simulate(*cfg, &truth);
       const SimFormat f = *format == "ulg" ? SimFormat::Ulog : *format == "bin" ? SimFormat::Dataflash : SimFormat::Csv;
-      if (f == SimFormat::Csv && (*compasses > 1 || !vehicle->orientations.empty() || !vehicle->external.empty() || vehicle->board_orientation))
-        throw InputError("--compasses, --compass-orient, --compass-external, --board-orientation: only for --format ulg or bin");
+      if (f == SimFormat::Csv && (*compasses > 1 || !vehicle->orientations.empty() || !vehicle->external.empty() ||
+                                  vehicle->board_orientation || cfg->fc_attitude_hz))
+        throw InputError("--compasses, --compass-orient, --compass-external, --board-orientation, --fc-attitude: only for --format ulg or bin");
       VehicleCompasses v = *vehicle;
       for (int i = 1; i < *compasses; ++i) {
         SimConfig other = *cfg;

@@ -42,11 +42,12 @@ void add_fc_attitude(Log& log) {
   }
 }
 
-/// A vibration of the gyro at 24.5 Hz (rad/s amplitude on x and y): a 100 Hz log integrates it
+/// The flight with a vibration of the gyro (SimConfig::gyro_vibration): a 100 Hz log integrates it
 /// to nothing, snapshots at 25 Hz alias it to 0.5 Hz, an attitude swing of several degrees.
-void add_vibration(Log& log, double amplitude) {
-  const double w = 2 * M_PI * 24.5;
-  for (ImuSample& s : log.imu) s.gyro += amplitude * Eigen::Vector3d(std::sin(w * s.t), std::cos(w * s.t), 0);
+SimConfig vibrating_flight(double amplitude) {
+  SimConfig cfg = flight_config();
+  cfg.gyro_vibration = amplitude;
+  return cfg;
 }
 
 /// Every `keep`-th IMU sample: the snapshots an ArduPilot log of that era holds.
@@ -97,9 +98,8 @@ TEST(AttitudeChoice, NormalFlightKeepsTheGyro) {
 // log's attitude, warns with the reason and the heading caveat, and calibrates.
 TEST(AttitudeChoice, SnapshotImuTakesTheLogsAttitude) {
   SimTruth truth;
-  Log log = simulate(flight_config(), &truth);
+  Log log = simulate(vibrating_flight(0.3), &truth);
   add_fc_attitude(log);
-  add_vibration(log, 0.3);
   decimate_imu(log, 4);
   const AttitudeChoice c = choose_attitude(log);
   std::printf("25 Hz snapshots: %d windows, rotation %.3f° RMS, tilt %.3f° RMS, IMU %.0f Hz\n", c.record.windows,
@@ -168,9 +168,8 @@ TEST(AttitudeChoice, CsvWithoutFcAttitudeIsUnchanged) {
 TEST(AttitudeChoice, DataflashWithoutUsableImu) {
   for (const size_t keep : {size_t(4), size_t(0)}) {
     SimTruth truth;
-    Log log = simulate(flight_config(), &truth);
+    Log log = simulate(vibrating_flight(0.3), &truth);
     add_fc_attitude(log);
-    add_vibration(log, 0.3);
     if (keep) decimate_imu(log, keep);
     else log.imu.clear();
     for (const SimFormat format : {SimFormat::Dataflash, SimFormat::Ulog}) {

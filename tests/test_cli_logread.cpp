@@ -140,6 +140,59 @@ TEST_F(CliLogRead, ConvertKeepsWhatCalibrateUses) {
   }
 }
 
+// issue 25, item 5: a magnetometer logged at 1 Hz (PX4's default for sensor_mag) is judged by what
+// its samples determine, not by its rate. Over a flight it answers, its predicted error covering
+// the real one; over the first 40 s (the climb and a hover, 41 samples) it is refused with the
+// SDLOG_PROFILE advice.
+TEST_F(CliLogRead, OneHertzMagnetometerIsJudgedByWhatItDetermines) {
+  const std::string log = p("slow.ulg");
+  ASSERT_EQ(run("simulate --profile flight --format ulg --mag-rate 1 --seed 3 -o " + log + " --truth " + p("t.json")).status, 0);
+  const CmdResult cal = run("calibrate " + log + " -o " + p("cal.json"));
+  ASSERT_EQ(cal.status, 0) << cal.err;
+  EXPECT_NE(cal.err.find("is logged at 1 Hz (172 samples over 171 s)"), std::string::npos) << cal.err;
+  EXPECT_NE(cal.err.find("SDLOG_PROFILE"), std::string::npos) << cal.err;
+  const json j = json::parse(slurp(dir / "cal.json"));
+  const CmdResult ev = run("evaluate " + p("cal.json") + " --truth " + p("t.json") + " --json");
+  ASSERT_EQ(ev.status, 0) << ev.err;
+  const json e = json::parse(ev.out);
+  for (const char* tilt : {"0", "30", "60"}) {
+    const double predicted = j["predicted_heading_error_deg"][tilt].get<double>();
+    const double real = e["after"][tilt]["rms_deg"].get<double>();
+    std::printf("tilt %s: 1 Hz flight, predicted %.3f°, heading-test RMS %.3f°\n", tilt, predicted, real);
+    EXPECT_LT(real, predicted) << tilt;
+    EXPECT_LT(predicted, 1.0) << tilt;
+  }
+  const CmdResult cut = run("calibrate " + log + " --to 40 -o " + p("cut.json"));
+  EXPECT_EQ(cut.status, 3) << cut.err;
+  EXPECT_NE(cut.err.find("is logged at 1 Hz between --from and --to (41 samples over 40 s)"), std::string::npos) << cut.err;
+  EXPECT_NE(cut.err.find("set the SDLOG_PROFILE bit 6"), std::string::npos) << cut.err;
+  EXPECT_FALSE(std::filesystem::exists(p("cut.json")));
+}
+
+// issue 25, item 4 on a constructed case: an ArduPilot flight with two compasses (the second
+// mounted yaw 90°), the IMU logged as 25 Hz snapshots of a vibrating gyro and the attitude as XKQ:
+// `--mag all` takes the log's attitude and answers for both, and the calibrated compasses agree
+// within 1° RMS over the flight (as logged: tens of degrees).
+TEST_F(CliLogRead, TwoCompassesOnTheLogsAttitudeAgree) {
+  const std::string log = p("two.bin");
+  ASSERT_EQ(run("simulate --profile flight --format bin --compasses 2 --compass-orient 0,2 --imu-rate 25 --fc-attitude 25 "
+                "--mag-rate 10 --gyro-vibration 0.3 --seed 6 -o " + log).status, 0);
+  const CmdResult cal = run("calibrate " + log + " --mag all -o " + p("two.json"));
+  ASSERT_EQ(cal.status, 0) << cal.err;
+  EXPECT_NE(cal.err.find("attitude from the log"), std::string::npos) << cal.err;
+  EXPECT_TRUE(std::filesystem::exists(p("two.mag0.json")) && std::filesystem::exists(p("two.mag1.json")));
+  const CmdResult cmp = run("compare " + log + " --json");
+  ASSERT_EQ(cmp.status, 0) << cmp.err;
+  const json c = json::parse(cmp.out)["compasses"];
+  ASSERT_EQ(c.size(), 2u);
+  const double logged = c[0]["rms_deg"].get<double>(), calibrated = c[1]["rms_deg"].get<double>();
+  std::printf("two compasses: %.2f° RMS apart as logged, %.2f° calibrated\n", logged, calibrated);
+  EXPECT_FALSE(c[0]["calibrated"].get<bool>());
+  EXPECT_TRUE(c[1]["calibrated"].get<bool>());
+  EXPECT_GT(logged, 10.0);
+  EXPECT_LT(calibrated, 1.0);
+}
+
 // Two compasses in one DataFlash flight: `--mag all` writes one JSON per instance, `info` shows
 // how their headings agree.
 TEST_F(CliLogRead, EveryCompassInOneRun) {

@@ -610,21 +610,20 @@ TEST(DataFlash, RateByTheMedianIntervalWithTheGapReported) {
 }
 
 // calibrate --from/--to reads the whole log (for the attitude) but judges the rate in the window:
-// 200 samples at 1 Hz and 100 at 10 Hz are 1.42 Hz, the last 10 s alone 10 Hz.
+// 200 samples at 1 Hz and 100 at 10 Hz are 1.42 Hz, the last 10 s alone 10 Hz. A slow
+// magnetometer is read with a warning, not refused: the calibration judges what it determines.
 TEST(DataFlash, RateIsJudgedInsideTheCheckWindow) {
   const std::string b = pieces(200, 50, 0, 10, 5);  // MAG at 1 Hz for 200 s, then at 10 Hz
-  try {
-    parse_dataflash(b, "slow.bin", LogOptions{});
-    ADD_FAILURE() << "a magnetometer logged mostly at 1 Hz was accepted";
-  } catch (const DegenerateData& e) {
-    EXPECT_NE(std::string(e.what()).find("slow.bin: the magnetometer (MAG) is logged at 1.42 Hz (300 samples over 210 s)"), std::string::npos)
-        << e.what();
-  }
+  const Log slow = parse_dataflash(b, "slow.bin", LogOptions{});
+  const std::string rate = "the magnetometer (MAG) is logged at 1.42 Hz (300 samples over 210 s)";
+  EXPECT_EQ(slow.slow_magnetometer.rfind(rate, 0), 0u) << slow.slow_magnetometer;
+  EXPECT_TRUE(has(slow.warnings, "slow.bin: " + rate));
   LogOptions opt;
   opt.check_window = TimeWindow{201.5, 1e9};
   const Log log = parse_dataflash(b, "slow.bin", opt);
   EXPECT_EQ(log.mag.size(), 200u + 100u);  // read whole
   EXPECT_TRUE(has(log.notes, "magnetometer rate between --from and --to: 10 Hz")) << log.notes.back();
+  EXPECT_EQ(log.slow_magnetometer, "");
 }
 
 // The fuzzer's finding: a TimeUS the reader accepts (here 1.81e19 µs) that the writer's uint64

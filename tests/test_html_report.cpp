@@ -261,13 +261,13 @@ TEST_F(ReportCli, RefusedLogGetsThePageOfItsMotionAndExitsThree) {
   EXPECT_EQ(run0["motion"]["level_sectors"].get<int>(), 12);
   EXPECT_EQ(run0["motion"]["tilted_sectors"].get<int>(), 0);
   EXPECT_NE(run0["motion"]["missing"].get<std::string>().find("tilt"), std::string::npos);
-  // A refusal found while reading (a magnetometer logged at 4 Hz): the page all the same.
-  ASSERT_EQ(run("simulate --seed 2 --format bin --rate 4 -o " + p("slow.bin")).status, 0);
-  const auto slow = run("report " + p("slow.bin") + " -o " + p("slow.html"));
+  // A magnetometer logged at 1 Hz over 40 s: refused with the advice to log it faster, the page all the same.
+  ASSERT_EQ(run("simulate --seed 2 --format ulg --mag-rate 1 --turn 12 -o " + p("slow.ulg")).status, 0);
+  const auto slow = run("report " + p("slow.ulg") + " -o " + p("slow.html"));
   EXPECT_EQ(slow.status, 3);
-  EXPECT_NE(slow.err.find("too slow"), std::string::npos) << slow.err;
+  EXPECT_NE(slow.err.find("SDLOG_PROFILE"), std::string::npos) << slow.err;
   ASSERT_TRUE(std::filesystem::exists(p("slow.html")));
-  EXPECT_NE(ironcal::test::slurp(p("slow.html")).find("too slow"), std::string::npos);
+  EXPECT_NE(ironcal::test::slurp(p("slow.html")).find("SDLOG_PROFILE"), std::string::npos);
   // A log that cannot be read at all: exit 2 and no page.
   std::ofstream(p("bad.csv")) << "not,a,log\n1,2,3\n";
   const auto bad = run("report " + p("bad.csv") + " -o " + p("bad.html"));

@@ -482,14 +482,19 @@ TEST(UlogReal, FlightControllerAttitudeCarriesGravityUp) {
   EXPECT_LT(mean.head<2>().norm(), 0.1);
 }
 
+// A 1 Hz magnetometer is read, with a warning; its 6 samples cannot determine a calibration, and
+// the refusal says how to log it faster.
+// A 1 Hz magnetometer is judged by what its samples determine; 6 samples are too few even to read
+// (a diagnosis, exit 3, not bad input), and the refusal says how to log it faster.
 TEST(UlogReal, SmallLogRefusesTheOneHertzMagnetometer) {
   ULOG_SAMPLE(path, "sample_log_small.ulg");
   try {
     read_log(path, LogOptions{});
-    ADD_FAILURE() << "a 1 Hz magnetometer was accepted";
+    ADD_FAILURE() << "6 magnetometer samples were read";
   } catch (const DegenerateData& e) {
-    EXPECT_TRUE(contains(e.what(), "sensor_mag instance 0")) << e.what();
-    EXPECT_TRUE(contains(e.what(), "SDLOG_PROFILE")) << e.what();
+    EXPECT_TRUE(contains(e.what(), "only 6 distinct magnetometer samples")) << e.what();
+    EXPECT_TRUE(contains(e.what(), "sensor_mag instance 0) is logged at 1 Hz")) << e.what();
+    EXPECT_TRUE(contains(e.what(), "SDLOG_PROFILE = 11")) << e.what();
   }
   LogOptions describe;  // as `info` reads it: the refusal kept, not thrown
   describe.keep_degenerate = true;
@@ -516,7 +521,7 @@ TEST(UlogReal, TaggedLogWithDefaultParameters) {
       mag += s.data.size();
     }
   EXPECT_EQ(mag, 6u);  // 3 s at 1 Hz, 2 instances
-  EXPECT_THROW(read_log(path, LogOptions{}), DegenerateData);  // 1 Hz as well
+  EXPECT_THROW(read_log(path, LogOptions{}), DegenerateData);  // 1 Hz as well: 3 samples
 }
 
 TEST(UlogReal, AppendedLogParses) {

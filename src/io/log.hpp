@@ -128,8 +128,12 @@ struct Log {
   std::vector<std::string> warnings;  ///< one line each: what a user must act on (stderr, diagnostics)
   std::vector<std::string> notes;     ///< one line each: what was read and how (--verbose, diagnostics.notes)
   /// With LogOptions::keep_degenerate: why calibrate would refuse this log (exit 3), found while
-  /// reading (a magnetometer that gave nothing or is logged too slowly); empty when none.
+  /// reading (a magnetometer that gave nothing, or too few samples of a slow one); empty when none.
   std::string refusal;
+  /// The magnetometer's rate when it is below kMinMagRateHz, with what to set to log it faster:
+  /// such a log is judged by what its samples determine, and a refusal ends with this; empty
+  /// at a common rate.
+  std::string slow_magnetometer;
   LogReading reading;  ///< how the samples were read (units, axis maps, sign, forward axis)
   /// Every magnetometer instance the log holds (DataFlash MAG instances, ULog sensor_mag
   /// multi_id), for `calibrate --mag all`; empty for a log of one stream (CSV).

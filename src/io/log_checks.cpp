@@ -314,8 +314,14 @@ void check_mag_rate(Log& log, const std::string& fname, const std::string& sourc
   }
   log.notes.push_back(fname + ": magnetometer rate" + within + ": " + format_number(r.hz) + " Hz (" + what + ")");
   if (r.hz >= kMinMagRateHz) return;
-  throw DegenerateData(fname + ": the magnetometer (" + source + ") is logged at " + format_number(r.hz) + " Hz" + within +
-                       " (" + what + "), too slow to follow a turn (" + format_number(kMinMagRateHz) + " Hz needed)" + advice);
+  const std::string rate = "the magnetometer (" + source + ") is logged at " + format_number(r.hz) + " Hz" + within + " (" +
+                           what + "), below the " + format_number(kMinMagRateHz) + " Hz that follows a turn";
+  log.slow_magnetometer = rate + advice;
+  log.warnings.push_back(fname + ": " + rate + ": the calibration is judged by what these samples determine" + advice);
+  // Too few for check_log is, for a slow magnetometer's valid log, a diagnosis (exit 3), not bad input.
+  if (log.mag.size() < 10)
+    throw DegenerateData(fname + ": only " + std::to_string(log.mag.size()) + " distinct magnetometer samples; need at least 10; " +
+                         log.slow_magnetometer);
 }
 
 }  // namespace detail

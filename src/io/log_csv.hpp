@@ -49,7 +49,8 @@ struct LogOptions {
   std::string mag_units;
 };
 
-/// Below this magnetometer rate (Hz) the heading cannot follow a turn: DegenerateData.
+/// Below this magnetometer rate (Hz) a turn leaves few samples: the reader warns and says what to
+/// set to log faster (Log::slow_magnetometer), the calibration judges what the samples determine.
 constexpr double kMinMagRateHz = 5.0;
 
 /// A stream's rate within its pieces, so that a stop (the logger paused, a dropout) does not
@@ -173,8 +174,10 @@ void validate_options(const LogOptions& opt);
 /// `accel_readings` null: the readings are the IMU samples' accel, one each.
 void check_log(Log& log, const std::vector<Reading>* accel_readings, const CheckContext& ctx);
 /// The magnetometer's rate (stream_rate) over the samples of opt.check_window, else all: a note
-/// giving it and its gaps, and DegenerateData below kMinMagRateHz naming `source` and ending with
-/// `advice` (what to set to log it faster).
+/// giving it and its gaps; below kMinMagRateHz a warning and Log::slow_magnetometer naming `source`
+/// and ending with `advice` (what to set to log it faster). Not a refusal: what the samples
+/// determine is the calibration's to judge (its predicted error); only fewer than check_log's 10
+/// samples are DegenerateData here.
 void check_mag_rate(Log& log, const std::string& fname, const std::string& source, const LogOptions& opt,
                     const std::string& advice);
 }  // namespace detail

@@ -322,7 +322,7 @@ void warn_dropouts(const ulog::File& f, const std::string& fname, Log& log) {
                          (f.dropouts.size() > 5 ? ", ..." : ""));
 }
 
-// What to set to log the magnetometer faster, for the rate refusal.
+// What to set to log the magnetometer faster, for the rate warning and any refusal of a slow log.
 std::string rate_advice(const ulog::File& f) {
   const auto p = f.parameters.find("SDLOG_PROFILE");
   const std::string now =

@@ -351,9 +351,8 @@ AttitudeChoice resolve_attitude_source(const Log& log, CalibrateOptions& opt) {
   if (c.use_log) c.warnings.push_back("--attitude log: the flight controller's attitude; " + fc_attitude_heading_caveat());
   return c;
 }
-}  // namespace
-
-CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
+/// calibrate() without the rate's advice on a refusal.
+CalibrationResult calibrate_as_read(const Log& log, const CalibrateOptions& opt_in) {
   check_time_window(opt_in.window);
   CalibrateOptions opt = opt_in;
   if (opt.forward_from_log) opt.attitude.forward_body = parse_forward(log.reading.forward);
@@ -426,6 +425,18 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt_in) {
   r.firmware = firmware_orientation(log);
   if (prior) r.model_total_field_tesla = prior->field.total_tesla;
   return r;
+}
+}  // namespace
+
+// A slow magnetometer is not refused for its rate: what its samples determine is judged like any
+// log's, and a refusal then says how to log it faster.
+CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt) {
+  try {
+    return calibrate_as_read(log, opt);
+  } catch (const DegenerateData& e) {
+    if (log.slow_magnetometer.empty()) throw;
+    throw DegenerateData(std::string(e.what()) + "; " + log.slow_magnetometer);
+  }
 }
 
 namespace {

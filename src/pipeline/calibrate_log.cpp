@@ -30,7 +30,7 @@ std::vector<InstanceCalibration> calibrate_log_instances(const std::string& path
   CalibrateOptions opt = opt_in;
   log_opt = whole_log(std::move(log_opt), opt);
   log_opt.mag_instance = -1;
-  log_opt.keep_degenerate = true;  // a first instance too slow or empty must not hide the others
+  log_opt.keep_degenerate = true;  // a first instance empty or too short must not hide the others
   Log first = read_log(path, log_opt);
   if (first.mag_instances.empty())
     throw InputError(path + ": --mag all: this log has one magnetometer stream (a log CSV); leave --mag out");

@@ -32,7 +32,7 @@ CompassAgreement compass_agreement(const Log& a, const Log& b, const Eigen::Matr
 
 /// The log at `path` read once per magnetometer instance in `read`.mag_instances other than the
 /// one `read` holds, with `opt` (its mag_instance replaced). An instance that cannot be read (no
-/// data, too slow) is left out; keep_degenerate logs without samples too.
+/// data, too few samples) is left out; keep_degenerate logs without samples too.
 std::vector<Log> other_magnetometer_logs(const std::string& path, LogOptions opt, const Log& read);
 
 /// The agreement of `first` with each log of `others`, as logged (identity calibrations).

@@ -33,6 +33,11 @@ StreamInfo stream_of(const std::string& name, const std::string& units, const st
   return s;
 }
 
+/// A refusal of a slow magnetometer's log ends as calibrate's does (calibrate.cpp).
+std::string with_rate_advice(const Log& log, const std::string& refusal) {
+  return log.slow_magnetometer.empty() ? refusal : refusal + "; " + log.slow_magnetometer;
+}
+
 }  // namespace
 
 LogInfo describe_log(const Log& log, const AttitudeOptions& opt) {
@@ -56,7 +61,7 @@ LogInfo describe_log(const Log& log, const AttitudeOptions& opt) {
     try {
       require_calibration_motion(log.path, given_attitude_observations(log, log.fc_attitude, kFcAttitudeMaxGap));
     } catch (const DegenerateData& e) {
-      info.refusal = e.what();
+      info.refusal = with_rate_advice(log, e.what());
     }
     return info;
   }
@@ -71,7 +76,7 @@ LogInfo describe_log(const Log& log, const AttitudeOptions& opt) {
     require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main_chain(obs)) : obs);
     require_magnetometer_follows(log, info.plan, obs);
   } catch (const DegenerateData& e) {
-    info.refusal = e.what();
+    info.refusal = with_rate_advice(log, e.what());
   }
   return info;
 }

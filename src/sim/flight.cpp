@@ -31,12 +31,17 @@ Segment turn(const FlightParams& p, double angle_deg, double bank_deg) {
 
 std::vector<Segment> plan(const FlightParams& p) {
   const double v = p.cruise_speed;
-  return {still(5, Motors::Stopped), still(3, Motors::Spinning), climb(6, 10), still(3, Motors::Flying),
-          {12, 0, 2 * kPi<double>, 0, Motors::Flying},  // a level yaw turn in the hover
-          speed_to(5, v), still(6, Motors::Flying), turn(p, 360, 20), {6, 0, 0, 5, Motors::Flying},
-          turn(p, -360, 25), still(6, Motors::Flying), turn(p, 180, 12), {6, 0, 0, -5, Motors::Flying},
-          turn(p, -180, 18), speed_to(5, -v), still(3, Motors::Flying), climb(10, -10), still(2, Motors::Spinning),
-          still(3, Motors::Stopped)};
+  std::vector<Segment> s = {still(5, Motors::Stopped), still(3, Motors::Spinning), climb(6, 10), still(3, Motors::Flying),
+                            {12, 0, 2 * kPi<double>, 0, Motors::Flying},  // a level yaw turn in the hover
+                            speed_to(5, v)};
+  const std::vector<Segment> legs = {still(6, Motors::Flying), turn(p, 360, 20), {6, 0, 0, 5, Motors::Flying},
+                                     turn(p, -360, 25), still(6, Motors::Flying), turn(p, 180, 12),
+                                     {6, 0, 0, -5, Motors::Flying}, turn(p, -180, 18)};
+  for (int lap = 0; lap < p.laps; ++lap) s.insert(s.end(), legs.begin(), legs.end());
+  const std::vector<Segment> landing = {speed_to(5, -v), still(3, Motors::Flying), climb(10, -10),
+                                        still(2, Motors::Spinning), still(3, Motors::Stopped)};
+  s.insert(s.end(), landing.begin(), landing.end());
+  return s;
 }
 
 struct Kinematics {

@@ -26,6 +26,7 @@ struct FlightParams {
   double spin_current_a = 4;     ///< motors spinning on the ground
   double hover_current_a = 16;   ///< level hover
   double induced_velocity = 5;   ///< v_h, m/s: how much a climb costs
+  int laps = 1;                  ///< the legs with their turns, flown this many times
 };
 
 struct FlightState {

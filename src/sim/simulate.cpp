@@ -51,6 +51,7 @@ FlightParams flight_params(const SimConfig& c) {
   f.idle_current_a = c.battery.idle_a;
   f.spin_current_a = c.battery.spin_a;
   f.hover_current_a = c.battery.hover_a;
+  f.laps = c.flight_laps;
   return f;
 }
 
@@ -78,6 +79,15 @@ Eigen::Matrix3d draw_soft_iron(const SimConfig& c, std::mt19937_64& rng) {
   return Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix() * sym;
 }
 
+constexpr double kVibration = 2 * M_PI * 24.5;  ///< rad/s: a frame resonance just below 25 Hz
+
+/// Whether sample i of a stream at `rate` is kept by a logger writing `kept` per second (the
+/// samples nearest k / kept); unset `kept`: every one.
+bool kept_at(const std::optional<double>& kept, long i, double rate) {
+  if (!kept || i == 0) return true;
+  return std::floor(i / rate * *kept + 1e-9) > std::floor((i - 1) / rate * *kept + 1e-9);
+}
+
 }  // namespace
 
 double simulated_duration(const SimConfig& c) {
@@ -93,6 +103,13 @@ Log simulate(const SimConfig& c, SimTruth* truth_out) {
   if (!(std::abs(c.mag_delay_s) <= 1)) throw InputError("simulate: --mag-delay must be within ±1 s");
   if (!(battery_hz >= 0) || !(gnss_hz >= 0) || !c.current_coupling.allFinite())
     throw InputError("simulate: the battery and GNSS rates must not be negative, the coupling finite");
+  if (c.mag_rate_hz && !(*c.mag_rate_hz > 0 && *c.mag_rate_hz <= c.rate_hz))
+    throw InputError("simulate: --mag-rate must be positive and at most --rate");
+  if (!(c.flight_laps >= 1 && c.flight_laps <= 1000)) throw InputError("simulate: --laps must be within 1 to 1000");
+  if (c.imu_log_rate_hz && !(*c.imu_log_rate_hz > 0 && *c.imu_log_rate_hz <= c.rate_hz))
+    throw InputError("simulate: --imu-rate must be positive and at most --rate");
+  if (c.fc_attitude_hz && !(*c.fc_attitude_hz > 0 && *c.fc_attitude_hz <= c.rate_hz))
+    throw InputError("simulate: --fc-attitude must be positive and at most --rate");
   std::mt19937_64 rng(c.seed);
   std::uniform_real_distribution<double> u(-1, 1);
   std::normal_distribution<double> gauss(0, 1);
@@ -121,6 +138,7 @@ Log simulate(const SimConfig& c, SimTruth* truth_out) {
     imu.t = t;
     imu.line = static_cast<int>(i) + 2;
     for (int a = 0; a < 3; ++a) imu.gyro(a) = p.rate(a) + truth.gyro_bias(a) + c.gyro_noise * gauss(rng);
+    if (c.gyro_vibration != 0) imu.gyro += c.gyro_vibration * Eigen::Vector3d(std::sin(kVibration * t), std::cos(kVibration * t), 0);
     imu.accel = p.q.conjugate() * p.specific_force;
     for (int a = 0; a < 3; ++a) imu.accel(a) += c.accel_noise * gauss(rng);
     MagSample mag;
@@ -136,8 +154,10 @@ Log simulate(const SimConfig& c, SimTruth* truth_out) {
     gt.line = imu.line;
     gt.q_b2t = p.q;
     gt.moving = p.moving;
-    log.imu.push_back(imu);
-    log.mag.push_back(mag);
+    // The readings are drawn at every sample either way, so a slower stream keeps the others' noise.
+    if (kept_at(c.imu_log_rate_hz, i, c.rate_hz)) log.imu.push_back(imu);
+    if (kept_at(c.mag_rate_hz, i, c.rate_hz)) log.mag.push_back(mag);
+    if (c.fc_attitude_hz && kept_at(c.fc_attitude_hz, i, c.rate_hz)) log.fc_attitude.push_back(gt);
     log.truth.push_back(gt);
   }
   log.data_rows = static_cast<int>(n);
@@ -187,6 +207,9 @@ std::string truth_to_json(const SimTruth& t) {
   j["profile"] = c.profile == SimProfile::Flight ? "flight" : "procedure";
   j["current_coupling_per_a"] = {c.current_coupling(0), c.current_coupling(1), c.current_coupling(2)};
   if (c.mag_delay_s != 0) j["mag_delay_s"] = c.mag_delay_s;
+  if (c.mag_rate_hz) j["mag_rate_hz"] = *c.mag_rate_hz;
+  if (c.imu_log_rate_hz) j["imu_log_rate_hz"] = *c.imu_log_rate_hz;
+  if (c.profile == SimProfile::Flight && c.flight_laps != 1) j["flight_laps"] = c.flight_laps;
   if (!t.log_axes.isIdentity(0) || t.log_units_per_gauss != 1)
     j["log_frame"] = {{"axes_from_simulator", matrix_json(t.log_axes)}, {"units_per_gauss", t.log_units_per_gauss}};
   return j.dump(2) + "\n";

@@ -70,6 +70,19 @@ struct SimConfig {
   GnssSite site;
   /// The magnetometer's delay (s): the sample stamped t reads the field at t − mag_delay_s.
   double mag_delay_s = 0;
+  /// Magnetometer samples per second (at the IMU samples nearest k / mag_rate_hz, as a logger
+  /// that keeps one reading in so many); unset: one per IMU sample.
+  std::optional<double> mag_rate_hz;
+  int flight_laps = 1;  ///< flight: the legs with their four turns, flown this many times
+  /// IMU samples kept per second, as snapshots of the rate (ArduPilot logs IMU at 25 Hz); the
+  /// magnetometer and the truth stay at rate_hz. Unset: all.
+  std::optional<double> imu_log_rate_hz;
+  /// A vibration of the gyro at 24.5 Hz, this amplitude (rad/s) on body x and y: integrated at
+  /// 100 Hz it averages out, 25 Hz snapshots alias it into an attitude swing of degrees.
+  double gyro_vibration = 0;
+  /// The flight controller's attitude estimate (Log::fc_attitude) at this rate: the true attitude
+  /// (a firmware's estimate errs by its fusion's errors, which this leaves out). Unset: none.
+  std::optional<double> fc_attitude_hz;
 };
 
 struct SimTruth {
