@@ -113,6 +113,8 @@ cli::CalibrateFlags calibrate_flags(Keywords& kw, const std::string& method) {
   if (kw.take("gyro_bias", on)) f.no_gyro_bias = !on;
   on = true;
   if (kw.take("time_offset", on)) f.no_time_offset = !on;
+  on = false;
+  if (kw.take("gyro_scale", on)) f.gyro_scale = on;
   on = true;
   if (kw.take("prior", on)) f.prior = on;
   on = true;
@@ -293,6 +295,8 @@ PYBIND11_MODULE(ironcal, m) {
       .def_property_readonly("magnetometer_time_offset_sigma_s",
                              [](const Calibration& c) { return c.r() ? opt(c.r()->magnetometer_time_offset_sigma_s) : py::none(); })
       .def_property_readonly("gyro_bias", [](const Calibration& c) { return c.r() ? opt(c.r()->gyro_bias) : py::none(); }, "rad/s")
+      .def_property_readonly("gyro_scale_correction", [](const Calibration& c) { return c.r() ? opt(c.r()->gyro_scale_correction) : py::none(); },
+                             "δs: the rate is (1 + δs)× the gyro's")
       .def_property_readonly("gyro_bias_sigma", [](const Calibration& c) { return c.r() ? opt(c.r()->gyro_bias_sigma) : py::none(); })
       .def_property_readonly("residual_rms", [](const Calibration& c) { return c.r() ? py::cast(c.r()->residual_rms) : py::none(); })
       .def_property_readonly("samples_used", [](const Calibration& c) { return c.r() ? py::cast(c.r()->samples_used) : py::none(); })

@@ -1,5 +1,6 @@
 // The bias chain (strapdown.hpp) against a true re-integration of the gyro with the changed bias.
 #include "pipeline/attitude.hpp"
+#include "pipeline/calibrate.hpp"
 #include "sim/simulate.hpp"
 
 #include <gtest/gtest.h>
@@ -64,4 +65,48 @@ TEST(BiasChain, ZeroChangeReproducesTheStream) {
     worst = std::max(worst, angle_between(chain.q, o.q_b2t));
   }
   EXPECT_LT(worst, 1e-12);
+}
+
+// A common gyro scale change: the chain against the gyro re-integrated with its rates scaled, and
+// its sensitivity g against a finite difference of the chain.
+TEST(BiasChain, MatchesReintegrationWithTheGyroScaled) {
+  const Stream st = simulated_stream(7);
+  const double ds = 0.006;
+  Log scaled = st.log;
+  for (ImuSample& s : scaled.imu) s.gyro *= 1 + ds;
+  const std::vector<Observation> exact =
+      integrate_observations(scaled, st.al, (1 + ds) * st.al.gyro_bias, AttitudeOptions{}).obs;
+  ASSERT_EQ(exact.size(), st.obs.size());
+  const double h = 1e-6;
+  BiasCorrectionChain<double> chain(Eigen::Vector3d::Zero(), ds), nudged(Eigen::Vector3d::Zero(), ds + h);
+  double worst_angle = 0, worst_g = 0, unscaled = 0, g_max = 0;
+  for (size_t i = 0; i < st.obs.size(); ++i) {
+    chain.next(st.obs[i].q_b2t, st.obs[i].bias_sensitivity);
+    nudged.next(st.obs[i].q_b2t, st.obs[i].bias_sensitivity);
+    worst_angle = std::max(worst_angle, angle_between(chain.q, exact[i].q_b2t));
+    unscaled = std::max(unscaled, angle_between(st.obs[i].q_b2t, exact[i].q_b2t));
+    const Eigen::Vector3d g_numeric = quat_log<double>(nudged.q * chain.q.conjugate()) / h;
+    worst_g = std::max(worst_g, (g_numeric - chain.g).norm());
+    g_max = std::max(g_max, chain.g.norm());
+  }
+  EXPECT_LT(worst_angle, 1e-4 * unscaled + 1e-7);
+  EXPECT_GT(unscaled, 1e-2) << "the test must exercise a visible scale change";
+  EXPECT_LT(worst_g, 1e-3 * g_max);
+}
+
+// --gyro-scale recovers a gyro that reads 0.5 % high: the rate is (1 + δs)× the gyro's, δs = 1/1.005 − 1.
+TEST(BiasChain, RefinedEstimatesAGyroScaleError) {
+  SimConfig cfg;
+  cfg.seed = 3;
+  Log log = simulate(cfg, nullptr);
+  for (ImuSample& s : log.imu) s.gyro *= 1.005;
+  CalibrateOptions opt;
+  opt.refined.estimate_gyro_scale = true;
+  const CalibrationResult r = calibrate(log, opt);
+  ASSERT_TRUE(r.gyro_scale_correction && r.gyro_scale_correction_sigma);
+  std::printf("gyro scale correction %.5f ± %.5f (true %.5f)\n", *r.gyro_scale_correction, *r.gyro_scale_correction_sigma,
+              1 / 1.005 - 1);
+  EXPECT_NEAR(*r.gyro_scale_correction, 1 / 1.005 - 1, std::max(4 * *r.gyro_scale_correction_sigma, 2e-4));
+  EXPECT_LT(*r.gyro_scale_correction_sigma, 1e-3);
+  EXPECT_FALSE(calibrate(log, CalibrateOptions{}).gyro_scale_correction);  // off by default
 }

@@ -122,8 +122,9 @@ HeadingTest against_factory(const Eigen::Matrix<double, 3, 4>& S) {
 }
 
 /// `covered`: within 2σ + 1° of the reference (issue 13's acceptance); else within 3° (issue 26's
-/// median bound): with the magnetometer's time offset estimated, the residuals are less correlated
-/// and the predicted σ shrinks by a third while the difference does not (docs/accuracy.md).
+/// median bound): on the shipped excerpts the default's predicted σ is still too small at 60° on
+/// 01 and 30° on 32 (their residuals are correlated beyond the longest batch-means block; the
+/// whole trials are covered, docs/accuracy.md "Cross-trial").
 void expect_covered(const CalibrationResult& r, const char* name, bool covered = true) {
   const HeadingTest t = against_factory(r.S);
   const HeadingPrediction p = predict_heading_error(r);

@@ -196,8 +196,9 @@ TEST(Honest, EveryMethodOnTheBroadExcerptIsRefusedOrCovered) {
       for (int i = 0; i < 3; ++i) {
         std::printf("broad01 excerpt %-9s tilt %2.0f°: difference %.2f°, predicted %.2f°\n", to_string(m), t.tilts[i].tilt_deg,
                     t.tilts[i].rms_deg, r.prediction.rms_deg[i]);
-        // refined's σ on this 4×-decimated excerpt is known to be too small (its batch-means
-        // blocks are counted in samples; issue 26 item 4): bounded as test_broad.cpp bounds it.
+        // refined's σ at 60° tilt on this 70-s, 4×-decimated excerpt is still too small (its
+        // residuals are correlated beyond the longest batch-means block; issue 26 item 4):
+        // bounded as test_broad.cpp bounds it.
         const double bound = 3 * r.prediction.rms_deg[i] + 1;
         EXPECT_LT(t.tilts[i].rms_deg, m == Method::Refined ? std::max(bound, 3.0) : bound)
             << to_string(m) << " tilt " << t.tilts[i].tilt_deg;

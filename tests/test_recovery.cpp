@@ -133,8 +133,8 @@ TEST(Uncertainty, NeesIsConsistentWithAPerfectGyro) {
   // Close to the bound: measured 2.07× since the time offset is estimated (1.86× before); in a turn
   // at constant rate a lag is a heading offset, and the rests that tell them apart weigh little.
   EXPECT_LT(u.rms_error_heading0_deg, 2.3 * u.crb_heading0_deg);
-  // θ is 3.6× its bound and its NEES ≈ 4.5: an error source outside the covariance (open, docs/accuracy.md).
-  EXPECT_LT(u.nees_inclination, 8.0);
+  // θ is 4.5× its bound and its NEES 2.5: an error source outside the covariance (open, docs/accuracy.md).
+  EXPECT_LT(u.nees_inclination, 4.0);
   EXPECT_LT(u.rms_error_inclination_deg, 5.0 * u.crb_inclination_deg);
 }
 
@@ -143,8 +143,11 @@ TEST(Uncertainty, NeesStaysConsistentWithGyroNoise) {
   std::printf("default gyro: NEES ψ0 %.2f θ %.2f, RMS error %.4f° %.4f°, reported σ %.4f° %.4f°\n", u.nees_heading0,
               u.nees_inclination, u.rms_error_heading0_deg, u.rms_error_inclination_deg, u.reported_sigma_heading0_deg,
               u.reported_sigma_inclination_deg);
-  // Batch-means inflation took the NEES from 17/13 to 8/6: the covariance is still optimistic
-  // by ≈ 2.5× in variance under gyro noise (docs/accuracy.md). The bound guards the inflation.
-  EXPECT_LT(u.nees_heading0, 12.0);
-  EXPECT_LT(u.nees_inclination, 12.0);
+  // The gyro's angle random walk in the covariance (refine_attitude_noise) took the NEES from
+  // 3.8/3.9 to 0.7/0.5 (docs/accuracy.md §3): consistent, a little conservative (batch means see
+  // part of the same correlation). 20 seeds: the NEES itself scatters by ~0.3.
+  EXPECT_GT(u.nees_heading0, 0.25);
+  EXPECT_LT(u.nees_heading0, 2.0);
+  EXPECT_GT(u.nees_inclination, 0.25);
+  EXPECT_LT(u.nees_inclination, 2.0);
 }

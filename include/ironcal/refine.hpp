@@ -3,12 +3,13 @@
 //
 // Residual of one sample (the model of eq. 12 written without the division by tan θ, so that it
 // holds at any inclination, zero included):
-//   r = R_ψ0 · Exp(−G·δb) · R_b2t · Exp(−τ·ω) · S·φ − m0·[0, 1, −tan θ]ᵀ
+//   r = R_ψ0 · Exp(g·δs) · Exp(−G·δb) · R_b2t · Exp(−τ·ω) · S·φ − m0·[0, 1, −tan θ]ᵀ
 // with parameters p = [S (12, eq. 4), ψ0, tan θ, δb (gyro bias correction, rad/s), τ (the
-// magnetometer's time offset, s)], G the strapdown's bias sensitivity (strapdown.hpp) and ω the
-// body rate: a sample stamped t was measured at t − τ, where the attitude is R_b2t·Exp(−τ·ω).
+// magnetometer's time offset, s), δs (a common gyro scale correction: the rate is (1 + δs)·ω)],
+// G and g the strapdown's bias and scale sensitivities (strapdown.hpp) and ω the body rate: a
+// sample stamped t was measured at t − τ, where the attitude is R_b2t·Exp(−τ·ω).
 // Gauss–Newton iterates on Σ rᵀr/σ²: each pass streams the samples once and accumulates JᵀJ
-// (18×18, from its Kronecker structure) and Jᵀr; nothing grows with the log.
+// (19×19, from its Kronecker structure) and Jᵀr; nothing grows with the log.
 //
 // Global initialisation (docs/derivation.md, "closed form"): for a fixed field direction
 // e = R_ψ0ᵀ·[0, 1, −tan θ]ᵀ = [−sin ψ0, cos ψ0, −tan θ]ᵀ the best S is linear least squares, and
@@ -25,8 +26,10 @@
 namespace ironcal {
 
 /// Named indices of the refinement's parameter vector.
-enum RefineIndex : int { kRefHeading0 = 12, kRefTanIncl = 13, kRefGyroBias = 14, kRefTimeOffset = 17, kRefSize = 18 };
-/// The parameters after S (ψ0, tan θ, δb, τ): the dense part of J.
+enum RefineIndex : int {
+  kRefHeading0 = 12, kRefTanIncl = 13, kRefGyroBias = 14, kRefTimeOffset = 17, kRefGyroScale = 18, kRefSize = 19
+};
+/// The parameters after S (ψ0, tan θ, δb, τ, δs): the dense part of J.
 constexpr int kRefRest = kRefSize - 12;
 
 template <typename Scalar> using RefineVector = Eigen::Matrix<Scalar, kRefSize, 1>;
@@ -34,7 +37,7 @@ template <typename Scalar> using RefineMatrix = Eigen::Matrix<Scalar, kRefSize, 
 template <typename Scalar> using RefineJacobian = Eigen::Matrix<Scalar, 3, kRefSize>;
 
 /// One sample's residual and the non-trivial parts of its Jacobian J = [A ⊗ φᵀ | J_rest]
-/// (J_rest: the columns of ψ0, tan θ, δb and τ; A = R_ψ0·Exp(−G·δb)·R_b2t·Exp(−τ·ω)).
+/// (J_rest: the columns of ψ0, tan θ, δb, τ and δs; A = R_ψ0·Exp(g·δs)·Exp(−G·δb)·R_b2t·Exp(−τ·ω)).
 template <typename Scalar> struct RefineLinearization {
   Vec3<Scalar> r;
   Mat3<Scalar> A;
@@ -48,12 +51,13 @@ template <typename Scalar> struct RefineModel {
   Mat3<Scalar> Rpsi;
   Vec3<Scalar> field;  ///< m0·[0, 1, −tan θ]ᵀ
   Vec3<Scalar> db;     ///< δb
+  Scalar ds = 0;       ///< δs
   Scalar m0 = 0;
   Scalar tau = 0;      ///< τ, s
   RefineModel() = default;
   RefineModel(const RefineVector<Scalar>& p, Scalar m0_)
       : S(s_from_state<Scalar>(p)), Rpsi(heading_rotation(p(kRefHeading0))),
-        field(0, m0_, -m0_ * p(kRefTanIncl)), db(p.template segment<3>(kRefGyroBias)), m0(m0_),
+        field(0, m0_, -m0_ * p(kRefTanIncl)), db(p.template segment<3>(kRefGyroBias)), ds(p(kRefGyroScale)), m0(m0_),
         tau(p(kRefTimeOffset)) {}
 };
 
@@ -61,14 +65,17 @@ template <typename Scalar> struct RefineModel {
 /// first-order model of a bias change; for large G·δb chain the attitude instead
 /// (BiasCorrectionChain, strapdown.hpp) and linearise at δb = 0, as the app does. `omega` is the
 /// body rate at the sample (rad/s): the field turns in the body as dm/dt = −ω × m, so the τ
-/// column is −A·(ω × S·φ); without it τ is not observed (its prior holds it).
+/// column is −A·(ω × S·φ); without it τ is not observed (its prior holds it). `scale_sensitivity`
+/// is g (BiasCorrectionChain): zero leaves δs unobserved (its prior holds it).
 template <typename Scalar>
 RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, const Mat3<Scalar>& R_b2t,
                                              const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw,
-                                             const Vec3<Scalar>& omega = Vec3<Scalar>::Zero()) {
+                                             const Vec3<Scalar>& omega = Vec3<Scalar>::Zero(),
+                                             const Vec3<Scalar>& scale_sensitivity = Vec3<Scalar>::Zero()) {
   RefineLinearization<Scalar> out;
   Mat3<Scalar> R = R_b2t;
   if (model.db.squaredNorm() > 0) R = quat_exp<Scalar>(-(bias_sensitivity * model.db)).toRotationMatrix() * R_b2t;
+  if (model.ds != 0) R = quat_exp<Scalar>(model.ds * scale_sensitivity).toRotationMatrix() * R;
   if (model.tau != 0) R = R * quat_exp<Scalar>(-model.tau * omega).toRotationMatrix();
   out.phi = regressor(m_raw);
   const Vec3<Scalar> Sphi = model.S * out.phi;
@@ -82,17 +89,19 @@ RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, c
   out.J_rest.template block<3, 3>(0, kRefGyroBias - 12) = model.Rpsi * skew(v) * bias_sensitivity;
   // Exp(−τω) and [ω]× commute: exact at any τ.
   out.J_rest.col(kRefTimeOffset - 12) = -(out.A * omega.cross(Sphi));
+  out.J_rest.col(kRefGyroScale - 12) = -(model.Rpsi * skew(v) * scale_sensitivity);
   return out;
 }
 
-/// Residual r of one sample (header) and optionally its full Jacobian J_r_wrt_p (3×18).
+/// Residual r of one sample (header) and optionally its full Jacobian J_r_wrt_p (3×19).
 template <typename Scalar>
 Vec3<Scalar> refine_residual(const RefineVector<Scalar>& p, Scalar m0, const Mat3<Scalar>& R_b2t,
                              const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw,
                              RefineJacobian<Scalar>* J_r_wrt_p = nullptr,
-                             const Vec3<Scalar>& omega = Vec3<Scalar>::Zero()) {
+                             const Vec3<Scalar>& omega = Vec3<Scalar>::Zero(),
+                             const Vec3<Scalar>& scale_sensitivity = Vec3<Scalar>::Zero()) {
   const RefineLinearization<Scalar> lin =
-      refine_linearize(RefineModel<Scalar>(p, m0), R_b2t, bias_sensitivity, m_raw, omega);
+      refine_linearize(RefineModel<Scalar>(p, m0), R_b2t, bias_sensitivity, m_raw, omega, scale_sensitivity);
   if (J_r_wrt_p) {
     RefineJacobian<Scalar>& J = *J_r_wrt_p;
     for (int i = 0; i < 3; ++i)

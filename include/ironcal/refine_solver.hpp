@@ -1,10 +1,10 @@
 // The default method's solver (docs/derivation.md §4, "refinement", "attitude chains", "gate"):
-// Gauss–Newton over every sample on p = [S, ψ0, tan θ, δb, τ] (refine.hpp, the residual of eq. 14
+// Gauss–Newton over every sample on p = [S, ψ0, tan θ, δb, τ, δs] (refine.hpp, the residual of eq. 14
 // without the division by tan θ), with
 // - every attitude chain's own initial heading eliminated by a Schur complement,
 // - the attitude re-expressed for each bias change (BiasCorrectionChain, strapdown.hpp),
 // - χ² gating of disturbed samples on a robust σ, stage by stage until the gate settles,
-// - priors on δb and τ, and on ψ0 and the inclination where they are known.
+// - priors on δb, τ and δs, and on ψ0 and the inclination where they are known.
 // Header-only, no heap, no exceptions: the caller owns every buffer (RefineWorkspace), and a
 // pass may sum its samples as two parts through the caller's `Parts` policy (two threads in the
 // app, one after the other here), with a split that depends on the sample count only, so the
@@ -52,6 +52,9 @@ template <typename Scalar> struct RefineParams {
   /// most samples_per_run samples and the fit weighs orientations, not time.
   Scalar run_angle = Scalar(0.01);
   float samples_per_run = 3;
+  /// The common gyro scale δs is estimated: every pass chains the attitude (BiasCorrectionChain),
+  /// which gives its sensitivity; else δs stays where its prior holds it.
+  bool gyro_scale = false;
 };
 
 /// Gaussian priors, radians: on the bias change δb always (σ per axis), on the magnetometer's
@@ -60,6 +63,7 @@ template <typename Scalar> struct RefineParams {
 template <typename Scalar> struct RefinePriors {
   Vec3<Scalar> bias_sigma = Vec3<Scalar>::Constant(Scalar(1e-9));
   Scalar time_offset = 0, time_offset_sigma = Scalar(1e-9);
+  Scalar gyro_scale_sigma = Scalar(1e-9);  ///< δs, around 0
   bool has_heading0 = false, has_inclination = false;
   Scalar heading0 = 0, heading0_sigma = 1, inclination = 0, inclination_sigma = 1;
   /// A prior on S up to its scale (a firmware's calibration, docs/derivation.md "the log's
@@ -95,6 +99,7 @@ template <typename Scalar> struct RefineChain {
   RefineVector<Scalar> elim_h = RefineVector<Scalar>::Zero();
   Scalar elim_g = 0, elim_H = 0;
   Scalar psi = 0, psi_prev = 0, psi_step = 0;
+  Eigen::Matrix<Scalar, kRefSize, 3> attitude_total = Eigen::Matrix<Scalar, kRefSize, 3>::Zero();  ///< refine_attitude_noise
 };
 
 /// Caller-owned buffers of one sample set: per sample (n) and per attitude chain.
@@ -176,10 +181,27 @@ template <typename Scalar, class Sample> Vec3<Scalar> body_rate(const Sample& o)
 template <typename Scalar, class Sample>
 void chain_to(BiasCorrectionChain<Scalar>& chain, int& chain_index, const Sample& o) {
   if (o.chain != chain_index) {
-    chain = BiasCorrectionChain<Scalar>(chain.db);
+    chain = BiasCorrectionChain<Scalar>(chain.db, chain.ds);
     chain_index = o.chain;
   }
   chain.next(o.q_b2t, o.bias_sensitivity);
+}
+
+/// Each chain's model at p with the bias and scale changes zeroed (the chain applies them to the
+/// attitude, and the model is linearised at δb = 0, δs = 0 on the chained attitude); whether a
+/// pass must chain the attitude.
+template <typename Scalar>
+bool set_chain_models(const RefineWorkspace<Scalar>& ws, const RefineEstimate<Scalar>& est, Scalar m0,
+                      const RefineParams<Scalar>& par) {
+  RefineVector<Scalar> p_lin = est.p;
+  p_lin.template segment<3>(kRefGyroBias).setZero();
+  p_lin(kRefGyroScale) = 0;
+  for (std::size_t c = 0; c < ws.chains.size(); ++c) {
+    RefineVector<Scalar> p_c = p_lin;
+    if (static_cast<int>(c) != ws.ref) p_c(kRefHeading0) = ws.chains[c].psi;
+    ws.chains[c].model = RefineModel<Scalar>(p_c, m0);
+  }
+  return est.p.template segment<3>(kRefGyroBias).squaredNorm() > 0 || est.p(kRefGyroScale) != 0 || par.gyro_scale;
 }
 
 struct PartSums {
@@ -201,7 +223,7 @@ PartSums accumulate_part(const RefineWorkspace<Scalar>& ws, Span<const Sample> o
     RefineLinearization<Scalar> lin;
     if (chained) {
       chain_to(chain, chain_index, o);
-      lin = refine_linearize<Scalar>(c.model, chain.R, chain.G, o.m_raw, body_rate<Scalar>(o));
+      lin = refine_linearize<Scalar>(c.model, chain.R, chain.G, o.m_raw, body_rate<Scalar>(o), chain.g);
     } else {
       lin = refine_linearize<Scalar>(c.model, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw, body_rate<Scalar>(o));
     }
@@ -266,18 +288,9 @@ void refine_accumulate(RefinePass<Scalar>& pass, const RefineWorkspace<Scalar>& 
                        const RefineParams<Scalar>& par, Parts&& parts = Parts()) {
   pass.sigma2 = sigma2;
   const Scalar w = Scalar(1) / sigma2;
-  // p's δb is the bias change: the chain applies it to the attitude, and the model is
-  // linearised at δb = 0 on the chained attitude.
-  RefineVector<Scalar> p_lin = est.p;
-  p_lin.template segment<3>(kRefGyroBias).setZero();
-  for (std::size_t c = 0; c < ws.chains.size(); ++c) {
-    RefineVector<Scalar> p_c = p_lin;
-    if (static_cast<int>(c) != ws.ref) p_c(kRefHeading0) = ws.chains[c].psi;
-    ws.chains[c].model = RefineModel<Scalar>(p_c, m0);
-  }
-  const Vec3<Scalar> db = est.p.template segment<3>(kRefGyroBias);
-  const bool chained = db.squaredNorm() > 0;
-  const BiasCorrectionChain<Scalar> chain(db);
+  // p's δb and δs are the bias and scale changes: the chain applies them to the attitude.
+  const bool chained = refine_detail::set_chain_models(ws, est, m0, par);
+  const BiasCorrectionChain<Scalar> chain(est.p.template segment<3>(kRefGyroBias), est.p(kRefGyroScale));
   const std::size_t n = obs.size();
   const std::size_t split = n < par.parallel_samples ? n : chained ? n / 3 * 2 : n / 2;
   char* rejected = gated ? ws.rejected.ptr : nullptr;
@@ -308,6 +321,7 @@ template <typename Scalar>
 void refine_add_priors(const RefinePriors<Scalar>& pr, const RefineEstimate<Scalar>& est, NormalEquations<Scalar, kRefSize>& ne) {
   for (int i = 0; i < 3; ++i) ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), pr.bias_sigma(i));
   ne.add_prior(kRefTimeOffset, est.p(kRefTimeOffset) - pr.time_offset, pr.time_offset_sigma);
+  ne.add_prior(kRefGyroScale, est.p(kRefGyroScale), pr.gyro_scale_sigma);
   if (pr.has_heading0) ne.add_prior(kRefHeading0, wrap_pi(est.p(kRefHeading0) - pr.heading0), pr.heading0_sigma);
   if (pr.has_inclination) {
     const Scalar t = est.p(kRefTanIncl);
@@ -430,6 +444,60 @@ Scalar refine_correlation_inflation(Span<const Vec3<Scalar>> r, Span<const char>
     if (blocks >= 20) factor = std::max(factor, sum_sq / blocks / var);
   }
   return factor;
+}
+
+/// The sum that the gyro's angle random walk adds to the covariance: the attitude error of
+/// sample i is φ_i = Σ_{j≤i} R_j·n_j (nav frame, the left perturbation Exp(−φ) of the bias
+/// column), so the estimate moves by δp = −H⁻¹ Σ_i J_iᵀ W_i K_i φ_i with K_i = [w_i]×·R_ψ0, and
+/// Cov = H⁻¹·B·H⁻¹·q with B = Σ_j M_j M_jᵀ Δt_j, M_j = Σ_{i≥j, same chain} J_iᵀ W_i K_i, q the
+/// walk's density (rad²/s per axis). The weights W_i are the last pass's (its σ², attitude weights, gate);
+/// other chains' headings are taken as fixed. Two passes: each chain's total, then B.
+template <typename Scalar, class Sample>
+RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Span<const Sample> obs,
+                                           const RefineEstimate<Scalar>& est, Scalar m0, Scalar sigma2,
+                                           const RefineParams<Scalar>& par) {
+  using Cols = Eigen::Matrix<Scalar, kRefSize, 3>;
+  const bool chained = refine_detail::set_chain_models(ws, est, m0, par);
+  for (RefineChain<Scalar>& c : ws.chains) c.attitude_total.setZero();
+  const Vec3<Scalar> db = est.p.template segment<3>(kRefGyroBias);
+  const Scalar ds = est.p(kRefGyroScale);
+  const Scalar w = Scalar(1) / sigma2;
+  auto column = [&](std::size_t i, BiasCorrectionChain<Scalar>& chain, int& index) -> Cols {
+    const Sample& o = obs[i];
+    const RefineModel<Scalar>& model = ws.chains[o.chain].model;
+    RefineLinearization<Scalar> lin;
+    if (chained) {
+      refine_detail::chain_to(chain, index, o);
+      lin = refine_linearize<Scalar>(model, chain.R, chain.G, o.m_raw, refine_detail::body_rate<Scalar>(o), chain.g);
+    } else {
+      lin = refine_linearize<Scalar>(model, o.q_b2t.toRotationMatrix(), o.bias_sensitivity, o.m_raw,
+                                     refine_detail::body_rate<Scalar>(o));
+    }
+    Cols out = Cols::Zero();
+    if (ws.rejected[i]) return out;
+    const Mat3<Scalar> X = (w * ws.weight[i]) * skew<Scalar>(lin.r + model.field) * model.Rpsi;
+    const Mat3<Scalar> AtX = lin.A.transpose() * X;
+    for (int a = 0; a < 3; ++a) out.template block<4, 3>(4 * a, 0) = lin.phi * AtX.row(a);
+    out.template bottomRows<kRefRest>() = lin.J_rest.transpose() * X;
+    return out;
+  };
+  {
+    BiasCorrectionChain<Scalar> chain(db, ds);
+    int index = -1;
+    for (std::size_t i = 0; i < obs.size(); ++i) ws.chains[obs[i].chain].attitude_total += column(i, chain, index);
+  }
+  RefineMatrix<Scalar> B = RefineMatrix<Scalar>::Zero();
+  BiasCorrectionChain<Scalar> chain(db, ds);
+  int index = -1;
+  Cols before = Cols::Zero();  // Σ over the chain's samples before j
+  for (std::size_t i = 0; i < obs.size(); ++i) {
+    const bool first = i == 0 || obs[i].chain != obs[i - 1].chain;
+    if (first) before.setZero();
+    const Cols M = ws.chains[obs[i].chain].attitude_total - before;
+    if (!first) B.noalias() += (static_cast<Scalar>(obs[i].t - obs[i - 1].t) * M) * M.transpose();
+    before += column(i, chain, index);
+  }
+  return B;
 }
 
 /// The weakest direction of an information matrix (correlation-normalised): the parameter it

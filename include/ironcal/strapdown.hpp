@@ -128,15 +128,21 @@ template <typename Scalar> void strapdown_step(StrapdownState<Scalar>& s, Scalar
 ///   R_i = R_{i−1}·ΔR⁰_i·Exp(−J_i·Δb),   G_i = G_{i−1} + R_i·J_i,
 /// so the neglected terms are second order in one interval's J·Δb, not in the log's G·Δb. The
 /// first sample takes Exp(−G⁰₀·Δb)·R⁰₀, which is exact for a static start.
+/// A common gyro scale change Δs (the rate read (1 + Δs)·ω) turns each increment's rotation
+/// vector θ_i by Exp(Δs·θ_i), exactly since Exp(θ) and Exp(Δs·θ) commute; its sensitivity, the
+/// left perturbation Exp(g·Δs) of the attitude, is g_i = Σ R_j·θ_j (zero at the first sample).
 template <typename Scalar> struct BiasCorrectionChain {
   Vec3<Scalar> db;
+  Scalar ds = 0;
+  Vec3<Scalar> g = Vec3<Scalar>::Zero();  ///< scale sensitivity of the last sample (rad, nav frame)
   Quat<Scalar> q = Quat<Scalar>::Identity();  ///< corrected attitude of the last sample
   Mat3<Scalar> R = Mat3<Scalar>::Identity(), G = Mat3<Scalar>::Zero();  ///< its rotation and bias sensitivity
   Quat<Scalar> q0_prev = Quat<Scalar>::Identity();
   Mat3<Scalar> G0_prev = Mat3<Scalar>::Zero();
   bool started = false;
 
-  explicit BiasCorrectionChain(const Vec3<Scalar>& bias_change) : db(bias_change) {}
+  explicit BiasCorrectionChain(const Vec3<Scalar>& bias_change, Scalar scale_change = 0)
+      : db(bias_change), ds(scale_change) {}
 
   void next(const Quat<Scalar>& q0, const Mat3<Scalar>& G0) {
     const Mat3<Scalar> R0 = q0.toRotationMatrix();
@@ -147,18 +153,21 @@ template <typename Scalar> struct BiasCorrectionChain {
       started = true;
     } else {
       const Mat3<Scalar> J = R0.transpose() * (G0 - G0_prev);
-      const Vec3<Scalar> e = -(J * db);
+      const Quat<Scalar> d0 = q0_prev.conjugate() * q0;
+      const Vec3<Scalar> theta = (d0.w() < 0 ? Scalar(-2) : Scalar(2)) * d0.vec();  // one interval: small
+      const Vec3<Scalar> e = ds * theta - J * db;
       // One interval's correction is tiny: the series (error ~|e|⁴/384) spares the sin and cos.
       const Quat<Scalar> dq = e.squaredNorm() < Scalar(1e-6)
                                   ? Quat<Scalar>(Scalar(1) - e.squaredNorm() / Scalar(8), e.x() / 2, e.y() / 2, e.z() / 2)
                                   : quat_exp<Scalar>(e);
       // q stays unit to rounding: one Newton step toward |q| = 1 replaces normalized()'s sqrt
       // and division in this per-sample loop (docs/performance.md).
-      const Quat<Scalar> inc = (q0_prev.conjugate() * q0) * dq;  // independent of q: overlaps
+      const Quat<Scalar> inc = d0 * dq;  // independent of q: overlaps
       q = q * inc;
       q.coeffs() *= Scalar(1.5) - Scalar(0.5) * q.coeffs().squaredNorm();
       R = q.toRotationMatrix();
       G += R * J;
+      g += R * theta;
     }
     q0_prev = q0;
     G0_prev = G0;

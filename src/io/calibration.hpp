@@ -89,6 +89,9 @@ struct CalibrationResult {
   std::optional<double> heading0_sigma, inclination_sigma;  ///< rad, 1-σ
   std::optional<Eigen::Matrix<double, 3, 4>> S_sigma;
   std::optional<Eigen::Matrix<double, 12, 12>> S_covariance;
+  /// refined: the covariance of [S, ψ0, tan θ] (the EKF's first 14 states) from the magnetometer's
+  /// residuals alone, without the gyro's angle random walk, which is no state of the EKF.
+  std::optional<Eigen::Matrix<double, 14, 14>> magnetometer_covariance;
   std::optional<Eigen::Vector3d> gyro_bias, gyro_bias_sigma;  ///< rad/s
   double residual_rms = 0;                ///< per axis, log units (field-model residual)
   long samples_used = 0, samples_rejected = 0;
@@ -125,6 +128,8 @@ struct CalibrationResult {
   std::optional<double> model_total_field_tesla;
   /// refined: when the sample stamped t was measured, t − offset (s), and its 1σ.
   std::optional<double> magnetometer_time_offset_s, magnetometer_time_offset_sigma_s;
+  /// refined: the common gyro scale correction δs (the rate is (1 + δs)× the gyro's) and its 1σ.
+  std::optional<double> gyro_scale_correction, gyro_scale_correction_sigma;
   std::optional<PriorUse> prior;  ///< refined, when the log's calibration was the prior
 };
 

@@ -187,6 +187,10 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
   if (r.firmware) j["firmware"] = firmware_json(*r.firmware);
   if (r.model_total_field_tesla) j["field_model"] = {{"total_intensity_uT", *r.model_total_field_tesla * 1e6}};
   if (r.prior) j["prior"] = {{"source", r.prior->source}, {"kept", r.prior->kept}, {"changed", r.prior->changed}};
+  if (r.gyro_scale_correction) {  // the gyro's rate times (1 + δs) is the rate
+    j["gyro_scale_correction"] = *r.gyro_scale_correction;
+    if (r.gyro_scale_correction_sigma) j["uncertainty_1sigma"]["gyro_scale_correction"] = *r.gyro_scale_correction_sigma;
+  }
   if (r.magnetometer_time_offset_s) {  // the sample stamped t was measured at t − offset
     j["magnetometer_time_offset_s"] = *r.magnetometer_time_offset_s;
     if (r.magnetometer_time_offset_sigma_s)

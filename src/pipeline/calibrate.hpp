@@ -27,6 +27,9 @@ struct RefinedOptions {
   bool estimate_gyro_bias = true;  ///< jointly with the 14 parameters (--no-gyro-bias: off)
   /// The magnetometer's time offset relative to the IMU, jointly (--no-time-offset: off, held at 0).
   bool estimate_time_offset = true;
+  /// A common gyro scale error (the rate read (1 + δs)·ω), jointly (--gyro-scale: on; off, held at
+  /// 0, by default: it costs ψ0 precision in a constant-rate turn, docs/accuracy.md).
+  bool estimate_gyro_scale = false;
   double gate_chi2 = RefineParams<double>{}.gate_chi2;  ///< χ²(3) at 0.999; 0 = keep every sample
   int max_iterations = RefineParams<double>{}.max_iterations;
   /// Consecutive samples within 0.6° of attitude (a rest, a slow turn) count as at most 3

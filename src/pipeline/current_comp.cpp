@@ -47,13 +47,13 @@ Log without_current_field(Log log, const Eigen::Vector3d& per_ampere) {
   return log;
 }
 
-std::vector<Eigen::Quaterniond> attitude_at_bias(const std::vector<Observation>& obs, const Eigen::Vector3d& db) {
+std::vector<Eigen::Quaterniond> attitude_at_bias(const std::vector<Observation>& obs, const Eigen::Vector3d& db, double ds) {
   std::vector<Eigen::Quaterniond> out;
   out.reserve(obs.size());
-  BiasCorrectionChain<double> chain(db);
+  BiasCorrectionChain<double> chain(db, ds);
   for (size_t i = 0; i < obs.size(); ++i) {
     const Observation& o = obs[i];
-    if (i > 0 && o.chain != obs[i - 1].chain) chain = BiasCorrectionChain<double>(db);
+    if (i > 0 && o.chain != obs[i - 1].chain) chain = BiasCorrectionChain<double>(db, ds);
     chain.next(o.q_b2t, o.bias_sensitivity);
     out.push_back(chain.q);
   }

@@ -165,7 +165,9 @@ void LiveSession::refine() {
 }
 
 // The EKF carries on from an accepted refinement, with its uncertainty (the cross terms of S
-// with ψ0 and θ left out), as an AHRS would take a better calibration in flight.
+// with ψ0 and θ left out; the magnetometer's part: the EKF takes the attitude as exact, and given
+// the attitude's random walk as S's uncertainty it follows the drift), as an AHRS would take a
+// better calibration in flight.
 void LiveSession::reseed_ekf(const CalibrationResult& r) {
   if (!ekf_ || !r.has_field) return;
   ekf_params_.horizontal_field = r.horizontal_field;
@@ -176,6 +178,11 @@ void LiveSession::reseed_ekf(const CalibrationResult& r) {
     P.topLeftCorner<12, 12>() = *r.S_covariance;
     P(kHeading0, kHeading0) = *r.heading0_sigma * *r.heading0_sigma;
     P(kTanIncl, kTanIncl) = (*r.inclination_sigma * sec2) * (*r.inclination_sigma * sec2);
+    if (r.magnetometer_covariance) {  // the same order (refined.cpp asserts it)
+      P.topLeftCorner<12, 12>() = r.magnetometer_covariance->topLeftCorner<12, 12>();
+      P(kHeading0, kHeading0) = (*r.magnetometer_covariance)(kHeading0, kHeading0);
+      P(kTanIncl, kTanIncl) = (*r.magnetometer_covariance)(kTanIncl, kTanIncl);
+    }
     ekf14_set_covariance(s, P);  // refused (not positive definite): the prior of ekf14_init stays
   }
   ekf_ = s;

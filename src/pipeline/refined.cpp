@@ -37,6 +37,8 @@ constexpr double kBiasShiftWarnSigmas = 3;
 // The magnetometer's time offset: free within a few samples of a 100 Hz stream (its σ only keeps
 // a motion without turns well-posed).
 constexpr double kTimeOffsetPriorSigma = 0.05;  // s
+// A common gyro scale error: a consumer MEMS gyro's sensitivity tolerance is a few percent.
+constexpr double kGyroScalePriorSigma = 0.02;
 
 // A long log's coarse phases run on about this many samples (every k-th) and only bring the
 // start near, so they stop at a decrease of 1 χ² (docs/performance.md).
@@ -90,6 +92,7 @@ const char* parameter_group(int i) {
   if (i == kRefHeading0) return "the initial heading";
   if (i == kRefTanIncl) return "the inclination";
   if (i == kRefTimeOffset) return "the magnetometer time offset";
+  if (i == kRefGyroScale) return "the gyro scale";
   return "the gyro bias";
 }
 
@@ -172,6 +175,7 @@ RefinePriors<double> refine_priors(const CalibrateOptions& opt, const Eigen::Vec
   RefinePriors<double> pr;
   if (opt.refined.estimate_gyro_bias) pr.bias_sigma = bias_sigma;
   if (opt.refined.estimate_time_offset) pr.time_offset_sigma = kTimeOffsetPriorSigma;
+  if (opt.refined.estimate_gyro_scale) pr.gyro_scale_sigma = kGyroScalePriorSigma;
   if (opt.heading0) {
     pr.has_heading0 = true;
     pr.heading0 = *opt.heading0;
@@ -189,6 +193,7 @@ RefineParams<double> refine_params(const CalibrateOptions& opt) {
   RefineParams<double> par;
   par.gate_chi2 = opt.refined.gate_chi2;
   par.max_iterations = opt.refined.max_iterations;
+  par.gyro_scale = opt.refined.estimate_gyro_scale;
   return par;
 }
 
@@ -291,6 +296,9 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     if (ph.noise_after) est.sigma2 = refine_residual_variance(set->ws);
     if (i + 1 == schedule.phases.size()) all = std::move(set);
   }
+  // Residuals of consecutive samples are correlated (refine_correlation_inflation): N samples
+  // know what N/κ independent ones would.
+  const double kappa = refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(std::as_const(all->rejected)));
   const std::vector<char>& rejected = all->rejected;
   const RefineVector<double>& p = est.p;
   const Eigen::Vector3d bias = al.gyro_bias + est.p.segment<3>(kRefGyroBias);
@@ -299,18 +307,32 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   const long used = pass.used;
   const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * used - kRefSize);
   // The information matrix was weighted with the pass's σ²; rescale the data's to the
-  // a-posteriori noise (the S prior's is in its own σ, not the noise's).
-  RefineMatrix<double> s_prior_info = RefineMatrix<double>::Zero();
-  if (pb.priors.has_s) s_prior_info.topLeftCorner<12, 12>() = refine_s_prior_information(pb.priors);
-  const double inflation = refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(std::as_const(all->rejected)));
-  RefineMatrix<double> info = (pass.ne.information() - s_prior_info) * (pass.sigma2 / sigma2_post) / inflation + s_prior_info;
+  // a-posteriori noise and N/κ effective samples (the priors' are in their own σ).
+  NormalEquations<double, kRefSize> prior_ne;
+  refine_add_priors(pb.priors, est, prior_ne);
+  const RefineMatrix<double> prior_info = prior_ne.information();
+  RefineMatrix<double> info =
+      (pass.ne.information() - prior_info) * (pass.sigma2 / sigma2_post) / kappa + prior_info;
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
     throw DegenerateData(log.path + ": " + describe_unobservable(info));
   // Batch-means inflation of the covariance (refine_correlation_inflation): consecutive residuals
   // are correlated; a cluster-robust sandwich predicts far too small an error on real logs
   // (docs/accuracy.md §3).
-  const RefineMatrix<double> cov = ldlt.solve(RefineMatrix<double>::Identity());
+  RefineMatrix<double> cov = ldlt.solve(RefineMatrix<double>::Identity());
+  const Eigen::Matrix<double, 14, 14> magnetometer_cov = cov.topLeftCorner<14, 14>();
+  // The gyro's angle random walk moves the attitude the residuals are taken in, a correlation the
+  // batch means see only up to their longest block: its density from the rest's noise, q = N·σ²
+  // of the mean over the rest's duration (refine_attitude_noise).
+  const double walk_density = al.bias_from_rest ? al.gyro_bias_sigma.squaredNorm() / 3 * (al.rest_to - al.rest_from) : 0;
+  if (walk_density > 0) {
+    const Eigen::LDLT<RefineMatrix<double>> solved(pass.ne.information());
+    if (solved.info() == Eigen::Success) {
+      const RefineMatrix<double> Hinv = solved.solve(RefineMatrix<double>::Identity());
+      const RefineMatrix<double> B = refine_attitude_noise(all->ws, span_of(all->obs), est, pb.m0, pass.sigma2, pb.params);
+      cov += walk_density * Hinv * B * Hinv;
+    }
+  }
 
   CalibrationResult r;
   r.S = s_from_state<double>(p);
@@ -321,6 +343,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   r.heading0_sigma = std::sqrt(cov(kRefHeading0, kRefHeading0));
   r.inclination_sigma = std::sqrt(cov(kRefTanIncl, kRefTanIncl)) / (1 + p(kRefTanIncl) * p(kRefTanIncl));
   r.S_covariance = cov.topLeftCorner<12, 12>();
+  r.magnetometer_covariance = magnetometer_cov;
   Eigen::Matrix<double, 3, 4> sig;
   for (int i = 0; i < 12; ++i) sig(i / 4, i % 4) = std::sqrt(cov(i, i));
   r.S_sigma = sig;
@@ -340,6 +363,10 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
                     al.bias_from_rest ? "rest" : "gyro–gravity fit");
       r.warnings.push_back(msg);
     }
+  }
+  if (opt.refined.estimate_gyro_scale) {
+    r.gyro_scale_correction = p(kRefGyroScale);
+    r.gyro_scale_correction_sigma = std::sqrt(cov(kRefGyroScale, kRefGyroScale));
   }
   if (opt.refined.estimate_time_offset) {
     r.magnetometer_time_offset_s = p(kRefTimeOffset);

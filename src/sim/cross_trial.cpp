@@ -104,6 +104,10 @@ CrossTrialTable cross_trial(const std::vector<CrossTrialLog>& logs, const CrossT
       p.shifted_factory_rms_deg =
           evaluate_against_ground_truth(factory, with_magnetometer_time_offset(scored[b], f.magnetometer_time_offset_s)).rms_deg;
       p.shifted_ratio = p.rms_deg / p.shifted_factory_rms_deg;
+      p.added_deg = std::sqrt(std::max(0.0, p.rms_deg * p.rms_deg - p.shifted_factory_rms_deg * p.shifted_factory_rms_deg));
+      const double* sigma = t.calibrations.back().predicted_deg;
+      p.added_bound_deg = 2 * std::max({sigma[0], sigma[1], sigma[2]}) + 1;
+      if (a != b) t.added_covered += p.added_deg <= p.added_bound_deg, ++t.added_pairs;
       (a == b ? own : cross).push_back(p.ratio);
       if (a != b) cross_shifted.push_back(p.shifted_ratio);
       t.pairs.push_back(p);
@@ -123,9 +127,9 @@ std::string format_cross_trial(const CrossTrialTable& t) {
   std::string out = "calibration of -> applied to: heading RMS against the truth (× the factory calibration's)\n";
   char line[256];
   for (const CrossTrialPair& p : t.pairs) {
-    std::snprintf(line, sizeof line, "  %-12s -> %-12s %7.2f° (%.2f× factory %.2f°; %.2f× it shifted alike %.2f°)%s\n",
+    std::snprintf(line, sizeof line, "  %-12s -> %-12s %7.2f° (%.2f× factory %.2f°; %.2f× it shifted alike %.2f°, adds %.2f° of ≤ %.2f°)%s\n",
                   t.names[p.from].c_str(), t.names[p.to].c_str(), p.rms_deg, p.ratio, p.factory_rms_deg, p.shifted_ratio,
-                  p.shifted_factory_rms_deg, p.from == p.to ? "  in-log" : "");
+                  p.shifted_factory_rms_deg, p.added_deg, p.added_bound_deg, p.from == p.to ? "  in-log" : "");
     out += line;
   }
   out += "calibration: time offset, inclination, rotation-table difference from the factory (predicted 1σ) at 0/30/60° tilt\n";
@@ -141,6 +145,9 @@ std::string format_cross_trial(const CrossTrialTable& t) {
   out += line;
   std::snprintf(line, sizeof line, "× the factory read with the same time offset: median %.2f×, 90th percentile %.2f×, worst %.2f×\n",
                 t.shifted_median, t.shifted_p90, t.shifted_worst);
+  out += line;
+  std::snprintf(line, sizeof line, "what S adds over it within 2× the predicted worst-tilt 1σ + 1°: %d of %d pairs\n", t.added_covered,
+                t.added_pairs);
   return out + line;
 }
 
@@ -164,7 +171,9 @@ std::string cross_trial_json(const CrossTrialTable& t) {
                           {"factory_rms_deg", p.factory_rms_deg},
                           {"ratio", p.ratio},
                           {"shifted_factory_rms_deg", p.shifted_factory_rms_deg},
-                          {"shifted_ratio", p.shifted_ratio}});
+                          {"shifted_ratio", p.shifted_ratio},
+                          {"added_deg", p.added_deg},
+                          {"added_bound_deg", p.added_bound_deg}});
   j["median_ratio"] = t.median;
   j["p90_ratio"] = t.p90;
   j["worst_ratio"] = t.worst;
@@ -172,6 +181,7 @@ std::string cross_trial_json(const CrossTrialTable& t) {
   j["shifted_median_ratio"] = t.shifted_median;
   j["shifted_p90_ratio"] = t.shifted_p90;
   j["shifted_worst_ratio"] = t.shifted_worst;
+  j["added_covered_pairs"] = t.added_covered;
   return j.dump(2) + "\n";
 }
 

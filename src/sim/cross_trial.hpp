@@ -62,6 +62,9 @@ struct CrossTrialPair {
   /// The factory calibration's on `to` read with the same time offset, and rms_deg over it:
   /// what S gains once the offset's share is taken out.
   double shifted_factory_rms_deg = 0, shifted_ratio = 0;
+  /// What S adds on `to` over the factory read with the same offset, √(rms² − shifted²) (0 when
+  /// below it), against 2× the calibration's worst-tilt predicted 1σ + 1° (issue 26's check).
+  double added_deg = 0, added_bound_deg = 0;
 };
 
 struct CrossTrialTable {
@@ -71,6 +74,7 @@ struct CrossTrialTable {
   /// Over the pairs from ≠ to; in_log_median over from == to.
   double median = 0, p90 = 0, worst = 0, in_log_median = 0;
   double shifted_median = 0, shifted_p90 = 0, shifted_worst = 0;  ///< of shifted_ratio, from ≠ to
+  int added_covered = 0, added_pairs = 0;  ///< pairs from ≠ to with added_deg within added_bound_deg
 };
 
 /// Calibrates each log with opt.calibrate (its window replaced by the log's), and scores every

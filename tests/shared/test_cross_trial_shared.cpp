@@ -3,6 +3,10 @@
 // tests/test_broad.cpp's distortion injected: the calibration of each applied to the others.
 #include "sim/cross_trial.hpp"
 
+#include "io/log_csv.hpp"
+#include "pipeline/current_comp.hpp"
+#include "sim/evaluate.hpp"
+
 #include <gtest/gtest.h>
 #include <filesystem>
 #include <limits>
@@ -42,8 +46,11 @@ TEST(SharedCrossTrial, BroadRotationTrials) {
   print("without the time offset", without);
   ASSERT_EQ(with.pairs.size(), 16u);
   // Measured (docs/accuracy.md): with the offset median 0.95×, worst 1.15×; without 1.17×, 1.75×.
-  EXPECT_LT(with.median, 1.1);
-  EXPECT_LT(with.worst, 1.4);
+  EXPECT_LT(with.median, 1.0);
+  EXPECT_LT(with.worst, 1.25);
+  // What a calibration adds on another trial, within 2× its predicted worst-tilt σ + 1° (issue 26).
+  EXPECT_EQ(with.added_covered, with.added_pairs);
+  EXPECT_EQ(with.added_pairs, 12);
   EXPECT_LT(with.in_log_median, 1.0);
   EXPECT_LT(with.median, without.median);  // the time offset is what generalises
   EXPECT_LT(without.worst, 2.2);
@@ -57,4 +64,27 @@ TEST(SharedCrossTrial, BroadRotationTrials) {
     EXPECT_GT(c.time_offset_s, 0.005);
     EXPECT_LT(c.time_offset_s, 0.02);
   }
+}
+
+// Issue 26 item 5: the fast trial 08 read from 29 s, its static start cut away (rests follow at
+// 65–76 s and later), against the factory calibration on the same samples.
+TEST(SharedCrossTrial, FastTrialWithoutTheStaticStart) {
+  const std::string path = std::string(IRONCAL_SOURCE_DIR) + "/../shared/data/broad/08_undisturbed_fast_rotation_with_breaks_A.csv";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " not found";
+  LogOptions window;
+  window.window = TimeWindow{29.0, std::numeric_limits<double>::infinity()};
+  const Log clean = read_log(path, window);
+  const Log distorted = with_distortion(clean, default_test_distortion());
+  const CalibrationResult r = calibrate(distorted, CalibrateOptions{});
+  const double factory = evaluate_against_ground_truth(factory_calibration(default_test_distortion()), distorted).rms_deg;
+  const CalibrationFile f = [&] {
+    CalibrationFile c;
+    c.S = r.S;
+    c.magnetometer_time_offset_s = r.magnetometer_time_offset_s.value_or(0.0);
+    return c;
+  }();
+  const double ours = evaluate_against_ground_truth(r.S, field_for_calibration(f, distorted)).rms_deg;
+  std::printf("08 from 29 s: heading RMS factory %.3f°, refined %.3f° (%.2f×), static start %.1f s, offset %.1f ms\n", factory,
+              ours, ours / factory, r.static_period_s, 1000 * f.magnetometer_time_offset_s);
+  EXPECT_LT(ours, 1.15 * factory);
 }
