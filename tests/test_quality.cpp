@@ -1,6 +1,7 @@
 // Quality of a calibration from the log alone (src/sim/quality.hpp) and `compare` without
 // ground truth: in memory on simulations and through the CLI (the real HMC5883L log: tests/shared).
 #include "io/log_csv.hpp"
+#include "sim/evaluate.hpp"
 #include "sim/quality.hpp"
 #include "sim/simulate.hpp"
 
@@ -70,6 +71,27 @@ TEST(LogQuality, TrueCalibrationScoresFarBetterThanIdentity) {
     EXPECT_LT(rad2deg(good.dip_std), 0.5) << seed;
     EXPECT_NEAR(rad2deg(good.dip_mean), cfg.inclination_deg, 0.5) << seed;
   }
+}
+
+// The report of a thinned log (report_stride) scores 1 in k samples: the measures of a fast
+// magnetometer's neighbours are nearly the same, so 1 in 5 must give about every sample's.
+TEST(LogQuality, EveryKthSampleAgreesWithEverySample) {
+  SimConfig cfg;
+  cfg.seed = 4;
+  cfg.rate_hz = 500;
+  SimTruth truth;
+  const Log log = simulate(cfg, &truth);
+  QualityParams thinned;
+  thinned.mag_stride = 5;
+  const LogQuality all = evaluate_log_quality(truth.S, log), some = evaluate_log_quality(truth.S, log, thinned);
+  EXPECT_NEAR(static_cast<double>(some.samples), all.samples / 5.0, 1);
+  EXPECT_GT(some.heading_windows, 0.8 * all.heading_windows);
+  EXPECT_NEAR(some.heading_rms, all.heading_rms, 0.15 * all.heading_rms);
+  EXPECT_NEAR(some.dip_mean, all.dip_mean, 0.1 * all.dip_std);
+  EXPECT_NEAR(some.field_spread, all.field_spread, 0.1 * all.field_spread);
+  const GroundTruthEvaluation g_all = evaluate_against_ground_truth(truth.S, log), g_some = evaluate_against_ground_truth(truth.S, log, 5);
+  EXPECT_NEAR(static_cast<double>(g_some.samples), g_all.samples / 5.0, 1);
+  EXPECT_NEAR(g_some.rms_deg, g_all.rms_deg, 0.1 * g_all.rms_deg);
 }
 
 TEST(LogQuality, HeadingAgreesWithPerfectGyros) {

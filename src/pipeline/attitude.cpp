@@ -203,9 +203,11 @@ std::vector<Observation> given_attitude_observations(const Log& log, const std::
 }
 
 void for_each_given_attitude(const Log& log, const std::vector<TruthSample>& att, double max_gap_s, bool moving_only,
-                             const std::function<void(const Observation&)>& each) {
+                             const std::function<void(const Observation&)>& each, std::size_t mag_stride) {
   size_t j = 0;
-  for (const MagSample& m : log.mag) {
+  const size_t step = std::max<size_t>(mag_stride, 1);
+  for (size_t i = 0; i < log.mag.size(); i += step) {
+    const MagSample& m = log.mag[i];
     while (j + 1 < att.size() && att[j + 1].t < m.t) ++j;
     if (j + 1 >= att.size()) break;
     const TruthSample &a = att[j], &b = att[j + 1];

@@ -11,8 +11,10 @@ namespace ironcal::app {
 /// s; the gap over which ground_truth_observations loses the attitude.
 constexpr double kGroundTruthMaxGap = 0.1;
 
-/// Every observation given_attitude_observations returns, in the log's order, passed to `each`.
+/// Every observation given_attitude_observations returns, in the log's order, passed to `each`;
+/// of every `mag_stride`-th magnetometer sample only (by its index in the log), as a thinned
+/// calibration uses them (AttitudeOptions::mag_stride).
 void for_each_given_attitude(const Log& log, const std::vector<TruthSample>& attitude, double max_gap_s, bool moving_only,
-                             const std::function<void(const Observation&)>& each);
+                             const std::function<void(const Observation&)>& each, std::size_t mag_stride = 1);
 
 }  // namespace ironcal::app

@@ -115,7 +115,7 @@ std::string numbers_html(const Log& log, const CalibrationResult& r, const LogQu
        pm(rad2deg(q.heading_rms), std::nullopt, "%.3f", prefix + "heading-gyro-rms") + "° RMS (docs/accuracy.md §4)</dd>";
   if (log.truth.size() >= 2) {
     try {
-      const GroundTruthEvaluation g = evaluate_against_ground_truth(r.S, log);
+      const GroundTruthEvaluation g = evaluate_against_ground_truth(r.S, log, report_stride(log));
       s += "<dt>heading error against the log's ground truth</dt><dd>RMS " + pm(g.rms_deg, std::nullopt, "%.3f", prefix + "truth-rms") +
            "°, 95th percentile " + printf_to_string("%.3f", g.p95_deg) + "°, max " + printf_to_string("%.3f", g.max_deg) + "°</dd>";
     } catch (const InputError&) {
@@ -201,7 +201,9 @@ std::string html_report(const Log& log, const CalibrationResult& r, const Report
   std::string body = "<header><h1>" + escape(title) + "</h1><p>method <b id=\"method\">" + to_string(r.method) + "</b>, " +
                      std::to_string(log.mag.size()) + " magnetometer samples (" + std::to_string(series["displayed"].get<size_t>()) +
                      " drawn), field in " + escape(r.field_units) + (r.poor ? ", <b class=\"poor\">quality: poor</b>" : "") + "</p></header>\n";
-  body += numbers_html(log, r, evaluate_log_quality(r.S, log), series, "");
+  QualityParams quality;
+  quality.mag_stride = report_stride(log);
+  body += numbers_html(log, r, evaluate_log_quality(r.S, log, quality), series, "");
   body += kPlotsHtml;
   body += "<details><summary>calibrate's summary</summary><pre>" + escape(format_summary(r)) + "</pre></details>";
   return page(title, body, {{"kind", "report"}, {"runs", json::array({series})}});

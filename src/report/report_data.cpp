@@ -52,10 +52,9 @@ GyroAttitude gyro_attitude(const Log& log, const std::vector<size_t>& shown, con
                            std::optional<double> heading0) {
   GyroAttitude g;
   g.q_nav.resize(shown.size());
-  // A log that calibrate thins (observation_stride) is drawn from the same 1 in k samples: a drawn
-  // sample takes the attitude of the kept one at or before it, at most k − 1 samples earlier.
-  const size_t most = std::max<size_t>(RefinedOptions{}.thin_above, 1);
-  const size_t stride = log.mag.size() > most ? (log.mag.size() + most - 1) / most : 1;
+  // A log that calibrate thins is drawn from the same 1 in k samples: a drawn sample takes the
+  // attitude of the kept one at or before it, at most k − 1 samples earlier.
+  const size_t stride = report_stride(log);
   try {
     const Alignment al = plan_attitude(log, opt);
     AttitudeOptions thinned = opt;
@@ -101,6 +100,11 @@ json shading(const CalibrationResult& r) {
 
 }  // namespace
 
+size_t report_stride(const Log& log) {
+  const size_t most = std::max<size_t>(RefinedOptions{}.thin_above, 1);
+  return log.mag.size() > most ? (log.mag.size() + most - 1) / most : 1;
+}
+
 std::vector<size_t> display_indices(size_t n, size_t cap) {
   std::vector<size_t> idx;
   if (n == 0 || cap == 0) return idx;
@@ -136,18 +140,26 @@ json report_series(const Log& log, const CalibrationResult& r, const ReportOptio
   const GyroAttitude gyro = gyro_attitude(log, idx, r, opt.attitude, strapdown_heading0 ? std::optional<double>(r.heading0) : std::nullopt);
   const Eigen::Vector3d& fwd = opt.attitude.forward_body;
   const QualityParams qp;
+  const size_t stride = report_stride(log);
   std::optional<double> truth_offset;  // the reference frame's north against magnetic north
   std::vector<std::optional<Eigen::Quaterniond>> truth_q(idx.size());  // at each drawn sample
   if (log.truth.size() >= 2) {
     double sin_sum = 0, cos_sum = 0;  // circular_mean's sums, in its order
-    size_t n = 0, d = 0;
+    size_t n = 0, d = 0, k = 0;
     for_each_given_attitude(log, log.truth, 0.5, false, [&](const Observation& o) {
       const double az = azimuth<double>(o.q_b2t * compensate<double>(r.S, o.m_raw));
       sin_sum += std::sin(az), cos_sum += std::cos(az), ++n;
-      while (d < idx.size() && log.mag[idx[d]].t < o.t) ++d;  // a drawn sample takes the first at its time
-      for (size_t e = d; e < idx.size() && log.mag[idx[e]].t == o.t; ++e)
-        if (!truth_q[e]) truth_q[e] = o.q_b2t;
-    });
+      if (stride == 1) {
+        while (d < idx.size() && log.mag[idx[d]].t < o.t) ++d;  // a drawn sample takes the first at its time
+        for (size_t e = d; e < idx.size() && log.mag[idx[e]].t == o.t; ++e)
+          if (!truth_q[e]) truth_q[e] = o.q_b2t;
+        return;
+      }
+      // Thinned: a drawn sample takes the kept one at or before it, as the gyro attitude does.
+      while (k < log.mag.size() && log.mag[k].t < o.t) ++k;
+      while (d < idx.size() && idx[d] < k) ++d;
+      for (; d < idx.size() && idx[d] < k + stride; ++d) truth_q[d] = o.q_b2t;
+    }, stride);
     if (n) truth_offset = std::atan2(sin_sum, cos_sum);
   }
   json t = json::array(), raw = json::array({json::array(), json::array(), json::array()}), cal = raw;
@@ -186,8 +198,8 @@ json report_series(const Log& log, const CalibrationResult& r, const ReportOptio
     e_truth.push_back(num(rad2deg(wrap_pi(mag_h - truth_h))));
   }
   std::vector<Eigen::Vector3d> directions;
-  directions.reserve(log.mag.size());
-  for (const MagSample& m : log.mag) directions.push_back(compensate<double>(r.S, m.mag));
+  directions.reserve(log.mag.size() / stride + 1);
+  for (size_t i = 0; i < log.mag.size(); i += stride) directions.push_back(compensate<double>(r.S, log.mag[i].mag));
   const SphereCoverage cover = sphere_coverage(directions);
   const MotionSummary motion = summarize_motion(gyro.obs);
   json heading = {{"magnetometer", h_mag}, {"gyro", h_gyro}, {"error_gyro", e_gyro}, {"truth", nullptr}, {"error_truth", nullptr}};

@@ -27,6 +27,12 @@ struct ReportOptions {
   std::string title;
 };
 
+/// The 1 in k magnetometer samples the default method calibrates a long log on (calibrate.cpp,
+/// observation_stride: k = ⌈N / RefinedOptions::thin_above⌉ above it, else 1). The page's
+/// gyro attitude, ground-truth heading, coverage and quality measures use the same samples; the
+/// plots draw at most a few thousand anyway.
+size_t report_stride(const Log& log);
+
 /// At most `cap` indices spread evenly over [0, n), first and last included (all when n ≤ cap).
 std::vector<size_t> display_indices(size_t n, size_t cap);
 

@@ -43,12 +43,12 @@ HeadingTest heading_test(const Eigen::Matrix<double, 3, 4>& S_log, const SimTrut
   return out;
 }
 
-GroundTruthEvaluation evaluate_against_ground_truth(const Eigen::Matrix<double, 3, 4>& S, const Log& log) {
+GroundTruthEvaluation evaluate_against_ground_truth(const Eigen::Matrix<double, 3, 4>& S, const Log& log, std::size_t mag_stride) {
   if (log.truth.size() < 2) throw InputError(log.path + ": no ground-truth columns (gt_qw, gt_qx, gt_qy, gt_qz) to evaluate against");
   std::vector<double> err;  // of ground_truth_observations, one at a time
-  err.reserve(log.mag.size());
+  err.reserve(log.mag.size() / std::max<std::size_t>(mag_stride, 1) + 1);
   for_each_given_attitude(log, log.truth, kGroundTruthMaxGap, log.has_moving_column,
-                          [&](const Observation& o) { err.push_back(heading_error<double>(o.q_b2t, compensate<double>(S, o.m_raw))); });
+                          [&](const Observation& o) { err.push_back(heading_error<double>(o.q_b2t, compensate<double>(S, o.m_raw))); }, mag_stride);
   if (err.empty()) throw InputError(log.path + ": no magnetometer sample has a ground-truth attitude");
   double s = 0, c = 0;
   for (double e : err) s += std::sin(e), c += std::cos(e);

@@ -38,7 +38,8 @@ struct GroundTruthEvaluation {
 };
 
 /// Heading error of S against the log's gt_q* attitude at each magnetometer sample (over the
-/// `moving` samples where the log has that column). Throws InputError when the log has no truth.
-GroundTruthEvaluation evaluate_against_ground_truth(const Eigen::Matrix<double, 3, 4>& S, const Log& log);
+/// `moving` samples where the log has that column), of every `mag_stride`-th sample. Throws
+/// InputError when the log has no truth.
+GroundTruthEvaluation evaluate_against_ground_truth(const Eigen::Matrix<double, 3, 4>& S, const Log& log, std::size_t mag_stride = 1);
 
 }  // namespace ironcal::app

@@ -120,11 +120,12 @@ Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, con
   std::optional<TurnScreen> screen;
   if (scan == WindowScan::Screened) screen.emplace(log.imu, p.max_imu_gap_s);
   double next_start = -std::numeric_limits<double>::infinity();
+  const size_t step = std::max<size_t>(p.mag_stride, 1);
   size_t k = 0;
-  for (size_t i = 0; i < log.mag.size(); ++i) {
+  for (size_t i = 0; i < log.mag.size(); i += step) {
     if (log.mag[i].t < next_start) continue;
-    while (k < log.mag.size() && log.mag[k].t < log.mag[i].t + p.window_s) ++k;
-    if (k == log.mag.size()) break;
+    while (k < log.mag.size() && log.mag[k].t < log.mag[i].t + p.window_s) k += step;
+    if (k >= log.mag.size()) break;
     if (log.mag[k].t - log.mag[i].t > p.window_s + p.max_imu_gap_s) continue;  // magnetometer gap
     const double err = window_error(S, log, i, k, p, screen ? &*screen : nullptr);
     if (std::isnan(err)) continue;
@@ -138,7 +139,9 @@ Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, con
 
 LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p, WindowScan scan) {
   Moments field, dip;
-  for (const MagSample& m : log.mag) {
+  const size_t step = std::max<size_t>(p.mag_stride, 1);
+  for (size_t i = 0; i < log.mag.size(); i += step) {
+    const MagSample& m = log.mag[i];
     const Eigen::Vector3d cal = compensate<double>(S, m.mag);
     field.add(cal.norm());
     if (log.imu.empty()) continue;

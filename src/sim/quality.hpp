@@ -23,6 +23,7 @@ struct QualityParams {
   double window_step_s = 0.5;     ///< and spacing of their starts (s)
   double min_turn = 0.1745;       ///< a window counts only if the gyros turned this much (rad, 10°)
   double max_imu_gap_s = 0.2;     ///< a window with a longer IMU gap is skipped (s)
+  std::size_t mag_stride = 1;     ///< every mag_stride-th magnetometer sample only, as a thinned calibration
 };
 
 struct LogQuality {
