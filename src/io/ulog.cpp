@@ -358,7 +358,7 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   detail::validate_options(opt);
   std::string fname;  // one line whatever the path
   for (char c : name) fname += (static_cast<unsigned char>(c) < 0x20) ? '?' : c;
-  const ulog::File f = ulog::read(bytes, fname, opt.mapped_file);
+  ulog::File f = ulog::read(bytes, fname, opt.mapped_file);
   Log log;
   log.path = name;
   log.gyro_axes = opt.gyro_axes;
@@ -369,6 +369,15 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   log.parameters = f.parameters;
   if (f.version > 1) log.warnings.push_back(fname + ": ULog version " + std::to_string(f.version) + " (this reader knows 1); read anyway");
   ImuRead imu = read_imu(f, fname, opt, log);
+  // The IMU's message views (24 B each) are done with once its samples are built: freed before the
+  // magnetometer's samples are built beside their own views, unless read_mag falls back to
+  // sensor_combined.magnetometer_ga (no sensor_mag, no vehicle_magnetometer topic).
+  const auto has_topic = [&f](const char* topic) {
+    return std::any_of(f.subscriptions.begin(), f.subscriptions.end(), [topic](const ulog::Subscription& s) { return s.name == topic; });
+  };
+  if (has_topic("sensor_mag") || has_topic("vehicle_magnetometer"))
+    for (ulog::Subscription& s : f.subscriptions)
+      if (s.name == "sensor_combined") std::vector<ulog::DataMessage>().swap(s.data);
   std::array<std::string, 3> mag_cols;
   const std::string source = read_mag(f, fname, opt, log, mag_cols);
   log.field_units = resolve_mag_units(opt.mag_units, "gauss", fname);  // msg/SensorMag.msg, and sensor_combined.magnetometer_ga
