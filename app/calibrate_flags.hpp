@@ -63,7 +63,9 @@ struct CalibrateFlags {
         ->capture_default_str()->check(CLI::IsMember({"auto", "gyro", "strapdown", "ground-truth", "log"}));
     cmd->add_flag("--no-gyro-bias", no_gyro_bias, "refined: keep the static period's gyro bias fixed");
     cmd->add_flag("--no-time-offset", no_time_offset, "refined: do not estimate the magnetometer's time offset");
-    cmd->add_flag("--prior", prior, "refined: take the firmware log's own calibration as a prior on S (a log with weak motion is still refused; docs/logs.md)");
+    cmd->add_flag("--prior", prior,
+                  "refined: take a firmware log's own calibration (ArduPilot COMPASS_*, PX4 CAL_MAG*) as a prior on S: the "
+                  "flight changes what its motion determines, a level-only flight can be answered (docs/logs.md)");
     cmd->add_option("--gate", gate, "refined: χ²(3) gate on disturbed samples, 0 = off")->capture_default_str();
     cmd->add_flag("--weight-by-time", weight_by_time,
                   "refined: every sample counts in full (default: consecutive samples within 0.6° of attitude, at rest or "

@@ -40,8 +40,9 @@ struct RefinedOptions {
   /// magnetometer samples), since a drone's wires then move the field (--no-current: off).
   bool current_auto = true;
   /// Start from the log's own calibration as a prior on S (pipeline/calibration_prior.hpp) where
-  /// a firmware log carries one (--prior). Off by default: it does not yet rescue a log whose
-  /// motion is too weak (a level-only turn), for which it was made (docs/derivation.md).
+  /// a firmware log carries one (--prior); it then stands in for the motion a log lacks. Off by
+  /// default: a wrong prior where the motion determines nothing (the vertical offset in level
+  /// flight) stays, and was measured worse than the prior itself (docs/logs.md).
   bool log_prior = false;
   /// Logs with more magnetometer samples than this are first solved on a subsample (the coarse
   /// phases of solve_schedule, refined.cpp); fewer take the plain schedule.

@@ -237,8 +237,8 @@ PriorUse prior_use(const CalibrationPrior& prior, const RefinePriors<double>& pr
 struct WeighedPrior {
   RefinePriors<double> solved, counted;
 };
-WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEstimate<double>& est,
-                                     RefinePass<double>& pass, double noise_at_rest) {
+WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEstimate<double>& est, RefinePass<double>& pass,
+                             double noise_at_rest) {
   RefinePriors<double> pr = pb.priors;
   WeighedPrior out{pr, pr};
   const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * pass.used - kRefSize);
@@ -267,7 +267,8 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
     }
   }
   // A wrong prior: where the data pull a coefficient beyond kPriorConsistent of the prior's σ,
-  // that σ widens to the pull (a Huber prior, reweighted until it settles), so that what the data
+  // that σ widens to 1/kPriorConsistent of the pull (a Huber prior, reweighted until it
+  // settles), so that what the data
   // determine overrides the prior; what they do not determine stays at it.
   constexpr double kPriorConsistent = 2;
   constexpr int kPriorRounds = 6;
