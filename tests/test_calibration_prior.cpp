@@ -100,37 +100,43 @@ PriorLog prior_log(const SimConfig& cfg, const Eigen::Vector3d& offset_error = E
   return {parse_dataflash(file.bytes, "prior.bin", LogOptions{}), file.truth};
 }
 
-// A level-only procedure (no tilt: the vertical is not observable) with the firmware's calibration:
-// refused without the prior; with it answered (or refused for its predicted error, honestly),
-// and an answer is no worse than the prior at any tilt and within its predicted error (2σ + 0.2°).
-TEST(CalibrationPrior, LevelOnlyMotionIsAnsweredFromAGoodPrior) {
-  int answered = 0;
-  for (std::uint64_t seed : {1u, 2u, 3u}) {
-    SimConfig cfg;
-    cfg.seed = seed;
-    cfg.tilt_deg = 0;
-    const PriorLog pl = prior_log(cfg);
-    EXPECT_THROW(calibrate_with(pl.log, pl.truth, false), DegenerateData) << seed;
-    PriorRun with;
-    try {
-      with = calibrate_with(pl.log, pl.truth, true);
-    } catch (const DegenerateData& e) {
-      std::printf("seed %d refused: %s\n", int(seed), e.what());
-      EXPECT_NE(std::string(e.what()).find("predicted heading error"), std::string::npos) << seed;
-      continue;
+// A level-only procedure (no tilt: the vertical is not observable) with the firmware's calibration,
+// good, with its vertical offset 200 mG off (level flight trades it against the inclination), or
+// all offsets off:
+// without the field's inclination refused, saying what would check the prior; with the World
+// Magnetic Model's (the simulated field is the model's at this place and date, docs/logs.md)
+// no worse than the wrong prior at any tilt (within 0.1° of the good one, the truth's), and within
+// its predicted error (2σ + 0.2°), whether the predicted error then passes the limit or not.
+TEST(CalibrationPrior, LevelOnlyMotionIsCheckedByTheModelsInclination) {
+  for (const Eigen::Vector3d& offset : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0, 0, -200), Eigen::Vector3d(150, -120, 100)}) {
+    for (std::uint64_t seed : {1u, 2u, 3u}) {
+      SimConfig cfg;
+      cfg.seed = seed;
+      cfg.tilt_deg = 0;
+      const PriorLog pl = prior_log(cfg, offset);
+      CalibrateOptions opt;
+      opt.refined.log_prior = true;
+      try {
+        calibrate(pl.log, opt);
+        ADD_FAILURE() << seed << ": answered without the inclination";
+      } catch (const DegenerateData& e) {
+        EXPECT_NE(std::string(e.what()).find("--location"), std::string::npos) << e.what();
+      }
+      opt.field_model.location = GeodeticPosition{deg2rad(37.0), deg2rad(109.0), 1000};
+      opt.field_model.decimal_year = 2026.0;
+      opt.accept_poor = true;
+      const CalibrationResult r = calibrate(pl.log, opt);
+      const HeadingTest mine = heading_test(r.S, pl.truth), prior = heading_test(calibration_prior(pl.log)->S, pl.truth);
+      for (int t = 0; t < 3; ++t) {
+        std::printf("offsets %+.0f,%+.0f,%+.0f mG seed %d tilt %.0f: error %.3f° (prior %.3f°), predicted %.3f°\n", offset.x(),
+                    offset.y(), offset.z(), int(seed),
+                    mine.tilts[t].tilt_deg, mine.tilts[t].rms_deg, prior.tilts[t].rms_deg, r.prediction.rms_deg[t]);
+        // The good prior is the truth's (its misalignment aside): the answer stays within noise of it.
+        EXPECT_LE(mine.tilts[t].rms_deg, prior.tilts[t].rms_deg + (offset.isZero() ? 0.1 : 0.0)) << seed << " tilt " << t;
+        EXPECT_LT(mine.tilts[t].rms_deg, 2 * r.prediction.rms_deg[t] + 0.2) << seed << " tilt " << t;
+      }
     }
-    ++answered;
-    const HeadingTest mine = heading_test(with.r.S, pl.truth), prior = heading_test(calibration_prior(pl.log)->S, pl.truth);
-    for (int t = 0; t < 3; ++t) {
-      std::printf("seed %d tilt %.0f: error %.3f° (prior %.3f°), predicted %.3f°\n", int(seed), mine.tilts[t].tilt_deg,
-                  mine.tilts[t].rms_deg, prior.tilts[t].rms_deg, with.r.prediction.rms_deg[t]);
-      EXPECT_LE(mine.tilts[t].rms_deg, prior.tilts[t].rms_deg + 0.05) << seed << " tilt " << t;
-      EXPECT_LT(mine.tilts[t].rms_deg, 2 * with.r.prediction.rms_deg[t] + 0.2) << seed << " tilt " << t;
-    }
-    const std::vector<std::string>& kept = with.r.prior->kept;
-    EXPECT_NE(std::find(kept.begin(), kept.end(), "k_zz"), kept.end()) << seed;  // level: the vertical stays
   }
-  EXPECT_GE(answered, 2);
 }
 
 // Wrong priors (offsets 150–250 mG off, one axis's scale 10 % off) on the full procedure: the

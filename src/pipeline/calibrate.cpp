@@ -259,7 +259,7 @@ SegmentChoice split_on_change(const Log& log, const Alignment& al, std::vector<O
   c.segment_used = TimeRange{d.use_from, d.use_to, static_cast<int>(c.obs.size())};
   try {
     const std::optional<CalibrationPrior> prior = used_prior(log, opt);
-    require_calibration_motion(log.path, c.obs, prior.has_value());
+    require_calibration_motion(log.path, c.obs, prior.has_value(), opt.inclination.has_value());
     c.gi = global_init(log.path, c.obs, opt, prior);
   } catch (const DegenerateData& e) {
     throw DegenerateData(std::string(e.what()) + " (in " + used + ", the segment with the most rotation between changes of the distortion at " +
@@ -499,7 +499,8 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   if (opt.window) keep_time_window(obs, *opt.window);
   const int main = main_chain(obs);
   const std::optional<CalibrationPrior> prior = used_prior(log, opt);
-  require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs, prior.has_value());
+  require_calibration_motion(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs, prior.has_value(),
+                             opt.inclination.has_value());
   if (!use_truth) require_magnetometer_follows(log, al, obs);
   GlobalInitResult<double> gi = global_init(log.path, chain_count(obs) > 1 ? chain_subset(obs, main) : obs, opt, prior);
   align_chain_headings(obs, gi, main);

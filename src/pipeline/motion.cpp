@@ -58,16 +58,24 @@ std::string describe_missing_motion(const std::vector<Observation>& obs) {
   return msg;
 }
 
-void require_calibration_motion(const std::string& path, const std::vector<Observation>& obs, bool prior) {
+void require_calibration_motion(const std::string& path, const std::vector<Observation>& obs, bool prior,
+                                bool inclination_known) {
   if (obs.size() < 50) {
     char msg[200];
     std::snprintf(msg, sizeof msg, "%s: only %zu magnetometer samples inside the integrated attitude stream "
                   "(50 needed): record the whole procedure", path.c_str(), obs.size());
     throw DegenerateData(msg);
   }
-  if (prior) return;
+  if (prior && inclination_known) return;
   const std::string missing = describe_missing_motion(obs);
-  if (!missing.empty()) throw DegenerateData(path + ": " + missing);
+  // Without tilt a wrong vertical offset or scale of the prior moves only the inclination
+  // (docs/logs.md): the model's inclination is what checks it.
+  if (!missing.empty())
+    throw DegenerateData(path + ": " + missing +
+                         (prior ? "; the log's calibration (the prior) cannot stand in for it without the field's "
+                                  "inclination, which checks its vertical axis: --location, or GNSS fixes in the log, "
+                                  "give the World Magnetic Model's"
+                                : ""));
 }
 
 namespace {

@@ -20,9 +20,12 @@ MotionSummary summarize_motion(const std::vector<Observation>& obs);
 std::string describe_missing_motion(const std::vector<Observation>& obs);
 
 /// Throws DegenerateData (exit 3) naming the missing motion when a calibration cannot be had;
-/// with `prior` (the log's calibration stands in for what the motion leaves open) only too few
-/// samples are refused.
-void require_calibration_motion(const std::string& path, const std::vector<Observation>& obs, bool prior = false);
+/// with `prior` (the log's calibration stands in for what the motion leaves open) and an
+/// inclination prior (`inclination_known`: the World Magnetic Model's, or a guess) only too few
+/// samples are refused. A prior without the inclination: the missing motion is refused, saying
+/// so, since nothing then checks the prior's vertical axis.
+void require_calibration_motion(const std::string& path, const std::vector<Observation>& obs, bool prior = false,
+                                bool inclination_known = false);
 
 /// Throws DegenerateData (exit 3) when the magnetometer's spread over the motion is within a few
 /// times its noise at rest (the alignment's static period): a stuck or disconnected sensor, or the

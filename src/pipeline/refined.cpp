@@ -195,10 +195,15 @@ RefineParams<double> refine_params(const CalibrateOptions& opt) {
 
 /// Starts S at the prior, with the heading and inclination that put its mean corrected field on
 /// the model's (eq. 14): the closed form's start may lie in a valley the motion leaves flat (a
-/// rotation of S about the vertical against ψ0 in level flight) far from the prior.
-void start_from_prior(const std::vector<Observation>& obs, const RefinePriors<double>& pr, RefineEstimate<double>& est) {
+/// rotation of S about the vertical against ψ0 in level flight) far from the prior. The prior is
+/// brought to the solve's scale (horizontal field m0) first, with its σ: the prior is free along
+/// its scale, but its σ are absolute, so at another m0 they would weigh more or less.
+void start_from_prior(const std::vector<Observation>& obs, double m0, RefinePriors<double>& pr, RefineEstimate<double>& est) {
   const GlobalInitResult<double> start = prior_start(obs, s_from_state<double>(pr.s));
   if (!start.ok) return;
+  const double k = m0 * start.S.norm() / s_from_state<double>(pr.s).norm();
+  pr.s *= k;
+  pr.s_sigma *= k;
   est.p.head<12>() = pr.s;
   est.p(kRefHeading0) = start.heading0;
   est.p(kRefTanIncl) = start.tan_incl;
@@ -246,6 +251,10 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
   const double data_share = pass.sigma2 / sigma2_post / inflation;  // the data's information as counted / as solved
   if (!(data_share > 0) || !std::isfinite(data_share)) return out;
   pr.s_sigma *= std::sqrt(data_share);
+  // The inclination prior (the World Magnetic Model's, or a guess) is information of the same
+  // kind: weighed alike, or the S prior outweighs it by the inflation and a wrong prior offset
+  // on the vertical pulls the inclination instead (level flight trades the two one for one).
+  pr.inclination_sigma *= std::sqrt(data_share);
   if (std::isfinite(noise_at_rest)) {
     // The noise's share, at most kNoiseShare of the readings' least spread (weighted, about
     // their mean): a noise at rest above what the motion shows would make the sums indefinite.
@@ -328,7 +337,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   RefinePriors<double> priors = refine_priors(opt, gyro_bias_prior_sigma(al));
   if (prior) {
     priors = with_calibration_prior(priors, *prior, obs);
-    start_from_prior(obs, priors, est);
+    start_from_prior(obs, f.m0, priors, est);
   }
   // Chains start in the reference chain's frame (calibrate.cpp aligns them), so at its heading.
   const int chains = chain_count(obs), ref = main_chain(obs);
@@ -370,6 +379,11 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   if (pb.priors.has_s) {
     s_prior_info.topLeftCorner<12, 12>() = refine_s_prior_information(weighted.counted);
     s_prior_solved.topLeftCorner<12, 12>() = refine_s_prior_information(weighted.solved);
+    if (pb.priors.has_inclination) {  // in tan θ, as refine_add_priors adds it
+      const double d = 1 + p(kRefTanIncl) * p(kRefTanIncl);
+      s_prior_info(kRefTanIncl, kRefTanIncl) = 1 / std::pow(weighted.counted.inclination_sigma * d, 2);
+      s_prior_solved(kRefTanIncl, kRefTanIncl) = 1 / std::pow(weighted.solved.inclination_sigma * d, 2);
+    }
   }
   const double inflation = refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(std::as_const(all->rejected)));
   RefineMatrix<double> info = (pass.ne.information() - s_prior_solved) * (pass.sigma2 / sigma2_post) / inflation + s_prior_info;
