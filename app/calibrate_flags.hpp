@@ -21,7 +21,7 @@ struct CalibrateFlags {
   double inclination = NAN, heading0 = NAN, horizontal_field = NAN;  ///< deg, deg, log units
   double inclination_sigma = rad2deg(app::CalibrateOptions{}.inclination_sigma);  ///< deg
   double heading0_sigma = rad2deg(app::CalibrateOptions{}.heading0_sigma);          ///< deg
-  bool no_gyro_bias = false, no_split = false, no_time_offset = false, prior = false;
+  bool no_gyro_bias = false, no_split = false, no_time_offset = false, prior = true;
   double gate = app::CalibrateOptions{}.refined.gate_chi2;
   bool weight_by_time = false, accept_poor = false;
   double max_predicted_error = rad2deg(app::CalibrateOptions{}.max_predicted_error);  ///< deg
@@ -63,9 +63,10 @@ struct CalibrateFlags {
         ->capture_default_str()->check(CLI::IsMember({"auto", "gyro", "strapdown", "ground-truth", "log"}));
     cmd->add_flag("--no-gyro-bias", no_gyro_bias, "refined: keep the static period's gyro bias fixed");
     cmd->add_flag("--no-time-offset", no_time_offset, "refined: do not estimate the magnetometer's time offset");
-    cmd->add_flag("--prior", prior,
-                  "refined: take a firmware log's own calibration (ArduPilot COMPASS_*, PX4 CAL_MAG*) as a prior on S: the "
-                  "flight changes what its motion determines, a level-only flight can be answered (docs/logs.md)");
+    cmd->add_flag("--prior,!--no-prior", prior,
+                  "refined: take a firmware log's own calibration (ArduPilot COMPASS_*, PX4 CAL_MAG*) as a prior on S (the "
+                  "default; --no-prior: start from nothing): the flight changes what its motion determines; with the "
+                  "field's inclination (--location, GNSS) a level-only flight can be answered (docs/logs.md)");
     cmd->add_option("--gate", gate, "refined: χ²(3) gate on disturbed samples, 0 = off")->capture_default_str();
     cmd->add_flag("--weight-by-time", weight_by_time,
                   "refined: every sample counts in full (default: consecutive samples within 0.6° of attitude, at rest or "

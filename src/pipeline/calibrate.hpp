@@ -40,9 +40,8 @@ struct RefinedOptions {
   /// magnetometer samples), since a drone's wires then move the field (--no-current: off).
   bool current_auto = true;
   /// Start from the log's own calibration as a prior on S (pipeline/calibration_prior.hpp) where
-  /// a firmware log carries one (--prior); it then stands in for the motion a log lacks. Off by
-  /// default: a wrong prior where the motion determines nothing (the vertical offset in level
-  /// flight) stays, and was measured worse than the prior itself (docs/logs.md).
+  /// a firmware log carries one; with the field's inclination it stands in for the motion a log
+  /// lacks (docs/logs.md). The CLI and the python module turn it on (--no-prior: off).
   bool log_prior = false;
   /// Logs with more magnetometer samples than this are first solved on a subsample (the coarse
   /// phases of solve_schedule, refined.cpp); fewer take the plain schedule.
