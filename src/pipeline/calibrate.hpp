@@ -43,8 +43,8 @@ struct RefinedOptions {
   /// magnetometer samples), since a drone's wires then move the field (--no-current: off).
   bool current_auto = true;
   /// Start from the log's own calibration as a prior on S (pipeline/calibration_prior.hpp) where
-  /// a firmware log carries one (--prior). Off by default: it does not yet rescue a log whose
-  /// motion is too weak (a level-only turn), for which it was made (docs/derivation.md).
+  /// a firmware log carries one; with the field's inclination it stands in for the motion a log
+  /// lacks (docs/logs.md). The CLI and the python module turn it on (--no-prior: off).
   bool log_prior = false;
   /// Logs with more magnetometer samples than this are first solved on a subsample (the coarse
   /// phases of solve_schedule, refined.cpp); fewer take the plain schedule.

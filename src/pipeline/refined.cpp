@@ -200,10 +200,15 @@ RefineParams<double> refine_params(const CalibrateOptions& opt) {
 
 /// Starts S at the prior, with the heading and inclination that put its mean corrected field on
 /// the model's (eq. 14): the closed form's start may lie in a valley the motion leaves flat (a
-/// rotation of S about the vertical against ψ0 in level flight) far from the prior.
-void start_from_prior(const std::vector<Observation>& obs, const RefinePriors<double>& pr, RefineEstimate<double>& est) {
+/// rotation of S about the vertical against ψ0 in level flight) far from the prior. The prior is
+/// brought to the solve's scale (horizontal field m0) first, with its σ: the prior is free along
+/// its scale, but its σ are absolute, so at another m0 they would weigh more or less.
+void start_from_prior(const std::vector<Observation>& obs, double m0, RefinePriors<double>& pr, RefineEstimate<double>& est) {
   const GlobalInitResult<double> start = prior_start(obs, s_from_state<double>(pr.s));
   if (!start.ok) return;
+  const double k = m0 * start.S.norm() / s_from_state<double>(pr.s).norm();
+  pr.s *= k;
+  pr.s_sigma *= k;
   est.p.head<12>() = pr.s;
   est.p(kRefHeading0) = start.heading0;
   est.p(kRefTanIncl) = start.tan_incl;
@@ -242,8 +247,8 @@ PriorUse prior_use(const CalibrationPrior& prior, const RefinePriors<double>& pr
 struct WeighedPrior {
   RefinePriors<double> solved, counted;
 };
-WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEstimate<double>& est,
-                                     RefinePass<double>& pass, double noise_at_rest) {
+WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEstimate<double>& est, RefinePass<double>& pass,
+                             double noise_at_rest) {
   RefinePriors<double> pr = pb.priors;
   WeighedPrior out{pr, pr};
   const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * pass.used - kRefSize);
@@ -251,6 +256,10 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
   const double data_share = pass.sigma2 / sigma2_post / inflation;  // the data's information as counted / as solved
   if (!(data_share > 0) || !std::isfinite(data_share)) return out;
   pr.s_sigma *= std::sqrt(data_share);
+  // The inclination prior (the World Magnetic Model's, or a guess) is information of the same
+  // kind: weighed alike, or the S prior outweighs it by the inflation and a wrong prior offset
+  // on the vertical pulls the inclination instead (level flight trades the two one for one).
+  pr.inclination_sigma *= std::sqrt(data_share);
   if (std::isfinite(noise_at_rest)) {
     // The noise's share, at most kNoiseShare of the readings' least spread (weighted, about
     // their mean): a noise at rest above what the motion shows would make the sums indefinite.
@@ -272,7 +281,8 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
     }
   }
   // A wrong prior: where the data pull a coefficient beyond kPriorConsistent of the prior's σ,
-  // that σ widens to the pull (a Huber prior, reweighted until it settles), so that what the data
+  // that σ widens to 1/kPriorConsistent of the pull (a Huber prior, reweighted until it
+  // settles), so that what the data
   // determine overrides the prior; what they do not determine stays at it.
   constexpr double kPriorConsistent = 2;
   constexpr int kPriorRounds = 6;
@@ -332,7 +342,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   RefinePriors<double> priors = refine_priors(opt, gyro_bias_prior_sigma(al));
   if (prior) {
     priors = with_calibration_prior(priors, *prior, obs);
-    start_from_prior(obs, priors, est);
+    start_from_prior(obs, f.m0, priors, est);
   }
   // Chains start in the reference chain's frame (calibrate.cpp aligns them), so at its heading.
   const int chains = chain_count(obs), ref = main_chain(obs);
@@ -375,12 +385,18 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   // replaced by the prior's own information, in its σ widened where the data overrode it.
   RefinePriors<double> other_priors = pb.priors;
   other_priors.has_s = false;
+  if (pb.priors.has_s) other_priors.has_inclination = false;  // weighed with the S prior (reweigh_s_prior)
   NormalEquations<double, kRefSize> other_prior_ne;
   refine_add_priors(other_priors, est, other_prior_ne);
   RefineMatrix<double> prior_info = other_prior_ne.information(), s_prior_solved = RefineMatrix<double>::Zero();
   if (pb.priors.has_s) {
     prior_info.topLeftCorner<12, 12>() += refine_s_prior_information(weighted.counted);
     s_prior_solved.topLeftCorner<12, 12>() = refine_s_prior_information(weighted.solved);
+    if (pb.priors.has_inclination) {  // in tan θ, as refine_add_priors adds it
+      const double d = 1 + p(kRefTanIncl) * p(kRefTanIncl);
+      prior_info(kRefTanIncl, kRefTanIncl) += 1 / std::pow(weighted.counted.inclination_sigma * d, 2);
+      s_prior_solved(kRefTanIncl, kRefTanIncl) = 1 / std::pow(weighted.solved.inclination_sigma * d, 2);
+    }
   }
   RefineMatrix<double> info =
       (pass.ne.information() - other_prior_ne.information() - s_prior_solved) * (pass.sigma2 / sigma2_post) / kappa + prior_info;
