@@ -388,7 +388,8 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   if (pb.priors.has_s) other_priors.has_inclination = false;  // weighed with the S prior (reweigh_s_prior)
   NormalEquations<double, kRefSize> other_prior_ne;
   refine_add_priors(other_priors, est, other_prior_ne);
-  RefineMatrix<double> prior_info = other_prior_ne.information(), s_prior_solved = RefineMatrix<double>::Zero();
+  const RefineMatrix<double> other_prior_info = other_prior_ne.information();
+  RefineMatrix<double> prior_info = other_prior_info, s_prior_solved = RefineMatrix<double>::Zero();
   if (pb.priors.has_s) {
     prior_info.topLeftCorner<12, 12>() += refine_s_prior_information(weighted.counted);
     s_prior_solved.topLeftCorner<12, 12>() = refine_s_prior_information(weighted.solved);
@@ -399,7 +400,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     }
   }
   RefineMatrix<double> info =
-      (pass.ne.information() - other_prior_ne.information() - s_prior_solved) * (pass.sigma2 / sigma2_post) / kappa + prior_info;
+      (pass.ne.information() - other_prior_info - s_prior_solved) * (pass.sigma2 / sigma2_post) / kappa + prior_info;
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
     throw DegenerateData(log.path + ": " + describe_unobservable(info));
