@@ -9,6 +9,7 @@
 #include "pipeline/current_comp.hpp"
 #include "report/html_report.hpp"
 #include "report/report.hpp"
+#include "report/report_data.hpp"
 #include "sim/evaluate.hpp"
 #include "sim/quality.hpp"
 #include "util/errors.hpp"
@@ -16,6 +17,9 @@
 #include <nlohmann/json.hpp>
 #include <cstdio>
 #include <iostream>
+#include <optional>
+#include <utility>
+#include <vector>
 
 namespace ironcal::cli {
 
@@ -27,6 +31,30 @@ namespace {
 Log field_of(const Log& log, const CalibrationResult& r) {
   return r.current ? without_current_field(log, r.current->per_ampere) : log;
 }
+
+/// The log's magnetometer replaced, for one row's scoring, by the samples the row scores: those
+/// inside --from/--to, read when they were measured (field_for_calibration's time offset). The
+/// rest of the log is not copied; the samples come back when the scope ends.
+class ScoredMagnetometer {
+ public:
+  ScoredMagnetometer(Log& log, const std::optional<TimeWindow>& window, double time_offset_s) : log_(log) {
+    if (!window && time_offset_s == 0) return;
+    std::vector<MagSample> mag;
+    mag.reserve(log.mag.size());
+    for (const MagSample& m : log.mag)
+      if (!window || window->contains(m.t)) mag.push_back({m.t - time_offset_s, m.mag, m.line});
+    kept_ = std::exchange(log.mag, std::move(mag));
+  }
+  ~ScoredMagnetometer() {
+    if (kept_) log_.mag = std::move(*kept_);
+  }
+  ScoredMagnetometer(const ScoredMagnetometer&) = delete;
+  ScoredMagnetometer& operator=(const ScoredMagnetometer&) = delete;
+
+ private:
+  Log& log_;
+  std::optional<std::vector<MagSample>> kept_;
+};
 
 /// The compasses of a log with several: each other instance against the one compared, as logged
 /// and through the default method's calibration of each (`refined` of the first, when it has one).
@@ -79,12 +107,15 @@ void add_compare(CLI::App& app, Runner& run) {
       check_time_window(window);
       log_opt.check_window = window;  // the rate is judged in the window
       log_opt.window.reset();
-      const Log log = read_log(a->log, log_opt);
+      Log log = read_log(a->log, log_opt);  // its magnetometer stands in for a row's scored samples (ScoredMagnetometer)
       a->flags.print(log.warnings, log.notes);
-      const Log scored = window ? with_magnetometer_in(log, *window) : log;
+      // Every row scores the samples the HTML page draws and measures (report_stride: every k-th
+      // above RefinedOptions::thin_above, as the calibration thins them).
+      QualityParams quality;
+      quality.mag_stride = report_stride(log);
       std::optional<SimTruth> truth;
       if (!a->truth.empty()) truth = truth_from_json(read_file(a->truth), a->truth);
-      const bool log_truth = !truth && scored.truth.size() >= 2;  // the log's gt_q* columns
+      const bool log_truth = !truth && log.truth.size() >= 2;  // the log's gt_q* columns
       nlohmann::json out = nlohmann::json::object();
       std::string table = truth       ? "method       tilt0 max/std   tilt30 max/std   tilt60 max/std"
                           : log_truth ? "method         RMS      p95      max"
@@ -95,8 +126,8 @@ void add_compare(CLI::App& app, Runner& run) {
       std::vector<ComparedMethod> side_by_side;
       auto add_row = [&](const std::string& name, const Eigen::Matrix<double, 3, 4>& S, const HeadingPrediction& pred,
                          double time_offset_s) {
-        // The magnetometer read when it was measured (field_for_calibration's time offset).
-        const Log scored_at = with_magnetometer_time_offset(scored, time_offset_s);
+        const ScoredMagnetometer scored(log, window, time_offset_s);
+        const Log& scored_at = log;
         char line[200];
         if (truth) {
           const HeadingTest t = heading_test(S, *truth);
@@ -105,13 +136,13 @@ void add_compare(CLI::App& app, Runner& run) {
           for (const TiltResult& r : t.tilts)
             out[name][std::to_string(static_cast<int>(r.tilt_deg))] = {{"max_deg", r.max_abs_deg}, {"std_deg", r.std_deg}, {"rms_deg", r.rms_deg}};
         } else if (log_truth) {
-          const GroundTruthEvaluation g = evaluate_against_ground_truth(S, scored_at);
+          const GroundTruthEvaluation g = evaluate_against_ground_truth(S, scored_at, quality.mag_stride);
           std::snprintf(line, sizeof line, "%-10s %7.3f  %7.3f  %7.3f", name.c_str(), g.rms_deg, g.p95_deg, g.max_deg);
           out[name] = {{"rms_deg", g.rms_deg}, {"p95_deg", g.p95_deg}, {"max_deg", g.max_deg}, {"samples", g.samples}};
         } else {
           std::snprintf(line, sizeof line, "%-10s", name.c_str());
         }
-        const LogQuality q = evaluate_log_quality(S, scored_at);
+        const LogQuality q = evaluate_log_quality(S, scored_at, quality);
         out[name]["quality"] = quality_json(q, pred);
         table += line + format_quality(q, pred) + "\n";
         rows.emplace_back(name, q);

@@ -158,6 +158,31 @@ TEST_F(CompareCli, WithGroundTruthKeepsTheTrueErrorAndAddsQuality) {
   EXPECT_LT(j["refined"]["quality"]["field_spread_pct"].get<double>(), 1.0);
 }
 
+// Above the thinning threshold (250 000 magnetometer samples) the table scores the samples the
+// HTML page draws and measures (every k-th, report_stride), so its true error and quality are the
+// page's numbers to the last bit (the methods without a time offset, which the page's ground
+// truth does not take).
+TEST_F(CompareCli, LongLogTableScoresThePagesSamples) {
+  std::string out;
+  ASSERT_EQ(run("simulate --seed 2 --rate 1000 --turn 130 -o " + p("long.csv"), &out), 0) << out;
+  ASSERT_EQ(run("compare " + p("long.csv") + " --json --html " + p("long.html"), &out), 0) << out;
+  const nlohmann::json j = nlohmann::json::parse(out);
+  const std::string html = slurp(p("long.html"));
+  const auto page_value = [&](const std::string& id) {
+    const std::string key = "id=\"" + id + "\" data-value=\"";
+    const size_t at = html.find(key);
+    EXPECT_NE(at, std::string::npos) << id;
+    return at == std::string::npos ? NAN : std::stod(html.substr(at + key.size()));
+  };
+  for (const char* m : {"ekf14", "kf12", "ellipsoid", "sphere"}) {
+    ASSERT_TRUE(j[m].contains("rms_deg")) << m;
+    EXPECT_LT(j[m]["samples"].get<long>(), 200000) << m;  // 276 001 samples, every second one
+    EXPECT_EQ(j[m]["rms_deg"].get<double>(), page_value(std::string(m) + "-truth-rms")) << m;
+  }
+  for (const char* m : {"refined", "ekf14", "sphere"})
+    EXPECT_EQ(j[m]["quality"]["field_spread_pct"].get<double>(), page_value(std::string(m) + "-field-spread")) << m;
+}
+
 namespace {
 
 // Equal to the last bit (NaN equal to NaN): the screen only skips windows, never changes one.
