@@ -626,6 +626,22 @@ TEST(DataFlash, RateIsJudgedInsideTheCheckWindow) {
   EXPECT_EQ(log.slow_magnetometer, "");
 }
 
+// A slow MAG gets ArduPilot's advice: MAG is a streaming message, thinned by the logger's rate
+// limits; the log's own limit below 10 Hz is named.
+TEST(DataFlash, SlowMagnetometerNamesTheLoggersRateLimit) {
+  const Log slow = parse_dataflash(pieces(200, 50, 0, 10, 50), "slow.bin", LogOptions{});  // MAG at 1 Hz
+  EXPECT_NE(slow.slow_magnetometer.find("set LOG_FILE_RATEMAX"), std::string::npos) << slow.slow_magnetometer;
+  EXPECT_NE(slow.slow_magnetometer.find("sets none of them below 10 Hz"), std::string::npos) << slow.slow_magnetometer;
+  DataflashWriteOptions d;
+  d.parameters = {{"LOG_FILE_RATEMAX", 1}, {"LOG_DARM_RATEMAX", 0}, {"LOG_BLK_RATEMAX", 25}};
+  const Log limited = parse_dataflash(format_dataflash(slow, d), "limited.bin", LogOptions{});
+  EXPECT_NE(limited.slow_magnetometer.find("(this log: LOG_FILE_RATEMAX = 1)"), std::string::npos) << limited.slow_magnetometer;
+  EXPECT_TRUE(std::any_of(limited.warnings.begin(), limited.warnings.end(),
+                          [](const std::string& w) { return w.find("LOG_FILE_RATEMAX = 1)") != std::string::npos; }));
+  // At 10 Hz there is no advice.
+  EXPECT_EQ(parse_dataflash(pieces(20, 5, 0, 10, 5), "fast.bin", LogOptions{}).slow_magnetometer, "");
+}
+
 // The fuzzer's finding: a TimeUS the reader accepts (here 1.81e19 µs) that the writer's uint64
 // range check refused with std::logic_error. Reader and writer now agree on the whole range.
 TEST(DataFlash, EveryTimeTheReaderAcceptsIsWrittenAgain) {

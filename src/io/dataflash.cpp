@@ -312,6 +312,24 @@ void refuse_sdlog2(const df::File& f, const std::string& fname) {
                    "log to a log CSV");
 }
 
+// What to set to log MAG faster, for the rate warning and any refusal of a slow log. The vehicles
+// read the compass at 10 Hz (ArduCopter update_batt_compass, ArduPlane and Rover update_compass,
+// in their scheduler tables) and Compass::read writes MAG at each read (AP_Compass.cpp); MAG is a
+// streaming message (AP_Compass/LogStructure.h), so the logger's limits LOG_FILE_RATEMAX,
+// LOG_BLK_RATEMAX, LOG_MAV_RATEMAX and, disarmed, LOG_DARM_RATEMAX (Hz, 0 none; AP_Logger.cpp)
+// thin it.
+std::string rate_advice(const df::File& f) {
+  std::string limits;
+  for (const char* n : {"LOG_FILE_RATEMAX", "LOG_BLK_RATEMAX", "LOG_MAV_RATEMAX", "LOG_DARM_RATEMAX"})
+    if (const auto it = f.parameters.find(n); it != f.parameters.end() && it->second > 0 && it->second < 10)
+      limits += (limits.empty() ? "" : ", ") + std::string(n) + " = " + format_number(it->second, "%.6g");
+  const std::string now = limits.empty() ? " (this log sets none of them below 10 Hz: its MAG messages were lost)"
+                                         : " (this log: " + limits + ")";
+  return ". ArduPilot logs MAG at the 10 Hz it reads the compass unless the logger's rate limit is lower: set "
+         "LOG_FILE_RATEMAX (LOG_BLK_RATEMAX on a flash chip, LOG_DARM_RATEMAX while disarmed) to 0 or at least 10" +
+         now + ", and record again";
+}
+
 }  // namespace
 
 bool is_dataflash(std::string_view b) {
@@ -346,7 +364,7 @@ Log parse_dataflash(std::string_view bytes, const std::string& name, const LogOp
   try {
     mag_cols = read_mag(f, fname, opt, log);
     log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));
-    detail::check_mag_rate(log, fname, "MAG", opt, "");
+    detail::check_mag_rate(log, fname, "MAG", opt, rate_advice(f));
   } catch (const DegenerateData& e) {
     if (!opt.keep_degenerate) throw;
     log.refusal = e.what();
