@@ -567,3 +567,71 @@ TEST(ExportOrientation, CustomRotationSlots) {
   EXPECT_EQ(ardupilot_custom_rotation_for(0, {{"COMPASS_ORIENT2", 101}}, {0}), 0);     // compass 2 keeps its CUST_ROT1
   EXPECT_EQ(ardupilot_custom_rotation_for(0, {{"COMPASS_ORIENT2", 101}}, {0, 1}), 101);  // compass 2 is re-exported too
 }
+
+// ArduPilot before 4.2: COMPASS_ORIENT = 100 (ROTATION_CUSTOM) turns an external compass by
+// from_euler(COMPASS_CUS_ROLL/PIT/YAW) in degrees (AP_Compass_Backend::set_rotation). That
+// firmware has no CUST_ROTk: the export holds the rotation in COMPASS_CUS_* (one for every
+// compass set to 100), exact through the firmware's chain (rotate_field by the exported
+// orientation, then correct_field). When another compass of the log uses 100, the nearest fixed
+// orientation is written and the rest stated.
+TEST(ExportOrientation, ArduPilotOldCustomRotation) {
+  VehicleCompasses v;
+  v.orientations = {100};
+  DataflashWriteOptions d;
+  d.firmware = "ArduCopter V4.1.5 (ironcal simulate)";
+  d.parameters = {{"COMPASS_CUS_ROLL", 10}, {"COMPASS_CUS_PIT", -5}, {"COMPASS_CUS_YAW", 80}};
+  const Vehicle veh = vehicle(procedure(12), SimFormat::Dataflash, v, d);
+  const CalibrationFile cal = calibrated(veh, SimFormat::Dataflash);
+  ASSERT_TRUE(cal.firmware.has_value());
+  EXPECT_EQ(cal.firmware->unsupported, "");
+  const Eigen::Matrix3d A = ardupilot_euler_matrix(10 * M_PI / 180, -5 * M_PI / 180, 80 * M_PI / 180);
+  EXPECT_LT((cal.firmware->logged - A).norm(), 1e-12);
+  const ExportResult r = export_calibration_file(cal, "cal.json", request("ardupilot"));
+  const ParamMap file = parse_params(r.text, false);
+  EXPECT_EQ(file.at("COMPASS_ORIENT"), 100);
+  EXPECT_FALSE(file.count("CUST_ROT1_ROLL") || file.count("CUST_ROT_ENABLE"));
+  EXPECT_GT(std::abs(file.at("COMPASS_CUS_YAW")), 70);  // the mounting's 80°, with ironcal's few degrees
+  const ParamMap fw = merged(cal.firmware->settings, file);
+  const Eigen::Matrix3d B = sim_to_frd();
+  const Headings h = headings(in_sim_axes(ardupilot_chain(fw, 0, A), B, B, 1000), in_sim_axes(cal.S, B, B, 1000), veh.truth.S, veh.sim);
+  report("ArduPilot COMPASS_ORIENT 100 (before 4.2)", h);
+  EXPECT_LT(h.max_diff_deg, 0.01);
+  EXPECT_LT(h.firmware_rms, 1.15 * h.truth_rms);
+
+  // A second compass of the log set to 100 (not in this file) holds COMPASS_CUS_*: compass 1 gets
+  // the nearest fixed orientation, and the rest is stated.
+  CalibrationFile shared = cal;
+  shared.firmware->settings["COMPASS_ORIENT2"] = 100;
+  const ExportResult f = export_calibration_file(shared, "cal.json", request("ardupilot"));
+  const ParamMap ff = parse_params(f.text, false);
+  EXPECT_NE(ff.at("COMPASS_ORIENT"), 100);
+  EXPECT_FALSE(ff.count("COMPASS_CUS_ROLL"));
+  EXPECT_NE(f.text.find("predates ArduPilot 4.2's CUST_ROTk"), std::string::npos) << f.text;
+  ASSERT_FALSE(f.warnings.empty());
+  const double stated = std::stod(f.warnings[0].substr(f.warnings[0].find("up to ") + 6));
+  const Headings hf = headings(in_sim_axes(ardupilot_chain(merged(shared.firmware->settings, ff), 0, A), B, B, 1000),
+                               in_sim_axes(cal.S, B, B, 1000), veh.truth.S, veh.sim);
+  report("ArduPilot COMPASS_ORIENT 100, COMPASS_CUS_* taken", hf);
+  EXPECT_LT(hf.max_diff_deg, stated + 0.05);
+
+  // Without the angles in the log the orientation is unknown, and the export refuses.
+  const Vehicle bare = vehicle(procedure(12), SimFormat::Dataflash, v);
+  const CalibrationFile unknown = calibrated(bare, SimFormat::Dataflash);
+  EXPECT_NE(unknown.firmware->unsupported.find("COMPASS_CUS_ROLL/PIT/YAW"), std::string::npos) << unknown.firmware->unsupported;
+  EXPECT_THROW(export_calibration_file(unknown, "cal.json", request("ardupilot")), InputError);
+}
+
+// AHRS_ORIENTATION = 100 turns an internal compass by from_euler(AHRS_CUSTOM_ROLL/PIT/YAW):
+// degrees from ArduPilot 4.0, radians before (AP_AHRS::set_orientation; ArduPilot issue 12000,
+// fixed by pull request 12323); a log that names no version leaves it unknown.
+TEST(ExportOrientation, ArduPilotOldBoardCustomRotationFollowsTheVersion) {
+  Log log;
+  log.firmware = "ardupilot";
+  log.parameters = {{"AHRS_ORIENTATION", 100}, {"COMPASS_EXTERNAL", 0}, {"AHRS_CUSTOM_ROLL", 0.2}, {"AHRS_CUSTOM_PIT", -0.1}, {"AHRS_CUSTOM_YAW", 1.5}};
+  log.firmware_version = "ArduCopter V3.6.9 (abc)";
+  EXPECT_LT((firmware_orientation(log)->logged - ardupilot_euler_matrix(0.2, -0.1, 1.5)).norm(), 1e-12);
+  log.firmware_version = "ArduPlane V4.0.3 (abc)";
+  EXPECT_LT((firmware_orientation(log)->logged - ardupilot_euler_matrix(0.2 * M_PI / 180, -0.1 * M_PI / 180, 1.5 * M_PI / 180)).norm(), 1e-12);
+  log.firmware_version = "";
+  EXPECT_NE(firmware_orientation(log)->unsupported.find("firmware version"), std::string::npos) << firmware_orientation(log)->unsupported;
+}

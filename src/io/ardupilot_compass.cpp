@@ -136,9 +136,9 @@ Eigen::Vector3d ardupilot_euler_angles(const Eigen::Matrix3d& m) {
 Eigen::Matrix3d ardupilot_orientation(const ParamMap& p, int instance) {
   const std::string name = ardupilot_compass_param("ORIENT", instance, "");
   const double orient = get(p, name, 0);
-  const std::optional<Eigen::Matrix3d> m = ardupilot_rotation(p, static_cast<int>(orient));
+  const std::optional<Eigen::Matrix3d> m = ardupilot_rotation(p, static_cast<int>(orient), name);
   if (!m || orient != std::round(orient))
-    throw InputError(name + " = " + std::to_string(orient) + ": not an orientation ironcal models (0-43, 101, 102)");
+    throw InputError(name + " = " + std::to_string(orient) + ": not an orientation ironcal models (0-43, 101, 102; 100 with COMPASS_CUS_*)");
   return *m;
 }
 

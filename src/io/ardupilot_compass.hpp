@@ -75,8 +75,9 @@ Eigen::Vector3d ardupilot_euler_angles(const Eigen::Matrix3d& m);
 
 /// The rotation rotate_field applies to an external compass `instance` (state index) before
 /// correct_field (AP_Compass_Backend.cpp): COMPASS_ORIENTn (absent: 0), a fixed rotation
-/// (io/rotation_tables.hpp) or 101/102 with CUST_ROTk_* (degrees, AP_CustomRotations). Throws
-/// InputError for a value ironcal does not model (100, the pre-4.2 custom rotation).
+/// (io/rotation_tables.hpp), 101/102 with CUST_ROTk_* (degrees, AP_CustomRotations) or 100 with
+/// COMPASS_CUS_* (before 4.2: ardupilot_rotation). Throws InputError for a value ironcal does not
+/// model.
 Eigen::Matrix3d ardupilot_orientation(const ParamMap& p, int instance);
 
 /// The compass state index (COMPASS_*n parameters) of MAG instance `priority`: instances are in

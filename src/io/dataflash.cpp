@@ -352,8 +352,10 @@ Log parse_dataflash(std::string_view bytes, const std::string& name, const LogOp
   log.firmware = "ardupilot";
   log.parameters = f.parameters;
   for (const auto& t : f.texts)
-    if (t.find("Copter") != std::string::npos || t.find("Plane") != std::string::npos || t.find("Rover") != std::string::npos)
+    if (t.find("Copter") != std::string::npos || t.find("Plane") != std::string::npos || t.find("Rover") != std::string::npos) {
       log.notes.push_back(fname + ": firmware: " + t);
+      if (log.firmware_version.empty()) log.firmware_version = t;
+    }
   const size_t outside = read_imu(f, fname, opt, log);
   read_dataflash_extra_streams(f, fname, log);
   if (log.imu.empty() && log.fc_attitude.size() < 2)

@@ -208,6 +208,17 @@ int ardupilot_custom_rotation_for(int slot, const ParamMap& log, const std::vect
   return value;
 }
 
+int ardupilot_old_custom_rotation_for(int slot, const ParamMap& log, const std::vector<int>& slots_in_file) {
+  if (!log.count("COMPASS_CUS_ROLL")) return 0;
+  for (int s : slots_in_file)
+    if (s < slot) return 0;
+  for (int other = 0; other < 3; ++other) {
+    const auto it = log.find(ardupilot_compass_param("ORIENT", other, ""));
+    if (other != slot && it != log.end() && it->second == kArduPilotOldCustomRotation) return 0;
+  }
+  return kArduPilotOldCustomRotation;
+}
+
 namespace {
 
 /// ArduPilot (AP_Compass_Backend::accumulate_sample: rotate_field, then correct_field). The log's
@@ -237,33 +248,43 @@ CompassPart ardupilot_part(const SymmetricSplit& s, const ExportOptions& opt) {
     const Eigen::Matrix3d want = s.R * A;
     const NearestRotation fixed = nearest_rotation(ardupilot_fixed_rotations(), want);
     const ParamMap none;
-    const int custom = opt.ardupilot_custom_rotation
-                           ? ardupilot_custom_rotation_for(slot, opt.firmware ? opt.firmware->settings : none, opt.slots_in_file)
-                           : 0;
+    // A log with the custom rotation of before 4.2 (100) comes from a firmware without CUST_ROTk.
+    bool old_firmware = false;
+    for (const auto& [name, value] : opt.firmware ? opt.firmware->settings : none)
+      old_firmware |= value == kArduPilotOldCustomRotation && (name == "AHRS_ORIENTATION" || name.rfind("COMPASS_ORIENT", 0) == 0);
+    const ParamMap& settings = opt.firmware ? opt.firmware->settings : none;
+    const int custom = !opt.ardupilot_custom_rotation ? 0
+                       : old_firmware                  ? ardupilot_old_custom_rotation_for(slot, settings, opt.slots_in_file)
+                                                       : ardupilot_custom_rotation_for(slot, settings, opt.slots_in_file);
     if (fixed.residual_deg <= kRotationShownDeg || custom == 0) {
       Anew = fixed.matrix;
       if (opt.firmware || fixed.id != 0) part.params[orient] = fixed.id;  // without a log's setting 0 is left as it is
       if (fixed.residual_deg > kRotationShownDeg)
         part.comments.push_back(orient + " = " + std::to_string(fixed.id) + ", the fixed orientation nearest to the " +
                                 param_number(std::round(rotation_angle_deg(want) * 1000) / 1000) + " deg it needs" +
-                                (opt.ardupilot_custom_rotation ? " (no custom rotation is free for compass " + std::to_string(slot + 1) +
-                                                                     ": AP_CustomRotations holds two, CUST_ROT1 for compass 1 and CUST_ROT2 for compass 2, unless AHRS_ORIENTATION or another compass uses them)"
-                                                               : " (--no-custom-rotation)"));
+                                (!opt.ardupilot_custom_rotation ? " (--no-custom-rotation)"
+                                 : old_firmware ? " (the log's firmware predates ArduPilot 4.2's CUST_ROTk, and its one custom rotation, COMPASS_CUS_*, "
+                                                  "is not free: another compass uses it, or the log has no COMPASS_CUS_*)"
+                                                : " (no custom rotation is free for compass " + std::to_string(slot + 1) +
+                                                      ": AP_CustomRotations holds two, CUST_ROT1 for compass 1 and CUST_ROT2 for compass 2, unless AHRS_ORIENTATION or another compass uses them)"));
     } else {
       const Eigen::Vector3d rpy = ardupilot_euler_angles(want) * (180 / kPi);
-      const std::string k = "CUST_ROT" + std::to_string(custom - kArduPilotCustomRotation1 + 1) + "_";
+      const bool old = custom == kArduPilotOldCustomRotation;
+      const std::string k = old ? "COMPASS_CUS_" : "CUST_ROT" + std::to_string(custom - kArduPilotCustomRotation1 + 1) + "_";
       part.params[orient] = custom;
       part.params[k + "ROLL"] = rpy.x();
-      part.params[k + "PITCH"] = rpy.y();
+      part.params[k + (old ? "PIT" : "PITCH")] = rpy.y();
       part.params[k + "YAW"] = rpy.z();
-      part.custom = true;
+      part.custom = !old;
       Anew = ardupilot_euler_matrix(rpy.x() * kPi / 180, rpy.y() * kPi / 180, rpy.z() * kPi / 180);
       part.comments.push_back(orient + " = " + std::to_string(custom) + " holds the magnetometer's orientation composed with ironcal's " +
-                              rotation_deg_text(s) + " deg rotation (" + k + "*, ArduPilot 4.2 or later); the log had " +
+                              rotation_deg_text(s) + " deg rotation (" + k +
+                              (old ? "*, ArduPilot before 4.2: one custom rotation for every external compass set to 100"
+                                   : "*, ArduPilot 4.2 or later") + "); the log had " +
                               (internal ? "AHRS_ORIENTATION = " + param_number(setting(opt, "AHRS_ORIENTATION", 0))
                                         : orient + " = " + param_number(setting(opt, orient, 0))));
-      part.result.warnings.push_back(orient + " = " + std::to_string(custom) + " holds the magnetometer's rotation (" + k +
-                                     "*): load the file, reboot, load it again, reboot (CUST_ROT_ENABLE)");
+      part.result.warnings.push_back(orient + " = " + std::to_string(custom) + " holds the magnetometer's rotation (" + k + "*): " +
+                                     (old ? "reboot after loading (@RebootRequired)" : "load the file, reboot, load it again, reboot (CUST_ROT_ENABLE)"));
     }
     if (forced) {
       part.params[ext] = 2;

@@ -95,6 +95,11 @@ ExportResult export_calibrations(const std::vector<ExportItem>& items);
 /// slot 1; none for slot 2: AP_CustomRotations has two), or 0 when none is free: AHRS_ORIENTATION
 /// or a compass not in `slots_in_file` already uses it (`log` holds their settings).
 int ardupilot_custom_rotation_for(int slot, const ParamMap& log, const std::vector<int>& slots_in_file);
+/// Before ArduPilot 4.2 (a log with an orientation of 100): one custom rotation, COMPASS_CUS_ROLL/
+/// PIT/YAW, for every external compass set to 100 (AP_Compass_Backend::set_rotation). 100 for the
+/// file's lowest slot when the log has COMPASS_CUS_* and no other compass of the log is set to 100,
+/// else 0.
+int ardupilot_old_custom_rotation_for(int slot, const ParamMap& log, const std::vector<int>& slots_in_file);
 
 // ArduPilot's formula on an exported .param: ardupilot_correct_field (io/ardupilot_compass.hpp).
 /// PX4 calibration::Magnetometer::Correct (rotation none, no power compensation):

@@ -40,14 +40,23 @@ FirmwareOrientation ardupilot(const Log& log) {
     keep(p, "COMPASS_PRIO" + std::to_string(s + 1) + "_ID", f.settings);
   }
   for (const char* n : {"AHRS_ORIENTATION", "CUST_ROT_ENABLE", "CUST_ROT1_ROLL", "CUST_ROT1_PITCH", "CUST_ROT1_YAW",
-                        "CUST_ROT2_ROLL", "CUST_ROT2_PITCH", "CUST_ROT2_YAW", "COMPASS_OFFS_MAX"})
+                        "CUST_ROT2_ROLL", "CUST_ROT2_PITCH", "CUST_ROT2_YAW", "COMPASS_OFFS_MAX", "COMPASS_CUS_ROLL",
+                        "COMPASS_CUS_PIT", "COMPASS_CUS_YAW", "AHRS_CUSTOM_ROLL", "AHRS_CUSTOM_PIT", "AHRS_CUSTOM_YAW"})
     keep(p, n, f.settings);
   const std::string ext = ardupilot_external_param(f.slot);
   if (p.count(ext)) f.external = static_cast<int>(get(p, ext, 1));
   const std::string name = f.external == 0 ? "AHRS_ORIENTATION" : ardupilot_compass_param("ORIENT", f.slot, "");
   const double value = get(p, name, 0);
-  if (const auto m = ardupilot_rotation(p, static_cast<int>(value)); m && value == std::round(value)) f.logged = *m;
-  else f.unsupported = name + " = " + value_text(value) + " is not an orientation ironcal models (0-43, 101, 102)";
+  if (const auto m = ardupilot_rotation(p, static_cast<int>(value), name, log.firmware_version); m && value == std::round(value))
+    f.logged = *m;
+  else if (value == kArduPilotOldCustomRotation) {
+    const std::string k = name == "AHRS_ORIENTATION" ? "AHRS_CUSTOM_" : "COMPASS_CUS_";
+    f.unsupported = name + " = 100 (the custom rotation before ArduPilot 4.2): " +
+                    (p.count(k + "ROLL") && p.count(k + "PIT") && p.count(k + "YAW")
+                         ? "the log does not name the firmware version, which decides whether " + k + "* are degrees (4.0 and later) or radians"
+                         : "the log has no " + k + "ROLL/PIT/YAW");
+  }
+  else f.unsupported = name + " = " + value_text(value) + " is not an orientation ironcal models (0-43, 100-102)";
   return f;
 }
 
@@ -81,7 +90,19 @@ std::string ardupilot_external_param(int slot) {
   return slot == 0 ? "COMPASS_EXTERNAL" : "COMPASS_EXTERN" + std::to_string(slot + 1);
 }
 
-std::optional<Eigen::Matrix3d> ardupilot_rotation(const ParamMap& p, int value) {
+std::optional<Eigen::Matrix3d> ardupilot_rotation(const ParamMap& p, int value, const std::string& setting,
+                                                  const std::string& version) {
+  if (value == kArduPilotOldCustomRotation) {
+    const bool board = setting == "AHRS_ORIENTATION";
+    const std::string k = board ? "AHRS_CUSTOM_" : "COMPASS_CUS_";
+    if (!p.count(k + "ROLL") || !p.count(k + "PIT") || !p.count(k + "YAW")) return std::nullopt;
+    int major = 0, minor = 0;
+    const size_t v = version.find(" V");
+    const bool known = v != std::string::npos && std::sscanf(version.c_str() + v + 2, "%d.%d", &major, &minor) == 2;
+    if (board && !known) return std::nullopt;  // degrees or radians: the version decides
+    const double unit = board && major < 4 ? 1 : kRadPerDeg;
+    return ardupilot_euler_matrix(p.at(k + "ROLL") * unit, p.at(k + "PIT") * unit, p.at(k + "YAW") * unit);
+  }
   if (value == kArduPilotCustomRotation1 || value == kArduPilotCustomRotation1 + 1) {
     const std::string k = "CUST_ROT" + std::to_string(value - kArduPilotCustomRotation1 + 1) + "_";
     return ardupilot_euler_matrix(get(p, k + "ROLL", 0) * kRadPerDeg, get(p, k + "PITCH", 0) * kRadPerDeg, get(p, k + "YAW", 0) * kRadPerDeg);

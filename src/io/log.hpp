@@ -125,6 +125,9 @@ struct Log {
   /// logged with (export.hpp composes its output with them).
   std::string firmware;
   ParamMap parameters;
+  /// The firmware's own name and version where the log states it (ArduPilot's MSG "ArduCopter
+  /// V4.0.3 (...)"), "" when it does not.
+  std::string firmware_version;
   std::vector<std::string> warnings;  ///< one line each: what a user must act on (stderr, diagnostics)
   std::vector<std::string> notes;     ///< one line each: what was read and how (--verbose, diagnostics.notes)
   /// With LogOptions::keep_degenerate: why calibrate would refuse this log (exit 3), found while
