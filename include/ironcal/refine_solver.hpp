@@ -75,6 +75,12 @@ template <typename Scalar> struct RefinePriors {
   /// the motion leaves flat (k_zz in level flight). This is σn²·Σw/σ² of the pass, subtracted
   /// (0: none; only with the S prior, which keeps the normal equations positive definite).
   Scalar s_regressor_noise = 0;
+  /// The same noise's false information as a matrix on [S, ψ0], subtracted from the curvature
+  /// (s_regressor_noise stays the cost's and the gradient's): the heading columns carry the
+  /// noise too (∂r/∂ψ = −[e_z]×·A·S·φ), so a rotation of S about the vertical with the headings
+  /// carries none of it, where s_regressor_noise·I alone would take out what the data never had.
+  /// Zero: s_regressor_noise on S's matrix entries.
+  Eigen::Matrix<Scalar, 13, 13> s_regressor_noise_information = Eigen::Matrix<Scalar, 13, 13>::Zero();
 };
 
 /// The information of the S prior on S's 12 coefficients: Σ ((x − k·s)/σ)² minimised over the
@@ -338,9 +344,11 @@ void refine_add_priors(const RefinePriors<Scalar>& pr, const RefineEstimate<Scal
     ne.JtJ.template topLeftCorner<12, 12>() += info;  // information() reads the upper triangle
     ne.Jtr.template head<12>() += g;
     ne.cost += x.dot(g);
+    const bool matrix = !pr.s_regressor_noise_information.isZero(0);
+    if (matrix) ne.JtJ.template topLeftCorner<13, 13>() -= pr.s_regressor_noise_information;
     for (int i = 0; i < 12 && pr.s_regressor_noise > 0; ++i) {
       if (i % 4 == 0) continue;  // offsets: the regressor's 1 carries no noise
-      ne.JtJ(i, i) -= pr.s_regressor_noise;
+      if (!matrix) ne.JtJ(i, i) -= pr.s_regressor_noise;
       ne.Jtr(i) -= pr.s_regressor_noise * x(i);
       ne.cost -= pr.s_regressor_noise * x(i) * x(i);
     }

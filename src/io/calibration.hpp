@@ -111,6 +111,9 @@ struct CalibrationResult {
   double noise_at_rest = std::numeric_limits<double>::quiet_NaN();
   std::string limited_by;
   HeadingPrediction prediction;  ///< computed once, from S_covariance, when calibrate() has one
+  /// The body up the heading test's points stand on (`prediction`): the paper's +z, or, with the
+  /// log's calibration as the prior, the up the vehicle rested with (FRD logs: −z).
+  Eigen::Vector3d prediction_up = Eigen::Vector3d::UnitZ();
   std::string field_units = "log", source;  ///< of the log (Log::field_units, Log::source)
   int instance = -1;                         ///< Log::mag_instance: the compass this calibrates
   std::optional<std::uint32_t> device_id;    ///< Log::mag_device_id

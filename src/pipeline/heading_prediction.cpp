@@ -19,19 +19,22 @@ struct TestPoint {
 
 /// The RMS over the 12 headings per tilt of √(variance(point)) (rad → deg).
 template <class Variance>
-HeadingPrediction over_test_points(const Eigen::Matrix<double, 3, 4>& S, double m0, double inclination, Variance variance) {
+HeadingPrediction over_test_points(const Eigen::Matrix<double, 3, 4>& S, double m0, double inclination, Variance variance,
+                                   const Eigen::Vector3d& up_body = Eigen::Vector3d::UnitZ()) {
   HeadingPrediction p;
   bool ok = false;
   const Eigen::Matrix3d k = soft_iron_of<double>(S, &ok);
   if (!ok) return p;
   const Eigen::Vector3d b = hard_iron_of<double>(S);
   const Eigen::Vector3d field = earth_field(m0, inclination);
+  // Level: the body's up on the navigation frame's (the identity for the paper's +z).
+  const Eigen::Quaterniond level = Eigen::Quaterniond::FromTwoVectors(up_body, Eigen::Vector3d::UnitZ());
   for (int t = 0; t < 3; ++t) {
     double sum_var = 0;
     const int points = 12;
     for (int i = 0; i < points; ++i) {
       const Eigen::Quaterniond q = heading_quat(2 * M_PI * i / points) *
-                                   Eigen::Quaterniond(Eigen::AngleAxisd(deg2rad(p.tilt_deg[t]), Eigen::Vector3d::UnitX()));
+                                   Eigen::Quaterniond(Eigen::AngleAxisd(deg2rad(p.tilt_deg[t]), Eigen::Vector3d::UnitX())) * level;
       TestPoint tp;
       tp.R = q.toRotationMatrix();
       tp.phi = regressor<double>(distort<double>(k, b, tp.R.transpose() * field));
@@ -48,17 +51,20 @@ HeadingPrediction over_test_points(const Eigen::Matrix<double, 3, 4>& S, double 
 }  // namespace
 
 HeadingPrediction predict_heading_error(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Matrix<double, 12, 12>& S_cov,
-                                        double m0, double inclination) {
-  return over_test_points(S, m0, inclination, [&](const TestPoint& tp) {
-    Eigen::Matrix<double, 12, 1> g;
-    for (int row = 0; row < 3; ++row) g.segment<4>(4 * row) = tp.daz.dot(tp.R.col(row)) * tp.phi;
-    return g.dot(S_cov * g);
-  });
+                                        double m0, double inclination, const Eigen::Vector3d& up_body) {
+  return over_test_points(
+      S, m0, inclination,
+      [&](const TestPoint& tp) {
+        Eigen::Matrix<double, 12, 1> g;
+        for (int row = 0; row < 3; ++row) g.segment<4>(4 * row) = tp.daz.dot(tp.R.col(row)) * tp.phi;
+        return g.dot(S_cov * g);
+      },
+      up_body);
 }
 
 HeadingPrediction predict_heading_error(const CalibrationResult& r) {
   if (!r.S_covariance || !r.has_field) return HeadingPrediction{};
-  return predict_heading_error(r.S, *r.S_covariance, r.horizontal_field, r.inclination);
+  return predict_heading_error(r.S, *r.S_covariance, r.horizontal_field, r.inclination, r.prediction_up);
 }
 
 HeadingPrediction heading_difference(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Matrix<double, 3, 4>& S_ref,

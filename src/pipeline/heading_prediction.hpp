@@ -10,12 +10,14 @@
 namespace ironcal::app {
 
 /// Propagates S's covariance to the heading at the 12 points of the heading test per tilt
-/// (0/30/60°) at the estimated field. Not available without a covariance or a field.
+/// (0/30/60°) at the estimated field, tilted from r.prediction_up. Not available without a
+/// covariance or a field.
 HeadingPrediction predict_heading_error(const CalibrationResult& r);
 
-/// The same from S, its covariance and a field (m0 in S's units, inclination rad).
+/// The same from S, its covariance and a field (m0 in S's units, inclination rad); `up_body`:
+/// the body axis that is up at tilt 0 (the paper's body frame: +z; an FRD log's: −z).
 HeadingPrediction predict_heading_error(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Matrix<double, 12, 12>& S_cov,
-                                        double m0, double inclination);
+                                        double m0, double inclination, const Eigen::Vector3d& up_body = Eigen::Vector3d::UnitZ());
 
 /// RMS of the heading difference between S and S_ref at the test points, the raw readings made
 /// by S_ref's distortion: the error of S if S_ref were right.

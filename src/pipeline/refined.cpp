@@ -236,6 +236,46 @@ PriorUse prior_use(const CalibrationPrior& prior, const RefinePriors<double>& pr
   return u;
 }
 
+/// RefinePriors::s_regressor_noise_information: per sample of body up u (A·u = e_z), the noise n
+/// in φ enters r along a direction (δS, δψ) as A·(δS₃ₓ₃ − δψ·[u]×·K)·n (K = S₃ₓ₃), so it adds
+/// σn²·w/σ²·|δS₃ₓ₃ − δψ·[u]×·K|² to the curvature. Summed per chain (means of u and u·uᵀ); the
+/// reference chain's heading is ψ0, the others' are eliminated as the solve eliminates them.
+Eigen::Matrix<double, 13, 13> regressor_noise_information(const SampleSet& set, const Eigen::Matrix3d& K, double per_weight) {
+  const int chains = static_cast<int>(set.ws.chains.size());
+  std::vector<double> w(chains, 0.0);
+  std::vector<Eigen::Vector3d> u(chains, Eigen::Vector3d::Zero());
+  std::vector<Eigen::Matrix3d> uu(chains, Eigen::Matrix3d::Zero());
+  for (size_t i = 0; i < set.obs.size(); ++i) {
+    const int c = set.obs[i].chain;
+    if (set.rejected[i] || c < 0 || c >= chains) continue;
+    const Eigen::Vector3d up = set.obs[i].q_b2t.conjugate() * Eigen::Vector3d::UnitZ();
+    w[c] += set.weight[i];
+    u[c] += set.weight[i] * up;
+    uu[c] += set.weight[i] * up * up.transpose();
+  }
+  Eigen::Matrix<double, 13, 13> F = Eigen::Matrix<double, 13, 13>::Zero();
+  for (int c = 0; c < chains; ++c) {
+    if (!(w[c] > 0)) continue;
+    const double a = per_weight * w[c];
+    Eigen::Matrix<double, 13, 1> h = Eigen::Matrix<double, 13, 1>::Zero();  // the coupling to this chain's heading
+    const Eigen::Matrix3d UK = skew(u[c]) * K * per_weight;
+    for (int row = 0; row < 3; ++row)
+      for (int col = 0; col < 3; ++col) {
+        F(4 * row + 1 + col, 4 * row + 1 + col) += a;
+        h(4 * row + 1 + col) = -UK(row, col);
+      }
+    const double hh = per_weight * (w[c] * K.squaredNorm() - (K.transpose() * uu[c] * K).trace());
+    if (c == set.ws.ref) {
+      F.col(12) += h;
+      F.row(12) += h.transpose();
+      F(12, 12) += hh;
+    } else if (hh > 0) {
+      F -= h * h.transpose() / hh;
+    }
+  }
+  return F;
+}
+
 /// The S prior against data whose residuals are correlated (refine_correlation_inflation) and
 /// whose regressor is noisy: after the first solve, the prior is weighted against the data's
 /// information as the covariance will count it (σ² a posteriori, the inflation), the noise's
@@ -277,7 +317,9 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
     if (weight > 0) {
       const Eigen::Matrix3d spread = sum_sq / weight - (sum / weight) * (sum / weight).transpose();
       const double least = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(spread, Eigen::EigenvaluesOnly).eigenvalues()(0);
-      pr.s_regressor_noise = std::min(noise_at_rest * noise_at_rest, kNoiseShare * std::max(0.0, least)) * weight / est.sigma2;
+      const double per_weight = std::min(noise_at_rest * noise_at_rest, kNoiseShare * std::max(0.0, least)) / est.sigma2;
+      pr.s_regressor_noise = per_weight * weight;
+      pr.s_regressor_noise_information = regressor_noise_information(set, s_from_state<double>(est.p).rightCols<3>(), per_weight);
     }
   }
   // A wrong prior: where the data pull a coefficient beyond kPriorConsistent of the prior's σ,
@@ -461,7 +503,13 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     r.magnetometer_time_offset_sigma_s = std::sqrt(cov(kRefTimeOffset, kRefTimeOffset));
   }
   r.residual_rms = std::sqrt(pass.sum_sq_used / std::max(1.0, 3.0 * used));
-  if (prior) r.prior = prior_use(*prior, pb.priors, p, cov, r.notes);
+  if (prior) {
+    r.prior = prior_use(*prior, pb.priors, p, cov, r.notes);
+    // The heading test stands on the vehicle's own level, not the paper's +z: for an FRD log that
+    // is upside down, where what the flight left at the prior counts in full.
+    const Eigen::Vector3d up = al.mean_specific_force.squaredNorm() > 0 ? al.mean_specific_force : al.q0.conjugate() * Eigen::Vector3d::UnitZ();
+    r.prediction_up = up.normalized();
+  }
 
   // From the gate's last decision, which the ranges and the count at rest below also read (the
   // last pass may have been weighted with the one before: they differ by < 1e-4 of the weight).
