@@ -105,8 +105,9 @@ PriorLog prior_log(const SimConfig& cfg, const Eigen::Vector3d& offset_error = E
 // all offsets off:
 // without the field's inclination refused, saying what would check the prior; with the World
 // Magnetic Model's (the simulated field is the model's at this place and date, docs/logs.md)
-// no worse than the wrong prior at any tilt (within 0.1° of the good one, the truth's), and within
-// its predicted error (2σ + 0.2°), whether the predicted error then passes the limit or not.
+// answered by default (the heading test stands on the vehicle's level, the regressor noise is taken
+// out with its coupling to the heading), no worse than the wrong prior at any tilt (within 0.1° of
+// the good one, the truth's), and within its predicted error (2σ + 0.2°).
 TEST(CalibrationPrior, LevelOnlyMotionIsCheckedByTheModelsInclination) {
   for (const Eigen::Vector3d& offset : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0, 0, -200), Eigen::Vector3d(150, -120, 100)}) {
     for (std::uint64_t seed : {1u, 2u, 3u}) {
@@ -124,8 +125,8 @@ TEST(CalibrationPrior, LevelOnlyMotionIsCheckedByTheModelsInclination) {
       }
       opt.field_model.location = GeodeticPosition{deg2rad(37.0), deg2rad(109.0), 1000};
       opt.field_model.decimal_year = 2026.0;
-      opt.accept_poor = true;
-      const CalibrationResult r = calibrate(pl.log, opt);
+      const CalibrationResult r = calibrate(pl.log, opt);  // throws if refused
+      EXPECT_FALSE(r.poor) << seed;
       const HeadingTest mine = heading_test(r.S, pl.truth), prior = heading_test(calibration_prior(pl.log)->S, pl.truth);
       for (int t = 0; t < 3; ++t) {
         std::printf("offsets %+.0f,%+.0f,%+.0f mG seed %d tilt %.0f: error %.3f° (prior %.3f°), predicted %.3f°\n", offset.x(),

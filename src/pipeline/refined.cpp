@@ -343,7 +343,11 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
     widen = next.cwiseMax(widen);
   }
   out.solved = pr;
-  out.counted.s_sigma = pb.priors.s_sigma.cwiseProduct(widen);
+  // As the covariance counts it, a coefficient the data moved is uncertain by as much as they
+  // moved it: where the motion cannot tell it from another (an offset from a cross term in
+  // level flight), the truth may lie as far again, the pull shared between the two.
+  const Eigen::Matrix<double, 12, 1> pull = est.p.head<12>() - refine_s_prior_scale(pb.priors, Eigen::Matrix<double, 12, 1>(est.p.head<12>())) * pb.priors.s;
+  out.counted.s_sigma = pb.priors.s_sigma.cwiseMax(pull.cwiseAbs());
   return out;
 }
 
