@@ -244,6 +244,21 @@ PartSums accumulate_part(const RefineWorkspace<Scalar>& ws, Span<const Sample> o
   return out;
 }
 
+/// B += dt·M·Mᵀ for a 19×3 M, with the rounding of Eigen's product of (dt·M)·Mᵀ (dt taken out,
+/// each entry's three products summed in order, then scaled and added), which is symmetric to the
+/// bit: one triangle is computed and mirrored, without the general product's packing per call.
+template <typename Scalar>
+void add_scaled_gram(RefineMatrix<Scalar>& B, const Eigen::Matrix<Scalar, kRefSize, 3>& M, Scalar dt) {
+  for (int j = 0; j < kRefSize; ++j)
+    for (int i = j; i < kRefSize; ++i) {
+      Scalar acc = M(i, 0) * M(j, 0);
+      acc += M(i, 1) * M(j, 1);
+      acc += M(i, 2) * M(j, 2);
+      B(i, j) += dt * acc;
+      if (i != j) B(j, i) = B(i, j);
+    }
+}
+
 /// The reference chain's normal equations plus every other chain's with its heading eliminated:
 /// ψ_c couples only to the shared parameters, so the Schur complement of its one diagonal entry
 /// leaves the normal equations of p exact (docs/derivation.md, "attitude chains").
@@ -505,7 +520,7 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
     const bool first = i == 0 || obs[i].chain != obs[i - 1].chain;
     if (first) before.setZero();
     const Cols M = ws.chains[obs[i].chain].attitude_total - before;
-    if (!first) B.noalias() += (static_cast<Scalar>(obs[i].t - obs[i - 1].t) * M) * M.transpose();
+    if (!first) refine_detail::add_scaled_gram(B, M, static_cast<Scalar>(obs[i].t - obs[i - 1].t));
     before += column(i, chain, index);
   }
   return B;

@@ -3,6 +3,7 @@
 #include "io/log_csv.hpp"
 #include "io/text.hpp"
 #include "util/errors.hpp"
+#include "util/memory.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -223,7 +224,7 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
 
   // Units: a median or peak rate no IMU produces means the log is in other units.
   std::vector<double> buf;
-  buf.reserve(log.imu.size());
+  reserve_huge(buf, std::max({log.imu.size(), accel_count(), log.mag.size()}), true);
   double gmax = 0;
   for (const auto& s : log.imu) {
     buf.push_back(s.gyro.norm());
@@ -299,7 +300,7 @@ void check_mag_rate(Log& log, const std::string& fname, const std::string& sourc
                     const std::string& advice) {
   const std::optional<TimeWindow>& w = opt.check_window ? opt.check_window : opt.window;
   std::vector<double> t;
-  t.reserve(log.mag.size());
+  reserve_huge(t, log.mag.size(), true);
   for (const MagSample& m : log.mag)
     if (!w || w->contains(m.t)) t.push_back(m.t);
   if (t.size() < 2) return;  // check_log reports too few samples
@@ -329,6 +330,7 @@ void check_mag_rate(Log& log, const std::string& fname, const std::string& sourc
 StreamRate stream_rate(const std::vector<double>& t) {
   StreamRate r;
   std::vector<double> dt;
+  reserve_huge(dt, t.size(), true);
   for (size_t k = 1; k < t.size(); ++k)
     if (t[k] > t[k - 1]) dt.push_back(t[k] - t[k - 1]);
   if (dt.empty()) return r;

@@ -367,7 +367,7 @@ void Parser::subscribe(size_t off, std::string_view body) {
                           "; its 'D' messages are left out");
   }
   active_[s.msg_id] = f_.subscriptions.size();
-  reserve_huge(s.data, data_count_[s.msg_id]);
+  reserve_huge(s.data, data_count_[s.msg_id], true);
   const auto ts = s.fields.find("timestamp");  // looked up once, not per 'D' message
   timestamp_.push_back(ts != s.fields.end() && ts->second.basic == Basic::UInt64 && ts->second.count == 1 ? ts->second : FieldRef{});
   f_.subscriptions.push_back(std::move(s));

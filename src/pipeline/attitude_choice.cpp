@@ -2,6 +2,7 @@
 
 #include "io/text.hpp"
 #include "ironcal/conventions.hpp"
+#include "util/memory.hpp"
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -26,6 +27,7 @@ Quaterniond exp_rotation(const Vector3d& v) {
 
 double median_interval(const std::vector<ImuSample>& imu) {
   std::vector<double> dt;
+  reserve_huge(dt, imu.size(), true);
   for (size_t k = 1; k < imu.size(); ++k)
     if (imu[k].t > imu[k - 1].t) dt.push_back(imu[k].t - imu[k - 1].t);
   if (dt.empty()) return 0;

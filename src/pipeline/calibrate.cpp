@@ -12,10 +12,12 @@
 #include "pipeline/heading_prediction.hpp"
 #include "pipeline/motion.hpp"
 #include "util/errors.hpp"
+#include "util/parallel.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <optional>
 #include <utility>
 
@@ -491,6 +493,9 @@ std::size_t observation_stride(const Log& log, const CalibrateOptions& opt) {
   return opt.method == Method::Refined && n > most ? (n + most - 1) / most : 1;
 }
 
+/// From this many IMU samples the gyro–gravity check runs beside the integration (two threads).
+constexpr std::size_t kSideBySideImuSamples = 20000;
+
 CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOptions& opt) {
   std::vector<std::string> warnings = log.warnings;
   const bool use_truth = opt.attitude_source != AttitudeSource::Strapdown;  // an attitude given, no gyro in the loop
@@ -500,11 +505,6 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   if (use_fc && log.fc_attitude.size() < 2)
     throw InputError(log.path + ": --attitude log: the log has no attitude estimate (ULog vehicle_attitude, DataFlash XKQ, NKQ or ATT)");
   Alignment al;
-  if (!use_truth) {
-    require_gyro_follows_gravity(log, opt.attitude);
-    al = plan_attitude(log, opt.attitude);
-    append(warnings, al.warnings);
-  }
   std::vector<Observation> obs;
   AttitudeOptions integration = opt.attitude;
   if (use_fc) {
@@ -513,7 +513,34 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     obs = ground_truth_observations(log);
   } else {
     integration.mag_stride = observation_stride(log, opt);
-    IntegratedObservations integrated = integrate_observations(log, al, al.gyro_bias, integration);
+    IntegratedObservations integrated;
+    // The gyro–gravity check and the integration read the log only: on a long log they run side
+    // by side, and the check's verdict comes first as when they ran in turn.
+    std::exception_ptr check_error, plan_error;
+    const auto check = [&] {
+      try {
+        require_gyro_follows_gravity(log, opt.attitude);
+      } catch (...) {
+        check_error = std::current_exception();
+      }
+    };
+    const auto plan_and_integrate = [&] {
+      try {
+        al = plan_attitude(log, opt.attitude);
+        integrated = integrate_observations(log, al, al.gyro_bias, integration);
+      } catch (...) {
+        plan_error = std::current_exception();
+      }
+    };
+    if (log.imu.size() >= kSideBySideImuSamples) {
+      run_in_parallel(check, plan_and_integrate);
+    } else {
+      check();
+      if (!check_error) plan_and_integrate();
+    }
+    if (check_error) std::rethrow_exception(check_error);
+    if (plan_error) std::rethrow_exception(plan_error);
+    append(warnings, al.warnings);
     obs = std::move(integrated.obs);
     append(warnings, integrated.warnings);
   }
