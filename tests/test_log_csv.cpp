@@ -261,6 +261,22 @@ TEST(LogCsvVariants, SameSamplesAsCleanText) {
   quoted.replace(0, kHeader.size(), "\"t\", \"gx\",gy ,\tgz,ax,ay,az,mx,my,\"mz\"");
   expect_same_samples(ref, parse(quoted));
 
+  // Cells around their numbers: blanks, quotes, a '+': the same numbers as the bare cells (which
+  // the reader parses in place, the others through its general path).
+  std::string decorated = kHeader + "\n";
+  for (int i = 0; i < 20; ++i) {
+    auto c = clean_cells(i);
+    for (size_t k = 0; k < c.size(); ++k) {
+      const int form = static_cast<int>((i + k) % 6);
+      if (form == 1) c[k] = " " + c[k];
+      if (form == 2) c[k] += "\t";
+      if (form == 3) c[k] = "\"" + c[k] + "\"";
+      if (form == 4 && c[k][0] != '-') c[k] = "+" + c[k];
+    }
+    decorated += join(c) + "\n";
+  }
+  expect_same_samples(ref, parse(decorated));
+
   // Reordered and extra columns; rows longer or shorter than the header.
   const std::vector<int> order = {9, 3, 0, 7, 1, 8, 5, 2, 4, 6};
   std::vector<std::string> names = {"t", "gx", "gy", "gz", "ax", "ay", "az", "mx", "my", "mz"}, hdr;

@@ -387,9 +387,22 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
     unsigned present = 0;
     size_t col = 0;
     for (const char* c = lbeg;; ++col) {
+      const int slot = col < h.slot_of_col.size() ? h.slot_of_col[col] : -1;
+      // The usual cell, a bare number ending at a comma or the line's end, is parsed in place;
+      // anything else (blanks, quotes, '+', empty, out of range) takes the general path below.
+      if (slot >= 0 && c < lend && *c != '+') {
+        double x = 0;
+        const auto r = fast_float::from_chars(c, lend, x);
+        if (r.ec == std::errc() && (r.ptr == lend || *r.ptr == ',') && std::abs(x) <= 1e30) {
+          v[slot] = x;
+          present |= 1u << slot;
+          if (r.ptr >= lend || col >= h.last_col) break;
+          c = r.ptr + 1;
+          continue;
+        }
+      }
       const char* ce = static_cast<const char*>(std::memchr(c, ',', lend - c));
       if (!ce) ce = lend;
-      const int slot = col < h.slot_of_col.size() ? h.slot_of_col[col] : -1;
       if (slot >= 0) {
         std::string_view cell = unquote(trim_blanks(std::string_view(c, ce - c)));
         if (!cell.empty()) {
@@ -476,13 +489,20 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
   out.last_line = line_no;
 }
 
-// Appends src[from..] to dst, then frees src (the merge's peak is then one part less).
+// Appends src[from..] to dst, then frees src. In steps: the pages of src copied so far go back
+// to the kernel before dst's next step is faulted in, so dst takes them instead of fresh pages
+// and the merge's peak is about one part less.
 template <class Sample> void append_shifted(std::vector<Sample>& dst, std::vector<Sample>& src, size_t from, long lines) {
   reserve_huge(dst, dst.size() + src.size() - from);
-  populate_for_writing(dst.data() + dst.size(), (src.size() - from) * sizeof(Sample));
-  for (size_t i = from; i < src.size(); ++i) {
-    dst.push_back(src[i]);
-    dst.back().line = line_int(dst.back().line + lines);
+  const size_t step = std::max<size_t>((size_t(4) << 20) / sizeof(Sample), 1);
+  for (size_t i = from; i < src.size();) {
+    const size_t n = std::min(step, src.size() - i);
+    populate_for_writing(dst.data() + dst.size(), n * sizeof(Sample));
+    for (const size_t e = i + n; i < e; ++i) {
+      dst.push_back(src[i]);
+      dst.back().line = line_int(dst.back().line + lines);
+    }
+    discard_huge_pages(src.data(), i * sizeof(Sample));
   }
   std::vector<Sample>().swap(src);
 }

@@ -25,6 +25,11 @@ void populate_for_reading(const void* data, size_t bytes);
 /// (anonymous memory would read back as zeros).
 void release_mapped_pages(const void* data, size_t bytes);
 
+/// Gives the whole 2 MB pages inside [data, data + bytes) of a buffer that will not be read
+/// again back to the kernel (they would read as zeros), so that a buffer being filled next takes
+/// pages just freed rather than never-touched ones, which cost far more here (docs/performance.md).
+void discard_huge_pages(const void* data, size_t bytes);
+
 /// A sequential reader of a mapped file: faults in the text `step` bytes ahead of the reader in
 /// one call and releases what it has read, so a file of any size costs about 2 steps of memory,
 /// not its size. Inactive (every call a no-op) for text that is not a file mapping.
