@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <type_traits>
 #include <utility>
 
@@ -47,6 +48,9 @@ template <typename Scalar> struct RefineParams {
   Scalar gate_settled = Scalar(1e-4);
   /// Above this many samples a pass is summed as two parts (Parts policy).
   std::size_t parallel_samples = 20000;
+  /// From this many samples refine_attitude_noise sums in two parts too (none by default: the
+  /// app splits it for the thinned very long logs only, whose other passes are split already).
+  std::size_t attitude_noise_parallel_samples = std::numeric_limits<std::size_t>::max();
   /// Attitude weighting: consecutive samples within run_angle (rad, 0.6°) of each other share
   /// the error of one spot (field inhomogeneity, attitude error there), so a run counts as at
   /// most samples_per_run samples and the fit weighs orientations, not time.
@@ -105,6 +109,7 @@ template <typename Scalar> struct RefineChain {
   Scalar elim_g = 0, elim_H = 0;
   Scalar psi = 0, psi_prev = 0, psi_step = 0;
   Eigen::Matrix<Scalar, kRefSize, 3> attitude_total = Eigen::Matrix<Scalar, kRefSize, 3>::Zero();  ///< refine_attitude_noise
+  Eigen::Matrix<Scalar, kRefSize, 3> attitude_total_second = Eigen::Matrix<Scalar, kRefSize, 3>::Zero();  ///< its second part
 };
 
 /// Caller-owned buffers of one sample set: per sample (n) and per attitude chain.
@@ -477,14 +482,17 @@ Scalar refine_correlation_inflation(Span<const Vec3<Scalar>> r, Span<const char>
 /// column), so the estimate moves by δp = −H⁻¹ Σ_i J_iᵀ W_i K_i φ_i with K_i = [w_i]×·R_ψ0, and
 /// Cov = H⁻¹·B·H⁻¹·q with B = Σ_j M_j M_jᵀ Δt_j, M_j = Σ_{i≥j, same chain} J_iᵀ W_i K_i, q the
 /// walk's density (rad²/s per axis). The weights W_i are the last pass's (its σ², attitude weights, gate);
-/// other chains' headings are taken as fixed. Two passes: each chain's total, then B.
-template <typename Scalar, class Sample>
+/// other chains' headings are taken as fixed. Two passes: each chain's total, then B. From
+/// par.attitude_noise_parallel_samples samples each pass is summed as two parts (Parts policy):
+/// the second starts at the split with the bias chain stepped there and the first part's sum
+/// since the last chain change, so only the order of the sums differs.
+template <typename Scalar, class Sample, class Parts = SequentialParts>
 RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Span<const Sample> obs,
                                            const RefineEstimate<Scalar>& est, Scalar m0, Scalar sigma2,
-                                           const RefineParams<Scalar>& par) {
+                                           const RefineParams<Scalar>& par, Parts&& parts = Parts()) {
   using Cols = Eigen::Matrix<Scalar, kRefSize, 3>;
   const bool chained = refine_detail::set_chain_models(ws, est, m0, par);
-  for (RefineChain<Scalar>& c : ws.chains) c.attitude_total.setZero();
+  for (RefineChain<Scalar>& c : ws.chains) c.attitude_total.setZero(), c.attitude_total_second.setZero();
   const Vec3<Scalar> db = est.p.template segment<3>(kRefGyroBias);
   const Scalar ds = est.p(kRefGyroScale);
   const Scalar w = Scalar(1) / sigma2;
@@ -507,21 +515,56 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
     out.template bottomRows<kRefRest>() = lin.J_rest.transpose() * X;
     return out;
   };
-  {
+  const std::size_t n = obs.size();
+  // The second part also steps the bias chain over the first, so it takes less than half.
+  const std::size_t split = n < par.attitude_noise_parallel_samples ? n : chained ? n / 5 * 3 : n / 2;
+  const auto is_first = [&](std::size_t i) { return i == 0 || obs[i].chain != obs[i - 1].chain; };
+  BiasCorrectionChain<Scalar> chain_at_split(db, ds);
+  int index_at_split = -1;
+  Cols before_split = Cols::Zero();  // Σ over the samples of obs[split]'s chain before the split
+  auto totals_first = [&] {
     BiasCorrectionChain<Scalar> chain(db, ds);
     int index = -1;
-    for (std::size_t i = 0; i < obs.size(); ++i) ws.chains[obs[i].chain].attitude_total += column(i, chain, index);
+    Cols since_change = Cols::Zero();
+    for (std::size_t i = 0; i < split; ++i) {
+      if (is_first(i)) since_change.setZero();
+      const Cols c = column(i, chain, index);
+      ws.chains[obs[i].chain].attitude_total += c;
+      since_change += c;
+    }
+    before_split = since_change;
+  };
+  auto totals_second = [&] {
+    for (std::size_t i = 0; i < split; ++i) refine_detail::chain_to(chain_at_split, index_at_split, obs[i]);
+    BiasCorrectionChain<Scalar> chain = chain_at_split;
+    int index = index_at_split;
+    for (std::size_t i = split; i < n; ++i) ws.chains[obs[i].chain].attitude_total_second += column(i, chain, index);
+  };
+  if (split < n) {
+    parts(totals_first, totals_second);
+    for (RefineChain<Scalar>& c : ws.chains) c.attitude_total += c.attitude_total_second;
+  } else {
+    totals_first();
   }
-  RefineMatrix<Scalar> B = RefineMatrix<Scalar>::Zero();
-  BiasCorrectionChain<Scalar> chain(db, ds);
-  int index = -1;
-  Cols before = Cols::Zero();  // Σ over the chain's samples before j
-  for (std::size_t i = 0; i < obs.size(); ++i) {
-    const bool first = i == 0 || obs[i].chain != obs[i - 1].chain;
-    if (first) before.setZero();
-    const Cols M = ws.chains[obs[i].chain].attitude_total - before;
-    if (!first) refine_detail::add_scaled_gram(B, M, static_cast<Scalar>(obs[i].t - obs[i - 1].t));
-    before += column(i, chain, index);
+  auto sum_b = [&](std::size_t from, std::size_t to, BiasCorrectionChain<Scalar> chain, int index, Cols before) {
+    RefineMatrix<Scalar> B = RefineMatrix<Scalar>::Zero();
+    for (std::size_t i = from; i < to; ++i) {
+      const bool first = is_first(i);
+      if (first) before.setZero();  // Σ over the chain's samples before i
+      const Cols M = ws.chains[obs[i].chain].attitude_total - before;
+      if (!first) refine_detail::add_scaled_gram(B, M, static_cast<Scalar>(obs[i].t - obs[i - 1].t));
+      before += column(i, chain, index);
+    }
+    return B;
+  };
+  RefineMatrix<Scalar> B, B_second = RefineMatrix<Scalar>::Zero();
+  auto b_first = [&] { B = sum_b(0, split, BiasCorrectionChain<Scalar>(db, ds), -1, Cols::Zero()); };
+  auto b_second = [&] { B_second = sum_b(split, n, chain_at_split, index_at_split, before_split); };
+  if (split < n) {
+    parts(b_first, b_second);
+    B += B_second;
+  } else {
+    b_first();
   }
   return B;
 }

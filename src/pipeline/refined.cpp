@@ -417,7 +417,13 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     const Eigen::LDLT<RefineMatrix<double>> solved(pass.ne.information());
     if (solved.info() == Eigen::Success) {
       const RefineMatrix<double> Hinv = solved.solve(RefineMatrix<double>::Identity());
-      const RefineMatrix<double> B = refine_attitude_noise(all->ws, span_of(all->obs), est, pb.m0, pass.sigma2, pb.params);
+      // A thinned log (calibrate.cpp's observation_stride) sums it on two threads; below the
+      // thinning its sums keep their order.
+      RefineParams<double> noise_params = pb.params;
+      if (log.mag.size() > std::max<std::size_t>(opt.refined.thin_above, 1))
+        noise_params.attitude_noise_parallel_samples = noise_params.parallel_samples;
+      const RefineMatrix<double> B =
+          refine_attitude_noise(all->ws, span_of(all->obs), est, pb.m0, pass.sigma2, noise_params, ThreadedParts{});
       cov += walk_density * Hinv * B * Hinv;
     }
   }
