@@ -493,9 +493,6 @@ std::size_t observation_stride(const Log& log, const CalibrateOptions& opt) {
   return opt.method == Method::Refined && n > most ? (n + most - 1) / most : 1;
 }
 
-/// From this many IMU samples the gyro–gravity check runs beside the integration (two threads).
-constexpr std::size_t kSideBySideImuSamples = 20000;
-
 CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOptions& opt) {
   std::vector<std::string> warnings = log.warnings;
   const bool use_truth = opt.attitude_source != AttitudeSource::Strapdown;  // an attitude given, no gyro in the loop
@@ -532,7 +529,7 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
         plan_error = std::current_exception();
       }
     };
-    if (log.imu.size() >= kSideBySideImuSamples) {
+    if (log.imu.size() >= kSideBySideSamples) {
       run_in_parallel(check, plan_and_integrate);
     } else {
       check();

@@ -10,4 +10,7 @@ namespace ironcal::app {
 /// split work by size alone, so the result never depends on which of the two ran it.
 void run_in_parallel(const std::function<void()>& here, const std::function<void()>& there);
 
+/// From this many samples two independent stages of one log are worth a second thread.
+constexpr unsigned long kSideBySideSamples = 20000;
+
 }  // namespace ironcal::app
