@@ -21,7 +21,7 @@ struct CalibrateFlags {
   double inclination = NAN, heading0 = NAN, horizontal_field = NAN;  ///< deg, deg, log units
   double inclination_sigma = rad2deg(app::CalibrateOptions{}.inclination_sigma);  ///< deg
   double heading0_sigma = rad2deg(app::CalibrateOptions{}.heading0_sigma);          ///< deg
-  bool no_gyro_bias = false, no_split = false, no_time_offset = false, gyro_scale = false, prior = true;
+  bool no_gyro_bias = false, no_split = false, no_time_offset = false, gyro_scale = false, gyro_matrix = false, prior = true;
   double gate = app::CalibrateOptions{}.refined.gate_chi2;
   bool weight_by_time = false, accept_poor = false;
   double max_predicted_error = rad2deg(app::CalibrateOptions{}.max_predicted_error);  ///< deg
@@ -63,6 +63,9 @@ struct CalibrateFlags {
         ->capture_default_str()->check(CLI::IsMember({"auto", "gyro", "strapdown", "ground-truth", "log"}));
     cmd->add_flag("--no-gyro-bias", no_gyro_bias, "refined: keep the static period's gyro bias fixed");
     cmd->add_flag("--gyro-scale", gyro_scale, "refined: also estimate a common gyro scale error (docs/derivation.md §4)");
+    cmd->add_flag("--gyro-matrix", gyro_matrix,
+                  "refined: also estimate the gyro's per-axis scale factors and axis non-orthogonality, a symmetric "
+                  "3×3 rate correction with the common scale (docs/derivation.md §4)");
     cmd->add_flag("--no-time-offset", no_time_offset, "refined: do not estimate the magnetometer's time offset");
     cmd->add_flag("--prior,!--no-prior", prior,
                   "refined: take a firmware log's own calibration (ArduPilot COMPASS_*, PX4 CAL_MAG*) as a prior on S (the "
@@ -97,6 +100,7 @@ struct CalibrateFlags {
     opt.refined.estimate_gyro_bias = !no_gyro_bias;
     opt.refined.estimate_time_offset = !no_time_offset;
     opt.refined.estimate_gyro_scale = gyro_scale;
+    opt.refined.estimate_gyro_shape = gyro_matrix;
     if (attitude == "gyro" || attitude == "strapdown") opt.attitude_source = AttitudeSource::Strapdown;
     opt.refined.log_prior = prior;
     if (attitude == "ground-truth") opt.attitude_source = AttitudeSource::GroundTruth;

@@ -115,6 +115,7 @@ cli::CalibrateFlags calibrate_flags(Keywords& kw, const std::string& method) {
   if (kw.take("time_offset", on)) f.no_time_offset = !on;
   on = false;
   if (kw.take("gyro_scale", on)) f.gyro_scale = on;
+  if (kw.take("gyro_matrix", on)) f.gyro_matrix = on;
   on = true;
   if (kw.take("prior", on)) f.prior = on;
   on = true;
@@ -297,6 +298,8 @@ PYBIND11_MODULE(ironcal, m) {
       .def_property_readonly("gyro_bias", [](const Calibration& c) { return c.r() ? opt(c.r()->gyro_bias) : py::none(); }, "rad/s")
       .def_property_readonly("gyro_scale_correction", [](const Calibration& c) { return c.r() ? opt(c.r()->gyro_scale_correction) : py::none(); },
                              "δs: the rate is (1 + δs)× the gyro's")
+      .def_property_readonly("gyro_rate_correction", [](const Calibration& c) { return c.r() ? opt(c.r()->gyro_rate_correction) : py::none(); },
+                             "E (gyro_matrix): the rate is (I + E)× the gyro's")
       .def_property_readonly("gyro_bias_sigma", [](const Calibration& c) { return c.r() ? opt(c.r()->gyro_bias_sigma) : py::none(); })
       .def_property_readonly("residual_rms", [](const Calibration& c) { return c.r() ? py::cast(c.r()->residual_rms) : py::none(); })
       .def_property_readonly("samples_used", [](const Calibration& c) { return c.r() ? py::cast(c.r()->samples_used) : py::none(); })

@@ -78,7 +78,8 @@ TEST(BiasChain, MatchesReintegrationWithTheGyroScaled) {
       integrate_observations(scaled, st.al, (1 + ds) * st.al.gyro_bias, AttitudeOptions{}).obs;
   ASSERT_EQ(exact.size(), st.obs.size());
   const double h = 1e-6;
-  BiasCorrectionChain<double> chain(Eigen::Vector3d::Zero(), ds), nudged(Eigen::Vector3d::Zero(), ds + h);
+  const GyroCorrection<double> unit = GyroCorrection<double>::Unit(0);  // δs
+  BiasCorrectionChain<double> chain(Eigen::Vector3d::Zero(), ds * unit), nudged(Eigen::Vector3d::Zero(), (ds + h) * unit);
   double worst_angle = 0, worst_g = 0, unscaled = 0, g_max = 0;
   for (size_t i = 0; i < st.obs.size(); ++i) {
     chain.next(st.obs[i].q_b2t, st.obs[i].bias_sensitivity);
@@ -86,8 +87,8 @@ TEST(BiasChain, MatchesReintegrationWithTheGyroScaled) {
     worst_angle = std::max(worst_angle, angle_between(chain.q, exact[i].q_b2t));
     unscaled = std::max(unscaled, angle_between(st.obs[i].q_b2t, exact[i].q_b2t));
     const Eigen::Vector3d g_numeric = quat_log<double>(nudged.q * chain.q.conjugate()) / h;
-    worst_g = std::max(worst_g, (g_numeric - chain.g).norm());
-    g_max = std::max(g_max, chain.g.norm());
+    worst_g = std::max(worst_g, (g_numeric - chain.g.col(0)).norm());
+    g_max = std::max(g_max, chain.g.col(0).norm());
   }
   EXPECT_LT(worst_angle, 1e-4 * unscaled + 1e-7);
   EXPECT_GT(unscaled, 1e-2) << "the test must exercise a visible scale change";
@@ -109,4 +110,67 @@ TEST(BiasChain, RefinedEstimatesAGyroScaleError) {
   EXPECT_NEAR(*r.gyro_scale_correction, 1 / 1.005 - 1, std::max(4 * *r.gyro_scale_correction_sigma, 2e-4));
   EXPECT_LT(*r.gyro_scale_correction_sigma, 1e-3);
   EXPECT_FALSE(calibrate(log, CalibrateOptions{}).gyro_scale_correction);  // off by default
+}
+
+// A general gyro rate correction E (scale factors and axis non-orthogonality): the chain against
+// the gyro re-integrated with its rates times (I + E), and each coefficient's sensitivity g_k
+// against a finite difference of the chain.
+TEST(BiasChain, MatchesReintegrationWithTheGyroMatrix) {
+  const Stream st = simulated_stream(7);
+  GyroCorrection<double> e;
+  e << 0.004, -0.003, 0.002, 0.005, -0.004, 0.003;
+  const Eigen::Matrix3d M = Eigen::Matrix3d::Identity() + gyro_rate_correction<double>(e);
+  Log corrected = st.log;
+  for (ImuSample& s : corrected.imu) s.gyro = M * s.gyro;
+  const std::vector<Observation> exact =
+      integrate_observations(corrected, st.al, M * st.al.gyro_bias, AttitudeOptions{}).obs;
+  ASSERT_EQ(exact.size(), st.obs.size());
+  const double h = 1e-6;
+  BiasCorrectionChain<double> chain(Eigen::Vector3d::Zero(), e);
+  std::vector<BiasCorrectionChain<double>> nudged;
+  for (int k = 0; k < 6; ++k) nudged.emplace_back(Eigen::Vector3d::Zero(), e + h * GyroCorrection<double>::Unit(k));
+  double worst_angle = 0, uncorrected = 0, worst_g = 0, g_max = 0;
+  for (size_t i = 0; i < st.obs.size(); ++i) {
+    chain.next(st.obs[i].q_b2t, st.obs[i].bias_sensitivity);
+    worst_angle = std::max(worst_angle, angle_between(chain.q, exact[i].q_b2t));
+    uncorrected = std::max(uncorrected, angle_between(st.obs[i].q_b2t, exact[i].q_b2t));
+    for (int k = 0; k < 6; ++k) {
+      nudged[k].next(st.obs[i].q_b2t, st.obs[i].bias_sensitivity);
+      const Eigen::Vector3d g_numeric = quat_log<double>(nudged[k].q * chain.q.conjugate()) / h;
+      worst_g = std::max(worst_g, (g_numeric - chain.g.col(k)).norm());
+      g_max = std::max(g_max, chain.g.col(k).norm());
+    }
+  }
+  // First order in one interval's E·θ: the chain is a small fraction of the uncorrected error.
+  EXPECT_LT(worst_angle, 1e-2 * uncorrected);
+  EXPECT_GT(uncorrected, 1e-2) << "the test must exercise a visible correction";
+  EXPECT_LT(worst_g, 1e-3 * g_max);
+}
+
+// --gyro-matrix on a gyro whose rates are M⁻¹ times the true ones (E = M − I), with the rest's
+// bias held: E within its σ, and σ small only where the motion turns.
+TEST(BiasChain, RefinedEstimatesAGyroMatrix) {
+  SimConfig cfg;
+  cfg.seed = 3;
+  Log log = simulate(cfg, nullptr);
+  GyroCorrection<double> e;
+  e << 0.003, 0.004, -0.002, 0.003, -0.002, 0.0025;
+  const Eigen::Matrix3d E = gyro_rate_correction<double>(e), M_inv = (Eigen::Matrix3d::Identity() + E).inverse();
+  for (ImuSample& s : log.imu) s.gyro = M_inv * s.gyro;
+  CalibrateOptions opt;
+  opt.refined.estimate_gyro_shape = true;
+  opt.refined.estimate_gyro_bias = false;
+  const CalibrationResult r = calibrate(log, opt);
+  ASSERT_TRUE(r.gyro_rate_correction && r.gyro_rate_correction_sigma);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      std::printf("E(%d,%d) %.5f ± %.5f (true %.5f)\n", i, j, (*r.gyro_rate_correction)(i, j),
+                  (*r.gyro_rate_correction_sigma)(i, j), E(i, j));
+      EXPECT_NEAR((*r.gyro_rate_correction)(i, j), E(i, j), std::max(4 * (*r.gyro_rate_correction_sigma)(i, j), 5e-4));
+    }
+  // The procedure turns about the body's z (level, then tilted): that axis's scale is measured,
+  // the others only loosely (measured σ 2e-4 against 3e-3–1.3e-2), and the σ says so.
+  EXPECT_LT((*r.gyro_rate_correction_sigma)(2, 2), 1e-3);
+  EXPECT_GT((*r.gyro_rate_correction_sigma)(0, 0), 5 * (*r.gyro_rate_correction_sigma)(2, 2));
+  EXPECT_FALSE(calibrate(log, CalibrateOptions{}).gyro_rate_correction);  // off by default
 }

@@ -273,22 +273,28 @@ TEST(Refine, JacobianMatchesNumericDifferentiation) {
     const Eigen::Vector3d m(u(rng), u(rng), u(rng));
     const Eigen::Vector3d omega = 10 * Eigen::Vector3d(u(rng), u(rng), u(rng));  // rad/s
     p(kRefTimeOffset) = u(rng) / 3;                                              // s
+    Mat3x6<double> Gs;  // the gyro correction's sensitivity (BiasCorrectionChain::g)
+    for (int i = 0; i < 18; ++i) Gs(i) = 10 * u(rng);
     const double m0 = 0.3;
-    // The bias columns are the derivative of the exact model R(δb) = Exp(−G δb)·R at δb = 0; the
-    // time offset's, of R·Exp(−τω) at any τ.
+    // The bias columns are the derivative of the exact model R(δb) = Exp(−G δb)·R at δb = 0, the
+    // gyro correction's of Exp(Gs·e)·R at e = 0; the time offset's, of R·Exp(−τω) at any τ.
     auto f = [&](const RefineVector<double>& pp) {
       RefineVector<double> q = pp;
       q.segment<3>(kRefGyroBias).setZero();
-      const Eigen::Matrix3d Rb = quat_exp<double>(-G * pp.segment<3>(kRefGyroBias)).toRotationMatrix() * R;
-      return refine_residual<double>(q, m0, Rb, G, m, nullptr, omega);
+      q.segment<kRefGyroCorrection>(kRefGyroScale).setZero();
+      const Eigen::Matrix3d Rb = quat_exp<double>(Gs * pp.segment<kRefGyroCorrection>(kRefGyroScale)).toRotationMatrix() *
+                                 quat_exp<double>(-G * pp.segment<3>(kRefGyroBias)).toRotationMatrix() * R;
+      return refine_residual<double>(q, m0, Rb, G, m, nullptr, omega, Gs);
     };
     RefineVector<double> p0 = p;
     p0.segment<3>(kRefGyroBias).setZero();
+    p0.segment<kRefGyroCorrection>(kRefGyroScale).setZero();
     const auto Jn = numeric_jacobian<kRefSize>(f, p0);
     RefineJacobian<double> J0;
-    refine_residual<double>(p0, m0, R, G, m, &J0, omega);
+    refine_residual<double>(p0, m0, R, G, m, &J0, omega, Gs);
     EXPECT_LT((J0 - Jn).cwiseAbs().maxCoeff(), 1e-6) << "trial " << trial;
     EXPECT_GT(J0.col(kRefTimeOffset).norm(), 1e-3) << "trial " << trial;
+    EXPECT_GT(J0.middleCols<kRefGyroCorrection>(kRefGyroScale).cwiseAbs().minCoeff(), 0.0) << "trial " << trial;
     // The rotated attitude is the one at t − τ: the field a body turning at ω would read then.
     const Eigen::Matrix3d R_then = R * quat_exp<double>(-p0(kRefTimeOffset) * omega).toRotationMatrix();
     RefineVector<double> no_offset = p0;

@@ -19,6 +19,7 @@
 #pragma once
 
 #include "ironcal/distortion.hpp"
+#include "ironcal/strapdown.hpp"
 #include "ironcal/symmetric_eigen.hpp"
 
 #include <Eigen/Cholesky>
@@ -27,9 +28,15 @@ namespace ironcal {
 
 /// Named indices of the refinement's parameter vector.
 enum RefineIndex : int {
-  kRefHeading0 = 12, kRefTanIncl = 13, kRefGyroBias = 14, kRefTimeOffset = 17, kRefGyroScale = 18, kRefSize = 19
+  kRefHeading0 = 12, kRefTanIncl = 13, kRefGyroBias = 14, kRefTimeOffset = 17, kRefGyroScale = 18, kRefGyroShape = 19,
+  kRefSize = 24
 };
-/// The parameters after S (ψ0, tan θ, δb, τ, δs): the dense part of J.
+/// The gyro rate correction's coefficients (GyroCorrection, strapdown.hpp): δs, then its shape.
+constexpr int kRefGyroCorrection = 6;
+/// The parameters a residual's degrees of freedom count: all but the gyro's shape, which only
+/// --gyro-matrix frees (5 in 3N ≥ 10⁴ residuals when it does).
+constexpr int kRefCounted = kRefSize - (kRefGyroCorrection - 1);
+/// The parameters after S (ψ0, tan θ, δb, τ, δs, the gyro's shape): the dense part of J.
 constexpr int kRefRest = kRefSize - 12;
 
 template <typename Scalar> using RefineVector = Eigen::Matrix<Scalar, kRefSize, 1>;
@@ -37,7 +44,8 @@ template <typename Scalar> using RefineMatrix = Eigen::Matrix<Scalar, kRefSize, 
 template <typename Scalar> using RefineJacobian = Eigen::Matrix<Scalar, 3, kRefSize>;
 
 /// One sample's residual and the non-trivial parts of its Jacobian J = [A ⊗ φᵀ | J_rest]
-/// (J_rest: the columns of ψ0, tan θ, δb, τ and δs; A = R_ψ0·Exp(g·δs)·Exp(−G·δb)·R_b2t·Exp(−τ·ω)).
+/// (J_rest: the columns of ψ0, tan θ, δb, τ and the gyro correction e;
+/// A = R_ψ0·Exp(g·e)·Exp(−G·δb)·R_b2t·Exp(−τ·ω)).
 template <typename Scalar> struct RefineLinearization {
   Vec3<Scalar> r;
   Mat3<Scalar> A;
@@ -51,13 +59,14 @@ template <typename Scalar> struct RefineModel {
   Mat3<Scalar> Rpsi;
   Vec3<Scalar> field;  ///< m0·[0, 1, −tan θ]ᵀ
   Vec3<Scalar> db;     ///< δb
-  Scalar ds = 0;       ///< δs
+  GyroCorrection<Scalar> ds = GyroCorrection<Scalar>::Zero();  ///< e (δs and the shape)
   Scalar m0 = 0;
   Scalar tau = 0;      ///< τ, s
   RefineModel() = default;
   RefineModel(const RefineVector<Scalar>& p, Scalar m0_)
       : S(s_from_state<Scalar>(p)), Rpsi(heading_rotation(p(kRefHeading0))),
-        field(0, m0_, -m0_ * p(kRefTanIncl)), db(p.template segment<3>(kRefGyroBias)), ds(p(kRefGyroScale)), m0(m0_),
+        field(0, m0_, -m0_ * p(kRefTanIncl)), db(p.template segment<3>(kRefGyroBias)),
+        ds(p.template segment<kRefGyroCorrection>(kRefGyroScale)), m0(m0_),
         tau(p(kRefTimeOffset)) {}
 };
 
@@ -66,16 +75,16 @@ template <typename Scalar> struct RefineModel {
 /// (BiasCorrectionChain, strapdown.hpp) and linearise at δb = 0, as the app does. `omega` is the
 /// body rate at the sample (rad/s): the field turns in the body as dm/dt = −ω × m, so the τ
 /// column is −A·(ω × S·φ); without it τ is not observed (its prior holds it). `scale_sensitivity`
-/// is g (BiasCorrectionChain): zero leaves δs unobserved (its prior holds it).
+/// is g (BiasCorrectionChain, 3×6): zero leaves e unobserved (its prior holds it).
 template <typename Scalar>
 RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, const Mat3<Scalar>& R_b2t,
                                              const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw,
                                              const Vec3<Scalar>& omega = Vec3<Scalar>::Zero(),
-                                             const Vec3<Scalar>& scale_sensitivity = Vec3<Scalar>::Zero()) {
+                                             const Mat3x6<Scalar>& scale_sensitivity = Mat3x6<Scalar>::Zero()) {
   RefineLinearization<Scalar> out;
   Mat3<Scalar> R = R_b2t;
   if (model.db.squaredNorm() > 0) R = quat_exp<Scalar>(-(bias_sensitivity * model.db)).toRotationMatrix() * R_b2t;
-  if (model.ds != 0) R = quat_exp<Scalar>(model.ds * scale_sensitivity).toRotationMatrix() * R;
+  if (model.ds.squaredNorm() > 0) R = quat_exp<Scalar>(scale_sensitivity * model.ds).toRotationMatrix() * R;
   if (model.tau != 0) R = R * quat_exp<Scalar>(-model.tau * omega).toRotationMatrix();
   out.phi = regressor(m_raw);
   const Vec3<Scalar> Sphi = model.S * out.phi;
@@ -89,17 +98,17 @@ RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, c
   out.J_rest.template block<3, 3>(0, kRefGyroBias - 12) = model.Rpsi * skew(v) * bias_sensitivity;
   // Exp(−τω) and [ω]× commute: exact at any τ.
   out.J_rest.col(kRefTimeOffset - 12) = -(out.A * omega.cross(Sphi));
-  out.J_rest.col(kRefGyroScale - 12) = -(model.Rpsi * skew(v) * scale_sensitivity);
+  out.J_rest.template middleCols<kRefGyroCorrection>(kRefGyroScale - 12) = -(model.Rpsi * skew(v) * scale_sensitivity);
   return out;
 }
 
-/// Residual r of one sample (header) and optionally its full Jacobian J_r_wrt_p (3×19).
+/// Residual r of one sample (header) and optionally its full Jacobian J_r_wrt_p (3×24).
 template <typename Scalar>
 Vec3<Scalar> refine_residual(const RefineVector<Scalar>& p, Scalar m0, const Mat3<Scalar>& R_b2t,
                              const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw,
                              RefineJacobian<Scalar>* J_r_wrt_p = nullptr,
                              const Vec3<Scalar>& omega = Vec3<Scalar>::Zero(),
-                             const Vec3<Scalar>& scale_sensitivity = Vec3<Scalar>::Zero()) {
+                             const Mat3x6<Scalar>& scale_sensitivity = Mat3x6<Scalar>::Zero()) {
   const RefineLinearization<Scalar> lin =
       refine_linearize(RefineModel<Scalar>(p, m0), R_b2t, bias_sensitivity, m_raw, omega, scale_sensitivity);
   if (J_r_wrt_p) {

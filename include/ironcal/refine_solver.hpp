@@ -1,10 +1,10 @@
 // The default method's solver (docs/derivation.md §4, "refinement", "attitude chains", "gate"):
-// Gauss–Newton over every sample on p = [S, ψ0, tan θ, δb, τ, δs] (refine.hpp, the residual of eq. 14
+// Gauss–Newton over every sample on p = [S, ψ0, tan θ, δb, τ, e] (refine.hpp, the residual of eq. 14
 // without the division by tan θ), with
 // - every attitude chain's own initial heading eliminated by a Schur complement,
 // - the attitude re-expressed for each bias change (BiasCorrectionChain, strapdown.hpp),
 // - χ² gating of disturbed samples on a robust σ, stage by stage until the gate settles,
-// - priors on δb, τ and δs, and on ψ0 and the inclination where they are known.
+// - priors on δb, τ and the gyro correction e, and on ψ0 and the inclination where they are known.
 // Header-only, no heap, no exceptions: the caller owns every buffer (RefineWorkspace), and a
 // pass may sum its samples as two parts through the caller's `Parts` policy (two threads in the
 // app, one after the other here), with a split that depends on the sample count only, so the
@@ -52,8 +52,8 @@ template <typename Scalar> struct RefineParams {
   /// most samples_per_run samples and the fit weighs orientations, not time.
   Scalar run_angle = Scalar(0.01);
   float samples_per_run = 3;
-  /// The common gyro scale δs is estimated: every pass chains the attitude (BiasCorrectionChain),
-  /// which gives its sensitivity; else δs stays where its prior holds it.
+  /// The gyro correction e (δs, or also its shape) is estimated: every pass chains the attitude
+  /// (BiasCorrectionChain), which gives its sensitivity; else e stays where its prior holds it.
   bool gyro_scale = false;
 };
 
@@ -64,6 +64,7 @@ template <typename Scalar> struct RefinePriors {
   Vec3<Scalar> bias_sigma = Vec3<Scalar>::Constant(Scalar(1e-9));
   Scalar time_offset = 0, time_offset_sigma = Scalar(1e-9);
   Scalar gyro_scale_sigma = Scalar(1e-9);  ///< δs, around 0
+  Scalar gyro_shape_sigma = Scalar(1e-9);  ///< e₁…e₅ (the scale factors' and axes' differences), around 0
   bool has_heading0 = false, has_inclination = false;
   Scalar heading0 = 0, heading0_sigma = 1, inclination = 0, inclination_sigma = 1;
   /// A prior on S up to its scale (a firmware's calibration, docs/derivation.md "the log's
@@ -200,13 +201,14 @@ bool set_chain_models(const RefineWorkspace<Scalar>& ws, const RefineEstimate<Sc
                       const RefineParams<Scalar>& par) {
   RefineVector<Scalar> p_lin = est.p;
   p_lin.template segment<3>(kRefGyroBias).setZero();
-  p_lin(kRefGyroScale) = 0;
+  p_lin.template segment<kRefGyroCorrection>(kRefGyroScale).setZero();
   for (std::size_t c = 0; c < ws.chains.size(); ++c) {
     RefineVector<Scalar> p_c = p_lin;
     if (static_cast<int>(c) != ws.ref) p_c(kRefHeading0) = ws.chains[c].psi;
     ws.chains[c].model = RefineModel<Scalar>(p_c, m0);
   }
-  return est.p.template segment<3>(kRefGyroBias).squaredNorm() > 0 || est.p(kRefGyroScale) != 0 || par.gyro_scale;
+  return est.p.template segment<3>(kRefGyroBias).squaredNorm() > 0 ||
+         est.p.template segment<kRefGyroCorrection>(kRefGyroScale).squaredNorm() > 0 || par.gyro_scale;
 }
 
 struct PartSums {
@@ -293,9 +295,10 @@ void refine_accumulate(RefinePass<Scalar>& pass, const RefineWorkspace<Scalar>& 
                        const RefineParams<Scalar>& par, Parts&& parts = Parts()) {
   pass.sigma2 = sigma2;
   const Scalar w = Scalar(1) / sigma2;
-  // p's δb and δs are the bias and scale changes: the chain applies them to the attitude.
+  // p's δb and e are the bias and rate-correction changes: the chain applies them to the attitude.
   const bool chained = refine_detail::set_chain_models(ws, est, m0, par);
-  const BiasCorrectionChain<Scalar> chain(est.p.template segment<3>(kRefGyroBias), est.p(kRefGyroScale));
+  const BiasCorrectionChain<Scalar> chain(est.p.template segment<3>(kRefGyroBias),
+                                          est.p.template segment<kRefGyroCorrection>(kRefGyroScale));
   const std::size_t n = obs.size();
   const std::size_t split = n < par.parallel_samples ? n : chained ? n / 3 * 2 : n / 2;
   char* rejected = gated ? ws.rejected.ptr : nullptr;
@@ -327,6 +330,7 @@ void refine_add_priors(const RefinePriors<Scalar>& pr, const RefineEstimate<Scal
   for (int i = 0; i < 3; ++i) ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), pr.bias_sigma(i));
   ne.add_prior(kRefTimeOffset, est.p(kRefTimeOffset) - pr.time_offset, pr.time_offset_sigma);
   ne.add_prior(kRefGyroScale, est.p(kRefGyroScale), pr.gyro_scale_sigma);
+  for (int i = 1; i < kRefGyroCorrection; ++i) ne.add_prior(kRefGyroScale + i, est.p(kRefGyroScale + i), pr.gyro_shape_sigma);
   if (pr.has_heading0) ne.add_prior(kRefHeading0, wrap_pi(est.p(kRefHeading0) - pr.heading0), pr.heading0_sigma);
   if (pr.has_inclination) {
     const Scalar t = est.p(kRefTanIncl);
@@ -471,7 +475,7 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
   const bool chained = refine_detail::set_chain_models(ws, est, m0, par);
   for (RefineChain<Scalar>& c : ws.chains) c.attitude_total.setZero();
   const Vec3<Scalar> db = est.p.template segment<3>(kRefGyroBias);
-  const Scalar ds = est.p(kRefGyroScale);
+  const GyroCorrection<Scalar> ds = est.p.template segment<kRefGyroCorrection>(kRefGyroScale);
   const Scalar w = Scalar(1) / sigma2;
   auto column = [&](std::size_t i, BiasCorrectionChain<Scalar>& chain, int& index) -> Cols {
     const Sample& o = obs[i];

@@ -121,6 +121,24 @@ template <typename Scalar> void strapdown_step(StrapdownState<Scalar>& s, Scalar
   s.t = t;
 }
 
+/// The gyro rate correction's coefficients e: E = e₀·I + e₁·diag(1,0,0) + e₂·diag(0,1,0) +
+/// e₃·(xy + yx) + e₄·(xz + zx) + e₅·(yz + zy); e₀ alone is the common scale δs.
+template <typename Scalar> using GyroCorrection = Eigen::Matrix<Scalar, 6, 1>;
+template <typename Scalar> using Mat3x6 = Eigen::Matrix<Scalar, 3, 6>;
+template <typename Scalar> Mat3<Scalar> gyro_rate_correction(const GyroCorrection<Scalar>& e) {
+  Mat3<Scalar> E;
+  E << e(0) + e(1), e(3), e(4), e(3), e(0) + e(2), e(5), e(4), e(5), e(0);
+  return E;
+}
+/// [B₀·θ … B₅·θ]: the columns ∂(E·θ)/∂e.
+template <typename Scalar> Mat3x6<Scalar> gyro_correction_basis(const Vec3<Scalar>& t) {
+  Mat3x6<Scalar> B;
+  B << t.x(), t.x(), 0, t.y(), t.z(), 0,  //
+      t.y(), 0, t.y(), t.x(), 0, t.z(),   //
+      t.z(), 0, 0, 0, t.x(), t.y();
+  return B;
+}
+
 /// A stored attitude stream (q⁰_i, G⁰_i, integrated with some bias b) re-expressed for the bias
 /// b + Δb without the gyro samples, one sample at a time (docs/derivation.md, "bias chain").
 /// Each interval's increment ΔR⁰_i = R⁰_{i−1}ᵀ·R⁰_i is corrected by its own first-order bias
@@ -128,21 +146,25 @@ template <typename Scalar> void strapdown_step(StrapdownState<Scalar>& s, Scalar
 ///   R_i = R_{i−1}·ΔR⁰_i·Exp(−J_i·Δb),   G_i = G_{i−1} + R_i·J_i,
 /// so the neglected terms are second order in one interval's J·Δb, not in the log's G·Δb. The
 /// first sample takes Exp(−G⁰₀·Δb)·R⁰₀, which is exact for a static start.
-/// A common gyro scale change Δs (the rate read (1 + Δs)·ω) turns each increment's rotation
-/// vector θ_i by Exp(Δs·θ_i), exactly since Exp(θ) and Exp(Δs·θ) commute; its sensitivity, the
-/// left perturbation Exp(g·Δs) of the attitude, is g_i = Σ R_j·θ_j (zero at the first sample).
+/// A gyro rate correction E (the rate is (I + E)·ω, E symmetric: scale factors and axis
+/// non-orthogonality, gyro_rate_correction) turns each increment's rotation vector θ_i by
+/// Exp(E·θ_i); for the common scale E = Δs·I this is exact since Exp(θ) and Exp(Δs·θ) commute,
+/// otherwise to first order in one interval. Its sensitivity to coefficient k (E = Σ e_k·B_k),
+/// the left perturbation Exp(g_k·e_k) of the attitude, is g_k,i = Σ R_j·B_k·θ_j (zero at the first sample).
 template <typename Scalar> struct BiasCorrectionChain {
   Vec3<Scalar> db;
-  Scalar ds = 0;
-  Vec3<Scalar> g = Vec3<Scalar>::Zero();  ///< scale sensitivity of the last sample (rad, nav frame)
+  GyroCorrection<Scalar> ds = GyroCorrection<Scalar>::Zero();
+  Mat3x6<Scalar> g = Mat3x6<Scalar>::Zero();  ///< correction sensitivity of the last sample (rad, nav frame)
   Quat<Scalar> q = Quat<Scalar>::Identity();  ///< corrected attitude of the last sample
   Mat3<Scalar> R = Mat3<Scalar>::Identity(), G = Mat3<Scalar>::Zero();  ///< its rotation and bias sensitivity
   Quat<Scalar> q0_prev = Quat<Scalar>::Identity();
   Mat3<Scalar> G0_prev = Mat3<Scalar>::Zero();
   bool started = false;
 
-  explicit BiasCorrectionChain(const Vec3<Scalar>& bias_change, Scalar scale_change = 0)
-      : db(bias_change), ds(scale_change) {}
+  explicit BiasCorrectionChain(const Vec3<Scalar>& bias_change,
+                               const GyroCorrection<Scalar>& correction = GyroCorrection<Scalar>::Zero())
+      : db(bias_change), ds(correction), E(gyro_rate_correction(correction)) {}
+  Mat3<Scalar> E = Mat3<Scalar>::Zero();  ///< gyro_rate_correction(ds)
 
   void next(const Quat<Scalar>& q0, const Mat3<Scalar>& G0) {
     const Mat3<Scalar> R0 = q0.toRotationMatrix();
@@ -155,7 +177,7 @@ template <typename Scalar> struct BiasCorrectionChain {
       const Mat3<Scalar> J = R0.transpose() * (G0 - G0_prev);
       const Quat<Scalar> d0 = q0_prev.conjugate() * q0;
       const Vec3<Scalar> theta = (d0.w() < 0 ? Scalar(-2) : Scalar(2)) * d0.vec();  // one interval: small
-      const Vec3<Scalar> e = ds * theta - J * db;
+      const Vec3<Scalar> e = E * theta - J * db;
       // One interval's correction is tiny: the series (error ~|e|⁴/384) spares the sin and cos.
       const Quat<Scalar> dq = e.squaredNorm() < Scalar(1e-6)
                                   ? Quat<Scalar>(Scalar(1) - e.squaredNorm() / Scalar(8), e.x() / 2, e.y() / 2, e.z() / 2)
@@ -167,7 +189,7 @@ template <typename Scalar> struct BiasCorrectionChain {
       q.coeffs() *= Scalar(1.5) - Scalar(0.5) * q.coeffs().squaredNorm();
       R = q.toRotationMatrix();
       G += R * J;
-      g += R * theta;
+      g += R * gyro_correction_basis(theta);
     }
     q0_prev = q0;
     G0_prev = G0;

@@ -130,6 +130,11 @@ struct CalibrationResult {
   std::optional<double> magnetometer_time_offset_s, magnetometer_time_offset_sigma_s;
   /// refined: the common gyro scale correction δs (the rate is (1 + δs)× the gyro's) and its 1σ.
   std::optional<double> gyro_scale_correction, gyro_scale_correction_sigma;
+  /// refined --gyro-matrix: the gyro rate correction E (the rate is (I + E)× the gyro's; scale
+  /// factors and axis non-orthogonality) and each entry's 1σ.
+  std::optional<Eigen::Matrix3d> gyro_rate_correction, gyro_rate_correction_sigma;
+  /// refined: the correction's coefficients (GyroCorrection, strapdown.hpp), where any was estimated.
+  std::optional<Eigen::Matrix<double, 6, 1>> gyro_correction;
   std::optional<PriorUse> prior;  ///< refined, when the log's calibration was the prior
 };
 

@@ -191,6 +191,10 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
     j["gyro_scale_correction"] = *r.gyro_scale_correction;
     if (r.gyro_scale_correction_sigma) j["uncertainty_1sigma"]["gyro_scale_correction"] = *r.gyro_scale_correction_sigma;
   }
+  if (r.gyro_rate_correction) {  // the rate is (I + E)× the gyro's
+    j["gyro_rate_correction"] = matrix_json(*r.gyro_rate_correction);
+    if (r.gyro_rate_correction_sigma) j["uncertainty_1sigma"]["gyro_rate_correction"] = matrix_json(*r.gyro_rate_correction_sigma);
+  }
   if (r.magnetometer_time_offset_s) {  // the sample stamped t was measured at t − offset
     j["magnetometer_time_offset_s"] = *r.magnetometer_time_offset_s;
     if (r.magnetometer_time_offset_sigma_s)

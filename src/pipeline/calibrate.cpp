@@ -207,7 +207,8 @@ ConfirmedChanges confirmed_changes(const Log& log, const Alignment& al, const st
   const CalibrationResult& w = out.whole.emplace(run_refined(log, al, obs, opt, gi));
   if (!w.gyro_bias) return out;
   // The attitude at the refined bias, re-expressed without re-integrating (strapdown.hpp).
-  const std::vector<Eigen::Quaterniond> again = attitude_at_bias(obs, *w.gyro_bias - al.gyro_bias, w.gyro_scale_correction.value_or(0.0));
+  const std::vector<Eigen::Quaterniond> again = attitude_at_bias(obs, *w.gyro_bias - al.gyro_bias,
+                                                                    w.gyro_correction.value_or(GyroCorrection<double>::Zero()));
   SegmentDetection confirmed = detect_distortion_changes(obs, SegmentOptions{}, &again);
   // The first pass's attitude is the better one near the static start, and the refined bias of a
   // blended log is itself biased: keep the first pass when the second finds all its changes;
@@ -466,7 +467,7 @@ CalibrationResult refine_with_current(const Log& log, const Alignment& al, std::
   cc.amps_max = *std::max_element(amps.begin(), amps.end());
   for (int it = 1; it <= kMaxRefinements; ++it) {
     const Eigen::Vector3d db = r.gyro_bias ? Eigen::Vector3d(*r.gyro_bias - al.gyro_bias) : Eigen::Vector3d::Zero();
-    const std::vector<Eigen::Quaterniond> q = attitude_at_bias(obs, db, r.gyro_scale_correction.value_or(0.0));
+    const std::vector<Eigen::Quaterniond> q = attitude_at_bias(obs, db, r.gyro_correction.value_or(GyroCorrection<double>::Zero()));
     const Eigen::Vector3d nav_field = heading_rotation(r.heading0).transpose() * earth_field(r.horizontal_field, r.inclination);
     std::vector<Eigen::Vector3d> target;
     target.reserve(obs.size());
@@ -548,7 +549,8 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
     append(warnings, std::exchange(r.warnings, {}));
   } else if (opt.method == Method::Refined) {
     CalibrateOptions refined_opt = opt;
-    if (use_truth) refined_opt.refined.estimate_gyro_bias = refined_opt.refined.estimate_gyro_scale = false;  // no gyro in the loop
+    if (use_truth) refined_opt.refined.estimate_gyro_bias = refined_opt.refined.estimate_gyro_scale =
+                                     refined_opt.refined.estimate_gyro_shape = false;  // no gyro in the loop
     r = run_refined(log, al, obs, refined_opt, gi);
     if (opt.refined.current_compensation) r = refine_with_current(log, al, obs, refined_opt, gi, std::move(r));
     append(warnings, std::exchange(r.warnings, {}));

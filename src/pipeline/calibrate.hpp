@@ -30,6 +30,9 @@ struct RefinedOptions {
   /// A common gyro scale error (the rate read (1 + δs)·ω), jointly (--gyro-scale: on; off, held at
   /// 0, by default: it costs ψ0 precision in a constant-rate turn, docs/accuracy.md).
   bool estimate_gyro_scale = false;
+  /// Also the gyro's per-axis scale factors and axis non-orthogonality, a symmetric rate correction
+  /// (--gyro-matrix: on, with the common scale; docs/derivation.md §4).
+  bool estimate_gyro_shape = false;
   double gate_chi2 = RefineParams<double>{}.gate_chi2;  ///< χ²(3) at 0.999; 0 = keep every sample
   int max_iterations = RefineParams<double>{}.max_iterations;
   /// Consecutive samples within 0.6° of attitude (a rest, a slow turn) count as at most 3

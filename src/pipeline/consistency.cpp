@@ -69,7 +69,7 @@ void fit_reference(const std::vector<Observation>& obs, const Eigen::Matrix<doub
     c.degenerate = true;
     return;
   }
-  const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * pass.used - kRefSize);
+  const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * pass.used - kRefCounted);
   const RefineMatrix<double> info = pass.ne.information() * (pass.sigma2 / sigma2_post);
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) {

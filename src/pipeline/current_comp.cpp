@@ -47,7 +47,7 @@ Log without_current_field(Log log, const Eigen::Vector3d& per_ampere) {
   return log;
 }
 
-std::vector<Eigen::Quaterniond> attitude_at_bias(const std::vector<Observation>& obs, const Eigen::Vector3d& db, double ds) {
+std::vector<Eigen::Quaterniond> attitude_at_bias(const std::vector<Observation>& obs, const Eigen::Vector3d& db, const GyroCorrection<double>& ds) {
   std::vector<Eigen::Quaterniond> out;
   out.reserve(obs.size());
   BiasCorrectionChain<double> chain(db, ds);

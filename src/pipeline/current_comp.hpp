@@ -33,7 +33,8 @@ Log without_current_field(Log log, const Eigen::Vector3d& per_ampere);
 
 /// The quaternions of obs re-expressed with the gyro bias changed by db (strapdown.hpp),
 /// each attitude chain restarting the correction.
-std::vector<Eigen::Quaterniond> attitude_at_bias(const std::vector<Observation>& obs, const Eigen::Vector3d& db, double ds = 0);
+std::vector<Eigen::Quaterniond> attitude_at_bias(const std::vector<Observation>& obs, const Eigen::Vector3d& db,
+                                              const GyroCorrection<double>& ds = GyroCorrection<double>::Zero());
 
 /// One alternation step: the increment of c that the held attitude and field explain, and its σ.
 /// `target[i]` is the field the calibration should give at observation i (body axes, log

@@ -94,6 +94,7 @@ const char* parameter_group(int i) {
   if (i == kRefTanIncl) return "the inclination";
   if (i == kRefTimeOffset) return "the magnetometer time offset";
   if (i == kRefGyroScale) return "the gyro scale";
+  if (i > kRefGyroScale) return "the gyro's axes";
   return "the gyro bias";
 }
 
@@ -176,7 +177,8 @@ RefinePriors<double> refine_priors(const CalibrateOptions& opt, const Eigen::Vec
   RefinePriors<double> pr;
   if (opt.refined.estimate_gyro_bias) pr.bias_sigma = bias_sigma;
   if (opt.refined.estimate_time_offset) pr.time_offset_sigma = kTimeOffsetPriorSigma;
-  if (opt.refined.estimate_gyro_scale) pr.gyro_scale_sigma = kGyroScalePriorSigma;
+  if (opt.refined.estimate_gyro_scale || opt.refined.estimate_gyro_shape) pr.gyro_scale_sigma = kGyroScalePriorSigma;
+  if (opt.refined.estimate_gyro_shape) pr.gyro_shape_sigma = kGyroScalePriorSigma;
   if (opt.heading0) {
     pr.has_heading0 = true;
     pr.heading0 = *opt.heading0;
@@ -194,7 +196,7 @@ RefineParams<double> refine_params(const CalibrateOptions& opt) {
   RefineParams<double> par;
   par.gate_chi2 = opt.refined.gate_chi2;
   par.max_iterations = opt.refined.max_iterations;
-  par.gyro_scale = opt.refined.estimate_gyro_scale;
+  par.gyro_scale = opt.refined.estimate_gyro_scale || opt.refined.estimate_gyro_shape;
   return par;
 }
 
@@ -251,7 +253,7 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
                              double noise_at_rest) {
   RefinePriors<double> pr = pb.priors;
   WeighedPrior out{pr, pr};
-  const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * pass.used - kRefSize);
+  const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * pass.used - kRefCounted);
   const double inflation = refine_correlation_inflation(span_of(set.r), span_of(set.rejected));
   const double data_share = pass.sigma2 / sigma2_post / inflation;  // the data's information as counted / as solved
   if (!(data_share > 0) || !std::isfinite(data_share)) return out;
@@ -378,7 +380,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   const int iterations = est.iterations;
 
   const long used = pass.used;
-  const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * used - kRefSize);
+  const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * used - kRefCounted);
   // The information matrix was weighted with the pass's σ²; rescale the data's to the
   // a-posteriori noise and N/κ effective samples (the priors' are in their own σ). With the S
   // prior, the solve weighted it as reweigh_s_prior did: its share of the normal equations is
@@ -452,7 +454,16 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
       r.warnings.push_back(msg);
     }
   }
-  if (opt.refined.estimate_gyro_scale) {
+  if (opt.refined.estimate_gyro_scale || opt.refined.estimate_gyro_shape)
+    r.gyro_correction = p.segment<kRefGyroCorrection>(kRefGyroScale);
+  if (opt.refined.estimate_gyro_shape) {  // E's entries are linear in e: Cov(E) = L·Cov(e)·Lᵀ
+    Eigen::Matrix<double, 9, kRefGyroCorrection> L;
+    for (int k = 0; k < kRefGyroCorrection; ++k)
+      L.col(k) = gyro_rate_correction<double>(GyroCorrection<double>::Unit(k)).reshaped();
+    const Eigen::Matrix<double, 9, 9> cE = L * cov.block<kRefGyroCorrection, kRefGyroCorrection>(kRefGyroScale, kRefGyroScale) * L.transpose();
+    r.gyro_rate_correction = gyro_rate_correction<double>(*r.gyro_correction);
+    r.gyro_rate_correction_sigma = cE.diagonal().cwiseSqrt().reshaped(3, 3);
+  } else if (opt.refined.estimate_gyro_scale) {
     r.gyro_scale_correction = p(kRefGyroScale);
     r.gyro_scale_correction_sigma = std::sqrt(cov(kRefGyroScale, kRefGyroScale));
   }
