@@ -313,8 +313,13 @@ TEST(Refine, StructuredNormalEquationsEqualTheDenseOnes) {
   p.head<12>() += s_to_state<double>(identity_calibration<double>());
   const double m0 = 0.3;
   NormalEquations<double, kRefSize> dense;
-  RefineNormalEquations<double> structured;
+  RefineNormalEquations<double> structured, scale_full, scale_skipped;  // the last two: δs's sensitivity only
   const RefineModel<double> model(p, m0);
+  RefineVector<double> p_lin = p;  // the solver linearises at e = 0 (the chain applies e)
+  p_lin.segment<kRefGyroCorrection>(kRefGyroScale).setZero();
+  const RefineModel<double> at_zero(p_lin, m0);
+  RefineModel<double> no_shape = at_zero;
+  no_shape.gyro_shape = false;
   RefineJacobian<double> J;
   for (int k = 0; k < 200; ++k) {
     const Eigen::Matrix3d R = random_quat(rng).toRotationMatrix();
@@ -323,9 +328,19 @@ TEST(Refine, StructuredNormalEquationsEqualTheDenseOnes) {
     const Eigen::Vector3d m(u(rng), u(rng), u(rng));
     const Eigen::Vector3d omega = 5 * Eigen::Vector3d(u(rng), u(rng), u(rng));
     const double w = 1 + u(rng);
-    dense.add(J, refine_residual<double>(p, m0, R, G, m, &J, omega), w);
-    structured.add(refine_linearize<double>(model, R, G, m, omega), w);
+    Mat3x6<double> Gs;
+    for (int i = 0; i < 18; ++i) Gs(i) = 10 * u(rng);
+    dense.add(J, refine_residual<double>(p, m0, R, G, m, &J, omega, Gs), w);
+    structured.add(refine_linearize<double>(model, R, G, m, omega, Gs), w);
+    Mat3x6<double> Gs_scale = Mat3x6<double>::Zero();
+    Gs_scale.col(0) = Gs.col(0);
+    scale_full.add(refine_linearize<double>(at_zero, R, G, m, omega, Gs_scale), w);
+    scale_skipped.add(refine_linearize<double>(no_shape, R, G, m, omega, Gs), w);  // Gs's shape columns ignored
   }
+  // Without the gyro's shape its columns are skipped: the sums are those of zero columns.
+  EXPECT_LT((scale_full.information() - scale_skipped.information()).cwiseAbs().maxCoeff(),
+            1e-12 * scale_full.information().cwiseAbs().maxCoeff());
+  EXPECT_LT((scale_full.Jtr - scale_skipped.Jtr).cwiseAbs().maxCoeff(), 1e-12 * scale_full.Jtr.cwiseAbs().maxCoeff());
   dense.add_prior(kRefHeading0, 0.1, 0.2);
   structured.add_prior(kRefHeading0, 0.1, 0.2);
   const RefineMatrix<double> Hd = dense.information();

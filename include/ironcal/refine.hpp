@@ -51,6 +51,7 @@ template <typename Scalar> struct RefineLinearization {
   Mat3<Scalar> A;
   Vec4<Scalar> phi;
   Eigen::Matrix<Scalar, 3, kRefRest> J_rest;
+  bool shape = true;  ///< J_rest's columns of the gyro's shape are set (RefineModel::gyro_shape)
 };
 
 /// What the residual needs from p, computed once per pass instead of once per sample.
@@ -62,6 +63,9 @@ template <typename Scalar> struct RefineModel {
   GyroCorrection<Scalar> ds = GyroCorrection<Scalar>::Zero();  ///< e (δs and the shape)
   Scalar m0 = 0;
   Scalar tau = 0;      ///< τ, s
+  /// The columns of the gyro's shape e₁…e₅ are computed (else zero, and RefineNormalEquations
+  /// skips them: held by their priors, they cost the pass nothing).
+  bool gyro_shape = true;
   RefineModel() = default;
   RefineModel(const RefineVector<Scalar>& p, Scalar m0_)
       : S(s_from_state<Scalar>(p)), Rpsi(heading_rotation(p(kRefHeading0))),
@@ -99,6 +103,8 @@ RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, c
   // Exp(−τω) and [ω]× commute: exact at any τ.
   out.J_rest.col(kRefTimeOffset - 12) = -(out.A * omega.cross(Sphi));
   out.J_rest.template middleCols<kRefGyroCorrection>(kRefGyroScale - 12) = -(model.Rpsi * skew(v) * scale_sensitivity);
+  if (!model.gyro_shape) out.J_rest.template rightCols<kRefGyroCorrection - 1>().setZero();
+  out.shape = model.gyro_shape;
   return out;
 }
 
@@ -133,16 +139,22 @@ template <typename Scalar> struct RefineNormalEquations {
   long samples = 0;
 
   void add(const RefineLinearization<Scalar>& lin, Scalar weight) {
-    const Eigen::Matrix<Scalar, 3, kRefRest> AtJ = lin.A.transpose() * lin.J_rest;
+    if (!lin.shape) return add_columns<kRefRest - (kRefGyroCorrection - 1)>(lin, weight);
+    add_columns<kRefRest>(lin, weight);
+  }
+  /// The sums over J_rest's first K columns (the others are zero).
+  template <int K> void add_columns(const RefineLinearization<Scalar>& lin, Scalar weight) {
+    const auto J = lin.J_rest.template leftCols<K>();
+    const Eigen::Matrix<Scalar, 3, K> AtJ = lin.A.transpose() * J;
     const Vec3<Scalar> Atr = lin.A.transpose() * lin.r;
     const Vec4<Scalar> wphi = weight * lin.phi;
     Phi.noalias() += wphi * lin.phi.transpose();
     for (int j = 0; j < 3; ++j) {
-      C.template block<4, kRefRest>(4 * j, 0).noalias() += wphi * AtJ.row(j);
+      C.template block<4, K>(4 * j, 0).noalias() += wphi * AtJ.row(j);
       Jtr.template segment<4>(4 * j) += wphi * Atr(j);
     }
-    E.noalias() += (weight * lin.J_rest.transpose()).lazyProduct(lin.J_rest);
-    Jtr.template tail<kRefRest>().noalias() += weight * (lin.J_rest.transpose() * lin.r);
+    E.template topLeftCorner<K, K>().noalias() += (weight * J.transpose()).lazyProduct(J);
+    Jtr.template segment<K>(12).noalias() += weight * (J.transpose() * lin.r);
     cost += weight * lin.r.squaredNorm();
     ++samples;
   }

@@ -55,6 +55,8 @@ template <typename Scalar> struct RefineParams {
   /// The gyro correction e (δs, or also its shape) is estimated: every pass chains the attitude
   /// (BiasCorrectionChain), which gives its sensitivity; else e stays where its prior holds it.
   bool gyro_scale = false;
+  /// The gyro's shape e₁…e₅ too (with gyro_scale): their columns are summed; else skipped.
+  bool gyro_shape = false;
 };
 
 /// Gaussian priors, radians: on the bias change δb always (σ per axis), on the magnetometer's
@@ -187,7 +189,7 @@ template <typename Scalar, class Sample> Vec3<Scalar> body_rate(const Sample& o)
 template <typename Scalar, class Sample>
 void chain_to(BiasCorrectionChain<Scalar>& chain, int& chain_index, const Sample& o) {
   if (o.chain != chain_index) {
-    chain = BiasCorrectionChain<Scalar>(chain.db, chain.ds);
+    chain = BiasCorrectionChain<Scalar>(chain.db, chain.ds, chain.shape);
     chain_index = o.chain;
   }
   chain.next(o.q_b2t, o.bias_sensitivity);
@@ -206,6 +208,7 @@ bool set_chain_models(const RefineWorkspace<Scalar>& ws, const RefineEstimate<Sc
     RefineVector<Scalar> p_c = p_lin;
     if (static_cast<int>(c) != ws.ref) p_c(kRefHeading0) = ws.chains[c].psi;
     ws.chains[c].model = RefineModel<Scalar>(p_c, m0);
+    ws.chains[c].model.gyro_shape = par.gyro_shape;
   }
   return est.p.template segment<3>(kRefGyroBias).squaredNorm() > 0 ||
          est.p.template segment<kRefGyroCorrection>(kRefGyroScale).squaredNorm() > 0 || par.gyro_scale;
@@ -298,7 +301,7 @@ void refine_accumulate(RefinePass<Scalar>& pass, const RefineWorkspace<Scalar>& 
   // p's δb and e are the bias and rate-correction changes: the chain applies them to the attitude.
   const bool chained = refine_detail::set_chain_models(ws, est, m0, par);
   const BiasCorrectionChain<Scalar> chain(est.p.template segment<3>(kRefGyroBias),
-                                          est.p.template segment<kRefGyroCorrection>(kRefGyroScale));
+                                          est.p.template segment<kRefGyroCorrection>(kRefGyroScale), par.gyro_shape);
   const std::size_t n = obs.size();
   const std::size_t split = n < par.parallel_samples ? n : chained ? n / 3 * 2 : n / 2;
   char* rejected = gated ? ws.rejected.ptr : nullptr;
@@ -497,12 +500,12 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
     return out;
   };
   {
-    BiasCorrectionChain<Scalar> chain(db, ds);
+    BiasCorrectionChain<Scalar> chain(db, ds, par.gyro_shape);
     int index = -1;
     for (std::size_t i = 0; i < obs.size(); ++i) ws.chains[obs[i].chain].attitude_total += column(i, chain, index);
   }
   RefineMatrix<Scalar> B = RefineMatrix<Scalar>::Zero();
-  BiasCorrectionChain<Scalar> chain(db, ds);
+  BiasCorrectionChain<Scalar> chain(db, ds, par.gyro_shape);
   int index = -1;
   Cols before = Cols::Zero();  // Σ over the chain's samples before j
   for (std::size_t i = 0; i < obs.size(); ++i) {

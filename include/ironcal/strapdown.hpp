@@ -161,10 +161,12 @@ template <typename Scalar> struct BiasCorrectionChain {
   Mat3<Scalar> G0_prev = Mat3<Scalar>::Zero();
   bool started = false;
 
+  /// `shape`: g's columns of e₁…e₅ too (else only δs's, the others stay zero).
   explicit BiasCorrectionChain(const Vec3<Scalar>& bias_change,
-                               const GyroCorrection<Scalar>& correction = GyroCorrection<Scalar>::Zero())
-      : db(bias_change), ds(correction), E(gyro_rate_correction(correction)) {}
+                               const GyroCorrection<Scalar>& correction = GyroCorrection<Scalar>::Zero(), bool shape = true)
+      : db(bias_change), ds(correction), E(gyro_rate_correction(correction)), shape(shape) {}
   Mat3<Scalar> E = Mat3<Scalar>::Zero();  ///< gyro_rate_correction(ds)
+  bool shape = true;
 
   void next(const Quat<Scalar>& q0, const Mat3<Scalar>& G0) {
     const Mat3<Scalar> R0 = q0.toRotationMatrix();
@@ -189,7 +191,8 @@ template <typename Scalar> struct BiasCorrectionChain {
       q.coeffs() *= Scalar(1.5) - Scalar(0.5) * q.coeffs().squaredNorm();
       R = q.toRotationMatrix();
       G += R * J;
-      g += R * gyro_correction_basis(theta);
+      if (shape) g += R * gyro_correction_basis(theta);
+      else g.col(0) += R * theta;
     }
     q0_prev = q0;
     G0_prev = G0;

@@ -197,6 +197,7 @@ RefineParams<double> refine_params(const CalibrateOptions& opt) {
   par.gate_chi2 = opt.refined.gate_chi2;
   par.max_iterations = opt.refined.max_iterations;
   par.gyro_scale = opt.refined.estimate_gyro_scale || opt.refined.estimate_gyro_shape;
+  par.gyro_shape = opt.refined.estimate_gyro_shape;
   return par;
 }
 
