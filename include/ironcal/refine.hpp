@@ -19,6 +19,7 @@
 #pragma once
 
 #include "ironcal/distortion.hpp"
+#include "ironcal/strapdown.hpp"
 #include "ironcal/symmetric_eigen.hpp"
 
 #include <Eigen/Cholesky>
@@ -27,9 +28,15 @@ namespace ironcal {
 
 /// Named indices of the refinement's parameter vector.
 enum RefineIndex : int {
-  kRefHeading0 = 12, kRefTanIncl = 13, kRefGyroBias = 14, kRefTimeOffset = 17, kRefGyroScale = 18, kRefSize = 19
+  kRefHeading0 = 12, kRefTanIncl = 13, kRefGyroBias = 14, kRefTimeOffset = 17, kRefGyroScale = 18, kRefGyroShape = 19,
+  kRefSize = 24
 };
-/// The parameters after S (ψ0, tan θ, δb, τ, δs): the dense part of J.
+/// The gyro rate correction's coefficients (GyroCorrection, strapdown.hpp): δs, then its shape.
+constexpr int kRefGyroCorrection = 6;
+/// The parameters a residual's degrees of freedom count: all but the gyro's shape, which only
+/// --gyro-matrix frees (5 in 3N ≥ 10⁴ residuals when it does).
+constexpr int kRefCounted = kRefSize - (kRefGyroCorrection - 1);
+/// The parameters after S (ψ0, tan θ, δb, τ, δs, the gyro's shape): the dense part of J.
 constexpr int kRefRest = kRefSize - 12;
 
 template <typename Scalar> using RefineVector = Eigen::Matrix<Scalar, kRefSize, 1>;
@@ -37,12 +44,14 @@ template <typename Scalar> using RefineMatrix = Eigen::Matrix<Scalar, kRefSize, 
 template <typename Scalar> using RefineJacobian = Eigen::Matrix<Scalar, 3, kRefSize>;
 
 /// One sample's residual and the non-trivial parts of its Jacobian J = [A ⊗ φᵀ | J_rest]
-/// (J_rest: the columns of ψ0, tan θ, δb, τ and δs; A = R_ψ0·Exp(g·δs)·Exp(−G·δb)·R_b2t·Exp(−τ·ω)).
+/// (J_rest: the columns of ψ0, tan θ, δb, τ and the gyro correction e;
+/// A = R_ψ0·Exp(g·e)·Exp(−G·δb)·R_b2t·Exp(−τ·ω)).
 template <typename Scalar> struct RefineLinearization {
   Vec3<Scalar> r;
   Mat3<Scalar> A;
   Vec4<Scalar> phi;
   Eigen::Matrix<Scalar, 3, kRefRest> J_rest;
+  bool shape = true;  ///< J_rest's columns of the gyro's shape are set (RefineModel::gyro_shape)
 };
 
 /// What the residual needs from p, computed once per pass instead of once per sample.
@@ -51,13 +60,17 @@ template <typename Scalar> struct RefineModel {
   Mat3<Scalar> Rpsi;
   Vec3<Scalar> field;  ///< m0·[0, 1, −tan θ]ᵀ
   Vec3<Scalar> db;     ///< δb
-  Scalar ds = 0;       ///< δs
+  GyroCorrection<Scalar> ds = GyroCorrection<Scalar>::Zero();  ///< e (δs and the shape)
   Scalar m0 = 0;
   Scalar tau = 0;      ///< τ, s
+  /// The columns of the gyro's shape e₁…e₅ are computed (else zero, and RefineNormalEquations
+  /// skips them: held by their priors, they cost the pass nothing).
+  bool gyro_shape = true;
   RefineModel() = default;
   RefineModel(const RefineVector<Scalar>& p, Scalar m0_)
       : S(s_from_state<Scalar>(p)), Rpsi(heading_rotation(p(kRefHeading0))),
-        field(0, m0_, -m0_ * p(kRefTanIncl)), db(p.template segment<3>(kRefGyroBias)), ds(p(kRefGyroScale)), m0(m0_),
+        field(0, m0_, -m0_ * p(kRefTanIncl)), db(p.template segment<3>(kRefGyroBias)),
+        ds(p.template segment<kRefGyroCorrection>(kRefGyroScale)), m0(m0_),
         tau(p(kRefTimeOffset)) {}
 };
 
@@ -66,16 +79,16 @@ template <typename Scalar> struct RefineModel {
 /// (BiasCorrectionChain, strapdown.hpp) and linearise at δb = 0, as the app does. `omega` is the
 /// body rate at the sample (rad/s): the field turns in the body as dm/dt = −ω × m, so the τ
 /// column is −A·(ω × S·φ); without it τ is not observed (its prior holds it). `scale_sensitivity`
-/// is g (BiasCorrectionChain): zero leaves δs unobserved (its prior holds it).
+/// is g (BiasCorrectionChain, 3×6): zero leaves e unobserved (its prior holds it).
 template <typename Scalar>
 RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, const Mat3<Scalar>& R_b2t,
                                              const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw,
                                              const Vec3<Scalar>& omega = Vec3<Scalar>::Zero(),
-                                             const Vec3<Scalar>& scale_sensitivity = Vec3<Scalar>::Zero()) {
+                                             const Mat3x6<Scalar>& scale_sensitivity = Mat3x6<Scalar>::Zero()) {
   RefineLinearization<Scalar> out;
   Mat3<Scalar> R = R_b2t;
   if (model.db.squaredNorm() > 0) R = quat_exp<Scalar>(-(bias_sensitivity * model.db)).toRotationMatrix() * R_b2t;
-  if (model.ds != 0) R = quat_exp<Scalar>(model.ds * scale_sensitivity).toRotationMatrix() * R;
+  if (model.ds.squaredNorm() > 0) R = quat_exp<Scalar>(scale_sensitivity * model.ds).toRotationMatrix() * R;
   if (model.tau != 0) R = R * quat_exp<Scalar>(-model.tau * omega).toRotationMatrix();
   out.phi = regressor(m_raw);
   const Vec3<Scalar> Sphi = model.S * out.phi;
@@ -89,17 +102,19 @@ RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, c
   out.J_rest.template block<3, 3>(0, kRefGyroBias - 12) = model.Rpsi * skew(v) * bias_sensitivity;
   // Exp(−τω) and [ω]× commute: exact at any τ.
   out.J_rest.col(kRefTimeOffset - 12) = -(out.A * omega.cross(Sphi));
-  out.J_rest.col(kRefGyroScale - 12) = -(model.Rpsi * skew(v) * scale_sensitivity);
+  out.J_rest.template middleCols<kRefGyroCorrection>(kRefGyroScale - 12) = -(model.Rpsi * skew(v) * scale_sensitivity);
+  if (!model.gyro_shape) out.J_rest.template rightCols<kRefGyroCorrection - 1>().setZero();
+  out.shape = model.gyro_shape;
   return out;
 }
 
-/// Residual r of one sample (header) and optionally its full Jacobian J_r_wrt_p (3×19).
+/// Residual r of one sample (header) and optionally its full Jacobian J_r_wrt_p (3×24).
 template <typename Scalar>
 Vec3<Scalar> refine_residual(const RefineVector<Scalar>& p, Scalar m0, const Mat3<Scalar>& R_b2t,
                              const Mat3<Scalar>& bias_sensitivity, const Vec3<Scalar>& m_raw,
                              RefineJacobian<Scalar>* J_r_wrt_p = nullptr,
                              const Vec3<Scalar>& omega = Vec3<Scalar>::Zero(),
-                             const Vec3<Scalar>& scale_sensitivity = Vec3<Scalar>::Zero()) {
+                             const Mat3x6<Scalar>& scale_sensitivity = Mat3x6<Scalar>::Zero()) {
   const RefineLinearization<Scalar> lin =
       refine_linearize(RefineModel<Scalar>(p, m0), R_b2t, bias_sensitivity, m_raw, omega, scale_sensitivity);
   if (J_r_wrt_p) {
@@ -124,16 +139,22 @@ template <typename Scalar> struct RefineNormalEquations {
   long samples = 0;
 
   void add(const RefineLinearization<Scalar>& lin, Scalar weight) {
-    const Eigen::Matrix<Scalar, 3, kRefRest> AtJ = lin.A.transpose() * lin.J_rest;
+    if (!lin.shape) return add_columns<kRefRest - (kRefGyroCorrection - 1)>(lin, weight);
+    add_columns<kRefRest>(lin, weight);
+  }
+  /// The sums over J_rest's first K columns (the others are zero).
+  template <int K> void add_columns(const RefineLinearization<Scalar>& lin, Scalar weight) {
+    const auto J = lin.J_rest.template leftCols<K>();
+    const Eigen::Matrix<Scalar, 3, K> AtJ = lin.A.transpose() * J;
     const Vec3<Scalar> Atr = lin.A.transpose() * lin.r;
     const Vec4<Scalar> wphi = weight * lin.phi;
     Phi.noalias() += wphi * lin.phi.transpose();
     for (int j = 0; j < 3; ++j) {
-      C.template block<4, kRefRest>(4 * j, 0).noalias() += wphi * AtJ.row(j);
+      C.template block<4, K>(4 * j, 0).noalias() += wphi * AtJ.row(j);
       Jtr.template segment<4>(4 * j) += wphi * Atr(j);
     }
-    E.noalias() += (weight * lin.J_rest.transpose()).lazyProduct(lin.J_rest);
-    Jtr.template tail<kRefRest>().noalias() += weight * (lin.J_rest.transpose() * lin.r);
+    E.template topLeftCorner<K, K>().noalias() += (weight * J.transpose()).lazyProduct(J);
+    Jtr.template segment<K>(12).noalias() += weight * (J.transpose() * lin.r);
     cost += weight * lin.r.squaredNorm();
     ++samples;
   }
