@@ -3,6 +3,7 @@
 #include "ironcal/ekf14.hpp"
 #include "ironcal/kf12.hpp"
 #include "ironcal/refine.hpp"
+#include "io/text.hpp"
 #include "pipeline/attitude_choice.hpp"
 #include "pipeline/calibrate_internal.hpp"
 #include "pipeline/calibration_prior.hpp"
@@ -330,6 +331,39 @@ PrecisionVerdict judge_precision(const CalibrationResult& r, const CalibrateOpti
   return v;
 }
 
+/// A prior stands in for motion the log lacks only where something independent of the log's own
+/// field checks the answer: the inclination (GNSS or --location through the WMM, or
+/// --inclination). Without it the field the fit follows may change along the path (BROAD's
+/// translation trials: answered with a prior at 2–3° along the path, 17–61° off at 30–60° tilt),
+/// which neither the prior nor the covariance sees, so the verdict must then hold on the data
+/// alone: the refinement again without the prior, judged as any log without one.
+void judge_without_independent_field(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
+                                     const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
+                                     CalibrationResult& r, std::vector<std::string>& warnings) {
+  if (!r.prior || opt.inclination || r.poor) return;
+  CalibrateOptions alone = opt;
+  alone.refined.log_prior = false;
+  alone.accept_poor = false;
+  try {
+    CalibrationResult data = run_refined(log, al, obs, alone, gi);
+    data.log_path = r.log_path;
+    data.noise_at_rest = r.noise_at_rest;
+    data.prediction = predict_heading_error(data);
+    judge_precision(data, alone, HonestVerdict{});
+  } catch (const DegenerateData& e) {
+    const std::string what = e.what();
+    const std::string why = what.rfind(r.log_path + ": ", 0) == 0 ? what.substr(r.log_path.size() + 2) : what;
+    const std::string msg = "with the log's calibration as a prior the predicted error is " +
+                            format_number(r.prediction.rms_deg[1], "%.2f") +
+                            "° at 30°, but nothing independent of the log's field checks it (no GNSS, --location or "
+                            "--inclination) and the data alone give " + why.substr(0, why.find("; --accept-poor")) +
+                            "; give --location LAT,LON,HEIGHT (or --inclination) so the Earth's field checks the prior";
+    if (!opt.accept_poor) throw DegenerateData(r.log_path + ": " + msg + ", or --accept-poor writes it anyway");
+    r.poor = true;
+    warnings.push_back("poor (written because of --accept-poor): " + msg);
+  }
+}
+
 }  // namespace
 
 namespace {
@@ -612,6 +646,7 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   r.limited_by = std::move(verdict.limited_by);
   r.poor = r.poor || verdict.poor;
   if (verdict.warning) warnings.push_back(std::move(*verdict.warning));
+  if (opt.method == Method::Refined && !use_truth) judge_without_independent_field(log, al, obs, opt, gi, r, warnings);
   append(warnings, r.warnings);
   r.warnings = std::move(warnings);
   r.notes.insert(r.notes.begin(), log.notes.begin(), log.notes.end());

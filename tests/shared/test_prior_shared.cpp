@@ -200,9 +200,9 @@ TEST(SharedPrior, BroadRotationTrialsWithAPriorStayNearTheFactory) {
 
 // Translation trials (level motion, a field that changes along the path) with each prior: what
 // is answered, even with --accept-poor, is never worse than the prior against the optical truth,
-// and an answer without it is within 2σ + 1° of the optical truth (level: the prediction at 0°).
-// Against the factory calibration on the rotation table it is not (docs/logs.md): the fit follows
-// the path's field, which the factory's does not.
+// and an answer without it is within 2σ + 1° of the optical truth and of the factory calibration
+// on the rotation table at every tilt. These logs carry no GNSS, so nothing independent checks the
+// prior and the data alone must hold (calibrate.cpp judge_without_independent_field): refused.
 TEST(SharedPrior, BroadTranslationTrialsWithAPriorNeverWorseThanIt) {
   const InjectedDistortion d = default_test_distortion();
   const SimTruth truth = broad_truth(d);
@@ -220,7 +220,9 @@ TEST(SharedPrior, BroadTranslationTrialsWithAPriorNeverWorseThanIt) {
       print(t->name.c_str(), v.name, on.poor ? "poor" : "on", on);
       ASSERT_FALSE(on.refused) << t->name << " " << v.name;
       EXPECT_LT(on.optical, prior.optical + 0.05) << t->name << " " << v.name;
-      if (!on.poor) EXPECT_LT(on.optical, 2 * on.predicted[0] + 1) << t->name << " " << v.name;
+      if (on.poor) continue;  // refused without --accept-poor
+      EXPECT_LT(on.optical, 2 * on.predicted[0] + 1) << t->name << " " << v.name;
+      for (int i = 0; i < 3; ++i) EXPECT_LT(on.table[i], 2 * on.predicted[i] + 1) << t->name << " " << v.name << " tilt " << i;
     }
   }
 }
