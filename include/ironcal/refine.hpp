@@ -36,6 +36,7 @@ constexpr int kRefGyroCorrection = 6;
 /// The parameters a residual's degrees of freedom count: all but the gyro's shape, which only
 /// --gyro-matrix frees (5 in 3N ≥ 10⁴ residuals when it does).
 constexpr int kRefCounted = kRefSize - (kRefGyroCorrection - 1);
+static_assert(kRefCounted == kRefGyroShape, "the gyro's shape comes last, so skipping it skips the tail");
 /// The parameters after S (ψ0, tan θ, δb, τ, δs, the gyro's shape): the dense part of J.
 constexpr int kRefRest = kRefSize - 12;
 

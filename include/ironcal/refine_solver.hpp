@@ -260,13 +260,14 @@ PartSums accumulate_part(const RefineWorkspace<Scalar>& ws, Span<const Sample> o
   return out;
 }
 
-/// B += dt·M·Mᵀ for a 19×3 M, with the rounding of Eigen's product of (dt·M)·Mᵀ (dt taken out,
+/// B += dt·M·Mᵀ for a kRefSize×3 M whose rows from `size` on are zero (the gyro's shape, unless
+/// estimated), with the rounding of Eigen's product of (dt·M)·Mᵀ (dt taken out,
 /// each entry's three products summed in order, then scaled and added), which is symmetric to the
 /// bit: one triangle is computed and mirrored, without the general product's packing per call.
 template <typename Scalar>
-void add_scaled_gram(RefineMatrix<Scalar>& B, const Eigen::Matrix<Scalar, kRefSize, 3>& M, Scalar dt) {
-  for (int j = 0; j < kRefSize; ++j)
-    for (int i = j; i < kRefSize; ++i) {
+void add_scaled_gram(RefineMatrix<Scalar>& B, const Eigen::Matrix<Scalar, kRefSize, 3>& M, Scalar dt, int size = kRefSize) {
+  for (int j = 0; j < size; ++j)
+    for (int i = j; i < size; ++i) {
       Scalar acc = M(i, 0) * M(j, 0);
       acc += M(i, 1) * M(j, 1);
       acc += M(i, 2) * M(j, 2);
@@ -561,13 +562,14 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
   } else {
     totals_first();
   }
+  const int gram_size = par.gyro_shape ? kRefSize : kRefCounted;
   auto sum_b = [&](std::size_t from, std::size_t to, BiasCorrectionChain<Scalar> chain, int index, Cols before) {
     RefineMatrix<Scalar> B = RefineMatrix<Scalar>::Zero();
     for (std::size_t i = from; i < to; ++i) {
       const bool first = is_first(i);
       if (first) before.setZero();  // Σ over the chain's samples before i
       const Cols M = ws.chains[obs[i].chain].attitude_total - before;
-      if (!first) refine_detail::add_scaled_gram(B, M, static_cast<Scalar>(obs[i].t - obs[i - 1].t));
+      if (!first) refine_detail::add_scaled_gram(B, M, static_cast<Scalar>(obs[i].t - obs[i - 1].t), gram_size);
       before += column(i, chain, index);
     }
     return B;
