@@ -103,8 +103,12 @@ RefineLinearization<Scalar> refine_linearize(const RefineModel<Scalar>& model, c
   out.J_rest.template block<3, 3>(0, kRefGyroBias - 12) = model.Rpsi * skew(v) * bias_sensitivity;
   // Exp(−τω) and [ω]× commute: exact at any τ.
   out.J_rest.col(kRefTimeOffset - 12) = -(out.A * omega.cross(Sphi));
-  out.J_rest.template middleCols<kRefGyroCorrection>(kRefGyroScale - 12) = -(model.Rpsi * skew(v) * scale_sensitivity);
-  if (!model.gyro_shape) out.J_rest.template rightCols<kRefGyroCorrection - 1>().setZero();
+  if (model.gyro_shape) {
+    out.J_rest.template middleCols<kRefGyroCorrection>(kRefGyroScale - 12) = -(model.Rpsi * skew(v) * scale_sensitivity);
+  } else {  // only δs's column: the shape's are held by their priors
+    out.J_rest.col(kRefGyroScale - 12) = -(model.Rpsi * skew(v) * scale_sensitivity.col(0));
+    out.J_rest.template rightCols<kRefGyroCorrection - 1>().setZero();
+  }
   out.shape = model.gyro_shape;
   return out;
 }
