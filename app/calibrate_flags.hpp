@@ -23,6 +23,8 @@ struct CalibrateFlags {
   double heading0_sigma = rad2deg(app::CalibrateOptions{}.heading0_sigma);          ///< deg
   bool no_gyro_bias = false, no_split = false, no_time_offset = false, gyro_scale = false, gyro_matrix = false, prior = true;
   double gate = app::CalibrateOptions{}.refined.gate_chi2;
+  bool gyro_datasheet = false;
+  double gyro_scale_sigma = 0, gyro_skew_sigma = 0;  ///< %, deg; 0: --gyro-datasheet's, or --gyro-matrix's 2 % on E's coefficients
   bool weight_by_time = false, accept_poor = false;
   double max_predicted_error = rad2deg(app::CalibrateOptions{}.max_predicted_error);  ///< deg
   std::string location, date;
@@ -66,6 +68,14 @@ struct CalibrateFlags {
     cmd->add_flag("--gyro-matrix", gyro_matrix,
                   "refined: also estimate the gyro's per-axis scale factors and axis non-orthogonality, a symmetric "
                   "3×3 rate correction with the common scale (docs/derivation.md §4)");
+    cmd->add_flag("--gyro-datasheet", gyro_datasheet,
+                  "refined: --gyro-matrix with a datasheet prior on each axis's scale and each pair's non-orthogonality "
+                  "(0.5 %, 0.3°), it and the rest's gyro bias weighed against the data as the covariance counts them "
+                  "(docs/accuracy.md, \"A datasheet prior\")");
+    cmd->add_option("--gyro-scale-sigma", gyro_scale_sigma,
+                    "refined --gyro-matrix/--gyro-datasheet: 1σ of each gyro axis's scale error, % (with --gyro-skew-sigma)");
+    cmd->add_option("--gyro-skew-sigma", gyro_skew_sigma,
+                    "refined --gyro-matrix/--gyro-datasheet: 1σ of each pair of gyro axes' non-orthogonality, deg");
     cmd->add_flag("--no-time-offset", no_time_offset, "refined: do not estimate the magnetometer's time offset");
     cmd->add_flag("--prior,!--no-prior", prior,
                   "refined: take a firmware log's own calibration (ArduPilot COMPASS_*, PX4 CAL_MAG*) as a prior on S (the "
@@ -100,7 +110,14 @@ struct CalibrateFlags {
     opt.refined.estimate_gyro_bias = !no_gyro_bias;
     opt.refined.estimate_time_offset = !no_time_offset;
     opt.refined.estimate_gyro_scale = gyro_scale;
-    opt.refined.estimate_gyro_shape = gyro_matrix;
+    opt.refined.estimate_gyro_shape = gyro_matrix || gyro_datasheet;
+    if (gyro_scale_sigma < 0 || gyro_skew_sigma < 0 || (gyro_scale_sigma > 0) != (gyro_skew_sigma > 0))
+      throw InputError("--gyro-scale-sigma, --gyro-skew-sigma: give both, positive");
+    if (gyro_datasheet) opt.refined = with_gyro_datasheet(opt.refined);
+    if (gyro_scale_sigma > 0) {
+      opt.refined.gyro_axis_scale_sigma = gyro_scale_sigma / 100;
+      opt.refined.gyro_axis_skew_sigma = deg2rad(gyro_skew_sigma);
+    }
     if (attitude == "gyro" || attitude == "strapdown") opt.attitude_source = AttitudeSource::Strapdown;
     opt.refined.log_prior = prior;
     if (attitude == "ground-truth") opt.attitude_source = AttitudeSource::GroundTruth;

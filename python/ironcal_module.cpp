@@ -116,6 +116,7 @@ cli::CalibrateFlags calibrate_flags(Keywords& kw, const std::string& method) {
   on = false;
   if (kw.take("gyro_scale", on)) f.gyro_scale = on;
   if (kw.take("gyro_matrix", on)) f.gyro_matrix = on;
+  if (kw.take("gyro_datasheet", on)) f.gyro_datasheet = on;
   on = true;
   if (kw.take("prior", on)) f.prior = on;
   on = true;

@@ -174,3 +174,31 @@ TEST(Uncertainty, NeesStaysConsistentWithGyroNoise) {
   EXPECT_GT(u.nees_inclination, 0.25);
   EXPECT_LT(u.nees_inclination, 2.0);
 }
+
+// --gyro-datasheet (the gyro's axes with a datasheet prior, the rest's bias and that prior weighed as
+// the covariance counts the data) on the simulated procedure, whose gyro has no scale error and
+// which turns about z: E's other entries are the prior's, and they cost θ precision (measured
+// 0.161° against the default's 0.033°, docs/accuracy.md §3), so it is not the default; its
+// covariance must still cover that error.
+TEST(Uncertainty, GyroDatasheetCovarianceCoversTheSimulation) {
+  CalibrateOptions axes;
+  axes.refined = with_gyro_datasheet(axes.refined);
+  const UncertaintyStudy d = uncertainty_study(20), a = uncertainty_study(20, SimConfig{}, axes);
+  std::printf("default / --gyro-datasheet: RMS error ψ0 %.4f° / %.4f°, θ %.4f° / %.4f°; reported σ ψ0 %.4f° / %.4f°, θ %.4f° / "
+              "%.4f°; NEES ψ0 %.2f / %.2f, θ %.2f / %.2f\n",
+              d.rms_error_heading0_deg, a.rms_error_heading0_deg, d.rms_error_inclination_deg, a.rms_error_inclination_deg,
+              d.reported_sigma_heading0_deg, a.reported_sigma_heading0_deg, d.reported_sigma_inclination_deg,
+              a.reported_sigma_inclination_deg, d.nees_heading0, a.nees_heading0, d.nees_inclination, a.nees_inclination);
+  EXPECT_LT(a.nees_heading0, 2.0);
+  EXPECT_LT(a.nees_inclination, 2.0);
+  // The bias held as counted does not itself cost precision: E does (the same without E).
+  CalibrateOptions bias_only;
+  bias_only.refined.bias_prior_counted = true;
+  const UncertaintyStudy b = uncertainty_study(20, SimConfig{}, bias_only);
+  std::printf("the rest's bias as counted, without E: RMS error ψ0 %.4f°, θ %.4f°, NEES %.2f / %.2f\n",
+              b.rms_error_heading0_deg, b.rms_error_inclination_deg, b.nees_heading0, b.nees_inclination);
+  EXPECT_LT(b.rms_error_heading0_deg, 1.1 * d.rms_error_heading0_deg);
+  EXPECT_LT(b.rms_error_inclination_deg, 1.1 * d.rms_error_inclination_deg);
+  EXPECT_LT(b.nees_heading0, 2.0);
+  EXPECT_LT(b.nees_inclination, 2.0);
+}

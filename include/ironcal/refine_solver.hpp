@@ -71,6 +71,10 @@ template <typename Scalar> struct RefinePriors {
   Scalar time_offset = 0, time_offset_sigma = Scalar(1e-9);
   Scalar gyro_scale_sigma = Scalar(1e-9);  ///< δs, around 0
   Scalar gyro_shape_sigma = Scalar(1e-9);  ///< e₁…e₅ (the scale factors' and axes' differences), around 0
+  /// Where positive, the prior on e is on E's entries instead (gyro_rate_correction): each axis's
+  /// scale error E_ii with this σ, each pair's non-orthogonality E_ij with gyro_axis_skew_sigma,
+  /// independently, as a datasheet gives them; gyro_scale_sigma and gyro_shape_sigma then unused.
+  Scalar gyro_axis_scale_sigma = 0, gyro_axis_skew_sigma = 0;
   bool has_heading0 = false, has_inclination = false;
   Scalar heading0 = 0, heading0_sigma = 1, inclination = 0, inclination_sigma = 1;
   /// A prior on S up to its scale (a firmware's calibration, docs/derivation.md "the log's
@@ -359,8 +363,22 @@ template <typename Scalar>
 void refine_add_priors(const RefinePriors<Scalar>& pr, const RefineEstimate<Scalar>& est, NormalEquations<Scalar, kRefSize>& ne) {
   for (int i = 0; i < 3; ++i) ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), pr.bias_sigma(i));
   ne.add_prior(kRefTimeOffset, est.p(kRefTimeOffset) - pr.time_offset, pr.time_offset_sigma);
-  ne.add_prior(kRefGyroScale, est.p(kRefGyroScale), pr.gyro_scale_sigma);
-  for (int i = 1; i < kRefGyroCorrection; ++i) ne.add_prior(kRefGyroScale + i, est.p(kRefGyroScale + i), pr.gyro_shape_sigma);
+  if (pr.gyro_axis_scale_sigma > 0) {  // E_xx = e₀ + e₁, E_yy = e₀ + e₂, E_zz = e₀, E_xy/xz/yz = e₃/e₄/e₅
+    Eigen::Matrix<Scalar, 6, kRefGyroCorrection> a = Eigen::Matrix<Scalar, 6, kRefGyroCorrection>::Zero();
+    a(0, 0) = a(0, 1) = a(1, 0) = a(1, 2) = a(2, 0) = a(3, 3) = a(4, 4) = a(5, 5) = 1;
+    Eigen::Matrix<Scalar, 6, 1> w;
+    w << Vec3<Scalar>::Constant(1 / (pr.gyro_axis_scale_sigma * pr.gyro_axis_scale_sigma)),
+        Vec3<Scalar>::Constant(1 / (pr.gyro_axis_skew_sigma * pr.gyro_axis_skew_sigma));
+    const Eigen::Matrix<Scalar, kRefGyroCorrection, kRefGyroCorrection> info = a.transpose() * w.asDiagonal() * a;
+    const Eigen::Matrix<Scalar, kRefGyroCorrection, 1> e = est.p.template segment<kRefGyroCorrection>(kRefGyroScale),
+                                                       g = info * e;
+    ne.JtJ.template block<kRefGyroCorrection, kRefGyroCorrection>(kRefGyroScale, kRefGyroScale) += info;
+    ne.Jtr.template segment<kRefGyroCorrection>(kRefGyroScale) += g;
+    ne.cost += e.dot(g);
+  } else {
+    ne.add_prior(kRefGyroScale, est.p(kRefGyroScale), pr.gyro_scale_sigma);
+    for (int i = 1; i < kRefGyroCorrection; ++i) ne.add_prior(kRefGyroScale + i, est.p(kRefGyroScale + i), pr.gyro_shape_sigma);
+  }
   if (pr.has_heading0) ne.add_prior(kRefHeading0, wrap_pi(est.p(kRefHeading0) - pr.heading0), pr.heading0_sigma);
   if (pr.has_inclination) {
     const Scalar t = est.p(kRefTanIncl);

@@ -33,6 +33,12 @@ struct RefinedOptions {
   /// Also the gyro's per-axis scale factors and axis non-orthogonality, a symmetric rate correction
   /// (--gyro-matrix: on, with the common scale; docs/derivation.md §4).
   bool estimate_gyro_shape = false;
+  /// With estimate_gyro_shape, the prior on E's entries: each axis's scale error and each pair's
+  /// non-orthogonality (rad), 1σ; 0: the 2 % of a sensitivity tolerance on δs and on the shape.
+  double gyro_axis_scale_sigma = 0, gyro_axis_skew_sigma = 0;
+  /// The gyro bias's prior (the rest's) and E's weighed against the data as the covariance counts
+  /// them (N/κ effective samples, σ² a posteriori), then the solve continues (refined.cpp).
+  bool bias_prior_counted = false, gyro_axes_prior_counted = false;
   double gate_chi2 = RefineParams<double>{}.gate_chi2;  ///< χ²(3) at 0.999; 0 = keep every sample
   int max_iterations = RefineParams<double>{}.max_iterations;
   /// Consecutive samples within 0.6° of attitude (a rest, a slow turn) count as at most 3
@@ -56,6 +62,17 @@ struct RefinedOptions {
   /// that memory and time stay bounded (docs/performance.md); fewer use every sample.
   std::size_t thin_above = 250000;
 };
+
+/// --gyro-datasheet: the gyro's scale factors and axes estimated (estimate_gyro_shape) with a MEMS
+/// datasheet's prior, 0.5 % per axis and 0.3° per pair of axes (docs/accuracy.md, "A datasheet
+/// prior"), that prior and the rest's bias weighed against the data as the covariance counts them.
+inline RefinedOptions with_gyro_datasheet(RefinedOptions r) {
+  r.estimate_gyro_shape = true;
+  r.gyro_axis_scale_sigma = 0.005;
+  r.gyro_axis_skew_sigma = deg2rad(0.3);
+  r.bias_prior_counted = r.gyro_axes_prior_counted = true;
+  return r;
+}
 
 /// The paper's filters' options (Method::Ekf14, Method::Kf12).
 struct FilterOptions {

@@ -178,7 +178,11 @@ RefinePriors<double> refine_priors(const CalibrateOptions& opt, const Eigen::Vec
   if (opt.refined.estimate_gyro_bias) pr.bias_sigma = bias_sigma;
   if (opt.refined.estimate_time_offset) pr.time_offset_sigma = kTimeOffsetPriorSigma;
   if (opt.refined.estimate_gyro_scale || opt.refined.estimate_gyro_shape) pr.gyro_scale_sigma = kGyroScalePriorSigma;
-  if (opt.refined.estimate_gyro_shape) pr.gyro_shape_sigma = kGyroScalePriorSigma;
+  if (opt.refined.estimate_gyro_shape) {
+    pr.gyro_shape_sigma = kGyroScalePriorSigma;
+    pr.gyro_axis_scale_sigma = opt.refined.gyro_axis_scale_sigma;
+    pr.gyro_axis_skew_sigma = opt.refined.gyro_axis_skew_sigma;
+  }
   if (opt.heading0) {
     pr.has_heading0 = true;
     pr.heading0 = *opt.heading0;
@@ -354,6 +358,30 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
   return out;
 }
 
+/// The gyro's priors (the rest's bias, E's datasheet σ) against data whose residuals are
+/// correlated: weighed as the covariance counts the data (N/κ samples, σ² a posteriori), as
+/// reweigh_s_prior weighs the S prior, and the solve continues on all samples. Otherwise the
+/// many correlated samples move the bias by tens of its σ to take up what the model lacks.
+void reweigh_gyro_priors(const Problem& pb, const SampleSet& set, const RefinedOptions& ro, RefineEstimate<double>& est,
+                         RefinePass<double>& pass, RefinePriors<double>& pr) {
+  const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * pass.used - kRefCounted);
+  const double inflation = refine_correlation_inflation(span_of(set.r), span_of(set.rejected));
+  const double data_share = pass.sigma2 / sigma2_post / inflation;
+  if (!(data_share > 0) || !std::isfinite(data_share) || data_share >= 1) return;
+  const double k = std::sqrt(data_share);
+  if (ro.bias_prior_counted) pr.bias_sigma *= k;
+  if (ro.gyro_axes_prior_counted) {
+    pr.gyro_scale_sigma *= k;
+    pr.gyro_shape_sigma *= k;
+    pr.gyro_axis_scale_sigma *= k;
+    pr.gyro_axis_skew_sigma *= k;
+  }
+  const RefineStatus s = refine_iterate(set.ws, span_of(set.obs), pb.m0, pr, pb.params, true, est, pass, 0.0,
+                                        pb.params.stop_decrease, ThreadedParts{});
+  if (s == RefineStatus::Unobservable)
+    throw DegenerateData(pb.log.path + ": " + describe_unobservable(pass.ne.information()));
+}
+
 }  // namespace
 
 Eigen::Vector3d gyro_bias_prior_sigma(const Alignment& al) {
@@ -418,6 +446,9 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   }
   const WeighedPrior weighted =
       prior ? reweigh_s_prior(pb, *all, est, pass, magnetometer_noise_at_rest(log, al)) : WeighedPrior{pb.priors, pb.priors};
+  RefinePriors<double> gyro_solved = weighted.solved;
+  if (opt.refined.bias_prior_counted || opt.refined.gyro_axes_prior_counted)
+    reweigh_gyro_priors(pb, *all, opt.refined, est, pass, gyro_solved);
   // Residuals of consecutive samples are correlated (refine_correlation_inflation): N samples
   // know what N/κ independent ones would.
   const double kappa = refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(std::as_const(all->rejected)));
@@ -435,9 +466,16 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   RefinePriors<double> other_priors = pb.priors;
   other_priors.has_s = false;
   if (pb.priors.has_s) other_priors.has_inclination = false;  // weighed with the S prior (reweigh_s_prior)
-  NormalEquations<double, kRefSize> other_prior_ne;
+  NormalEquations<double, kRefSize> other_prior_ne, other_solved_ne;
   refine_add_priors(other_priors, est, other_prior_ne);
   const RefineMatrix<double> other_prior_info = other_prior_ne.information();
+  RefinePriors<double> other_solved = other_priors;  // as the solve weighed them (reweigh_gyro_priors)
+  other_solved.bias_sigma = gyro_solved.bias_sigma;
+  other_solved.gyro_scale_sigma = gyro_solved.gyro_scale_sigma;
+  other_solved.gyro_shape_sigma = gyro_solved.gyro_shape_sigma;
+  other_solved.gyro_axis_scale_sigma = gyro_solved.gyro_axis_scale_sigma;
+  other_solved.gyro_axis_skew_sigma = gyro_solved.gyro_axis_skew_sigma;
+  refine_add_priors(other_solved, est, other_solved_ne);
   RefineMatrix<double> prior_info = other_prior_info, s_prior_solved = RefineMatrix<double>::Zero();
   if (pb.priors.has_s) {
     prior_info.topLeftCorner<12, 12>() += refine_s_prior_information(weighted.counted);
@@ -449,7 +487,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     }
   }
   RefineMatrix<double> info =
-      (pass.ne.information() - other_prior_info - s_prior_solved) * (pass.sigma2 / sigma2_post) / kappa + prior_info;
+      (pass.ne.information() - other_solved_ne.information() - s_prior_solved) * (pass.sigma2 / sigma2_post) / kappa + prior_info;
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
     throw DegenerateData(log.path + ": " + describe_unobservable(info));

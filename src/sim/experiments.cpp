@@ -157,7 +157,7 @@ std::string attitude_csv(const Log& log) {
 
 }  // namespace
 
-UncertaintyStudy uncertainty_study(int seeds, const SimConfig& base) {
+UncertaintyStudy uncertainty_study(int seeds, const SimConfig& base, const CalibrateOptions& opt) {
   UncertaintyStudy u;
   u.seeds = seeds;
   for (int seed = 1; seed <= seeds; ++seed) {
@@ -165,7 +165,7 @@ UncertaintyStudy uncertainty_study(int seeds, const SimConfig& base) {
     cfg.seed = static_cast<std::uint64_t>(1000 + seed);
     SimTruth truth;
     const Log log = simulate(cfg, &truth);
-    const CalibrationResult r = calibrate(log, CalibrateOptions{});
+    const CalibrationResult r = calibrate(log, opt);
     const double dh = wrap_pi(r.heading0 - deg2rad(cfg.heading0_deg));
     const double di = r.inclination - deg2rad(cfg.inclination_deg);
     u.nees_heading0 += dh * dh / (*r.heading0_sigma * *r.heading0_sigma);

@@ -61,6 +61,6 @@ struct UncertaintyStudy {
   double crb_heading0_deg = 0, crb_inclination_deg = 0;  ///< √ of the bound, mean over seeds
   double reported_sigma_heading0_deg = 0, reported_sigma_inclination_deg = 0;
 };
-UncertaintyStudy uncertainty_study(int seeds, const SimConfig& base = SimConfig{});
+UncertaintyStudy uncertainty_study(int seeds, const SimConfig& base = SimConfig{}, const CalibrateOptions& opt = CalibrateOptions{});
 
 }  // namespace ironcal::app

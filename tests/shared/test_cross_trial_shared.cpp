@@ -88,3 +88,25 @@ TEST(SharedCrossTrial, FastTrialWithoutTheStaticStart) {
               ours, ours / factory, r.static_period_s, 1000 * f.magnetometer_time_offset_s);
   EXPECT_LT(ours, 1.15 * factory);
 }
+
+// Issue 26 item 2, opt-in (--gyro-datasheet): the gyro's axes with a datasheet prior, the rest's bias
+// and that prior weighed as the covariance counts the data. The inclination is then the lab
+// field's (≈ 70.2°, from the optical reference) within 3° on every trial, where the default's
+// is 59.5–69.0°; the cross-trial median improves and its worst stays bounded (measured 1.25×
+// against the default's 1.15×, docs/accuracy.md "A datasheet prior").
+TEST(SharedCrossTrial, GyroDatasheetPutsTheInclinationAtTheField) {
+  const std::vector<CrossTrialLog> logs = broad_rotation_trials();
+  if (logs.empty()) GTEST_SKIP() << "../shared/data/broad not found";
+  CrossTrialOptions opt;
+  opt.distortion = default_test_distortion();
+  const CrossTrialTable def = cross_trial(logs, opt);
+  opt.calibrate.refined = with_gyro_datasheet(opt.calibrate.refined);
+  const CrossTrialTable axes = cross_trial(logs, opt);
+  print("--gyro-datasheet", axes);
+  constexpr double kLabInclination = 70.2;
+  for (std::size_t i = 0; i < axes.calibrations.size(); ++i)
+    EXPECT_NEAR(axes.calibrations[i].inclination_deg, kLabInclination, 3.0) << axes.names[i];
+  EXPECT_LT(axes.median, def.median);
+  EXPECT_LT(axes.worst, 1.35);
+  EXPECT_EQ(axes.added_covered, axes.added_pairs);
+}
