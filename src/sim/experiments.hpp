@@ -51,8 +51,8 @@ struct AxisUpCurve {
 std::vector<AxisUpCurve> axis_up_curves(const Eigen::Matrix<double, 3, 4>& S, const SimTruth& truth, int points = 36);
 
 /// Is the reported uncertainty honest? Over `seeds` simulations of the paper's procedure, the
-/// default method's errors of ψ0 and θ against its own 1-σ (NEES, 1 when consistent) and against
-/// the Cramér–Rao bound of the procedure (the Fisher information of eq. 12 at the truth, with
+/// calibration's (`opt`, the default) errors of ψ0 and θ against its own 1-σ (NEES, 1 when
+/// consistent) and against the Cramér–Rao bound of the procedure (the Fisher information of eq. 12 at the truth, with
 /// the true attitude and the true magnetometer noise).
 struct UncertaintyStudy {
   int seeds = 0;
