@@ -68,13 +68,18 @@ TEST(AttitudeNoiseParts, TwoPartsSumWhatOnePartSums) {
   struct Case {
     std::vector<std::size_t> changes;
     bool chained;
+    int recur = 0;  // > 0: chain ids taken modulo this, so that a chain comes back after another
   };
   // 1000 samples: a chained sum splits at 600, an unchained one at 500; chain changes at, before
   // and away from the split.
-  const Case cases[] = {{{300, 600}, true}, {{500}, true}, {{}, true}, {{599}, true}, {{500}, false}, {{200, 700}, false}};
+  const Case cases[] = {{{300, 600}, true},      {{500}, true},          {{}, true},
+                        {{599}, true},           {{500}, false},         {{200, 700}, false},
+                        {{300, 550, 800}, true, 2}, {{200, 450, 700}, false, 2}};
   for (const Case& c : cases) {
-    const std::vector<Sample> obs = samples(1000, c.changes, rng);
-    const int chains = static_cast<int>(c.changes.size()) + 1;
+    std::vector<Sample> obs = samples(1000, c.changes, rng);
+    if (c.recur > 0)
+      for (Sample& s : obs) s.chain %= c.recur;
+    const int chains = c.recur > 0 ? c.recur : static_cast<int>(c.changes.size()) + 1;
     const RefineMatrix<double> one = attitude_noise(obs, chains, c.chained, std::numeric_limits<std::size_t>::max());
     const RefineMatrix<double> two = attitude_noise(obs, chains, c.chained, 0);
     ASSERT_GT(one.norm(), 0);

@@ -119,6 +119,11 @@ template <typename Scalar> struct RefineChain {
   Scalar psi = 0, psi_prev = 0, psi_step = 0;
   Eigen::Matrix<Scalar, kRefSize, 3> attitude_total = Eigen::Matrix<Scalar, kRefSize, 3>::Zero();  ///< refine_attitude_noise
   Eigen::Matrix<Scalar, kRefSize, 3> attitude_total_second = Eigen::Matrix<Scalar, kRefSize, 3>::Zero();  ///< its second part
+  /// refine_attitude_noise in two parts: Σ Δt·P (P the sum of the run's columns before the sample)
+  /// and Σ Δt, per part.
+  Eigen::Matrix<Scalar, kRefSize, 3> attitude_weighted = Eigen::Matrix<Scalar, kRefSize, 3>::Zero();
+  Eigen::Matrix<Scalar, kRefSize, 3> attitude_weighted_second = Eigen::Matrix<Scalar, kRefSize, 3>::Zero();
+  Scalar attitude_duration = 0, attitude_duration_second = 0;
 };
 
 /// Caller-owned buffers of one sample set: per sample (n) and per attitude chain.
@@ -272,6 +277,20 @@ void add_scaled_gram(RefineMatrix<Scalar>& B, const Eigen::Matrix<Scalar, kRefSi
       acc += M(i, 1) * M(j, 1);
       acc += M(i, 2) * M(j, 2);
       B(i, j) += dt * acc;
+      if (i != j) B(j, i) = B(i, j);
+    }
+}
+
+/// B += M·Nᵀ + N·Mᵀ on the leading size × size block, symmetric to the bit.
+template <typename Scalar>
+void add_symmetric_cross(RefineMatrix<Scalar>& B, const Eigen::Matrix<Scalar, kRefSize, 3>& M,
+                         const Eigen::Matrix<Scalar, kRefSize, 3>& N, int size = kRefSize) {
+  for (int j = 0; j < size; ++j)
+    for (int i = j; i < size; ++i) {
+      Scalar acc = M(i, 0) * N(j, 0) + N(i, 0) * M(j, 0);
+      acc += M(i, 1) * N(j, 1) + N(i, 1) * M(j, 1);
+      acc += M(i, 2) * N(j, 2) + N(i, 2) * M(j, 2);
+      B(i, j) += acc;
       if (i != j) B(j, i) = B(i, j);
     }
 }
@@ -499,9 +518,11 @@ Scalar refine_correlation_inflation(Span<const Vec3<Scalar>> r, Span<const char>
 /// Cov = H⁻¹·B·H⁻¹·q with B = Σ_j M_j M_jᵀ Δt_j, M_j = Σ_{i≥j, same chain} J_iᵀ W_i K_i, q the
 /// walk's density (rad²/s per axis). The weights W_i are the last pass's (its σ², attitude weights, gate);
 /// other chains' headings are taken as fixed. Two passes: each chain's total, then B. From
-/// par.attitude_noise_parallel_samples samples each pass is summed as two parts (Parts policy):
-/// the second starts at the split with the bias chain stepped there and the first part's sum
-/// since the last chain change, so only the order of the sums differs.
+/// par.attitude_noise_parallel_samples samples one pass in two parts (Parts policy), which needs
+/// no total first: with P_i the sum of the run's columns before i, per chain
+/// Σ Δt (T−P)(T−P)ᵀ = D·TTᵀ − T·Qᵀ − Q·Tᵀ + Σ Δt·PPᵀ (D = Σ Δt, Q = Σ Δt·P); the second part
+/// starts at the split with the bias chain stepped there and P = 0, and the run it cuts takes the
+/// first part's P0 afterwards (P = P0 + P′ expands alike), so each sample is linearized once.
 template <typename Scalar, class Sample, class Parts = SequentialParts>
 RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Span<const Sample> obs,
                                            const RefineEstimate<Scalar>& est, Scalar m0, Scalar sigma2,
@@ -538,6 +559,78 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
   BiasCorrectionChain<Scalar> chain_at_split(db, ds, par.gyro_shape);
   int index_at_split = -1;
   Cols before_split = Cols::Zero();  // Σ over the samples of obs[split]'s chain before the split
+  const int gram_size = par.gyro_shape ? kRefSize : kRefCounted;
+  if (split < n) {
+    for (RefineChain<Scalar>& c : ws.chains)
+      c.attitude_weighted.setZero(), c.attitude_weighted_second.setZero(), c.attitude_duration = c.attitude_duration_second = 0;
+    RefineMatrix<Scalar> G = RefineMatrix<Scalar>::Zero(), G_second = RefineMatrix<Scalar>::Zero();
+    Cols P0 = Cols::Zero(), Q_cut = Cols::Zero();  // P at the split; Σ Δt·P′ over the run the split cuts
+    Scalar D_cut = 0;
+    auto one_pass_first = [&] {
+      BiasCorrectionChain<Scalar> chain(db, ds, par.gyro_shape);
+      int index = -1;
+      Cols P = Cols::Zero();
+      for (std::size_t i = 0; i < split; ++i) {
+        const bool first = is_first(i);
+        if (first) P.setZero();
+        const Cols c = column(i, chain, index);
+        RefineChain<Scalar>& ch = ws.chains[obs[i].chain];
+        if (!first) {
+          const Scalar dt = static_cast<Scalar>(obs[i].t - obs[i - 1].t);
+          refine_detail::add_scaled_gram(G, P, dt, gram_size);
+          ch.attitude_weighted += dt * P;
+          ch.attitude_duration += dt;
+        }
+        P += c;
+        ch.attitude_total += c;
+      }
+      P0 = P;
+    };
+    auto one_pass_second = [&] {
+      for (std::size_t i = 0; i < split; ++i) refine_detail::chain_to(chain_at_split, index_at_split, obs[i]);
+      BiasCorrectionChain<Scalar> chain = chain_at_split;
+      int index = index_at_split;
+      Cols P = Cols::Zero();
+      bool cut = true;
+      for (std::size_t i = split; i < n; ++i) {
+        const bool first = is_first(i);
+        if (first) P.setZero(), cut = false;
+        const Cols c = column(i, chain, index);
+        RefineChain<Scalar>& ch = ws.chains[obs[i].chain];
+        if (!first) {
+          const Scalar dt = static_cast<Scalar>(obs[i].t - obs[i - 1].t);
+          refine_detail::add_scaled_gram(G_second, P, dt, gram_size);
+          if (cut) {
+            Q_cut += dt * P;
+            D_cut += dt;
+          } else {
+            ch.attitude_weighted_second += dt * P;
+            ch.attitude_duration_second += dt;
+          }
+        }
+        P += c;
+        ch.attitude_total_second += c;
+      }
+    };
+    parts(one_pass_first, one_pass_second);
+    G += G_second;
+    // The cut run: Σ Δt (P0 + P′)(P0 + P′)ᵀ = Σ Δt·P′P′ᵀ + D·P0P0ᵀ + P0·Q′ᵀ + Q′·P0ᵀ.
+    if (D_cut > 0) {
+      RefineChain<Scalar>& ch = ws.chains[obs[split].chain];
+      refine_detail::add_scaled_gram(G, P0, D_cut, gram_size);
+      refine_detail::add_symmetric_cross(G, P0, Q_cut, gram_size);
+      ch.attitude_weighted += Q_cut + D_cut * P0;
+      ch.attitude_duration += D_cut;
+    }
+    for (RefineChain<Scalar>& c : ws.chains) {
+      const Cols T = c.attitude_total + c.attitude_total_second;
+      const Cols Q = c.attitude_weighted + c.attitude_weighted_second;
+      refine_detail::add_scaled_gram(G, T, c.attitude_duration + c.attitude_duration_second, gram_size);
+      refine_detail::add_symmetric_cross(G, T, Cols(-Q), gram_size);
+      c.attitude_total = T;
+    }
+    return G;
+  }
   auto totals_first = [&] {
     BiasCorrectionChain<Scalar> chain(db, ds, par.gyro_shape);
     int index = -1;
@@ -562,7 +655,6 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
   } else {
     totals_first();
   }
-  const int gram_size = par.gyro_shape ? kRefSize : kRefCounted;
   auto sum_b = [&](std::size_t from, std::size_t to, BiasCorrectionChain<Scalar> chain, int index, Cols before) {
     RefineMatrix<Scalar> B = RefineMatrix<Scalar>::Zero();
     for (std::size_t i = from; i < to; ++i) {
