@@ -281,6 +281,22 @@ void add_scaled_gram(RefineMatrix<Scalar>& B, const Eigen::Matrix<Scalar, kRefSi
     }
 }
 
+/// The lower triangle of add_scaled_gram's sum, not mirrored (mirror_lower): the inner loop
+/// runs down a column, so the compiler vectorizes it.
+template <typename Scalar>
+void add_scaled_gram_lower(RefineMatrix<Scalar>& B, const Eigen::Matrix<Scalar, kRefSize, 3>& M, Scalar dt, int size = kRefSize) {
+  Scalar* __restrict b = B.data();
+  const Scalar* __restrict m = M.data();
+  for (int j = 0; j < size; ++j) {
+    const Scalar m0 = dt * m[j], m1 = dt * m[kRefSize + j], m2 = dt * m[2 * kRefSize + j];
+    for (int i = j; i < size; ++i) b[j * kRefSize + i] += m[i] * m0 + m[kRefSize + i] * m1 + m[2 * kRefSize + i] * m2;
+  }
+}
+template <typename Scalar> void mirror_lower(RefineMatrix<Scalar>& B, int size = kRefSize) {
+  for (int j = 0; j < size; ++j)
+    for (int i = j + 1; i < size; ++i) B(j, i) = B(i, j);
+}
+
 /// B += M·Nᵀ + N·Mᵀ on the leading size × size block, symmetric to the bit.
 template <typename Scalar>
 void add_symmetric_cross(RefineMatrix<Scalar>& B, const Eigen::Matrix<Scalar, kRefSize, 3>& M,
@@ -577,7 +593,7 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
         RefineChain<Scalar>& ch = ws.chains[obs[i].chain];
         if (!first) {
           const Scalar dt = static_cast<Scalar>(obs[i].t - obs[i - 1].t);
-          refine_detail::add_scaled_gram(G, P, dt, gram_size);
+          refine_detail::add_scaled_gram_lower(G, P, dt, gram_size);
           ch.attitude_weighted += dt * P;
           ch.attitude_duration += dt;
         }
@@ -599,7 +615,7 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
         RefineChain<Scalar>& ch = ws.chains[obs[i].chain];
         if (!first) {
           const Scalar dt = static_cast<Scalar>(obs[i].t - obs[i - 1].t);
-          refine_detail::add_scaled_gram(G_second, P, dt, gram_size);
+          refine_detail::add_scaled_gram_lower(G_second, P, dt, gram_size);
           if (cut) {
             Q_cut += dt * P;
             D_cut += dt;
@@ -614,6 +630,7 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
     };
     parts(one_pass_first, one_pass_second);
     G += G_second;
+    refine_detail::mirror_lower(G, gram_size);
     // The cut run: Σ Δt (P0 + P′)(P0 + P′)ᵀ = Σ Δt·P′P′ᵀ + D·P0P0ᵀ + P0·Q′ᵀ + Q′·P0ᵀ.
     if (D_cut > 0) {
       RefineChain<Scalar>& ch = ws.chains[obs[split].chain];
