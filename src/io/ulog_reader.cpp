@@ -419,18 +419,4 @@ Basic basic_of(std::string_view t) {
 
 File read(std::string_view bytes, const std::string& name, bool mapped_file) { return Parser(bytes, name).run(mapped_file); }
 
-double value_at(std::string_view p, const FieldRef& f, size_t index) {
-  const size_t n = basic_size(f.basic), at = f.offset + index * n;
-  const uint64_t u = le(p, at, n);
-  switch (f.basic) {
-    case Basic::Int8: return double(int8_t(u));
-    case Basic::Int16: return double(int16_t(u));
-    case Basic::Int32: return double(int32_t(u));
-    case Basic::Int64: return double(int64_t(u));
-    case Basic::Float: { uint32_t w = uint32_t(u); float x; std::memcpy(&x, &w, 4); return x; }
-    case Basic::Double: { double x; std::memcpy(&x, &u, 8); return x; }
-    default: return double(u);
-  }
-}
-
 }  // namespace ironcal::app::ulog

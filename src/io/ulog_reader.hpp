@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <cstring>
 #include <map>
 #include <optional>
 #include <string>
@@ -83,7 +84,44 @@ Basic basic_of(std::string_view t);
 /// file mapping, whose pages the walk faults in ahead and releases behind it.
 File read(std::string_view bytes, const std::string& name, bool mapped_file = false);
 
+namespace detail {
+/// The little-endian unsigned integer of N bytes at p (one load where the compiler sees the pattern).
+template <int N> uint64_t le_bytes(const char* p) {
+  uint64_t v = 0;
+  for (int i = 0; i < N; ++i) v |= uint64_t(static_cast<unsigned char>(p[i])) << (8 * i);
+  return v;
+}
+}  // namespace detail
+
 /// Little-endian value of a basic type at payload[offset + index*size]; caller checked bounds.
-double value_at(std::string_view payload, const FieldRef& f, size_t index);
+/// Inline: the readers call it for every field of millions of messages.
+inline double value_at(std::string_view payload, const FieldRef& f, size_t index) {
+  using detail::le_bytes;
+  const char* at = payload.data() + f.offset;
+  switch (f.basic) {
+    case Basic::Int8: return double(int8_t(le_bytes<1>(at + index)));
+    case Basic::UInt8: case Basic::Bool: case Basic::Char: return double(le_bytes<1>(at + index));
+    case Basic::Int16: return double(int16_t(le_bytes<2>(at + 2 * index)));
+    case Basic::UInt16: return double(le_bytes<2>(at + 2 * index));
+    case Basic::Int32: return double(int32_t(le_bytes<4>(at + 4 * index)));
+    case Basic::UInt32: return double(le_bytes<4>(at + 4 * index));
+    case Basic::Int64: return double(int64_t(le_bytes<8>(at + 8 * index)));
+    case Basic::UInt64: return double(le_bytes<8>(at + 8 * index));
+    case Basic::Float: {
+      const uint32_t w = uint32_t(le_bytes<4>(at + 4 * index));
+      float x;
+      std::memcpy(&x, &w, 4);
+      return x;
+    }
+    case Basic::Double: {
+      const uint64_t w = le_bytes<8>(at + 8 * index);
+      double x;
+      std::memcpy(&x, &w, 8);
+      return x;
+    }
+    case Basic::Nested: break;
+  }
+  return 0;
+}
 
 }  // namespace ironcal::app::ulog
