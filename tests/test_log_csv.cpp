@@ -220,41 +220,6 @@ TEST(LogCsvErrors, SaturationNeedsARunAtAFarExtreme) {
   EXPECT_THAT(log.warnings[0], HasSubstr("log.csv:12:ax: saturated"));
 }
 
-// From kSideBySideSamples rows the medians and the saturation scans run on two threads: the same
-// verdicts, in the same order.
-TEST(LogCsvErrors, SaturationOnALongLog) {
-  const auto with_run = [](int len, const char* value, int col) {
-    std::string out = kHeader + "\n";
-    for (int i = 0; i < 25000; ++i) {
-      auto cells = clean_cells(i);
-      if (i >= 10 && i < 10 + len) cells[col] = value;
-      out += join(cells) + "\n";
-    }
-    return out;
-  };
-  EXPECT_THAT(error_of(with_run(5, "-3000", 8)), HasSubstr("log.csv:12:my: saturated: 5 consecutive"));
-  const Log gyro = parse(with_run(6, "4.5", 1));
-  ASSERT_EQ(gyro.gyro_saturated.size(), 1u);
-  EXPECT_DOUBLE_EQ(gyro.gyro_saturated[0].from, 0.09);
-  EXPECT_DOUBLE_EQ(gyro.gyro_saturated[0].to, 0.16);
-  ASSERT_EQ(gyro.warnings.size(), 1u);
-  EXPECT_THAT(gyro.warnings[0], HasSubstr("log.csv:12:gx: saturated: 6 consecutive"));
-  LogOptions opt;
-  opt.allow_saturation = true;
-  const Log log = parse(with_run(5, "4.5", 4), opt);
-  ASSERT_EQ(log.warnings.size(), 1u);
-  EXPECT_THAT(log.warnings[0], HasSubstr("log.csv:12:ax: saturated"));
-  // The units' verdict comes before any saturation's.
-  std::string deg = kHeader + "\n";
-  for (int i = 0; i < 25000; ++i) {
-    auto cells = clean_cells(i);
-    cells[1] = std::to_string(50 + i % 7);
-    if (i >= 10 && i < 15) cells[8] = "-3000";
-    deg += join(cells) + "\n";
-  }
-  EXPECT_THAT(error_of(deg), HasSubstr("is the log in deg/s?"));
-}
-
 TEST(LogCsvErrors, NeverCrashesOnMutatedInput) {
   const std::string base = clean_csv(15);
   std::mt19937 rng(7);

@@ -4,10 +4,8 @@
 #include "io/text.hpp"
 #include "util/errors.hpp"
 #include "util/memory.hpp"
-#include "util/parallel.hpp"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <cstdio>
 
@@ -224,55 +222,21 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
     throw InputError(f + ": only " + std::to_string(log.mag.size()) + " distinct magnetometer samples" + where +
                      "; need at least 10");
 
-  // Units: a median or peak rate no IMU produces means the log is in other units. The medians and
-  // the saturation scans below only read the log: on a long log they run side by side, and the
-  // verdicts follow in the order of the checks.
+  // Units: a median or peak rate no IMU produces means the log is in other units.
   std::vector<double> buf;
   reserve_huge(buf, std::max({log.imu.size(), accel_count(), log.mag.size()}), true);
-  const auto val = [&](int axis, size_t k) {
-    const int g = axis / 3, i = axis % 3;
-    return std::abs(g == 0 ? log.imu[k].gyro[i] : g == 1 ? accel_at(k)[i] : log.mag[k].mag[i]);
-  };
-  const auto count = [&](int axis) { return axis < 3 ? log.imu.size() : axis < 6 ? accel_count() : log.mag.size(); };
-  double gmax = 0, gmed = 0, amed = 0;
-  const auto medians = [&] {
-    for (const auto& s : log.imu) {
-      buf.push_back(s.gyro.norm());
-      gmax = std::max(gmax, buf.back());
-    }
-    gmed = median(buf);
-    buf.clear();
-    for (size_t k = 0; k < accel_count(); ++k) buf.push_back(accel_at(k).norm());
-    amed = median(buf);
-  };
-  struct Extreme {
-    double vmax = 0;
-    size_t best = 0, best_start = 0;  // the longest run at vmax
-  };
-  std::array<Extreme, 9> extremes;
-  const auto scans = [&] {
-    for (int axis = 0; axis < 9; ++axis) {
-      Extreme& x = extremes[axis];
-      const size_t n = count(axis);
-      for (size_t k = 0; k < n; ++k) x.vmax = std::max(x.vmax, val(axis, k));
-      if (!(x.vmax > 0)) continue;
-      size_t run = 0, start = 0;
-      for (size_t k = 0; k < n; ++k) {
-        if (val(axis, k) != x.vmax) { run = 0; continue; }
-        if (run++ == 0) start = k;
-        if (run > x.best) { x.best = run; x.best_start = start; }
-      }
-    }
-  };
-  if (log.imu.size() >= kSideBySideSamples) {
-    run_in_parallel(medians, scans);
-  } else {
-    medians();
-    scans();
+  double gmax = 0;
+  for (const auto& s : log.imu) {
+    buf.push_back(s.gyro.norm());
+    gmax = std::max(gmax, buf.back());
   }
+  const double gmed = median(buf);
   if (ctx.gyro_units == GyroUnits::RadPerSec && (gmed > 20 || gmax > 40))
     throw InputError(f + ": gyro rates up to " + num(gmax) + " rad/s (median " + num(gmed) +
                      ") are not physical: is the log in deg/s? pass --gyro-units deg/s");
+  buf.clear();
+  for (size_t k = 0; k < accel_count(); ++k) buf.push_back(accel_at(k).norm());
+  const double amed = median(buf);
   if (ctx.accel_units == AccelUnits::MetersPerSec2 && amed > 0.5 && amed < 2)
     throw InputError(f + ": the accelerometer's median magnitude is " + num(amed) +
                      " m/s2, about 1 if the log is in g: pass --accel-units g");
@@ -283,16 +247,26 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
   // Saturation: a run of samples pinned at the axis's extreme, far above its typical value.
   const char* units[3] = {"rad/s", "m/s2", "(log units)"};
   for (int axis = 0; axis < 9; ++axis) {
-    const int g = axis / 3;
-    const size_t n = count(axis);
+    const int g = axis / 3, i = axis % 3;
+    const size_t n = g == 0 ? log.imu.size() : g == 1 ? accel_count() : log.mag.size();
+    const auto val = [&](size_t k) {
+      return std::abs(g == 0 ? log.imu[k].gyro[i] : g == 1 ? accel_at(k)[i] : log.mag[k].mag[i]);
+    };
     const auto line = [&](size_t k) {
       return g == 0 ? log.imu[k].line : g == 1 ? accel_line(k) : log.mag[k].line;
     };
-    const double vmax = extremes[axis].vmax;
-    const size_t best = extremes[axis].best, best_start = extremes[axis].best_start;
-    if (!(vmax > 0) || best < 5) continue;
+    double vmax = 0;
+    for (size_t k = 0; k < n; ++k) vmax = std::max(vmax, val(k));
+    if (!(vmax > 0)) continue;
+    size_t run = 0, start = 0, best = 0, best_start = 0;
+    for (size_t k = 0; k < n; ++k) {
+      if (val(k) != vmax) { run = 0; continue; }
+      if (run++ == 0) start = k;
+      if (run > best) { best = run; best_start = start; }
+    }
+    if (best < 5) continue;
     buf.clear();
-    for (size_t k = 0; k < n; ++k) buf.push_back(val(axis, k));
+    for (size_t k = 0; k < n; ++k) buf.push_back(val(k));
     const double med = median(buf);
     if (vmax < 3 * med) continue;
     const std::string msg = f + ":" + std::to_string(line(best_start)) + ":" + ctx.columns[axis] + ": saturated: " +
@@ -300,7 +274,7 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
                             ", this axis's extreme (median " + num(med) + "); the sensor's range was exceeded";
     if (g == 0) {  // the attitude chains are cut across every pinned sample of the axis
       for (size_t k = 0; k < n; ++k) {
-        if (val(axis, k) != vmax) continue;
+        if (val(k) != vmax) continue;
         const double t0 = k > 0 ? log.imu[k - 1].t : log.imu[k].t, t1 = k + 1 < n ? log.imu[k + 1].t : log.imu[k].t;
         if (!log.gyro_saturated.empty() && t0 <= log.gyro_saturated.back().to) log.gyro_saturated.back().to = t1;
         else log.gyro_saturated.push_back({t0, t1});
