@@ -1,6 +1,7 @@
 // Cost of the pipeline's stages per sample (strapdown, one refinement pass), of log parsing
 // (MB/s) and of a whole calibrate() on 100 000 and 1 000 000 simulated samples.
 #include "bench_data.hpp"
+#include "pipeline/chains.hpp"
 #include "io/dataflash.hpp"
 #include "io/dataflash_write.hpp"
 #include "io/ulog.hpp"
@@ -95,6 +96,32 @@ void BM_bias_chain(benchmark::State& st) {
   report_per_sample(st, n);
 }
 BENCHMARK(BM_bias_chain)->Name("bias_chain_double")->Unit(benchmark::kMicrosecond);
+
+// refine_attitude_noise on one thread: Arg 0 the two passes (each chain's total, then B; logs
+// below the thinning), Arg 1 the one pass of the thinned logs (each sample linearized once), its
+// two parts run in turn.
+void BM_attitude_noise(benchmark::State& st) {
+  const PipelineData& d = pipeline_data();
+  const size_t n = d.obs.size();
+  std::vector<Vec3<double>> r(n);
+  std::vector<double> r2(n), scratch(n);
+  std::vector<char> rejected(n, 0);
+  std::vector<float> weight(n, 1.0f);
+  std::vector<RefineChain<double>> chains(size_t(app::chain_count(d.obs)));
+  const RefineWorkspace<double> ws{{r.data(), n}, {r2.data(), n}, {scratch.data(), n}, {rejected.data(), n},
+                                   {weight.data(), n}, {chains.data(), chains.size()}, 0};
+  RefineEstimate<double> est;
+  est.p = refine_start(d);
+  RefineParams<double> par;
+  if (st.range(0) == 1) par.attitude_noise_parallel_samples = 0;
+  for (auto _ : st) {
+    const RefineMatrix<double> B = refine_attitude_noise(ws, Span<const app::Observation>{d.obs.data(), n}, est, d.setup.m0,
+                                                         d.setup.sigma * d.setup.sigma, par);
+    benchmark::DoNotOptimize(B.data());
+  }
+  report_per_sample(st, double(n));
+}
+BENCHMARK(BM_attitude_noise)->Name("attitude_noise_double")->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 // The attitude stream of the pipeline: strapdown at every IMU sample, interpolation to each
 // magnetometer sample, a fresh Observation vector (once per calibrate(); the bias chain replaces re-integration).
