@@ -121,6 +121,31 @@ TEST(AnyMotion, GyroAxisOfTheWrongSignIsNamed) {
   }
 }
 
+// Above 2·kAxisCheckSamples IMU samples the check runs on every k-th sample: it still names a
+// wrong sign, and agrees with every sample's verdict to a fraction of a degree.
+TEST(AnyMotion, LongLogChecksAxesOnEveryKthSample) {
+  SimConfig cfg;
+  cfg.rate_hz = 3000;
+  cfg.mag_rate_hz = 100;
+  const Log log = simulate(cfg, nullptr);
+  ASSERT_GT(log.imu.size(), 2 * kAxisCheckSamples);
+  const AxisCheck right = check_gyro_axes(log, AttitudeOptions{});
+  EXPECT_FALSE(right.disagrees());
+  EXPECT_GE(right.windows, 3);
+  EXPECT_LT(right.given_deg, 2.0);
+  Log flipped = log;
+  for (ImuSample& s : flipped.imu) s.gyro.x() = -s.gyro.x();
+  const AxisCheck wrong = check_gyro_axes(flipped, AttitudeOptions{});
+  EXPECT_TRUE(wrong.disagrees());
+  EXPECT_EQ(to_string(gyro_axes_flag(flipped, wrong.best)), "-x,y,z");
+  // Every sample (the windows and the integration at stride 1) gives the same degrees, nearly.
+  const auto windows = gravity_windows(flipped, AttitudeOptions{});
+  int informative = 0;
+  const double every = rad2deg(gravity_disagreement(flipped, windows, GyroAxes{}, Eigen::Vector3d::Zero(), &informative));
+  EXPECT_EQ(wrong.windows, informative);
+  EXPECT_NEAR(wrong.given_deg, every, 0.05 * every);
+}
+
 TEST(AnyMotion, AxisFlagComposesWithTheMapGiven) {
   SimConfig cfg;
   SimTruth truth;

@@ -24,13 +24,13 @@ Eigen::Vector3d mapped(const GyroAxes& a, const Eigen::Vector3d& g) {
 }  // namespace
 
 WindowRotation integrate_window(const Log& log, size_t begin, size_t end, const GyroAxes& axes,
-                                const Eigen::Vector3d& bias) {
+                                const Eigen::Vector3d& bias, size_t stride) {
   Eigen::Quaterniond q = Eigen::Quaterniond::Identity();
   Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
   Eigen::Vector3d prev = mapped(axes, log.imu[begin].gyro) - bias;
-  for (size_t k = begin + 1; k < end; ++k) {
+  for (size_t j = begin, k = std::min(begin + stride, end - 1); j < k; j = k, k = std::min(k + stride, end - 1)) {
     const Eigen::Vector3d rate = mapped(axes, log.imu[k].gyro) - bias;
-    const double dt = log.imu[k].t - log.imu[k - 1].t;
+    const double dt = log.imu[k].t - log.imu[j].t;
     q = (q * quat_exp<double>(0.5 * (rate + prev) * dt)).normalized();
     sum += q.toRotationMatrix() * dt;
     prev = rate;
@@ -48,7 +48,7 @@ std::string to_string(const GyroAxes& a) {
 }
 
 std::vector<std::pair<size_t, size_t>> gravity_windows(const Log& log, const AttitudeOptions& opt,
-                                                       const GravityWindowOptions& w) {
+                                                       const GravityWindowOptions& w, size_t stride) {
   std::vector<std::pair<size_t, size_t>> out;
   if (log.imu.size() < 3) return out;
   const double duration = log.imu.back().t - log.imu.front().t;
@@ -57,7 +57,7 @@ std::vector<std::pair<size_t, size_t>> gravity_windows(const Log& log, const Att
   AttitudeOptions loose = opt;
   loose.quasi_static_rate = 1e9;  // the ends' rate does not matter: only their gravity does
   double next_start = log.imu.front().t;
-  for (size_t b = 1; b + 1 < log.imu.size(); ++b) {
+  for (size_t b = 1; b + 1 < log.imu.size(); b += stride) {
     if (log.imu[b].t < next_start || !quasi_static(log.imu[b], no_bias, loose)) continue;
     size_t e = b + 1;
     bool crosses = false;
@@ -73,7 +73,7 @@ std::vector<std::pair<size_t, size_t>> gravity_windows(const Log& log, const Att
 }
 
 double gravity_disagreement(const Log& log, const std::vector<std::pair<size_t, size_t>>& windows,
-                            const GyroAxes& axes, const Eigen::Vector3d& bias, int* informative) {
+                            const GyroAxes& axes, const Eigen::Vector3d& bias, int* informative, size_t stride) {
   // Only windows where gravity moved in the body, by the accelerometer or by this map's gyro,
   // say anything: a turn about the vertical leaves it still whatever the map.
   // The RMS, not the median: a wrong sign may leave most windows nearly right (those turning
@@ -83,7 +83,7 @@ double gravity_disagreement(const Log& log, const std::vector<std::pair<size_t, 
   int n = 0;
   for (const auto& [b, e] : windows) {
     const Eigen::Vector3d a_s = gravity_direction(log, b), a_e = gravity_direction(log, e - 1);
-    const Eigen::Vector3d predicted = integrate_window(log, b, e, axes, bias).dR.transpose() * a_s;
+    const Eigen::Vector3d predicted = integrate_window(log, b, e, axes, bias, stride).dR.transpose() * a_s;
     if (a_s.dot(a_e) > min_move && a_s.dot(predicted) > min_move) continue;
     sum += std::pow(std::acos(std::clamp(predicted.dot(a_e), -1.0, 1.0)), 2);
     ++n;
@@ -100,9 +100,10 @@ bool AxisCheck::disagrees() const {
 
 AxisCheck check_gyro_axes(const Log& log, const AttitudeOptions& opt) {
   AxisCheck c;
-  const auto windows = gravity_windows(log, opt);
+  const size_t n = log.imu.size(), stride = n > 2 * kAxisCheckSamples ? n / kAxisCheckSamples : 1;
+  const auto windows = gravity_windows(log, opt, {}, stride);
   const Eigen::Vector3d zero = Eigen::Vector3d::Zero();
-  c.given_deg = rad2deg(gravity_disagreement(log, windows, GyroAxes{}, zero, &c.windows));
+  c.given_deg = rad2deg(gravity_disagreement(log, windows, GyroAxes{}, zero, &c.windows, stride));
   c.best_deg = c.given_deg;
   if (!(c.given_deg > 10)) return c;  // agrees (or nothing to judge): spare the 47 others
   std::array<int, 3> perm{0, 1, 2};
@@ -110,7 +111,7 @@ AxisCheck check_gyro_axes(const Log& log, const AttitudeOptions& opt) {
     for (int signs = 0; signs < 8; ++signs) {
       GyroAxes a{perm, {signs & 1 ? -1 : 1, signs & 2 ? -1 : 1, signs & 4 ? -1 : 1}};
       if (a.identity()) continue;
-      const double d = rad2deg(gravity_disagreement(log, windows, a, zero, nullptr));
+      const double d = rad2deg(gravity_disagreement(log, windows, a, zero, nullptr, stride));
       if (d < c.best_deg) c.best_deg = d, c.best = a;
     }
   } while (std::next_permutation(perm.begin(), perm.end()));

@@ -18,9 +18,9 @@ struct GravityWindowOptions {
 };
 
 /// Windows [begin, end) of IMU indices whose two ends are quasi-static and that cross no gap or
-/// saturated span.
+/// saturated span; the starts tried are every `stride`-th sample.
 std::vector<std::pair<size_t, size_t>> gravity_windows(const Log& log, const AttitudeOptions& opt,
-                                                       const GravityWindowOptions& w = {});
+                                                       const GravityWindowOptions& w = {}, size_t stride = 1);
 
 /// Signed permutation applied to the gyro: body[i] = sign[i]·gyro[source[i]].
 struct GyroAxes {
@@ -33,17 +33,19 @@ std::string to_string(const GyroAxes& a);
 
 /// RMS angle (rad) between the accelerometer's direction at each window's end and the start's
 /// carried by the gyro (with `axes` and `bias`), over the windows in which gravity moves by 3° or
-/// more (their count in `informative`); NaN without any.
+/// more (their count in `informative`); NaN without any. The gyro integrated as integrate_window's
+/// `stride`.
 double gravity_disagreement(const Log& log, const std::vector<std::pair<size_t, size_t>>& windows,
-                            const GyroAxes& axes, const Eigen::Vector3d& bias, int* informative);
+                            const GyroAxes& axes, const Eigen::Vector3d& bias, int* informative, size_t stride = 1);
 
 /// A window's gyro rotation ΔR (start → end, body axes) and its bias Jacobian J:
-/// ΔR(bias + δ) ≈ ΔR(bias)·Exp(−J·δ) (docs/derivation.md, "gyro and gravity").
+/// ΔR(bias + δ) ≈ ΔR(bias)·Exp(−J·δ) (docs/derivation.md, "gyro and gravity"). The trapezoid
+/// steps over every `stride`-th sample from begin, and to end − 1.
 struct WindowRotation {
   Eigen::Matrix3d dR = Eigen::Matrix3d::Identity(), J = Eigen::Matrix3d::Zero();
 };
 WindowRotation integrate_window(const Log& log, size_t begin, size_t end, const GyroAxes& axes,
-                                const Eigen::Vector3d& bias);
+                                const Eigen::Vector3d& bias, size_t stride = 1);
 
 struct AxisCheck {
   int windows = 0;       ///< informative windows of the axes as read
@@ -52,7 +54,10 @@ struct AxisCheck {
   double best_deg = 0;
   bool disagrees() const;  ///< the given axes are clearly wrong and `best` clearly right
 };
-/// Scores the axes as read and, when they disagree, all 48 signed permutations.
+/// Scores the axes as read and, when they disagree, all 48 signed permutations. Above
+/// 2·kAxisCheckSamples IMU samples on every k-th sample (k = N / kAxisCheckSamples), as the change
+/// search thins: a half-second window still holds thousands, and the verdict is in degrees.
+constexpr size_t kAxisCheckSamples = 100000;
 AxisCheck check_gyro_axes(const Log& log, const AttitudeOptions& opt);
 
 /// The --gyro-axes to pass: `found` (relative to the axes as read) composed with the log's map.
