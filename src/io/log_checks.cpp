@@ -47,6 +47,26 @@ double median(std::vector<double>& v) {
   return *mid;
 }
 
+
+// stream_rate over the n times time_at(0 … n − 1), read in place.
+template <class TimeAt> StreamRate stream_rate_of(size_t n, const TimeAt& time_at) {
+  StreamRate r;
+  std::vector<double> dt;
+  reserve_huge(dt, n, true);
+  for (size_t k = 1; k < n; ++k)
+    if (time_at(k) > time_at(k - 1)) dt.push_back(time_at(k) - time_at(k - 1));
+  if (dt.empty()) return r;
+  const double gap = std::max(10 * median(dt), 1.0);
+  double gap_time = 0;
+  for (size_t k = 1; k < n; ++k)
+    if (time_at(k) - time_at(k - 1) > gap) {
+      r.gaps.push_back({time_at(k - 1), time_at(k)});
+      gap_time += time_at(k) - time_at(k - 1);
+    }
+  const double span = time_at(n - 1) - time_at(0) - gap_time;
+  r.hz = span > 0 ? double(n - 1 - r.gaps.size()) / span : 0;
+  return r;
+}
 }  // namespace
 
 AxisMap parse_axis_map(const std::string& spec, const std::string& flag) {
@@ -299,14 +319,16 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
 void check_mag_rate(Log& log, const std::string& fname, const std::string& source, const LogOptions& opt,
                     const std::string& advice) {
   const std::optional<TimeWindow>& w = opt.check_window ? opt.check_window : opt.window;
-  std::vector<double> t;
-  reserve_huge(t, log.mag.size(), true);
-  for (const MagSample& m : log.mag)
-    if (!w || w->contains(m.t)) t.push_back(m.t);
-  if (t.size() < 2) return;  // check_log reports too few samples
-  const StreamRate r = stream_rate(t);
+  std::vector<double> t;  // the window's times; without a window they are read in place
+  if (w)
+    for (const MagSample& m : log.mag)
+      if (w->contains(m.t)) t.push_back(m.t);
+  const size_t n = w ? t.size() : log.mag.size();
+  if (n < 2) return;  // check_log reports too few samples
+  const auto time_at = [&](size_t k) { return w ? t[k] : log.mag[k].t; };
+  const StreamRate r = stream_rate_of(n, time_at);
   const std::string within = w && (t.front() > log.mag.front().t || t.back() < log.mag.back().t) ? " between --from and --to" : "";
-  std::string what = std::to_string(t.size()) + " samples over " + format_number(t.back() - t.front()) + " s";
+  std::string what = std::to_string(n) + " samples over " + format_number(time_at(n - 1) - time_at(0)) + " s";
   if (!r.gaps.empty()) {
     what += "; " + std::to_string(r.gaps.size()) + " gap(s) left out: ";
     for (size_t i = 0; i < r.gaps.size() && i < 5; ++i)
@@ -328,22 +350,7 @@ void check_mag_rate(Log& log, const std::string& fname, const std::string& sourc
 }  // namespace detail
 
 StreamRate stream_rate(const std::vector<double>& t) {
-  StreamRate r;
-  std::vector<double> dt;
-  reserve_huge(dt, t.size(), true);
-  for (size_t k = 1; k < t.size(); ++k)
-    if (t[k] > t[k - 1]) dt.push_back(t[k] - t[k - 1]);
-  if (dt.empty()) return r;
-  const double gap = std::max(10 * median(dt), 1.0);
-  double gap_time = 0;
-  for (size_t k = 1; k < t.size(); ++k)
-    if (t[k] - t[k - 1] > gap) {
-      r.gaps.push_back({t[k - 1], t[k]});
-      gap_time += t[k] - t[k - 1];
-    }
-  const double span = t.back() - t.front() - gap_time;
-  r.hz = span > 0 ? double(t.size() - 1 - r.gaps.size()) / span : 0;
-  return r;
+  return stream_rate_of(t.size(), [&t](size_t k) { return t[k]; });
 }
 
 Log log_from_arrays(const SampleArrays& a, const std::string& name, bool allow_saturation) {
