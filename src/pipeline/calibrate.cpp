@@ -334,33 +334,27 @@ PrecisionVerdict judge_precision(const CalibrationResult& r, const CalibrateOpti
 /// A prior stands in for motion the log lacks only where something independent of the log's own
 /// field checks the answer: the inclination (GNSS or --location through the WMM, or
 /// --inclination). Without it the field the fit follows may change along the path (BROAD's
-/// translation trials: answered with a prior at 2–3° along the path, 17–61° off at 30–60° tilt),
-/// which neither the prior nor the covariance sees, so the verdict must then hold on the data
-/// alone: the refinement again without the prior, judged as any log without one.
-void judge_without_independent_field(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
-                                     const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
-                                     CalibrationResult& r, std::vector<std::string>& warnings) {
-  if (!r.prior || opt.inclination || r.poor) return;
+/// translation trials: 17–61° off at 30–60° tilt with the data counted as usual), which
+/// neither the prior nor the covariance sees. So the data must hold alone, judged as any log
+/// without a prior; where they do not, why (the refusal's reason), and the answer then weighs
+/// them by their misfit (RefinedOptions::weigh_by_misfit).
+std::optional<std::string> data_alone_refused(const Log& log, const Alignment& al, const std::vector<Observation>& obs,
+                                              const CalibrateOptions& opt, const GlobalInitResult<double>& gi,
+                                              double noise_at_rest) {
   CalibrateOptions alone = opt;
   alone.refined.log_prior = false;
   alone.accept_poor = false;
   try {
     CalibrationResult data = run_refined(log, al, obs, alone, gi);
-    data.log_path = r.log_path;
-    data.noise_at_rest = r.noise_at_rest;
+    data.log_path = log.path;
+    data.noise_at_rest = noise_at_rest;
     data.prediction = predict_heading_error(data);
     judge_precision(data, alone, HonestVerdict{});
+    return std::nullopt;
   } catch (const DegenerateData& e) {
     const std::string what = e.what();
-    const std::string why = what.rfind(r.log_path + ": ", 0) == 0 ? what.substr(r.log_path.size() + 2) : what;
-    const std::string msg = "with the log's calibration as a prior the predicted error is " +
-                            format_number(r.prediction.rms_deg[1], "%.2f") +
-                            "° at 30°, but nothing independent of the log's field checks it (no GNSS, --location or "
-                            "--inclination) and the data alone give " + why.substr(0, why.find("; --accept-poor")) +
-                            "; give --location LAT,LON,HEIGHT (or --inclination) so the Earth's field checks the prior";
-    if (!opt.accept_poor) throw DegenerateData(r.log_path + ": " + msg + ", or --accept-poor writes it anyway");
-    r.poor = true;
-    warnings.push_back("poor (written because of --accept-poor): " + msg);
+    const std::string why = what.rfind(log.path + ": ", 0) == 0 ? what.substr(log.path.size() + 2) : what;
+    return why.substr(0, why.find("; --accept-poor"));
   }
 }
 
@@ -632,6 +626,19 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
                          ": no --heading0/--inclination given: the closed-form estimate stands in for the guess");
     r.residual_rms = model_residual_rms(obs, r.S, r.heading0, r.inclination, r.horizontal_field);
   }
+  bool weighed = false;
+  if (opt.method == Method::Refined && !use_truth && r.prior && !opt.inclination)
+    if (const std::optional<std::string> why = data_alone_refused(log, al, obs, opt, gi, magnetometer_noise_at_rest(log, al))) {
+      CalibrateOptions by_misfit = opt;
+      by_misfit.refined.weigh_by_misfit = weighed = true;
+      r = run_refined(log, al, obs, by_misfit, gi);
+      if (opt.refined.current_compensation) r = refine_with_current(log, al, obs, by_misfit, gi, std::move(r));
+      append(warnings, std::exchange(r.warnings, {}));
+      r.notes.push_back("the data alone give " + *why + ", and nothing independent of the log's field checks the prior (no GNSS, "
+                        "--location or --inclination): the data are weighed by their misfit, so the answer stays at the "
+                        "prior where the flight does not determine a coefficient against it, and the inclination and the "
+                        "tilt behaviour rest on the prior; --location LAT,LON,HEIGHT (or --inclination) would check them");
+    }
   r.method = opt.method;
   r.log_path = log.path;
   r.static_period_s = al.static_start ? al.t_static_end - al.t_start : 0.0;
@@ -642,11 +649,17 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   if (!use_truth) r.noise_at_rest = magnetometer_noise_at_rest(log, al);
   r.prediction = predict_heading_error(r);
   const HonestVerdict honest = honest_prediction(log, al, obs, opt, r, warnings);
-  PrecisionVerdict verdict = judge_precision(r, opt, honest);
+  PrecisionVerdict verdict;
+  try {
+    verdict = judge_precision(r, opt, honest);
+  } catch (const DegenerateData& e) {
+    if (!weighed) throw;
+    throw DegenerateData(std::string(e.what()) + "; with the log's calibration as the prior and the data weighed by their misfit, "
+                         "as nothing independent of the log's field checks it: --location LAT,LON,HEIGHT (or --inclination) would");
+  }
   r.limited_by = std::move(verdict.limited_by);
   r.poor = r.poor || verdict.poor;
   if (verdict.warning) warnings.push_back(std::move(*verdict.warning));
-  if (opt.method == Method::Refined && !use_truth) judge_without_independent_field(log, al, obs, opt, gi, r, warnings);
   append(warnings, r.warnings);
   r.warnings = std::move(warnings);
   r.notes.insert(r.notes.begin(), log.notes.begin(), log.notes.end());

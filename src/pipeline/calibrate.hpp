@@ -49,6 +49,11 @@ struct RefinedOptions {
   /// a firmware log carries one; with the field's inclination it stands in for the motion a log
   /// lacks (docs/logs.md). The CLI and the python module turn it on (--no-prior: off).
   bool log_prior = false;
+  /// With the prior: count the data's residual beyond the noise at rest as a systematic error
+  /// (the field along the path), bounded in the worst case, not averaged down (refined.cpp
+  /// reweigh_s_prior; docs/derivation.md). Set where the data alone do not stand and nothing
+  /// independent checks the field (calibrate.cpp).
+  bool weigh_by_misfit = false;
   /// Logs with more magnetometer samples than this are first solved on a subsample (the coarse
   /// phases of solve_schedule, refined.cpp); fewer take the plain schedule.
   std::size_t coarse_phase_above = 100000;

@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <memory>
 #include <tuple>
 #include <utility>
@@ -279,6 +280,25 @@ Eigen::Matrix<double, 13, 13> regressor_noise_information(const SampleSet& set, 
   return F;
 }
 
+/// The weight of the samples the last pass used (their information counts them so).
+double used_weight(const SampleSet& set) {
+  double w = 0;
+  for (size_t i = 0; i < set.obs.size(); ++i) w += set.rejected[i] ? 0.0 : set.weight[i];
+  return w;
+}
+
+/// RefinedOptions::weigh_by_misfit: the residual beyond the noise at rest, σs² = σ²_post − σn²,
+/// is taken as a systematic error (the field along the path) that does not average down. In the
+/// worst case a residual of RMS σs over samples of total weight W moves aᵀp by up to
+/// σs·√(W·aᵀH⁻¹a) (Cauchy–Schwarz; H the data's information per unit σ²), where the covariance
+/// counts σ²_post·κ·aᵀH⁻¹a: the data's information is divided by this (at least 1).
+double misfit_deflation(double sigma2_post, double noise_at_rest, double inflation, double weight) {
+  const double noise2 = std::isfinite(noise_at_rest) ? noise_at_rest * noise_at_rest : 0.0;
+  const double systematic2 = std::max(0.0, sigma2_post - noise2);
+  const double f = (std::min(noise2, sigma2_post) * inflation + systematic2 * weight) / (sigma2_post * inflation);
+  return std::isfinite(f) ? std::max(1.0, f) : 1.0;
+}
+
 /// The S prior against data whose residuals are correlated (refine_correlation_inflation) and
 /// whose regressor is noisy: after the first solve, the prior is weighted against the data's
 /// information as the covariance will count it (σ² a posteriori, the inflation), the noise's
@@ -291,12 +311,14 @@ struct WeighedPrior {
   RefinePriors<double> solved, counted;
 };
 WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEstimate<double>& est, RefinePass<double>& pass,
-                             double noise_at_rest) {
+                             double noise_at_rest, bool by_misfit) {
   RefinePriors<double> pr = pb.priors;
   WeighedPrior out{pr, pr};
   const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * pass.used - kRefCounted);
   const double inflation = refine_correlation_inflation(span_of(set.r), span_of(set.rejected));
-  const double data_share = pass.sigma2 / sigma2_post / inflation;  // the data's information as counted / as solved
+  const double deflation = by_misfit ? misfit_deflation(sigma2_post, noise_at_rest, inflation, used_weight(set)) : 1.0;
+  // The data's information as counted / as solved.
+  const double data_share = pass.sigma2 / sigma2_post / inflation / deflation;
   if (!(data_share > 0) || !std::isfinite(data_share)) return out;
   pr.s_sigma *= std::sqrt(data_share);
   // The inclination prior (the World Magnetic Model's, or a guess) is information of the same
@@ -332,19 +354,27 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
   constexpr double kPriorConsistent = 2;
   constexpr int kPriorRounds = 6;
   const Eigen::Matrix<double, 12, 1> sigma = pr.s_sigma;  // as solved
+  const auto huber = [&](const Eigen::Matrix<double, 12, 1>& base, Eigen::Matrix<double, 12, 1> widen) {
+    for (int round = 0; round < kPriorRounds; ++round) {
+      pr.s_sigma = base.cwiseProduct(widen);
+      const RefineStatus s = refine_iterate(set.ws, span_of(set.obs), pb.m0, pr, pb.params, true, est, pass, 0.0,
+                                            pb.params.stop_decrease, ThreadedParts{});
+      if (s == RefineStatus::Unobservable) throw DegenerateData(pb.log.path + ": " + describe_unobservable(pass.ne.information()) +
+                                                                " with the log's calibration as the prior (--no-prior: without it)");
+      const Eigen::Matrix<double, 12, 1> x = est.p.head<12>();
+      const Eigen::Matrix<double, 12, 1> pull = x - refine_s_prior_scale(pb.priors, x) * pb.priors.s;
+      const Eigen::Matrix<double, 12, 1> next = (pull.cwiseQuotient(pb.priors.s_sigma).cwiseAbs() / kPriorConsistent).cwiseMax(1.0);
+      if (((next - widen).array().abs() <= 0.05 * widen.array()).all()) break;
+      widen = next.cwiseMax(widen);
+    }
+    return widen;
+  };
+  // Weighed by their misfit, the data pull a wrong prior too little to widen it: which
+  // coefficients they contradict is found with the data counted in full, and the solve then
+  // goes on from those σ with the data weighed.
   Eigen::Matrix<double, 12, 1> widen = Eigen::Matrix<double, 12, 1>::Ones();
-  for (int round = 0; round < kPriorRounds; ++round) {
-    pr.s_sigma = sigma.cwiseProduct(widen);
-    const RefineStatus s = refine_iterate(set.ws, span_of(set.obs), pb.m0, pr, pb.params, true, est, pass, 0.0,
-                                          pb.params.stop_decrease, ThreadedParts{});
-    if (s == RefineStatus::Unobservable) throw DegenerateData(pb.log.path + ": " + describe_unobservable(pass.ne.information()) +
-                                                              " with the log's calibration as the prior (--no-prior: without it)");
-    const Eigen::Matrix<double, 12, 1> x = est.p.head<12>();
-    const Eigen::Matrix<double, 12, 1> pull = x - refine_s_prior_scale(pb.priors, x) * pb.priors.s;
-    const Eigen::Matrix<double, 12, 1> next = (pull.cwiseQuotient(pb.priors.s_sigma).cwiseAbs() / kPriorConsistent).cwiseMax(1.0);
-    if (((next - widen).array().abs() <= 0.05 * widen.array()).all()) break;
-    widen = next.cwiseMax(widen);
-  }
+  if (deflation > 1) widen = huber(sigma * std::sqrt(deflation), widen);
+  huber(sigma, widen);
   out.solved = pr;
   // As the covariance counts it, a coefficient the data moved is uncertain by as much as they
   // moved it: where the motion cannot tell it from another (an offset from a cross term in
@@ -416,8 +446,9 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     if (ph.noise_after) est.sigma2 = refine_residual_variance(set->ws);
     if (i + 1 == schedule.phases.size()) all = std::move(set);
   }
+  const double noise_at_rest = prior ? magnetometer_noise_at_rest(log, al) : std::numeric_limits<double>::quiet_NaN();
   const WeighedPrior weighted =
-      prior ? reweigh_s_prior(pb, *all, est, pass, magnetometer_noise_at_rest(log, al)) : WeighedPrior{pb.priors, pb.priors};
+      prior ? reweigh_s_prior(pb, *all, est, pass, noise_at_rest, opt.refined.weigh_by_misfit) : WeighedPrior{pb.priors, pb.priors};
   // Residuals of consecutive samples are correlated (refine_correlation_inflation): N samples
   // know what N/κ independent ones would.
   const double kappa = refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(std::as_const(all->rejected)));
@@ -448,8 +479,11 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
       s_prior_solved(kRefTanIncl, kRefTanIncl) = 1 / std::pow(weighted.solved.inclination_sigma * d, 2);
     }
   }
+  const double deflation = prior && opt.refined.weigh_by_misfit
+                               ? misfit_deflation(sigma2_post, noise_at_rest, kappa, used_weight(*all))
+                               : 1.0;
   RefineMatrix<double> info =
-      (pass.ne.information() - other_prior_info - s_prior_solved) * (pass.sigma2 / sigma2_post) / kappa + prior_info;
+      (pass.ne.information() - other_prior_info - s_prior_solved) * (pass.sigma2 / sigma2_post) / kappa / deflation + prior_info;
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
     throw DegenerateData(log.path + ": " + describe_unobservable(info));
@@ -527,6 +561,12 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   r.residual_rms = std::sqrt(pass.sum_sq_used / std::max(1.0, 3.0 * used));
   if (prior) {
     r.prior = prior_use(*prior, pb.priors, p, cov, r.notes);
+    if (opt.refined.weigh_by_misfit) {
+      char note[240];
+      std::snprintf(note, sizeof note, "the residual (%.3g) beyond the noise at rest (%.3g) counted as a systematic error "
+                    "that does not average down: the data's information divided by %.0f", std::sqrt(sigma2_post), noise_at_rest, deflation);
+      r.notes.push_back(note);
+    }
     // The heading test stands on the vehicle's own level, not the paper's +z: for an FRD log that
     // is upside down, where what the flight left at the prior counts in full.
     const Eigen::Vector3d up = al.mean_specific_force.squaredNorm() > 0 ? al.mean_specific_force : al.q0.conjugate() * Eigen::Vector3d::UnitZ();

@@ -104,6 +104,7 @@ struct Score {
   double table[3] = {0, 0, 0}, predicted[3] = {0, 0, 0};
   double optical = 0;  ///< heading RMS against the optical truth, °
   std::string changed, detail;
+  bool weighed = false;  ///< the data weighed by their misfit (the note says so)
 };
 
 Score score(const Eigen::Matrix<double, 3, 4>& S_log, const CalibrationResult* r, const SimTruth& truth, const Log& csv) {
@@ -121,6 +122,8 @@ Score score(const Eigen::Matrix<double, 3, 4>& S_log, const CalibrationResult* r
                   r->weakest_parameters.c_str(), r->information_condition, r->poor ? " POOR" : "");
     s.detail = b;
   }
+  if (r)
+    for (const std::string& n : r->notes) s.weighed = s.weighed || n.find("weighed by their misfit") != std::string::npos;
   if (r && r->prior)
     for (const std::string& c : r->prior->changed) s.changed += (s.changed.empty() ? "" : ",") + c;
   return s;
@@ -198,11 +201,12 @@ TEST(SharedPrior, BroadRotationTrialsWithAPriorStayNearTheFactory) {
   }
 }
 
-// Translation trials (level motion, a field that changes along the path) with each prior: what
-// is answered, even with --accept-poor, is never worse than the prior against the optical truth,
-// and an answer without it is within 2σ + 1° of the optical truth and of the factory calibration
-// on the rotation table at every tilt. These logs carry no GNSS, so nothing independent checks the
-// prior and the data alone must hold (calibrate.cpp judge_without_independent_field): refused.
+// Translation trials (level motion, a field that changes along the path) with each prior. These
+// logs carry no GNSS, so nothing independent checks the prior, and their data alone are refused:
+// the data are weighed by their misfit (RefinedOptions::weigh_by_misfit, calibrate.cpp). What is
+// answered, even with --accept-poor, is never worse than the prior against the optical truth, nor
+// on the rotation table beyond its own 2σ + 1°, says that the data were weighed, and an answer not
+// poor is within 2σ + 1° of the factory calibration on the rotation table at every tilt.
 TEST(SharedPrior, BroadTranslationTrialsWithAPriorNeverWorseThanIt) {
   const InjectedDistortion d = default_test_distortion();
   const SimTruth truth = broad_truth(d);
@@ -219,7 +223,10 @@ TEST(SharedPrior, BroadTranslationTrialsWithAPriorNeverWorseThanIt) {
       print(t->name.c_str(), v.name, "prior", prior);
       print(t->name.c_str(), v.name, on.poor ? "poor" : "on", on);
       ASSERT_FALSE(on.refused) << t->name << " " << v.name;
+      EXPECT_TRUE(on.weighed) << t->name << " " << v.name;
       EXPECT_LT(on.optical, prior.optical + 0.05) << t->name << " " << v.name;
+      for (int i = 0; i < 3; ++i)
+        EXPECT_LT(on.table[i], prior.table[i] + 2 * on.predicted[i] + 1) << t->name << " " << v.name << " tilt " << i;
       if (on.poor) continue;  // refused without --accept-poor
       EXPECT_LT(on.optical, 2 * on.predicted[0] + 1) << t->name << " " << v.name;
       for (int i = 0; i < 3; ++i) EXPECT_LT(on.table[i], 2 * on.predicted[i] + 1) << t->name << " " << v.name << " tilt " << i;
