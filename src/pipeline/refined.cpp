@@ -307,6 +307,18 @@ double misfit_deflation(double sigma2_post, double noise_at_rest, double inflati
 /// motion outweigh the prior in the directions the motion does not determine and pull S along
 /// the field's inhomogeneity and the noise. Returns the priors the solve used and, in
 /// `counted`, the S prior as the covariance counts it (its σ, widened where the data overrode it).
+/// One fit made the firmware's offsets, and one its matrix: where the data contradict one of a
+/// group (offsets, diagonal, off-diagonal) beyond its σ, the rest of that group is not trusted
+/// to its σ either, and widens as much.
+Eigen::Matrix<double, 12, 1> group_widening(const Eigen::Matrix<double, 12, 1>& widen) {
+  const auto group = [](int i) { return i % 4 == 0 ? 0 : i % 4 - 1 == i / 4 ? 1 : 2; };
+  double most[3] = {1, 1, 1};
+  for (int i = 0; i < 12; ++i) most[group(i)] = std::max(most[group(i)], widen(i));
+  Eigen::Matrix<double, 12, 1> out;
+  for (int i = 0; i < 12; ++i) out(i) = most[group(i)];
+  return out;
+}
+
 struct WeighedPrior {
   RefinePriors<double> solved, counted;
 };
@@ -370,17 +382,20 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
     return widen;
   };
   // Weighed by their misfit, the data pull a wrong prior too little to widen it: which
-  // coefficients they contradict is found with the data counted in full, and the solve then
-  // goes on from those σ with the data weighed.
+  // coefficients they contradict is found with the data counted in full (and widens its group,
+  // group_widening), and the solve then goes on from those σ with the data weighed.
   Eigen::Matrix<double, 12, 1> widen = Eigen::Matrix<double, 12, 1>::Ones();
-  if (deflation > 1) widen = huber(sigma * std::sqrt(deflation), widen);
-  huber(sigma, widen);
+  if (deflation > 1) widen = group_widening(huber(sigma * std::sqrt(deflation), widen));
+  const Eigen::Matrix<double, 12, 1> widened = huber(sigma, widen);
   out.solved = pr;
   // As the covariance counts it, a coefficient the data moved is uncertain by as much as they
   // moved it: where the motion cannot tell it from another (an offset from a cross term in
   // level flight), the truth may lie as far again, the pull shared between the two.
   const Eigen::Matrix<double, 12, 1> pull = est.p.head<12>() - refine_s_prior_scale(pb.priors, Eigen::Matrix<double, 12, 1>(est.p.head<12>())) * pb.priors.s;
   out.counted.s_sigma = pb.priors.s_sigma.cwiseMax(pull.cwiseAbs());
+  // The full data's widening stands for what they contradict, however little the weighed data
+  // then moved it.
+  if (deflation > 1) out.counted.s_sigma = out.counted.s_sigma.cwiseMax(pb.priors.s_sigma.cwiseProduct(widened));
   return out;
 }
 
