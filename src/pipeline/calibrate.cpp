@@ -655,7 +655,7 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   } catch (const DegenerateData& e) {
     if (!weighed) throw;
     throw DegenerateData(std::string(e.what()) + "; with the log's calibration as the prior and the data weighed by their misfit, "
-                         "as nothing independent of the log's field checks it: --location LAT,LON,HEIGHT (or --inclination) would");
+                         "as nothing independent of the log's field checks it (--location LAT,LON,HEIGHT or --inclination would)");
   }
   r.limited_by = std::move(verdict.limited_by);
   r.poor = r.poor || verdict.poor;
