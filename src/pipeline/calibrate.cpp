@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <optional>
 #include <utility>
@@ -325,6 +326,22 @@ PrecisionVerdict judge_precision(const CalibrationResult& r, const CalibrateOpti
   }
   char limit[160];
   std::snprintf(limit, sizeof limit, "beyond the %.1f° limit at 30° tilt (--max-predicted-error)", rad2deg(opt.max_predicted_error));
+  // The vehicle flies with the log's calibration. Where the flight agrees with it (changes no
+  // coefficient beyond its σ) the answer keeps it where the flight is silent, with its σ counted,
+  // and is the user's best: not refused. Where the flight contradicts one coefficient, the others
+  // it does not determine are no longer known to their σ (one fit made them all): refused.
+  if (r.prior && r.prior->changed.empty()) {
+    v.warning = std::string("the log's calibration as the prior, which the flight agrees with, but ") + msg + "; " + limit +
+                ": delivered, since the flight determines no better; check the heading at the tilts you fly before trusting "
+                "it there, or fly what is missing";
+    return v;
+  }
+  if (r.prior) {
+    std::string changed;
+    for (const std::string& c : r.prior->changed) changed += (changed.empty() ? "" : ", ") + c;
+    std::snprintf(limit + std::strlen(limit), sizeof limit - std::strlen(limit), "; the flight contradicts the log's calibration in %.60s",
+                  changed.c_str());
+  }
   if (!opt.accept_poor) throw DegenerateData(r.log_path + ": no trustworthy calibration: " + msg + "; " + limit + "; --accept-poor writes it anyway");
   v.poor = true;
   v.warning = std::string("poor (written because of --accept-poor): ") + msg + "; " + limit;

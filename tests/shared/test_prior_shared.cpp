@@ -206,7 +206,8 @@ TEST(SharedPrior, BroadRotationTrialsWithAPriorStayNearTheFactory) {
 // the data are weighed by their misfit (RefinedOptions::weigh_by_misfit, calibrate.cpp). What is
 // answered, even with --accept-poor, is never worse than the prior against the optical truth, nor
 // on the rotation table beyond its own 2σ + 1°, says that the data were weighed, and an answer not
-// poor is within 2σ + 1° of the factory calibration on the rotation table at every tilt.
+// poor is within 2σ + 1° of the factory calibration on the rotation table at every tilt. Beyond the
+// predicted-error limit an answer is delivered where the flight agrees with the prior (judge_precision).
 TEST(SharedPrior, BroadTranslationTrialsWithAPriorNeverWorseThanIt) {
   const InjectedDistortion d = default_test_distortion();
   const SimTruth truth = broad_truth(d);
@@ -227,6 +228,8 @@ TEST(SharedPrior, BroadTranslationTrialsWithAPriorNeverWorseThanIt) {
       EXPECT_LT(on.optical, prior.optical + 0.05) << t->name << " " << v.name;
       for (int i = 0; i < 3; ++i)
         EXPECT_LT(on.table[i], prior.table[i] + 2 * on.predicted[i] + 1) << t->name << " " << v.name << " tilt " << i;
+      // The good prior agrees with every flight: answered.
+      if (std::string(v.name) == "good") EXPECT_FALSE(on.poor) << t->name;
       if (on.poor) continue;  // refused without --accept-poor
       EXPECT_LT(on.optical, 2 * on.predicted[0] + 1) << t->name << " " << v.name;
       for (int i = 0; i < 3; ++i) EXPECT_LT(on.table[i], 2 * on.predicted[i] + 1) << t->name << " " << v.name << " tilt " << i;
