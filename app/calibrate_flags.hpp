@@ -70,8 +70,8 @@ struct CalibrateFlags {
                   "3×3 rate correction with the common scale (docs/derivation.md §4)");
     cmd->add_flag("--gyro-datasheet", gyro_datasheet,
                   "refined: --gyro-matrix with a datasheet prior on each axis's scale and each pair's non-orthogonality "
-                  "(0.5 %, 0.3°), it and the rest's gyro bias weighed against the data as the covariance counts them "
-                  "(docs/accuracy.md, \"A datasheet prior\")");
+                  "(0.5 %, 0.3°), it and the rest's gyro bias weighed against the data as the covariance counts them, "
+                  "E only where the motion determines it (docs/accuracy.md, \"A datasheet prior\")");
     cmd->add_option("--gyro-scale-sigma", gyro_scale_sigma,
                     "refined --gyro-matrix/--gyro-datasheet: 1σ of each gyro axis's scale error, % (with --gyro-skew-sigma)");
     cmd->add_option("--gyro-skew-sigma", gyro_skew_sigma,

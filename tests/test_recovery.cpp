@@ -177,13 +177,19 @@ TEST(Uncertainty, NeesStaysConsistentWithGyroNoise) {
 
 // --gyro-datasheet (the gyro's axes with a datasheet prior, the rest's bias and that prior weighed as
 // the covariance counts the data) on the simulated procedure, whose gyro has no scale error and
-// which turns about z: E's other entries are the prior's, and they cost θ precision (measured
-// 0.161° against the default's 0.033°, docs/accuracy.md §3), so it is not the default; its
-// covariance must still cover that error.
+// which turns about z: E's combinations the motion does not determine are held at 0; left to
+// the prior they cost θ precision (docs/accuracy.md §2, "A datasheet prior"), and those it
+// determines still do. Its covariance must cover that error.
 TEST(Uncertainty, GyroDatasheetCovarianceCoversTheSimulation) {
   CalibrateOptions axes;
   axes.refined = with_gyro_datasheet(axes.refined);
   const UncertaintyStudy d = uncertainty_study(20), a = uncertainty_study(20, SimConfig{}, axes);
+  CalibrateOptions prior_only = axes;
+  prior_only.refined.gyro_axes_determined_only = false;
+  const UncertaintyStudy p = uncertainty_study(20, SimConfig{}, prior_only);
+  std::printf("E left to its prior where undetermined: RMS error ψ0 %.4f°, θ %.4f°\n", p.rms_error_heading0_deg,
+              p.rms_error_inclination_deg);
+  EXPECT_LT(a.rms_error_inclination_deg, p.rms_error_inclination_deg);
   std::printf("default / --gyro-datasheet: RMS error ψ0 %.4f° / %.4f°, θ %.4f° / %.4f°; reported σ ψ0 %.4f° / %.4f°, θ %.4f° / "
               "%.4f°; NEES ψ0 %.2f / %.2f, θ %.2f / %.2f\n",
               d.rms_error_heading0_deg, a.rms_error_heading0_deg, d.rms_error_inclination_deg, a.rms_error_inclination_deg,

@@ -75,6 +75,10 @@ template <typename Scalar> struct RefinePriors {
   /// scale error E_ii with this σ, each pair's non-orthogonality E_ij with gyro_axis_skew_sigma,
   /// independently, as a datasheet gives them; gyro_scale_sigma and gyro_shape_sigma then unused.
   Scalar gyro_axis_scale_sigma = 0, gyro_axis_skew_sigma = 0;
+  /// Where nonzero, e's prior information itself (around 0), in place of all the σ above: the
+  /// datasheet's, with the combinations the motion does not determine held at 0 (refined.cpp).
+  Eigen::Matrix<Scalar, kRefGyroCorrection, kRefGyroCorrection> gyro_correction_information =
+      Eigen::Matrix<Scalar, kRefGyroCorrection, kRefGyroCorrection>::Zero();
   bool has_heading0 = false, has_inclination = false;
   Scalar heading0 = 0, heading0_sigma = 1, inclination = 0, inclination_sigma = 1;
   /// A prior on S up to its scale (a firmware's calibration, docs/derivation.md "the log's
@@ -104,6 +108,18 @@ template <typename Scalar> Eigen::Matrix<Scalar, 12, 12> refine_s_prior_informat
   const Scalar n = pr.s.dot(ws);
   if (n > 0) info -= ws * ws.transpose() / n;
   return info;
+}
+
+/// The information of the prior on E's entries (gyro_axis_scale_sigma > 0) on e:
+/// E_xx = e₀ + e₁, E_yy = e₀ + e₂, E_zz = e₀, E_xy/xz/yz = e₃/e₄/e₅, each entry independent.
+template <typename Scalar>
+Eigen::Matrix<Scalar, kRefGyroCorrection, kRefGyroCorrection> refine_gyro_axes_prior_information(const RefinePriors<Scalar>& pr) {
+  Eigen::Matrix<Scalar, 6, kRefGyroCorrection> a = Eigen::Matrix<Scalar, 6, kRefGyroCorrection>::Zero();
+  a(0, 0) = a(0, 1) = a(1, 0) = a(1, 2) = a(2, 0) = a(3, 3) = a(4, 4) = a(5, 5) = 1;
+  Eigen::Matrix<Scalar, 6, 1> w;
+  w << Vec3<Scalar>::Constant(1 / (pr.gyro_axis_scale_sigma * pr.gyro_axis_scale_sigma)),
+      Vec3<Scalar>::Constant(1 / (pr.gyro_axis_skew_sigma * pr.gyro_axis_skew_sigma));
+  return a.transpose() * w.asDiagonal() * a;
 }
 
 /// The scale k that brings the S prior closest to `x` (refine_s_prior_information).
@@ -363,13 +379,10 @@ template <typename Scalar>
 void refine_add_priors(const RefinePriors<Scalar>& pr, const RefineEstimate<Scalar>& est, NormalEquations<Scalar, kRefSize>& ne) {
   for (int i = 0; i < 3; ++i) ne.add_prior(kRefGyroBias + i, est.p(kRefGyroBias + i), pr.bias_sigma(i));
   ne.add_prior(kRefTimeOffset, est.p(kRefTimeOffset) - pr.time_offset, pr.time_offset_sigma);
-  if (pr.gyro_axis_scale_sigma > 0) {  // E_xx = e₀ + e₁, E_yy = e₀ + e₂, E_zz = e₀, E_xy/xz/yz = e₃/e₄/e₅
-    Eigen::Matrix<Scalar, 6, kRefGyroCorrection> a = Eigen::Matrix<Scalar, 6, kRefGyroCorrection>::Zero();
-    a(0, 0) = a(0, 1) = a(1, 0) = a(1, 2) = a(2, 0) = a(3, 3) = a(4, 4) = a(5, 5) = 1;
-    Eigen::Matrix<Scalar, 6, 1> w;
-    w << Vec3<Scalar>::Constant(1 / (pr.gyro_axis_scale_sigma * pr.gyro_axis_scale_sigma)),
-        Vec3<Scalar>::Constant(1 / (pr.gyro_axis_skew_sigma * pr.gyro_axis_skew_sigma));
-    const Eigen::Matrix<Scalar, kRefGyroCorrection, kRefGyroCorrection> info = a.transpose() * w.asDiagonal() * a;
+  const bool e_matrix = !pr.gyro_correction_information.isZero(0);
+  if (e_matrix || pr.gyro_axis_scale_sigma > 0) {
+    const Eigen::Matrix<Scalar, kRefGyroCorrection, kRefGyroCorrection> info =
+        e_matrix ? pr.gyro_correction_information : refine_gyro_axes_prior_information(pr);
     const Eigen::Matrix<Scalar, kRefGyroCorrection, 1> e = est.p.template segment<kRefGyroCorrection>(kRefGyroScale),
                                                        g = info * e;
     ne.JtJ.template block<kRefGyroCorrection, kRefGyroCorrection>(kRefGyroScale, kRefGyroScale) += info;

@@ -39,6 +39,9 @@ struct RefinedOptions {
   /// The gyro bias's prior (the rest's) and E's weighed against the data as the covariance counts
   /// them (N/κ effective samples, σ² a posteriori), then the solve continues (refined.cpp).
   bool bias_prior_counted = false, gyro_axes_prior_counted = false;
+  /// With gyro_axes_prior_counted, E's combinations the data know less well than its prior (at
+  /// the prior's own σ, the data at N/κ) are held at 0 instead of left to the prior (refined.cpp).
+  bool gyro_axes_determined_only = false;
   double gate_chi2 = RefineParams<double>{}.gate_chi2;  ///< χ²(3) at 0.999; 0 = keep every sample
   int max_iterations = RefineParams<double>{}.max_iterations;
   /// Consecutive samples within 0.6° of attitude (a rest, a slow turn) count as at most 3
@@ -65,12 +68,13 @@ struct RefinedOptions {
 
 /// --gyro-datasheet: the gyro's scale factors and axes estimated (estimate_gyro_shape) with a MEMS
 /// datasheet's prior, 0.5 % per axis and 0.3° per pair of axes (docs/accuracy.md, "A datasheet
-/// prior"), that prior and the rest's bias weighed against the data as the covariance counts them.
+/// prior"), that prior and the rest's bias weighed against the data as the covariance counts them;
+/// E only where the motion determines it.
 inline RefinedOptions with_gyro_datasheet(RefinedOptions r) {
   r.estimate_gyro_shape = true;
   r.gyro_axis_scale_sigma = 0.005;
   r.gyro_axis_skew_sigma = deg2rad(0.3);
-  r.bias_prior_counted = r.gyro_axes_prior_counted = true;
+  r.bias_prior_counted = r.gyro_axes_prior_counted = r.gyro_axes_determined_only = true;
   return r;
 }
 

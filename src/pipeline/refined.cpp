@@ -362,13 +362,18 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
 /// correlated: weighed as the covariance counts the data (N/κ samples, σ² a posteriori), as
 /// reweigh_s_prior weighs the S prior, and the solve continues on all samples. Otherwise the
 /// many correlated samples move the bias by tens of its σ to take up what the model lacks.
-void reweigh_gyro_priors(const Problem& pb, const SampleSet& set, const RefinedOptions& ro, RefineEstimate<double>& est,
-                         RefinePass<double>& pass, RefinePriors<double>& pr) {
+/// Returns the share N/κ / N of the data's information (1: not weighed).
+double reweigh_gyro_priors(const Problem& pb, const SampleSet& set, const RefinedOptions& ro, RefineEstimate<double>& est,
+                           RefinePass<double>& pass, RefinePriors<double>& pr) {
   const double sigma2_post = pass.sum_sq_used / std::max(1.0, 3.0 * pass.used - kRefCounted);
   const double inflation = refine_correlation_inflation(span_of(set.r), span_of(set.rejected));
   const double data_share = pass.sigma2 / sigma2_post / inflation;
-  if (!(data_share > 0) || !std::isfinite(data_share) || data_share >= 1) return;
+  if (!(data_share > 0) || !std::isfinite(data_share) || data_share >= 1) return 1;
   const double k = std::sqrt(data_share);
+  const Eigen::Vector3d bias_sigma = pr.bias_sigma;
+  const bool axes = ro.gyro_axes_determined_only && ro.gyro_axes_prior_counted && pr.gyro_axis_scale_sigma > 0;
+  const Eigen::Matrix<double, kRefGyroCorrection, kRefGyroCorrection> e_prior = axes ? refine_gyro_axes_prior_information(pr)
+      : Eigen::Matrix<double, kRefGyroCorrection, kRefGyroCorrection>::Zero();
   if (ro.bias_prior_counted) pr.bias_sigma *= k;
   if (ro.gyro_axes_prior_counted) {
     pr.gyro_scale_sigma *= k;
@@ -376,10 +381,44 @@ void reweigh_gyro_priors(const Problem& pb, const SampleSet& set, const RefinedO
     pr.gyro_axis_scale_sigma *= k;
     pr.gyro_axis_skew_sigma *= k;
   }
+  if (axes) {
+    // E's information from the data (the last pass's, less E's prior, the bias's prior as now
+    // weighed), the other parameters marginalised, against E's prior at its own σ, the data
+    // at N/κ: in the prior's whitened coordinates each eigenvector the data know less well than
+    // the prior is held at 0, since a prior the data do not check only moves the attitude
+    // (docs/accuracy.md §2, "A datasheet prior"). The rest keep the prior as weighed.
+    constexpr double kHeld = 1e12;  // the held combinations' information, in the prior's units
+    RefineMatrix<double> H = pass.ne.information();
+    H.block<kRefGyroCorrection, kRefGyroCorrection>(kRefGyroScale, kRefGyroScale) -= e_prior;
+    for (int i = 0; i < 3; ++i) H(kRefGyroBias + i, kRefGyroBias + i) += 1 / pr.bias_sigma(i) / pr.bias_sigma(i) - 1 / bias_sigma(i) / bias_sigma(i);
+    constexpr int n_other = kRefSize - kRefGyroCorrection;
+    static_assert(kRefGyroScale + kRefGyroCorrection == kRefSize, "E's coefficients come last");
+    const Eigen::LDLT<Eigen::Matrix<double, n_other, n_other>> other(H.topLeftCorner<n_other, n_other>());
+    const Eigen::Matrix<double, n_other, kRefGyroCorrection> Hoe = H.topRightCorner<n_other, kRefGyroCorrection>();
+    const Eigen::Matrix<double, kRefGyroCorrection, kRefGyroCorrection> He =
+        H.bottomRightCorner<kRefGyroCorrection, kRefGyroCorrection>() - Hoe.transpose() * other.solve(Hoe);
+    // In the coordinates that whiten E's own prior (x = Lᵀe, prior information I), the data at
+    // N/κ know x along the eigenvector uᵢ as λᵢ.
+    const Eigen::LLT<Eigen::Matrix<double, kRefGyroCorrection, kRefGyroCorrection>> llt(e_prior);
+    const Eigen::Matrix<double, kRefGyroCorrection, kRefGyroCorrection> L = llt.matrixL(), Li = L.inverse();
+    const Eigen::Matrix<double, kRefGyroCorrection, kRefGyroCorrection> M = Li * He * Li.transpose() * data_share;
+    const SymmetricEigen<double, kRefGyroCorrection> eig = symmetric_eigen<double, kRefGyroCorrection>(
+        Eigen::Matrix<double, kRefGyroCorrection, kRefGyroCorrection>((M + M.transpose()) / 2));
+    if (other.info() == Eigen::Success && eig.converged) {
+      Eigen::Matrix<double, kRefGyroCorrection, kRefGyroCorrection> info = refine_gyro_axes_prior_information(pr);
+      for (int i = 0; i < kRefGyroCorrection; ++i) {
+        if (eig.values(i) >= 1) continue;
+        const Eigen::Matrix<double, kRefGyroCorrection, 1> v = L * eig.vectors.col(i);
+        info += kHeld / data_share * v * v.transpose();
+      }
+      pr.gyro_correction_information = info;
+    }
+  }
   const RefineStatus s = refine_iterate(set.ws, span_of(set.obs), pb.m0, pr, pb.params, true, est, pass, 0.0,
                                         pb.params.stop_decrease, ThreadedParts{});
   if (s == RefineStatus::Unobservable)
     throw DegenerateData(pb.log.path + ": " + describe_unobservable(pass.ne.information()));
+  return data_share;
 }
 
 }  // namespace
@@ -447,8 +486,9 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   const WeighedPrior weighted =
       prior ? reweigh_s_prior(pb, *all, est, pass, magnetometer_noise_at_rest(log, al)) : WeighedPrior{pb.priors, pb.priors};
   RefinePriors<double> gyro_solved = weighted.solved;
-  if (opt.refined.bias_prior_counted || opt.refined.gyro_axes_prior_counted)
-    reweigh_gyro_priors(pb, *all, opt.refined, est, pass, gyro_solved);
+  const double gyro_share = opt.refined.bias_prior_counted || opt.refined.gyro_axes_prior_counted
+                                ? reweigh_gyro_priors(pb, *all, opt.refined, est, pass, gyro_solved)
+                                : 1.0;
   // Residuals of consecutive samples are correlated (refine_correlation_inflation): N samples
   // know what N/κ independent ones would.
   const double kappa = refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(std::as_const(all->rejected)));
@@ -466,6 +506,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   RefinePriors<double> other_priors = pb.priors;
   other_priors.has_s = false;
   if (pb.priors.has_s) other_priors.has_inclination = false;  // weighed with the S prior (reweigh_s_prior)
+  other_priors.gyro_correction_information = gyro_solved.gyro_correction_information * gyro_share;  // its own σ
   NormalEquations<double, kRefSize> other_prior_ne, other_solved_ne;
   refine_add_priors(other_priors, est, other_prior_ne);
   const RefineMatrix<double> other_prior_info = other_prior_ne.information();
@@ -475,6 +516,7 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   other_solved.gyro_shape_sigma = gyro_solved.gyro_shape_sigma;
   other_solved.gyro_axis_scale_sigma = gyro_solved.gyro_axis_scale_sigma;
   other_solved.gyro_axis_skew_sigma = gyro_solved.gyro_axis_skew_sigma;
+  other_solved.gyro_correction_information = gyro_solved.gyro_correction_information;
   refine_add_priors(other_solved, est, other_solved_ne);
   RefineMatrix<double> prior_info = other_prior_info, s_prior_solved = RefineMatrix<double>::Zero();
   if (pb.priors.has_s) {

@@ -92,8 +92,8 @@ TEST(SharedCrossTrial, FastTrialWithoutTheStaticStart) {
 // Issue 26 item 2, opt-in (--gyro-datasheet): the gyro's axes with a datasheet prior, the rest's bias
 // and that prior weighed as the covariance counts the data. The inclination is then the lab
 // field's (≈ 70.2°, from the optical reference) within 3° on every trial, where the default's
-// is 59.5–69.0°; the cross-trial median improves and its worst stays bounded (measured 1.25×
-// against the default's 1.15×, docs/accuracy.md "A datasheet prior").
+// is 59.5–69.0°; the cross-trial median improves and its worst stays within issue 26's 1.20×
+// (docs/accuracy.md "A datasheet prior").
 TEST(SharedCrossTrial, GyroDatasheetPutsTheInclinationAtTheField) {
   const std::vector<CrossTrialLog> logs = broad_rotation_trials();
   if (logs.empty()) GTEST_SKIP() << "../shared/data/broad not found";
@@ -107,6 +107,6 @@ TEST(SharedCrossTrial, GyroDatasheetPutsTheInclinationAtTheField) {
   for (std::size_t i = 0; i < axes.calibrations.size(); ++i)
     EXPECT_NEAR(axes.calibrations[i].inclination_deg, kLabInclination, 3.0) << axes.names[i];
   EXPECT_LT(axes.median, def.median);
-  EXPECT_LT(axes.worst, 1.35);
+  EXPECT_LE(axes.worst, 1.20);
   EXPECT_EQ(axes.added_covered, axes.added_pairs);
 }
