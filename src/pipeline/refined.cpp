@@ -626,11 +626,12 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   if (opt.refined.estimate_gyro_bias) {  // the rest measured the bias: say when the fit overrules it
     const Eigen::Vector3d z = p.segment<3>(kRefGyroBias).cwiseQuotient(pb.priors.bias_sigma);
     if (z.cwiseAbs().maxCoeff() > kBiasShiftWarnSigmas) {
-      char msg[400];
+      char msg[560];
       std::snprintf(msg, sizeof msg,
                     "the fit moved the gyro bias by [%.5f %.5f %.5f] rad/s, up to %.0f σ of what the %s allows: the "
                     "attitude bends to what the model lacks (field inhomogeneity along the path, timing, fast motion); "
-                    "--no-gyro-bias keeps the bias measured",
+                    "--gyro-datasheet fits the gyro's scale and axes within a datasheet's spread with the bias held near "
+                    "the rest's (docs/accuracy.md), --no-gyro-bias keeps the bias measured",
                     p(kRefGyroBias), p(kRefGyroBias + 1), p(kRefGyroBias + 2), z.cwiseAbs().maxCoeff(),
                     al.bias_from_rest ? "rest" : "gyro–gravity fit");
       r.warnings.push_back(msg);
