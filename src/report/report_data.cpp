@@ -9,8 +9,8 @@
 #include "util/errors.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
-#include <cstdio>
 #include <optional>
 
 namespace ironcal::app {
@@ -22,9 +22,11 @@ namespace {
 /// A display number: 5 significant digits (the page's resolution), null for NaN.
 json num(double v) {
   if (!std::isfinite(v)) return nullptr;
-  char b[32];
-  std::snprintf(b, sizeof b, "%.5g", v);
-  return std::strtod(b, nullptr);
+  char b[32];  // to_chars and from_chars: printf's %.5g and strtod without the locale's cost
+  const std::to_chars_result end = std::to_chars(b, b + sizeof b, v, std::chars_format::general, 5);
+  double x = v;
+  std::from_chars(b, end.ptr, x);
+  return x;
 }
 
 double heading_deg(double rad) {  // [0, 360)
