@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <string_view>
 
 namespace ironcal::app {
@@ -86,7 +87,19 @@ std::string motion_words(const json& cov, const CalibrationResult& r) {
   return escape(s);
 }
 
-std::string numbers_html(const Log& log, const CalibrationResult& r, const LogQuality& q, const json& series, const std::string& prefix) {
+/// The heading error against the log's ground truth on the calibration's samples (none without
+/// a ground truth, or where no sample has one).
+std::optional<GroundTruthEvaluation> truth_evaluation(const Log& log, const CalibrationResult& r) {
+  if (log.truth.size() < 2) return std::nullopt;
+  try {
+    return evaluate_against_ground_truth(r.S, log, report_stride(log));
+  } catch (const InputError&) {
+    return std::nullopt;
+  }
+}
+
+std::string numbers_html(const CalibrationResult& r, const LogQuality& q, const std::optional<GroundTruthEvaluation>& truth,
+                         const json& series, const std::string& prefix) {
   std::string s = "<div class=\"numbers\">";
   s += matrix_table(prefix + "S", r.S, "% .6f", "S (eq. 2, m_b = S·[1, mx, my, mz])");
   if (r.S_sigma) s += matrix_table(prefix + "S-sigma", *r.S_sigma, "%.2g", "1-σ of S");
@@ -114,14 +127,9 @@ std::string numbers_html(const Log& log, const CalibrationResult& r, const LogQu
   s += "<dt>from the log alone</dt><dd>|m| spread " + pm(100 * q.field_spread, std::nullopt, "%.3f", prefix + "field-spread") +
        " %, dip σ " + pm(rad2deg(q.dip_std), std::nullopt, "%.3f", prefix + "dip-std") + "°, heading against the gyros " +
        pm(rad2deg(q.heading_rms), std::nullopt, "%.3f", prefix + "heading-gyro-rms") + "° RMS (docs/accuracy.md §4)</dd>";
-  if (log.truth.size() >= 2) {
-    try {
-      const GroundTruthEvaluation g = evaluate_against_ground_truth(r.S, log, report_stride(log));
-      s += "<dt>heading error against the log's ground truth</dt><dd>RMS " + pm(g.rms_deg, std::nullopt, "%.3f", prefix + "truth-rms") +
-           "°, 95th percentile " + printf_to_string("%.3f", g.p95_deg) + "°, max " + printf_to_string("%.3f", g.max_deg) + "°</dd>";
-    } catch (const InputError&) {
-    }
-  }
+  if (truth)
+    s += "<dt>heading error against the log's ground truth</dt><dd>RMS " + pm(truth->rms_deg, std::nullopt, "%.3f", prefix + "truth-rms") +
+         "°, 95th percentile " + printf_to_string("%.3f", truth->p95_deg) + "°, max " + printf_to_string("%.3f", truth->max_deg) + "°</dd>";
   s += "<dt>motion</dt><dd id=\"" + prefix + "motion\">" + motion_words(series["coverage"], r) + "</dd></dl>";
   if (!r.warnings.empty()) {
     s += "<ul class=\"warnings\">";
@@ -198,12 +206,17 @@ std::string html_refused_report(const Log& log, const std::string& reason, const
 
 std::string html_report(const Log& log, const CalibrationResult& r, const ReportOptions& opt) {
   // The page's series and the quality measures only read the log and the calibration: on a long
-  // log they run side by side (an error of the series still comes first).
+  // log they run side by side (an error of the series still comes first), the ground truth's
+  // evaluation beside the series, the shorter of the two.
   json series;
+  std::optional<GroundTruthEvaluation> truth;
   LogQuality quality_measures;
   QualityParams quality;
   quality.mag_stride = report_stride(log);
-  const auto series_of = [&] { series = report_series(log, r, opt); };
+  const auto series_of = [&] {
+    series = report_series(log, r, opt);
+    truth = truth_evaluation(log, r);
+  };
   const auto quality_of = [&] { quality_measures = evaluate_log_quality(r.S, log, quality); };
   if (log.imu.size() >= kSideBySideSamples) {
     run_in_parallel(series_of, quality_of);
@@ -215,7 +228,7 @@ std::string html_report(const Log& log, const CalibrationResult& r, const Report
   std::string body = "<header><h1>" + escape(title) + "</h1><p>method <b id=\"method\">" + to_string(r.method) + "</b>, " +
                      std::to_string(log.mag.size()) + " magnetometer samples (" + std::to_string(series["displayed"].get<size_t>()) +
                      " drawn), field in " + escape(r.field_units) + (r.poor ? ", <b class=\"poor\">quality: poor</b>" : "") + "</p></header>\n";
-  body += numbers_html(log, r, quality_measures, series, "");
+  body += numbers_html(r, quality_measures, truth, series, "");
   body += kPlotsHtml;
   body += "<details><summary>calibrate's summary</summary><pre>" + escape(format_summary(r)) + "</pre></details>";
   return page(title, body, {{"kind", "report"}, {"runs", json::array({series})}});
@@ -237,7 +250,7 @@ std::string html_compare(const Log& log, const std::vector<ComparedMethod>& meth
     }
     json series = report_series(log, *m.result, opt);
     series["name"] = m.name;
-    body += numbers_html(log, *m.result, m.quality, series, m.name + "-") + "<div class=\"row\" data-figure=\"sphere-cal\" data-run=\"" +
+    body += numbers_html(*m.result, m.quality, truth_evaluation(log, *m.result), series, m.name + "-") + "<div class=\"row\" data-figure=\"sphere-cal\" data-run=\"" +
             std::to_string(runs.size()) + "\"></div></section>";
     if (!runs.empty()) {  // the page draws the raw field, the time axis and the coverage once, from the first
       const json heading = {{"error_gyro", series["heading"]["error_gyro"]}};
