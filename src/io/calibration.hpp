@@ -76,6 +76,7 @@ struct AttitudeSourceRecord {
 struct PriorUse {
   std::string source;
   std::vector<std::string> kept, changed;
+  std::vector<std::string> contradicted;  ///< of `changed`, those moved beyond the prior's σ
 };
 
 struct CalibrationResult {

@@ -330,17 +330,17 @@ PrecisionVerdict judge_precision(const CalibrationResult& r, const CalibrateOpti
   // coefficient beyond its σ) the answer keeps it where the flight is silent, with its σ counted,
   // and is the user's best: not refused. Where the flight contradicts one coefficient, the others
   // it does not determine are no longer known to their σ (one fit made them all): refused.
-  if (r.prior && r.prior->changed.empty()) {
+  if (r.prior && r.prior->contradicted.empty()) {
     v.warning = std::string("the log's calibration as the prior, which the flight agrees with, but ") + msg + "; " + limit +
                 ": delivered, since the flight determines no better; check the heading at the tilts you fly before trusting "
                 "it there, or fly what is missing";
     return v;
   }
   if (r.prior) {
-    std::string changed;
-    for (const std::string& c : r.prior->changed) changed += (changed.empty() ? "" : ", ") + c;
+    std::string moved;
+    for (const std::string& c : r.prior->contradicted) moved += (moved.empty() ? "" : ", ") + c;
     std::snprintf(limit + std::strlen(limit), sizeof limit - std::strlen(limit), "; the flight contradicts the log's calibration in %.60s",
-                  changed.c_str());
+                  moved.c_str());
   }
   if (!opt.accept_poor) throw DegenerateData(r.log_path + ": no trustworthy calibration: " + msg + "; " + limit + "; --accept-poor writes it anyway");
   v.poor = true;

@@ -235,6 +235,7 @@ PriorUse prior_use(const CalibrationPrior& prior, const RefinePriors<double>& pr
     const bool moved = std::abs(x(i) - k * pr.s(i)) > pr.s_sigma(i);
     const bool determined = std::sqrt(cov(i, i)) < kDetermined * pr.s_sigma(i);
     (moved || determined ? u.changed : u.kept).push_back(s_coefficient_name(i));
+    if (moved) u.contradicted.push_back(s_coefficient_name(i));
   }
   std::string note = "prior: the log's calibration (" + prior.source + "); the flight changed " +
                      std::to_string(u.changed.size()) + " of S's 12 coefficients";
