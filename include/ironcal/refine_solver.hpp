@@ -87,8 +87,9 @@ template <typename Scalar> struct RefinePriors {
   Eigen::Matrix<Scalar, 12, 1> s = Eigen::Matrix<Scalar, 12, 1>::Zero(), s_sigma = Eigen::Matrix<Scalar, 12, 1>::Ones();
   /// Errors in variables: the magnetometer's noise n in the regressor φ adds σn²·|S₃ₓ₃|² to each
   /// sample's expected |r|², information the data do not carry, which shrinks the entries of S
-  /// the motion leaves flat (k_zz in level flight). This is σn²·Σw/σ² of the pass, subtracted
-  /// (0: none; only with the S prior, which keeps the normal equations positive definite).
+  /// the motion leaves flat (k_zz in level flight, S's scale where a free gyro matrix bends the
+  /// tilt with the inclination). This is σn²·Σw/σ² of the pass, subtracted (0: none; set only with
+  /// a prior on S or on the gyro's matrix, which keeps the normal equations positive definite).
   Scalar s_regressor_noise = 0;
   /// The same noise's false information as a matrix on [S, ψ0], subtracted from the curvature
   /// (s_regressor_noise stays the cost's and the gradient's): the heading columns carry the
@@ -438,9 +439,12 @@ void refine_add_priors(const RefinePriors<Scalar>& pr, const RefineEstimate<Scal
     ne.JtJ.template topLeftCorner<12, 12>() += info;  // information() reads the upper triangle
     ne.Jtr.template head<12>() += g;
     ne.cost += x.dot(g);
+  }
+  if (pr.s_regressor_noise > 0) {
+    const Eigen::Matrix<Scalar, 12, 1> x = est.p.template head<12>();
     const bool matrix = !pr.s_regressor_noise_information.isZero(0);
     if (matrix) ne.JtJ.template topLeftCorner<13, 13>() -= pr.s_regressor_noise_information;
-    for (int i = 0; i < 12 && pr.s_regressor_noise > 0; ++i) {
+    for (int i = 0; i < 12; ++i) {
       if (i % 4 == 0) continue;  // offsets: the regressor's 1 carries no noise
       if (!matrix) ne.JtJ(i, i) -= pr.s_regressor_noise;
       ne.Jtr(i) -= pr.s_regressor_noise * x(i);

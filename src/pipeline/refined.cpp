@@ -173,6 +173,14 @@ void solve_stages(const Problem& pb, const SampleSet& set, int first_stage, int 
                          "turn one full turn level, tilt about 30° and turn once more");
 }
 
+/// The solve continued on the same samples with other priors (no re-gating).
+void solve_again(const Problem& pb, const SampleSet& set, const RefinePriors<double>& pr, RefineEstimate<double>& est,
+                 RefinePass<double>& pass) {
+  const RefineStatus s = refine_iterate(set.ws, span_of(set.obs), pb.m0, pr, pb.params, true, est, pass, 0.0,
+                                        pb.params.stop_decrease, ThreadedParts{});
+  if (s == RefineStatus::Unobservable) throw DegenerateData(pb.log.path + ": " + describe_unobservable(pass.ne.information()));
+}
+
 /// The options' priors in radians: δb from the alignment (σ clamped above), ψ0 and θ where guessed.
 RefinePriors<double> refine_priors(const CalibrateOptions& opt, const Eigen::Vector3d& bias_sigma) {
   RefinePriors<double> pr;
@@ -304,6 +312,30 @@ double misfit_deflation(double sigma2_post, double noise_at_rest, double inflati
   return std::isfinite(f) ? std::max(1.0, f) : 1.0;
 }
 
+/// RefinePriors::s_regressor_noise (and its matrix) from the magnetometer's noise at rest: the
+/// noise's share, at most kNoiseShare of the readings' least spread (weighted, about their mean),
+/// since a noise at rest above what the motion shows would make the sums indefinite.
+void set_regressor_noise(const SampleSet& set, const RefineEstimate<double>& est, double noise_at_rest, RefinePriors<double>& pr) {
+  if (!std::isfinite(noise_at_rest)) return;
+  constexpr double kNoiseShare = 0.9;
+  double weight = 0;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d sum_sq = Eigen::Matrix3d::Zero();
+  for (size_t i = 0; i < set.obs.size(); ++i) {
+    if (set.rejected[i]) continue;
+    const double w = set.weight[i];
+    weight += w;
+    sum += w * set.obs[i].m_raw;
+    sum_sq += w * set.obs[i].m_raw * set.obs[i].m_raw.transpose();
+  }
+  if (!(weight > 0)) return;
+  const Eigen::Matrix3d spread = sum_sq / weight - (sum / weight) * (sum / weight).transpose();
+  const double least = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(spread, Eigen::EigenvaluesOnly).eigenvalues()(0);
+  const double per_weight = std::min(noise_at_rest * noise_at_rest, kNoiseShare * std::max(0.0, least)) / est.sigma2;
+  pr.s_regressor_noise = per_weight * weight;
+  pr.s_regressor_noise_information = regressor_noise_information(set, s_from_state<double>(est.p).rightCols<3>(), per_weight);
+}
+
 /// The S prior against data whose residuals are correlated (refine_correlation_inflation) and
 /// whose regressor is noisy: after the first solve, the prior is weighted against the data's
 /// information as the covariance will count it (σ² a posteriori, the inflation), the noise's
@@ -342,28 +374,7 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
   // kind: weighed alike, or the S prior outweighs it by the inflation and a wrong prior offset
   // on the vertical pulls the inclination instead (level flight trades the two one for one).
   pr.inclination_sigma *= std::sqrt(data_share);
-  if (std::isfinite(noise_at_rest)) {
-    // The noise's share, at most kNoiseShare of the readings' least spread (weighted, about
-    // their mean): a noise at rest above what the motion shows would make the sums indefinite.
-    constexpr double kNoiseShare = 0.9;
-    double weight = 0;
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-    Eigen::Matrix3d sum_sq = Eigen::Matrix3d::Zero();
-    for (size_t i = 0; i < set.obs.size(); ++i) {
-      if (set.rejected[i]) continue;
-      const double w = set.weight[i];
-      weight += w;
-      sum += w * set.obs[i].m_raw;
-      sum_sq += w * set.obs[i].m_raw * set.obs[i].m_raw.transpose();
-    }
-    if (weight > 0) {
-      const Eigen::Matrix3d spread = sum_sq / weight - (sum / weight) * (sum / weight).transpose();
-      const double least = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(spread, Eigen::EigenvaluesOnly).eigenvalues()(0);
-      const double per_weight = std::min(noise_at_rest * noise_at_rest, kNoiseShare * std::max(0.0, least)) / est.sigma2;
-      pr.s_regressor_noise = per_weight * weight;
-      pr.s_regressor_noise_information = regressor_noise_information(set, s_from_state<double>(est.p).rightCols<3>(), per_weight);
-    }
-  }
+  set_regressor_noise(set, est, noise_at_rest, pr);
   // A wrong prior: where the data pull a coefficient beyond kPriorConsistent of the prior's σ,
   // that σ widens to 1/kPriorConsistent of the pull (a Huber prior, reweighted until it
   // settles), so that what the data
@@ -460,10 +471,7 @@ double reweigh_gyro_priors(const Problem& pb, const SampleSet& set, const Refine
       pr.gyro_correction_information = info;
     }
   }
-  const RefineStatus s = refine_iterate(set.ws, span_of(set.obs), pb.m0, pr, pb.params, true, est, pass, 0.0,
-                                        pb.params.stop_decrease, ThreadedParts{});
-  if (s == RefineStatus::Unobservable)
-    throw DegenerateData(pb.log.path + ": " + describe_unobservable(pass.ne.information()));
+  solve_again(pb, set, pr, est, pass);
   return data_share;
 }
 
@@ -529,13 +537,21 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
     if (ph.noise_after) est.sigma2 = refine_residual_variance(set->ws);
     if (i + 1 == schedule.phases.size()) all = std::move(set);
   }
-  const double noise_at_rest = prior ? magnetometer_noise_at_rest(log, al) : std::numeric_limits<double>::quiet_NaN();
+  const bool gyro_matrix_free = opt.refined.estimate_gyro_shape;
+  const double noise_at_rest =
+      prior || gyro_matrix_free ? magnetometer_noise_at_rest(log, al) : std::numeric_limits<double>::quiet_NaN();
   const WeighedPrior weighted =
       prior ? reweigh_s_prior(pb, *all, est, pass, noise_at_rest, opt.refined.weigh_by_misfit) : WeighedPrior{pb.priors, pb.priors};
   RefinePriors<double> gyro_solved = weighted.solved;
+  // A free gyro matrix bends the tilt together with S's scale and the inclination, a direction
+  // the attitude alone leaves flat, along which the regressor's noise would shrink S
+  // (docs/accuracy.md §2): its false information is taken out as with the S prior.
+  const bool noise_taken_out = gyro_matrix_free && !prior && std::isfinite(noise_at_rest);
+  if (noise_taken_out) set_regressor_noise(*all, est, noise_at_rest, gyro_solved);
   const double gyro_share = opt.refined.bias_prior_counted || opt.refined.gyro_axes_prior_counted
                                 ? reweigh_gyro_priors(pb, *all, opt.refined, est, pass, gyro_solved)
                                 : 1.0;
+  if (noise_taken_out && gyro_share >= 1) solve_again(pb, *all, gyro_solved, est, pass);
   // Residuals of consecutive samples are correlated (refine_correlation_inflation): N samples
   // know what N/κ independent ones would.
   const double kappa = refine_correlation_inflation(span_of(std::as_const(all->r)), span_of(std::as_const(all->rejected)));
