@@ -315,6 +315,7 @@ PYBIND11_MODULE(ironcal, m) {
       .def_property_readonly("information_condition",
                              [](const Calibration& c) { return c.r() ? py::cast(c.r()->information_condition) : py::none(); })
       .def_property_readonly("poor", [](const Calibration& c) { return c.r() ? py::cast(c.r()->poor) : py::none(); })
+      .def_property_readonly("marginal", [](const Calibration& c) { return c.r() ? py::cast(c.r()->marginal) : py::none(); })
       .def_property_readonly("source", [](const Calibration& c) { return c.r() ? py::cast(c.r()->source) : py::none(); })
       .def_property_readonly("segment_used", [](const Calibration& c) {
         if (!c.r() || !c.r()->segment_used) return py::object(py::none());

@@ -120,6 +120,9 @@ struct CalibrationResult {
   std::optional<std::uint32_t> device_id;    ///< Log::mag_device_id
   std::optional<CurrentCoupling> current;   ///< c of b + c·I, where --current estimated it
   bool poor = false;  ///< delivered beyond max_predicted_error_deg because accept_poor
+  /// Delivered beyond max_predicted_error_deg with the log's calibration as the prior, which it is
+  /// never worse than: "quality": "marginal" (poor takes precedence).
+  bool marginal = false;
   /// Where the attitude came from and why (pipeline/attitude_choice.hpp); chosen empty: not recorded.
   AttitudeSourceRecord attitude_source;
   std::vector<std::string> warnings;  ///< what a user must act on

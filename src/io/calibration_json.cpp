@@ -164,7 +164,7 @@ std::string calibration_to_json(const CalibrationResult& r, const std::string& e
   }
   if (std::isfinite(r.noise_at_rest)) d["magnetometer_noise_at_rest"] = r.noise_at_rest;
   if (!r.limited_by.empty()) d["limited_by"] = r.limited_by;
-  d["quality"] = r.poor ? "poor" : "ok";
+  d["quality"] = r.poor ? "poor" : r.marginal ? "marginal" : "ok";
   if (r.method == Method::Refined) d["downweighted_s"] = r.downweighted_s;
   d["iterations"] = r.iterations;
   d["warnings"] = r.warnings;
@@ -262,6 +262,17 @@ CalibrationFile calibration_from_json(const std::string& text, const std::string
   if (j.contains("diagnostics") && j["diagnostics"].is_object() && j["diagnostics"].contains("quality")) {
     if (!j["diagnostics"]["quality"].is_string()) throw InputError(name + ": field \"diagnostics.quality\" is not a string");
     c.quality = j["diagnostics"]["quality"].get<std::string>();
+  }
+  if (j.contains("predicted_heading_error_deg") && j["predicted_heading_error_deg"].is_object()) {
+    const json& p = j["predicted_heading_error_deg"];
+    std::array<double, 3> deg{};
+    bool all = true;
+    for (int t = 0; t < 3; ++t) {
+      const std::string key = std::to_string(30 * t);
+      all = all && p.contains(key) && p[key].is_number();
+      if (all) deg[t] = p[key].get<double>();
+    }
+    if (all) c.predicted_heading_error_deg = deg;
   }
   if (j.contains("field_model")) {
     const json& fm = j["field_model"];

@@ -5,6 +5,8 @@
 #include "io/calibration.hpp"
 #include "io/log.hpp"
 
+#include <array>
+#include <optional>
 #include <string>
 
 namespace ironcal::app {
@@ -25,7 +27,9 @@ struct CalibrationFile {
   /// a log with this calibration and are given no flag for it.
   std::optional<LogReading> reading;
   std::optional<FirmwareOrientation> firmware;  ///< "firmware": the log's orientation settings
-  std::string quality;                          ///< diagnostics.quality: "ok", "poor" or "" (absent)
+  std::string quality;  ///< diagnostics.quality: "ok", "marginal", "poor" or "" (absent)
+  /// "predicted_heading_error_deg" at tilt 0/30/60°, where the file has all three.
+  std::optional<std::array<double, 3>> predicted_heading_error_deg;
   std::optional<double> model_total_field_tesla;  ///< "field_model".total_intensity_uT
   /// "magnetometer_time_offset_s": the sample stamped t was measured at t − offset; 0 when absent.
   double magnetometer_time_offset_s = 0;

@@ -73,7 +73,7 @@ struct ExportOptions {
 
 struct ExportResult {
   std::string text;
-  std::vector<std::string> warnings;  ///< the residual rotation
+  std::vector<std::string> warnings;  ///< the residual rotation; a marginal calibration's predicted error (export_file.cpp)
   /// Values the firmware would reject or refuse to arm with (its documented ranges): the CLI
   /// exits 3 with the first unless --force.
   std::vector<std::string> out_of_range;

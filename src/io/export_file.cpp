@@ -3,6 +3,7 @@
 #include "util/errors.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 
@@ -47,7 +48,8 @@ std::string earth_field_problem(const CalibrationFile& cal, FieldUnits units, co
   return "";
 }
 
-ExportItem item_of(const CalibrationFile& cal, const std::string& name, const ExportRequest& req, std::vector<std::string>& problems) {
+ExportItem item_of(const CalibrationFile& cal, const std::string& name, const ExportRequest& req, std::vector<std::string>& problems,
+                   std::vector<std::string>& warnings) {
   ExportItem it;
   ExportOptions& opt = it.opt;
   opt.format = parse_export_format(req.format);
@@ -63,6 +65,14 @@ ExportItem item_of(const CalibrationFile& cal, const std::string& name, const Ex
   opt.raw_units_known = !units.empty();
   if (cal.quality == "poor")
     problems.push_back(name + ": diagnostics.quality is \"poor\" (delivered beyond its accuracy limit)");
+  if (cal.quality == "marginal") {  // written, with what it predicts (docs/logs.md "The calibration as a prior")
+    const std::array<double, 3> p = cal.predicted_heading_error_deg.value_or(std::array<double, 3>{NAN, NAN, NAN});
+    char w[320];
+    std::snprintf(w, sizeof w, "%s: diagnostics.quality is \"marginal\": predicted heading error (1σ) %.1f / %.1f / %.1f° at "
+                  "tilt 0/30/60°, beyond the accuracy limit; it keeps the log's calibration where the flight did not "
+                  "determine it: check the heading at the tilts you fly", name.c_str(), p[0], p[1], p[2]);
+    warnings.push_back(w);
+  }
   if (opt.format != ExportFormat::CHeader)
     if (const std::string p = earth_field_problem(cal, opt.raw_units, units); !p.empty()) problems.push_back(name + ": " + p);
   if (req.instance >= 0 && cal.instance >= 0 && req.instance != cal.instance)
@@ -85,12 +95,13 @@ ExportItem item_of(const CalibrationFile& cal, const std::string& name, const Ex
 ExportResult export_calibration_files(const std::vector<std::pair<CalibrationFile, std::string>>& cals,
                                       const ExportRequest& req) {
   std::vector<ExportItem> items;
-  std::vector<std::string> problems;
-  for (const auto& [cal, name] : cals) items.push_back(item_of(cal, name, req, problems));
+  std::vector<std::string> problems, marginal;
+  for (const auto& [cal, name] : cals) items.push_back(item_of(cal, name, req, problems, marginal));
   std::vector<int> slots;
   for (const ExportItem& it : items) slots.push_back(it.opt.instance);
   for (ExportItem& it : items) it.opt.slots_in_file = slots;
   ExportResult r = export_calibrations(items);
+  r.warnings.insert(r.warnings.begin(), marginal.begin(), marginal.end());
   // One estimator delay serves every compass (PX4 EKF2_MAG_DELAY): the first calibration's.
   for (const auto& [cal, name] : cals)
     if (cal.magnetometer_time_offset_s != 0) {

@@ -285,6 +285,7 @@ constexpr double kFitsNoiseRatio = 3;
 struct PrecisionVerdict {
   std::string limited_by;  ///< CalibrationResult::limited_by
   bool poor = false;       ///< CalibrationResult::poor
+  bool marginal = false;   ///< CalibrationResult::marginal
   std::optional<std::string> warning;
 };
 
@@ -326,21 +327,22 @@ PrecisionVerdict judge_precision(const CalibrationResult& r, const CalibrateOpti
   }
   char limit[160];
   std::snprintf(limit, sizeof limit, "beyond the %.1f° limit at 30° tilt (--max-predicted-error)", rad2deg(opt.max_predicted_error));
-  // The vehicle flies with the log's calibration. Where the flight agrees with it (changes no
-  // coefficient beyond its σ) the answer keeps it where the flight is silent, with its σ counted,
-  // and is the user's best: not refused. Where the flight contradicts one coefficient, the others
-  // it does not determine are no longer known to their σ (one fit made them all): refused.
-  if (r.prior && r.prior->contradicted.empty()) {
-    v.warning = std::string("the log's calibration as the prior, which the flight agrees with, but ") + msg + "; " + limit +
-                ": delivered, since the flight determines no better; check the heading at the tilts you fly before trusting "
-                "it there, or fly what is missing";
-    return v;
-  }
+  // The vehicle flies with the log's calibration: the answer keeps it where the flight is silent
+  // and moves it where the flight determines it, with the prior's σ counted (widened where the
+  // flight contradicts it, refined.cpp), so it is the user's best and never worse than the prior:
+  // delivered (exit 0), marked marginal, naming what the flight changed and what would determine
+  // the rest.
   if (r.prior) {
     std::string moved;
     for (const std::string& c : r.prior->contradicted) moved += (moved.empty() ? "" : ", ") + c;
-    std::snprintf(limit + std::strlen(limit), sizeof limit - std::strlen(limit), "; the flight contradicts the log's calibration in %.60s",
+    char what[300];
+    std::snprintf(what, sizeof what, "%s%.120s", moved.empty() ? "the flight agrees with it" : "the flight contradicts it in ",
                   moved.c_str());
+    v.marginal = true;
+    v.warning = std::string("quality marginal: ") + msg + "; " + limit + "; the log's calibration as the prior (" + what +
+                ") is kept where the flight does not determine it, so the answer is never worse than it: check the heading "
+                "at the tilts you fly before trusting it there";
+    return v;
   }
   if (!opt.accept_poor) throw DegenerateData(r.log_path + ": no trustworthy calibration: " + msg + "; " + limit + "; --accept-poor writes it anyway");
   v.poor = true;
@@ -643,11 +645,10 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
                          ": no --heading0/--inclination given: the closed-form estimate stands in for the guess");
     r.residual_rms = model_residual_rms(obs, r.S, r.heading0, r.inclination, r.horizontal_field);
   }
-  bool weighed = false;
   if (opt.method == Method::Refined && !use_truth && r.prior && !opt.inclination)
     if (const std::optional<std::string> why = data_alone_refused(log, al, obs, opt, gi, magnetometer_noise_at_rest(log, al))) {
       CalibrateOptions by_misfit = opt;
-      by_misfit.refined.weigh_by_misfit = weighed = true;
+      by_misfit.refined.weigh_by_misfit = true;
       r = run_refined(log, al, obs, by_misfit, gi);
       if (opt.refined.current_compensation) r = refine_with_current(log, al, obs, by_misfit, gi, std::move(r));
       append(warnings, std::exchange(r.warnings, {}));
@@ -666,16 +667,10 @@ CalibrationResult calibrate_attitude_based(const Log& log, const CalibrateOption
   if (!use_truth) r.noise_at_rest = magnetometer_noise_at_rest(log, al);
   r.prediction = predict_heading_error(r);
   const HonestVerdict honest = honest_prediction(log, al, obs, opt, r, warnings);
-  PrecisionVerdict verdict;
-  try {
-    verdict = judge_precision(r, opt, honest);
-  } catch (const DegenerateData& e) {
-    if (!weighed) throw;
-    throw DegenerateData(std::string(e.what()) + "; with the log's calibration as the prior and the data weighed by their misfit, "
-                         "as nothing independent of the log's field checks it (--location LAT,LON,HEIGHT or --inclination would)");
-  }
+  PrecisionVerdict verdict = judge_precision(r, opt, honest);  // with a prior: never refused here
   r.limited_by = std::move(verdict.limited_by);
   r.poor = r.poor || verdict.poor;
+  r.marginal = verdict.marginal && !r.poor;
   if (verdict.warning) warnings.push_back(std::move(*verdict.warning));
   append(warnings, r.warnings);
   r.warnings = std::move(warnings);

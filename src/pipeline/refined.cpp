@@ -324,6 +324,25 @@ Eigen::Matrix<double, 12, 1> group_widening(const Eigen::Matrix<double, 12, 1>& 
   return out;
 }
 
+/// The S prior's σ as the covariance counts them where the data are weighed by their misfit
+/// (nothing independent of the log's field checks the prior) and the flight contradicts a
+/// coefficient (its counted σ beyond the prior's): the prior is then wrong by about that much,
+/// and so may be every coefficient the motion cannot tell from it (docs/derivation.md §6, step 6).
+/// Moving coefficient i by δ moves the others' best estimate by cov(j, i)/cov(i, i)·δ (the
+/// conditional mean of a Gaussian of covariance `cov`), so each j is counted as uncertain by at
+/// least that share of i's contradiction: in level flight an offset against the cross terms that
+/// act as offsets there (k_yz·m̄z), the vertical offset against k_zz.
+Eigen::Matrix<double, 12, 1> traded_prior_sigma(const RefineMatrix<double>& cov, const Eigen::Matrix<double, 12, 1>& prior_sigma,
+                                                const Eigen::Matrix<double, 12, 1>& counted) {
+  Eigen::Matrix<double, 12, 1> out = counted;
+  for (int i = 0; i < 12; ++i) {
+    if (!(counted(i) > prior_sigma(i)) || !(cov(i, i) > 0)) continue;
+    for (int j = 0; j < 12; ++j)
+      if (j != i) out(j) = std::max(out(j), std::abs(cov(j, i) / cov(i, i)) * counted(i));
+  }
+  return out;
+}
+
 struct WeighedPrior {
   RefinePriors<double> solved, counted;
 };
@@ -399,8 +418,10 @@ WeighedPrior reweigh_s_prior(const Problem& pb, const SampleSet& set, RefineEsti
   const Eigen::Matrix<double, 12, 1> pull = est.p.head<12>() - refine_s_prior_scale(pb.priors, Eigen::Matrix<double, 12, 1>(est.p.head<12>())) * pb.priors.s;
   out.counted.s_sigma = pb.priors.s_sigma.cwiseMax(pull.cwiseAbs());
   // The full data's widening stands for what they contradict, however little the weighed data
-  // then moved it.
-  if (deflation > 1) out.counted.s_sigma = out.counted.s_sigma.cwiseMax(pb.priors.s_sigma.cwiseProduct(widened));
+  // then moved it: by the full pull (the prior is wrong by that much), across its group.
+  if (deflation > 1)
+    for (int i = 0; i < 12; ++i)
+      if (widened(i) > 1) out.counted.s_sigma(i) = std::max(out.counted.s_sigma(i), pb.priors.s_sigma(i) * widened(i) * kPriorConsistent);
   return out;
 }
 
@@ -580,6 +601,14 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
                                : 1.0;
   RefineMatrix<double> info =
       (pass.ne.information() - other_solved_ne.information() - s_prior_solved) * (pass.sigma2 / sigma2_post) / kappa / deflation + prior_info;
+  if (pb.priors.has_s && deflation > 1) {  // traded_prior_sigma
+    const Eigen::LDLT<RefineMatrix<double>> first(info);
+    if (first.info() == Eigen::Success && first.vectorD().minCoeff() > 0) {
+      RefinePriors<double> traded = weighted.counted;
+      traded.s_sigma = traded_prior_sigma(first.solve(RefineMatrix<double>::Identity()), pb.priors.s_sigma, weighted.counted.s_sigma);
+      info.topLeftCorner<12, 12>() += refine_s_prior_information(traded) - refine_s_prior_information(weighted.counted);
+    }
+  }
   const Eigen::LDLT<RefineMatrix<double>> ldlt(info);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0))
     throw DegenerateData(log.path + ": " + describe_unobservable(info));

@@ -227,7 +227,7 @@ std::string html_report(const Log& log, const CalibrationResult& r, const Report
   const std::string title = opt.title.empty() ? "ironcal report: " + log.path : opt.title;
   std::string body = "<header><h1>" + escape(title) + "</h1><p>method <b id=\"method\">" + to_string(r.method) + "</b>, " +
                      std::to_string(log.mag.size()) + " magnetometer samples (" + std::to_string(series["displayed"].get<size_t>()) +
-                     " drawn), field in " + escape(r.field_units) + (r.poor ? ", <b class=\"poor\">quality: poor</b>" : "") + "</p></header>\n";
+                     " drawn), field in " + escape(r.field_units) + (r.poor ? ", <b class=\"poor\">quality: poor</b>" : r.marginal ? ", <b class=\"poor\">quality: marginal</b>" : "") + "</p></header>\n";
   body += numbers_html(r, quality_measures, truth, series, "");
   body += kPlotsHtml;
   body += "<details><summary>calibrate's summary</summary><pre>" + escape(format_summary(r)) + "</pre></details>";

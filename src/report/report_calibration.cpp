@@ -100,6 +100,7 @@ CalibrationResult result_from_calibration_json(const std::string& text, const st
   r.noise_at_rest = number(d, "magnetometer_noise_at_rest").value_or(NAN);
   r.static_period_s = number(d, "static_period_s").value_or(0);
   r.poor = d.value("quality", json()) == "poor";
+  r.marginal = d.value("quality", json()) == "marginal";
   for (const json& w : d.value("warnings", json::array()))
     if (w.is_string()) r.warnings.push_back(w);
   return r;

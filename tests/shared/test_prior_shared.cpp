@@ -99,7 +99,9 @@ CalibrationFile as_file(const Eigen::Matrix<double, 3, 4>& S, const CalibrationR
 }
 
 struct Score {
-  bool refused = false, poor = false;
+  bool refused = false, poor = false, marginal = false;
+  bool contradicted = false;    ///< the flight contradicts the prior in some coefficient
+  bool marginal_warned = false;  ///< a warning says so, with the predicted error
   std::string why;
   double table[3] = {0, 0, 0}, predicted[3] = {0, 0, 0};
   double optical = 0;  ///< heading RMS against the optical truth, °
@@ -124,8 +126,13 @@ Score score(const Eigen::Matrix<double, 3, 4>& S_log, const CalibrationResult* r
   }
   if (r)
     for (const std::string& n : r->notes) s.weighed = s.weighed || n.find("weighed by their misfit") != std::string::npos;
-  if (r && r->prior)
+  if (r && r->prior) {
     for (const std::string& c : r->prior->changed) s.changed += (s.changed.empty() ? "" : ",") + c;
+    s.contradicted = !r->prior->contradicted.empty();
+  }
+  if (r)
+    for (const std::string& w : r->warnings)
+      s.marginal_warned = s.marginal_warned || (w.find("quality marginal") != std::string::npos && w.find("at tilt 0/30/60°") != std::string::npos);
   return s;
 }
 
@@ -137,6 +144,7 @@ Score run(const Log& bin, bool prior, const SimTruth& truth, const Log& csv, boo
     const CalibrationResult r = calibrate(bin, opt);
     Score s = score(r.S, &r, truth, csv);
     s.poor = r.poor;
+    s.marginal = r.marginal;
     return s;
   } catch (const DegenerateData& e) {
     Score s;
@@ -203,14 +211,16 @@ TEST(SharedPrior, BroadRotationTrialsWithAPriorStayNearTheFactory) {
 
 // Translation trials (level motion, a field that changes along the path) with each prior. These
 // logs carry no GNSS, so nothing independent checks the prior, and their data alone are refused:
-// the data are weighed by their misfit (RefinedOptions::weigh_by_misfit, calibrate.cpp). What is
-// answered, even with --accept-poor, is never worse than the prior against the optical truth, nor
-// on the rotation table beyond its own 2σ + 1°, says that the data were weighed, and an answer not
-// poor is within 2σ + 1° of the factory calibration on the rotation table at every tilt. Beyond the
-// predicted-error limit an answer is delivered where the flight agrees with the prior (judge_precision).
+// the data are weighed by their misfit (RefinedOptions::weigh_by_misfit, calibrate.cpp). Every
+// one answers without --accept-poor, says that the data were weighed, and is never worse than the
+// prior against the optical truth, nor on the rotation table beyond its own 2σ + 1°. Beyond the
+// predicted-error limit it is marked marginal, with a warning naming the predicted error; where
+// the flight agrees with the prior it is within 2σ + 1° of the factory calibration on the rotation
+// table at every tilt. The count of answers within 2σ + 1° is printed (docs/logs.md).
 TEST(SharedPrior, BroadTranslationTrialsWithAPriorNeverWorseThanIt) {
   const InjectedDistortion d = default_test_distortion();
   const SimTruth truth = broad_truth(d);
+  int answers = 0, honest = 0;
   for (const char* rel : {"broad/10_undisturbed_slow_translation_A.csv", "broad/14_undisturbed_slow_translation_with_breaks_B.csv",
                           "broad/16_undisturbed_fast_translation_B.csv"}) {
     const std::optional<Trial> t = trial(rel, d);
@@ -220,19 +230,26 @@ TEST(SharedPrior, BroadTranslationTrialsWithAPriorNeverWorseThanIt) {
       const Log bin = as_dataflash(t->csv, variant_prior(d, v), t->name + ".bin");
       const std::optional<CalibrationPrior> p = calibration_prior(bin);
       ASSERT_TRUE(p.has_value());
-      const Score prior = score(p->S, nullptr, truth, t->csv), on = run(bin, true, truth, t->csv, true);
+      const Score prior = score(p->S, nullptr, truth, t->csv), on = run(bin, true, truth, t->csv);
       print(t->name.c_str(), v.name, "prior", prior);
-      print(t->name.c_str(), v.name, on.poor ? "poor" : "on", on);
+      print(t->name.c_str(), v.name, on.marginal ? "marginal" : "on", on);
       ASSERT_FALSE(on.refused) << t->name << " " << v.name;
+      ++answers;
+      EXPECT_FALSE(on.poor) << t->name << " " << v.name;
       EXPECT_TRUE(on.weighed) << t->name << " " << v.name;
+      EXPECT_EQ(on.marginal, on.predicted[1] > 5) << t->name << " " << v.name;  // the default --max-predicted-error
+      EXPECT_EQ(on.marginal, on.marginal_warned) << t->name << " " << v.name;
       EXPECT_LT(on.optical, prior.optical + 0.05) << t->name << " " << v.name;
-      for (int i = 0; i < 3; ++i)
+      bool within = on.optical < 2 * on.predicted[0] + 1;
+      for (int i = 0; i < 3; ++i) {
         EXPECT_LT(on.table[i], prior.table[i] + 2 * on.predicted[i] + 1) << t->name << " " << v.name << " tilt " << i;
-      // The good prior agrees with every flight: answered.
-      if (std::string(v.name) == "good") EXPECT_FALSE(on.poor) << t->name;
-      if (on.poor) continue;  // refused without --accept-poor
+        within = within && on.table[i] < 2 * on.predicted[i] + 1;
+      }
+      honest += within;
+      if (on.contradicted) continue;
       EXPECT_LT(on.optical, 2 * on.predicted[0] + 1) << t->name << " " << v.name;
       for (int i = 0; i < 3; ++i) EXPECT_LT(on.table[i], 2 * on.predicted[i] + 1) << t->name << " " << v.name << " tilt " << i;
     }
   }
+  std::printf("%d answers, %d of them within 2σ + 1° of the factory at every tilt and against the optical truth\n", answers, honest);
 }
