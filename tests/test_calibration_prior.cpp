@@ -1,9 +1,12 @@
 // The log's calibration as a prior on S (pipeline/calibration_prior.hpp, refine_solver.hpp).
 #include "io/ardupilot_compass.hpp"
+#include "io/calibration_json.hpp"
 #include "io/dataflash.hpp"
 #include "ironcal/refine_solver.hpp"
 #include "pipeline/calibrate.hpp"
 #include "pipeline/calibration_prior.hpp"
+#include "report/html_report.hpp"
+#include "report/report.hpp"
 #include "sim/evaluate.hpp"
 #include "sim/vehicle_log.hpp"
 #include "util/errors.hpp"
@@ -138,6 +141,44 @@ TEST(CalibrationPrior, LevelOnlyMotionIsCheckedByTheModelsInclination) {
       }
     }
   }
+}
+
+// Beyond --max-predicted-error, an answer with the log's calibration as the prior is delivered
+// marked "marginal" (it keeps the prior where the flight is silent, so it is never worse than it),
+// with a warning naming the predicted error at 0/30/60°, and the JSON says so; the same log
+// without the prior is refused, or delivered "poor" with accept_poor.
+TEST(CalibrationPrior, BeyondTheLimitAPriorsAnswerIsMarginal) {
+  SimConfig cfg;  // hardly tilted, noisy: the motion leaves the calibration loose (predicted > 2°)
+  cfg.seed = 4;
+  cfg.tilt_deg = 12;
+  cfg.mag_noise = 0.02;
+  const PriorLog pl = prior_log(cfg, Eigen::Vector3d(150, -120, 100));
+  CalibrateOptions opt;
+  opt.max_predicted_error = 1e-9;  // every answer past the warning's 2° is beyond it
+  opt.refined.log_prior = true;
+  const CalibrationResult r = calibrate(pl.log, opt);
+  ASSERT_TRUE(r.prior.has_value());
+  ASSERT_GT(r.prediction.rms_deg[1], 2);
+  EXPECT_TRUE(r.marginal);
+  EXPECT_FALSE(r.poor);
+  const auto warned = std::count_if(r.warnings.begin(), r.warnings.end(), [](const std::string& w) {
+    return w.find("quality marginal") != std::string::npos && w.find("at tilt 0/30/60°") != std::string::npos &&
+           w.find("--max-predicted-error") != std::string::npos;
+  });
+  EXPECT_EQ(warned, 1);
+  const CalibrationFile file = calibration_from_json(calibration_to_json(r, prediction_json(r)), "cal.json");
+  EXPECT_EQ(file.quality, "marginal");
+  ASSERT_TRUE(file.predicted_heading_error_deg.has_value());
+  for (int t = 0; t < 3; ++t) EXPECT_NEAR((*file.predicted_heading_error_deg)[t], r.prediction.rms_deg[t], 1e-9) << t;
+  EXPECT_TRUE(result_from_calibration_json(calibration_to_json(r, prediction_json(r)), "cal.json").marginal);
+
+  opt.refined.log_prior = false;
+  EXPECT_THROW(calibrate(pl.log, opt), DegenerateData);
+  opt.accept_poor = true;
+  const CalibrationResult poor = calibrate(pl.log, opt);
+  EXPECT_TRUE(poor.poor);
+  EXPECT_FALSE(poor.marginal);
+  EXPECT_EQ(calibration_from_json(calibration_to_json(poor), "cal.json").quality, "poor");
 }
 
 // Wrong priors (offsets 150–250 mG off, one axis's scale 10 % off) on the full procedure: the

@@ -21,6 +21,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <iterator>
@@ -472,6 +473,26 @@ TEST(ExportChecks, OffsetsWithinTheFirmwaresLimits) {
   ExportRequest forced = request("px4");
   forced.force = true;
   EXPECT_FALSE(export_calibration_file(calibrated(ulg, SimFormat::Ulog), "big.json", forced).out_of_range.empty());
+}
+
+// A calibration delivered "marginal" (the log's calibration as the prior, beyond
+// --max-predicted-error) is written without --force, with one warning naming its predicted error
+// at 0/30/60°; "poor" still needs --force.
+TEST(ExportChecks, MarginalCalibrationIsWrittenWithItsPredictedError) {
+  VehicleCompasses v;
+  const Vehicle veh = vehicle(procedure(9), SimFormat::Dataflash, v);
+  CalibrationFile cal = calibrated(veh, SimFormat::Dataflash);
+  cal.quality = "marginal";
+  cal.predicted_heading_error_deg = std::array<double, 3>{6.3, 7.5, 9.7};
+  const ExportResult r = export_calibration_file(cal, "marginal.json", request("ardupilot"));
+  EXPECT_NE(r.text.find("COMPASS_OFS_X"), std::string::npos) << r.text;
+  const auto warned = std::count_if(r.warnings.begin(), r.warnings.end(),
+                                    [](const std::string& w) { return w.find("\"marginal\"") != std::string::npos; });
+  EXPECT_EQ(warned, 1);
+  for (const std::string& w : r.warnings)
+    if (w.find("\"marginal\"") != std::string::npos) EXPECT_NE(w.find("6.3 / 7.5 / 9.7° at tilt 0/30/60°"), std::string::npos) << w;
+  cal.quality = "poor";
+  EXPECT_THROW(export_calibration_file(cal, "poor.json", request("ardupilot")), DegenerateData);
 }
 
 // A calibration delivered "poor" (--accept-poor beyond --max-predicted-error) needs --force.
