@@ -106,19 +106,27 @@ StrapdownState<Scalar> strapdown_start(Scalar t, const Quat<Scalar>& q_b2t, cons
   return s;
 }
 
-/// Integrates from the previous sample to this one (time `t`, rate `gyro`, rad/s): the rate over
-/// the interval is the mean of the two samples, applied with the exact rotation exponential.
-template <typename Scalar> void strapdown_step(StrapdownState<Scalar>& s, Scalar t, const Vec3<Scalar>& gyro) {
+/// strapdown_step without the bias sensitivity G (left as it is): the same attitude to the bit,
+/// for callers that never correct the bias afterwards (a drawn page, a quality window).
+template <typename Scalar> void strapdown_attitude_step(StrapdownState<Scalar>& s, Scalar t, const Vec3<Scalar>& gyro) {
   const Vec3<Scalar> rate = gyro - s.gyro_bias;
   const Scalar dt = t - s.t;
   if (dt > 0) {
-    const Mat3<Scalar> before = s.q_b2t.toRotationMatrix();
     const Vec3<Scalar> mean_rate = Scalar(0.5) * (rate + s.last_rate);
     s.q_b2t = (s.q_b2t * quat_exp<Scalar>(mean_rate * dt)).normalized();
-    s.bias_sensitivity += Scalar(0.5) * dt * (before + s.q_b2t.toRotationMatrix());
   }
   s.last_rate = rate;
   s.t = t;
+}
+
+/// Integrates from the previous sample to this one (time `t`, rate `gyro`, rad/s): the rate over
+/// the interval is the mean of the two samples, applied with the exact rotation exponential.
+template <typename Scalar> void strapdown_step(StrapdownState<Scalar>& s, Scalar t, const Vec3<Scalar>& gyro) {
+  const Scalar dt = t - s.t;
+  if (!(dt > 0)) return strapdown_attitude_step(s, t, gyro);
+  const Mat3<Scalar> before = s.q_b2t.toRotationMatrix();
+  strapdown_attitude_step(s, t, gyro);
+  s.bias_sensitivity += Scalar(0.5) * dt * (before + s.q_b2t.toRotationMatrix());
 }
 
 /// The gyro rate correction's coefficients e: E = e₀·I + e₁·diag(1,0,0) + e₂·diag(0,1,0) +

@@ -134,7 +134,8 @@ struct ChainRun {
       q_prev = sd.q_b2t;
       g_prev = sd.bias_sensitivity;
       t_prev = sd.t;
-      strapdown_step<double>(sd, s.t, s.gyro);
+      if (opt.bias_sensitivity) strapdown_step<double>(sd, s.t, s.gyro);
+      else strapdown_attitude_step<double>(sd, s.t, s.gyro);
       if (!anchor_seen && sd.t >= c.t_anchor) {
         anchor_seen = true;
         q_anchor = sd.q_b2t;

@@ -33,6 +33,8 @@ struct AttitudeOptions {
   /// Every mag_stride-th magnetometer sample (by its index in the log) becomes an observation;
   /// the gyro is integrated at every IMU sample all the same (calibrate thins long logs).
   std::size_t mag_stride = 1;
+  /// false: the observations' G stays zero (strapdown_attitude_step), for an attitude only drawn.
+  bool bias_sensitivity = true;
 };
 
 /// A span of the log the gyro integration can cross: it ends at an IMU gap or a saturated gyro

@@ -61,6 +61,7 @@ GyroAttitude gyro_attitude(const Log& log, const std::vector<size_t>& shown, con
     const Alignment al = plan_attitude(log, opt);
     AttitudeOptions thinned = opt;
     thinned.mag_stride = stride;
+    thinned.bias_sensitivity = false;
     g.obs = integrate_observations(log, al, r.gyro_bias.value_or(al.gyro_bias), thinned).obs;
   } catch (const DegenerateData& e) {
     g.note = e.what();
@@ -255,7 +256,9 @@ json refused_series(const Log& log, const ReportOptions& opt) {
   std::string note;
   try {
     const Alignment al = plan_attitude(log, opt.attitude);
-    obs = integrate_observations(log, al, al.gyro_bias, opt.attitude).obs;
+    AttitudeOptions drawn = opt.attitude;
+    drawn.bias_sensitivity = false;
+    obs = integrate_observations(log, al, al.gyro_bias, drawn).obs;
     if (obs.empty()) note = "no magnetometer sample inside the integrated attitude stream";
   } catch (const DegenerateData& e) {
     note = e.what();

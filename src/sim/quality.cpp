@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <limits>
 #include <optional>
 
@@ -41,7 +42,8 @@ Eigen::Quaterniond field_north_attitude(const Eigen::Vector3d& accel, const Eige
   return heading_quat(-azimuth<double>(level * m_cal)) * level;
 }
 
-// Gyro-integrated attitude from IMU sample j0 to j1, or nothing when a gap exceeds the limit.
+// Gyro-integrated attitude from IMU sample j0 to j1, or nothing when a gap exceeds the limit:
+// strapdown_step from a fresh start, the straightforward reference (WindowScan::EveryWindow).
 std::optional<Eigen::Quaterniond> integrate(const std::vector<ImuSample>& imu, size_t j0, size_t j1,
                                             const Eigen::Quaterniond& q0, double max_gap) {
   StrapdownState<double> s = strapdown_start<double>(imu[j0].t, q0, Eigen::Vector3d::Zero(), imu[j0].gyro);
@@ -57,6 +59,9 @@ std::optional<Eigen::Quaterniond> integrate(const std::vector<ImuSample>& imu, s
 // an IMU gap) is refused in constant time instead of integrated. Restarted on the window's own
 // samples when it moves back or after as many removals as it holds, so its rounding stays that of
 // a few windows' products (under 1e-10 rad at 30 000 samples a window), far inside kScreenMargin.
+// The increments over (j0, j1] are kept, each computed once, and the windows it does not refuse
+// are integrated from them (turned): the same arithmetic as strapdown_step's attitude, so the
+// same bits, without an exponential (sin, cos) per sample and window.
 class TurnScreen {
  public:
   static constexpr double kScreenMargin = 1e-6;  // rad; closer to min_turn: integrated as before
@@ -71,22 +76,45 @@ class TurnScreen {
       q_ = (q_ * increment(to_ + 1)).normalized();
     }
     for (; from_ < j0; ++from_, ++removed_) q_ = (increment(from_ + 1).conjugate() * q_).normalized();
+    forget_before(j0 + 1);
     return last_gap_ > j0 || quat_log<double>(q_).norm() < min_turn - kScreenMargin;
+  }
+
+  // strapdown_step's attitude from q0 at sample j0 to sample j1, after refuses(j0, j1) was false
+  // (so no gap): the product of the kept increments, normalized at each step as there.
+  Eigen::Quaterniond turned(const Eigen::Quaterniond& q0, size_t j0, size_t j1) {
+    Eigen::Quaterniond q = q0;
+    for (size_t j = j0 + 1; j <= j1; ++j)
+      if (imu_[j].t - imu_[j - 1].t > 0) q = (q * increment(j)).normalized();
+    return q;
   }
 
  private:
   bool gap_at(size_t j) const { return imu_[j].t - imu_[j - 1].t > max_gap_; }
 
   // strapdown_step from sample j − 1 to j with no bias: the mean rate's exponential.
-  Eigen::Quaterniond increment(size_t j) const {
+  Eigen::Quaterniond exponential(size_t j) const {
     const double dt = imu_[j].t - imu_[j - 1].t;
     if (!(dt > 0)) return Eigen::Quaterniond::Identity();
     return quat_exp<double>(0.5 * (imu_[j].gyro + imu_[j - 1].gyro) * dt);
   }
 
+  // exponential(j), kept for j in [first_, first_ + kept_.size()): the windows' samples.
+  Eigen::Quaterniond increment(size_t j) {
+    if (kept_.empty()) first_ = j;
+    if (j < first_) return exponential(j);
+    while (first_ + kept_.size() <= j) kept_.push_back(exponential(first_ + kept_.size()));
+    return kept_[j - first_];
+  }
+
+  void forget_before(size_t j) {
+    for (; first_ < j && !kept_.empty(); ++first_) kept_.pop_front();
+  }
+
   void restart(size_t j0) {
     from_ = to_ = j0, removed_ = 0, last_gap_ = 0;
     q_.setIdentity();
+    forget_before(j0 + 1);
   }
 
   const std::vector<ImuSample>& imu_;
@@ -94,6 +122,8 @@ class TurnScreen {
   size_t from_ = 0, to_ = 0, removed_ = 0;
   size_t last_gap_ = 0;  // the latest j in (from_ at the last restart, to_] after a gap; 0: none
   Eigen::Quaterniond q_ = Eigen::Quaterniond::Identity();
+  std::deque<Eigen::Quaterniond> kept_;
+  size_t first_ = 0;
 };
 
 // Heading inconsistency of one window (rad): start attitude from the accelerometer and the
@@ -107,7 +137,8 @@ double window_error(const Eigen::Matrix<double, 3, 4>& S, const Log& log, size_t
   if (j1 <= j0 || !quasi_static(log.imu[j0], p) || !quasi_static(log.imu[j1], p)) return kNaN;
   if (screen && screen->refuses(j0, j1, p.min_turn)) return kNaN;
   const Eigen::Quaterniond q0 = field_north_attitude(log.imu[j0].accel, compensate<double>(S, log.mag[i].mag));
-  const std::optional<Eigen::Quaterniond> q1 = integrate(log.imu, j0, j1, q0, p.max_imu_gap_s);
+  const std::optional<Eigen::Quaterniond> q1 =
+      screen ? std::optional<Eigen::Quaterniond>(screen->turned(q0, j0, j1)) : integrate(log.imu, j0, j1, q0, p.max_imu_gap_s);
   if (!q1 || quat_log<double>(q0.conjugate() * *q1).norm() < p.min_turn) return kNaN;
   const Eigen::Vector3d up = *q1 * log.imu[j1].accel.normalized();
   const Eigen::Quaterniond q1_level = Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ()) * *q1;
