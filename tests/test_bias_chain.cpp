@@ -67,6 +67,24 @@ TEST(BiasChain, ZeroChangeReproducesTheStream) {
   EXPECT_LT(worst, 1e-12);
 }
 
+// An attitude only drawn (the report's page) skips G: the same observations but G, which is zero.
+TEST(BiasChain, StreamWithoutBiasSensitivityHasTheSameAttitudes) {
+  const Stream st = simulated_stream(7);
+  AttitudeOptions drawn;
+  drawn.bias_sensitivity = false;
+  const std::vector<Observation> plain = integrate_observations(st.log, st.al, st.al.gyro_bias, drawn).obs;
+  ASSERT_EQ(plain.size(), st.obs.size());
+  double largest_g = 0;
+  for (size_t i = 0; i < plain.size(); ++i) {
+    ASSERT_EQ(plain[i].q_b2t.coeffs(), st.obs[i].q_b2t.coeffs()) << i;
+    ASSERT_EQ(plain[i].omega, st.obs[i].omega) << i;
+    ASSERT_EQ(plain[i].t, st.obs[i].t) << i;
+    EXPECT_EQ(plain[i].bias_sensitivity, Eigen::Matrix3d::Zero()) << i;
+    largest_g = std::max(largest_g, st.obs[i].bias_sensitivity.norm());
+  }
+  EXPECT_GT(largest_g, 1.0);  // the full stream's G is not zero: the comparison means something
+}
+
 // A common gyro scale change: the chain against the gyro re-integrated with its rates scaled, and
 // its sensitivity g against a finite difference of the chain.
 TEST(BiasChain, MatchesReintegrationWithTheGyroScaled) {

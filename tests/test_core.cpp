@@ -102,6 +102,24 @@ TEST(Strapdown, KnownRotationSequence) {
   EXPECT_LT(expected.angularDistance(s.q_b2t), 1e-9);
 }
 
+// The attitude-only step is strapdown_step's attitude to the bit (a page draws it in place of the
+// full step's), with repeated and backward times among the samples; G stays as it was.
+TEST(Strapdown, AttitudeStepIsTheFullStepsAttitude) {
+  const Eigen::Vector3d bias(0.01, -0.02, 0.005);
+  StrapdownState<double> full = strapdown_start<double>(0.0, Eigen::Quaterniond::Identity(), bias, bias);
+  StrapdownState<double> att = full;
+  for (int i = 1; i <= 2000; ++i) {
+    const double t = i % 97 == 0 ? (i - 2) * 0.005 : i * 0.005;  // a step back now and then
+    const Eigen::Vector3d w(0.7 * std::sin(i * 0.01), 0.3 + 0.2 * std::cos(i * 0.013), -0.9 * std::sin(i * 0.007));
+    strapdown_step<double>(full, t, w);
+    strapdown_attitude_step<double>(att, t, w);
+    ASSERT_EQ(full.q_b2t.coeffs(), att.q_b2t.coeffs()) << i;
+    ASSERT_EQ(full.last_rate, att.last_rate) << i;
+  }
+  EXPECT_GT(full.bias_sensitivity.norm(), 1.0);
+  EXPECT_EQ(att.bias_sensitivity, Eigen::Matrix3d::Zero());
+}
+
 TEST(Strapdown, BiasSensitivityPredictsTheAttitudeChange) {
   std::vector<Eigen::Vector3d> rates;
   for (int i = 0; i <= 3000; ++i) rates.emplace_back(0.2 * std::sin(i * 0.003), 0.1, 0.6 * std::cos(i * 0.002));
