@@ -12,12 +12,51 @@
 
 namespace ironcal::app {
 
-size_t nearest_imu(const std::vector<ImuSample>& imu, double t) {
-  const auto it = std::lower_bound(imu.begin(), imu.end(), t, [](const ImuSample& s, double v) { return s.t < v; });
-  if (it == imu.begin()) return 0;
-  if (it == imu.end()) return imu.size() - 1;
-  return (it->t - t < t - std::prev(it)->t) ? it - imu.begin() : it - imu.begin() - 1;
+namespace {
+
+size_t first_not_before(const std::vector<ImuSample>& imu, double t) {
+  return std::lower_bound(imu.begin(), imu.end(), t, [](const ImuSample& s, double v) { return s.t < v; }) - imu.begin();
 }
+
+// nearest_imu given the first sample not before t (lower_bound's index).
+size_t nearest_of(const std::vector<ImuSample>& imu, size_t first, double t) {
+  if (first == 0) return 0;
+  if (first == imu.size()) return imu.size() - 1;
+  return (imu[first].t - t < t - imu[first - 1].t) ? first : first - 1;
+}
+
+// nearest_imu for a run of times that mostly increase, as a candidate window's ends do: on sorted
+// IMU times (no step back, no NaN) and a time not before the last one asked, lower_bound's index
+// is found by walking on from the last one, so a pass over the log costs one walk over the IMU
+// samples instead of a binary search per magnetometer sample. Otherwise the binary search.
+class NearestImu {
+ public:
+  NearestImu(const std::vector<ImuSample>& imu, bool sorted) : imu_(imu), sorted_(sorted) {}
+  size_t operator()(double t) {
+    if (sorted_ && t >= last_t_)
+      while (first_ < imu_.size() && imu_[first_].t < t) ++first_;
+    else
+      first_ = first_not_before(imu_, t);
+    last_t_ = t;
+    return nearest_of(imu_, first_, t);
+  }
+
+ private:
+  const std::vector<ImuSample>& imu_;
+  bool sorted_;
+  size_t first_ = 0;
+  double last_t_ = std::numeric_limits<double>::quiet_NaN();  // NaN: the first time searches
+};
+
+bool times_increase(const std::vector<ImuSample>& imu) {
+  for (size_t j = 1; j < imu.size(); ++j)
+    if (!(imu[j].t >= imu[j - 1].t)) return false;
+  return imu.empty() || !std::isnan(imu[0].t);
+}
+
+}  // namespace
+
+size_t nearest_imu(const std::vector<ImuSample>& imu, double t) { return nearest_of(imu, first_not_before(imu, t), t); }
 
 bool quasi_static(const ImuSample& s, const QualityParams& p) {
   return std::abs(s.accel.norm() - p.gravity) < p.accel_tolerance && s.gyro.norm() < p.gyro_static;
@@ -132,8 +171,8 @@ class TurnScreen {
 // in that predicted attitude. NaN when the window does not qualify. `screen` (may be null)
 // refuses in constant time the windows the integration would refuse.
 double window_error(const Eigen::Matrix<double, 3, 4>& S, const Log& log, size_t i, size_t k, const QualityParams& p,
-                    TurnScreen* screen) {
-  const size_t j0 = nearest_imu(log.imu, log.mag[i].t), j1 = nearest_imu(log.imu, log.mag[k].t);
+                    TurnScreen* screen, NearestImu& start, NearestImu& end) {
+  const size_t j0 = start(log.mag[i].t), j1 = end(log.mag[k].t);
   if (j1 <= j0 || !quasi_static(log.imu[j0], p) || !quasi_static(log.imu[j1], p)) return kNaN;
   if (screen && screen->refuses(j0, j1, p.min_turn)) return kNaN;
   const Eigen::Quaterniond q0 = field_north_attitude(log.imu[j0].accel, compensate<double>(S, log.mag[i].mag));
@@ -145,11 +184,13 @@ double window_error(const Eigen::Matrix<double, 3, 4>& S, const Log& log, size_t
   return wrap_pi(azimuth<double>(q1_level * compensate<double>(S, log.mag[k].mag)));
 }
 
-Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p, WindowScan scan) {
+Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p, WindowScan scan,
+                       bool walk) {
   Moments e;
   if (log.imu.size() < 2) return e;
   std::optional<TurnScreen> screen;
   if (scan == WindowScan::Screened) screen.emplace(log.imu, p.max_imu_gap_s);
+  NearestImu start(log.imu, walk), end(log.imu, walk);
   double next_start = -std::numeric_limits<double>::infinity();
   const size_t step = std::max<size_t>(p.mag_stride, 1);
   size_t k = 0;
@@ -158,7 +199,7 @@ Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, con
     while (k < log.mag.size() && log.mag[k].t < log.mag[i].t + p.window_s) k += step;
     if (k >= log.mag.size()) break;
     if (log.mag[k].t - log.mag[i].t > p.window_s + p.max_imu_gap_s) continue;  // magnetometer gap
-    const double err = window_error(S, log, i, k, p, screen ? &*screen : nullptr);
+    const double err = window_error(S, log, i, k, p, screen ? &*screen : nullptr, start, end);
     if (std::isnan(err)) continue;
     e.add(err);
     next_start = log.mag[i].t + p.window_step_s;
@@ -171,16 +212,18 @@ Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, con
 LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p, WindowScan scan) {
   Moments field, dip;
   const size_t step = std::max<size_t>(p.mag_stride, 1);
+  const bool walk = scan == WindowScan::Screened && times_increase(log.imu);  // the reference searches
+  NearestImu nearest(log.imu, walk);
   for (size_t i = 0; i < log.mag.size(); i += step) {
     const MagSample& m = log.mag[i];
     const Eigen::Vector3d cal = compensate<double>(S, m.mag);
     field.add(cal.norm());
     if (log.imu.empty()) continue;
-    const ImuSample& s = log.imu[nearest_imu(log.imu, m.t)];
+    const ImuSample& s = log.imu[nearest(m.t)];
     if (!quasi_static(s, p) || cal.norm() == 0) continue;
     dip.add(std::asin(std::clamp(-cal.normalized().dot(s.accel.normalized()), -1.0, 1.0)));  // up = specific force
   }
-  const Moments heading = heading_errors(S, log, p, scan);
+  const Moments heading = heading_errors(S, log, p, scan, walk);
   LogQuality q;
   q.samples = field.n;
   q.field_mean = field.mean();

@@ -46,7 +46,8 @@ bool quasi_static(const ImuSample& s, const QualityParams& p);
 /// How the heading windows are tried. Screened refuses in constant time each window the gyros
 /// cannot have turned min_turn (or with an IMU gap) and integrates the rest: the same windows and
 /// numbers in time linear in the log. EveryWindow integrates every candidate (time ∝ samples ×
-/// window), the straightforward reference of the tests and the bench.
+/// window) and finds each sample's IMU sample by a binary search, the straightforward reference
+/// of the tests and the bench.
 enum class WindowScan { Screened, EveryWindow };
 
 LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p = {},
