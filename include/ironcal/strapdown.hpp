@@ -106,27 +106,35 @@ StrapdownState<Scalar> strapdown_start(Scalar t, const Quat<Scalar>& q_b2t, cons
   return s;
 }
 
-/// strapdown_step without the bias sensitivity G (left as it is): the same attitude to the bit,
-/// for callers that never correct the bias afterwards (a drawn page, a quality window).
-template <typename Scalar> void strapdown_attitude_step(StrapdownState<Scalar>& s, Scalar t, const Vec3<Scalar>& gyro) {
-  const Vec3<Scalar> rate = gyro - s.gyro_bias;
-  const Scalar dt = t - s.t;
-  if (dt > 0) {
-    const Vec3<Scalar> mean_rate = Scalar(0.5) * (rate + s.last_rate);
-    s.q_b2t = (s.q_b2t * quat_exp<Scalar>(mean_rate * dt)).normalized();
-  }
-  s.last_rate = rate;
-  s.t = t;
+/// The attitude one interval of `dt` after s's: the mean of the previous and this sample's
+/// bias-corrected rate, applied with the exact rotation exponential.
+template <typename Scalar> Quat<Scalar> strapdown_turned(const StrapdownState<Scalar>& s, const Vec3<Scalar>& rate, Scalar dt) {
+  const Vec3<Scalar> mean_rate = Scalar(0.5) * (rate + s.last_rate);
+  return (s.q_b2t * quat_exp<Scalar>(mean_rate * dt)).normalized();
 }
 
 /// Integrates from the previous sample to this one (time `t`, rate `gyro`, rad/s): the rate over
 /// the interval is the mean of the two samples, applied with the exact rotation exponential.
 template <typename Scalar> void strapdown_step(StrapdownState<Scalar>& s, Scalar t, const Vec3<Scalar>& gyro) {
+  const Vec3<Scalar> rate = gyro - s.gyro_bias;
   const Scalar dt = t - s.t;
-  if (!(dt > 0)) return strapdown_attitude_step(s, t, gyro);
-  const Mat3<Scalar> before = s.q_b2t.toRotationMatrix();
-  strapdown_attitude_step(s, t, gyro);
-  s.bias_sensitivity += Scalar(0.5) * dt * (before + s.q_b2t.toRotationMatrix());
+  if (dt > 0) {
+    const Mat3<Scalar> before = s.q_b2t.toRotationMatrix();
+    s.q_b2t = strapdown_turned(s, rate, dt);
+    s.bias_sensitivity += Scalar(0.5) * dt * (before + s.q_b2t.toRotationMatrix());
+  }
+  s.last_rate = rate;
+  s.t = t;
+}
+
+/// strapdown_step without the bias sensitivity G (left as it is): the same attitude to the bit,
+/// for callers that never correct the bias afterwards (a drawn page).
+template <typename Scalar> void strapdown_attitude_step(StrapdownState<Scalar>& s, Scalar t, const Vec3<Scalar>& gyro) {
+  const Vec3<Scalar> rate = gyro - s.gyro_bias;
+  const Scalar dt = t - s.t;
+  if (dt > 0) s.q_b2t = strapdown_turned(s, rate, dt);
+  s.last_rate = rate;
+  s.t = t;
 }
 
 /// The gyro rate correction's coefficients e: E = e₀·I + e₁·diag(1,0,0) + e₂·diag(0,1,0) +
