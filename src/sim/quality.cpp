@@ -112,9 +112,9 @@ class TurnScreen {
     if (j0 < from_ || j1 < to_ || j0 >= to_ || removed_ > to_ - from_) restart(j0);
     for (; to_ < j1; ++to_) {
       if (gap_at(to_ + 1)) last_gap_ = to_ + 1;
-      q_ = (q_ * increment(to_ + 1)).normalized();
+      unit(q_ = q_ * increment(to_ + 1));
     }
-    for (; from_ < j0; ++from_, ++removed_) q_ = (increment(from_ + 1).conjugate() * q_).normalized();
+    for (; from_ < j0; ++from_, ++removed_) unit(q_ = increment(from_ + 1).conjugate() * q_);
     forget_before(j0 + 1);
     return last_gap_ > j0 || quat_log<double>(q_).norm() < min_turn - kScreenMargin;
   }
@@ -130,6 +130,10 @@ class TurnScreen {
 
  private:
   bool gap_at(size_t j) const { return imu_[j].t - imu_[j - 1].t > max_gap_; }
+
+  // q back to unit length by one Newton step (it is off by rounding only): no square root and
+  // division in the serial chain; the screen's refusals need kScreenMargin, not the last bit.
+  static void unit(Eigen::Quaterniond& q) { q.coeffs() *= 1.5 - 0.5 * q.coeffs().squaredNorm(); }
 
   // strapdown_step from sample j − 1 to j with no bias: the mean rate's exponential.
   Eigen::Quaterniond exponential(size_t j) const {
