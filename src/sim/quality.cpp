@@ -6,17 +6,57 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <limits>
 #include <optional>
 
 namespace ironcal::app {
 
-size_t nearest_imu(const std::vector<ImuSample>& imu, double t) {
-  const auto it = std::lower_bound(imu.begin(), imu.end(), t, [](const ImuSample& s, double v) { return s.t < v; });
-  if (it == imu.begin()) return 0;
-  if (it == imu.end()) return imu.size() - 1;
-  return (it->t - t < t - std::prev(it)->t) ? it - imu.begin() : it - imu.begin() - 1;
+namespace {
+
+size_t first_not_before(const std::vector<ImuSample>& imu, double t) {
+  return std::lower_bound(imu.begin(), imu.end(), t, [](const ImuSample& s, double v) { return s.t < v; }) - imu.begin();
 }
+
+// nearest_imu given the first sample not before t (lower_bound's index).
+size_t nearest_of(const std::vector<ImuSample>& imu, size_t first, double t) {
+  if (first == 0) return 0;
+  if (first == imu.size()) return imu.size() - 1;
+  return (imu[first].t - t < t - imu[first - 1].t) ? first : first - 1;
+}
+
+// nearest_imu for a run of times that mostly increase, as a candidate window's ends do: on sorted
+// IMU times (no step back, no NaN) and a time not before the last one asked, lower_bound's index
+// is found by walking on from the last one, so a pass over the log costs one walk over the IMU
+// samples instead of a binary search per magnetometer sample. Otherwise the binary search.
+class NearestImu {
+ public:
+  NearestImu(const std::vector<ImuSample>& imu, bool sorted) : imu_(imu), sorted_(sorted) {}
+  size_t operator()(double t) {
+    if (sorted_ && t >= last_t_)
+      while (first_ < imu_.size() && imu_[first_].t < t) ++first_;
+    else
+      first_ = first_not_before(imu_, t);
+    last_t_ = t;
+    return nearest_of(imu_, first_, t);
+  }
+
+ private:
+  const std::vector<ImuSample>& imu_;
+  bool sorted_;
+  size_t first_ = 0;
+  double last_t_ = std::numeric_limits<double>::quiet_NaN();  // NaN: the first time searches
+};
+
+bool times_increase(const std::vector<ImuSample>& imu) {
+  for (size_t j = 1; j < imu.size(); ++j)
+    if (!(imu[j].t >= imu[j - 1].t)) return false;
+  return imu.empty() || !std::isnan(imu[0].t);
+}
+
+}  // namespace
+
+size_t nearest_imu(const std::vector<ImuSample>& imu, double t) { return nearest_of(imu, first_not_before(imu, t), t); }
 
 bool quasi_static(const ImuSample& s, const QualityParams& p) {
   return std::abs(s.accel.norm() - p.gravity) < p.accel_tolerance && s.gyro.norm() < p.gyro_static;
@@ -41,7 +81,8 @@ Eigen::Quaterniond field_north_attitude(const Eigen::Vector3d& accel, const Eige
   return heading_quat(-azimuth<double>(level * m_cal)) * level;
 }
 
-// Gyro-integrated attitude from IMU sample j0 to j1, or nothing when a gap exceeds the limit.
+// Gyro-integrated attitude from IMU sample j0 to j1, or nothing when a gap exceeds the limit:
+// strapdown_step from a fresh start, the straightforward reference (WindowScan::EveryWindow).
 std::optional<Eigen::Quaterniond> integrate(const std::vector<ImuSample>& imu, size_t j0, size_t j1,
                                             const Eigen::Quaterniond& q0, double max_gap) {
   StrapdownState<double> s = strapdown_start<double>(imu[j0].t, q0, Eigen::Vector3d::Zero(), imu[j0].gyro);
@@ -57,6 +98,9 @@ std::optional<Eigen::Quaterniond> integrate(const std::vector<ImuSample>& imu, s
 // an IMU gap) is refused in constant time instead of integrated. Restarted on the window's own
 // samples when it moves back or after as many removals as it holds, so its rounding stays that of
 // a few windows' products (under 1e-10 rad at 30 000 samples a window), far inside kScreenMargin.
+// The increments over (j0, j1] are kept, each computed once, and the windows it does not refuse
+// are integrated from them (turned): the same arithmetic as strapdown_step's attitude, so the
+// same bits, without an exponential (sin, cos) per sample and window.
 class TurnScreen {
  public:
   static constexpr double kScreenMargin = 1e-6;  // rad; closer to min_turn: integrated as before
@@ -68,25 +112,52 @@ class TurnScreen {
     if (j0 < from_ || j1 < to_ || j0 >= to_ || removed_ > to_ - from_) restart(j0);
     for (; to_ < j1; ++to_) {
       if (gap_at(to_ + 1)) last_gap_ = to_ + 1;
-      q_ = (q_ * increment(to_ + 1)).normalized();
+      unit(q_ = q_ * increment(to_ + 1));
     }
-    for (; from_ < j0; ++from_, ++removed_) q_ = (increment(from_ + 1).conjugate() * q_).normalized();
+    for (; from_ < j0; ++from_, ++removed_) unit(q_ = increment(from_ + 1).conjugate() * q_);
+    forget_before(j0 + 1);
     return last_gap_ > j0 || quat_log<double>(q_).norm() < min_turn - kScreenMargin;
+  }
+
+  // strapdown_step's attitude from q0 at sample j0 to sample j1, after refuses(j0, j1) was false
+  // (so no gap): the product of the kept increments, normalized at each step as there.
+  Eigen::Quaterniond turned(const Eigen::Quaterniond& q0, size_t j0, size_t j1) {
+    Eigen::Quaterniond q = q0;
+    for (size_t j = j0 + 1; j <= j1; ++j)
+      if (imu_[j].t - imu_[j - 1].t > 0) q = (q * increment(j)).normalized();
+    return q;
   }
 
  private:
   bool gap_at(size_t j) const { return imu_[j].t - imu_[j - 1].t > max_gap_; }
 
+  // q back to unit length by one Newton step (it is off by rounding only): no square root and
+  // division in the serial chain; the screen's refusals need kScreenMargin, not the last bit.
+  static void unit(Eigen::Quaterniond& q) { q.coeffs() *= 1.5 - 0.5 * q.coeffs().squaredNorm(); }
+
   // strapdown_step from sample j − 1 to j with no bias: the mean rate's exponential.
-  Eigen::Quaterniond increment(size_t j) const {
+  Eigen::Quaterniond exponential(size_t j) const {
     const double dt = imu_[j].t - imu_[j - 1].t;
     if (!(dt > 0)) return Eigen::Quaterniond::Identity();
     return quat_exp<double>(0.5 * (imu_[j].gyro + imu_[j - 1].gyro) * dt);
   }
 
+  // exponential(j), kept for j in [first_, first_ + kept_.size()): the windows' samples.
+  Eigen::Quaterniond increment(size_t j) {
+    if (kept_.empty()) first_ = j;
+    if (j < first_) return exponential(j);
+    while (first_ + kept_.size() <= j) kept_.push_back(exponential(first_ + kept_.size()));
+    return kept_[j - first_];
+  }
+
+  void forget_before(size_t j) {
+    for (; first_ < j && !kept_.empty(); ++first_) kept_.pop_front();
+  }
+
   void restart(size_t j0) {
     from_ = to_ = j0, removed_ = 0, last_gap_ = 0;
     q_.setIdentity();
+    forget_before(j0 + 1);
   }
 
   const std::vector<ImuSample>& imu_;
@@ -94,6 +165,8 @@ class TurnScreen {
   size_t from_ = 0, to_ = 0, removed_ = 0;
   size_t last_gap_ = 0;  // the latest j in (from_ at the last restart, to_] after a gap; 0: none
   Eigen::Quaterniond q_ = Eigen::Quaterniond::Identity();
+  std::deque<Eigen::Quaterniond> kept_;
+  size_t first_ = 0;
 };
 
 // Heading inconsistency of one window (rad): start attitude from the accelerometer and the
@@ -102,23 +175,26 @@ class TurnScreen {
 // in that predicted attitude. NaN when the window does not qualify. `screen` (may be null)
 // refuses in constant time the windows the integration would refuse.
 double window_error(const Eigen::Matrix<double, 3, 4>& S, const Log& log, size_t i, size_t k, const QualityParams& p,
-                    TurnScreen* screen) {
-  const size_t j0 = nearest_imu(log.imu, log.mag[i].t), j1 = nearest_imu(log.imu, log.mag[k].t);
+                    TurnScreen* screen, NearestImu& start, NearestImu& end) {
+  const size_t j0 = start(log.mag[i].t), j1 = end(log.mag[k].t);
   if (j1 <= j0 || !quasi_static(log.imu[j0], p) || !quasi_static(log.imu[j1], p)) return kNaN;
   if (screen && screen->refuses(j0, j1, p.min_turn)) return kNaN;
   const Eigen::Quaterniond q0 = field_north_attitude(log.imu[j0].accel, compensate<double>(S, log.mag[i].mag));
-  const std::optional<Eigen::Quaterniond> q1 = integrate(log.imu, j0, j1, q0, p.max_imu_gap_s);
+  const std::optional<Eigen::Quaterniond> q1 =
+      screen ? std::optional<Eigen::Quaterniond>(screen->turned(q0, j0, j1)) : integrate(log.imu, j0, j1, q0, p.max_imu_gap_s);
   if (!q1 || quat_log<double>(q0.conjugate() * *q1).norm() < p.min_turn) return kNaN;
   const Eigen::Vector3d up = *q1 * log.imu[j1].accel.normalized();
   const Eigen::Quaterniond q1_level = Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ()) * *q1;
   return wrap_pi(azimuth<double>(q1_level * compensate<double>(S, log.mag[k].mag)));
 }
 
-Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p, WindowScan scan) {
+Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p, WindowScan scan,
+                       bool walk) {
   Moments e;
   if (log.imu.size() < 2) return e;
   std::optional<TurnScreen> screen;
   if (scan == WindowScan::Screened) screen.emplace(log.imu, p.max_imu_gap_s);
+  NearestImu start(log.imu, walk), end(log.imu, walk);
   double next_start = -std::numeric_limits<double>::infinity();
   const size_t step = std::max<size_t>(p.mag_stride, 1);
   size_t k = 0;
@@ -127,7 +203,7 @@ Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, con
     while (k < log.mag.size() && log.mag[k].t < log.mag[i].t + p.window_s) k += step;
     if (k >= log.mag.size()) break;
     if (log.mag[k].t - log.mag[i].t > p.window_s + p.max_imu_gap_s) continue;  // magnetometer gap
-    const double err = window_error(S, log, i, k, p, screen ? &*screen : nullptr);
+    const double err = window_error(S, log, i, k, p, screen ? &*screen : nullptr, start, end);
     if (std::isnan(err)) continue;
     e.add(err);
     next_start = log.mag[i].t + p.window_step_s;
@@ -140,16 +216,18 @@ Moments heading_errors(const Eigen::Matrix<double, 3, 4>& S, const Log& log, con
 LogQuality evaluate_log_quality(const Eigen::Matrix<double, 3, 4>& S, const Log& log, const QualityParams& p, WindowScan scan) {
   Moments field, dip;
   const size_t step = std::max<size_t>(p.mag_stride, 1);
+  const bool walk = scan == WindowScan::Screened && times_increase(log.imu);  // the reference searches
+  NearestImu nearest(log.imu, walk);
   for (size_t i = 0; i < log.mag.size(); i += step) {
     const MagSample& m = log.mag[i];
     const Eigen::Vector3d cal = compensate<double>(S, m.mag);
     field.add(cal.norm());
     if (log.imu.empty()) continue;
-    const ImuSample& s = log.imu[nearest_imu(log.imu, m.t)];
+    const ImuSample& s = log.imu[nearest(m.t)];
     if (!quasi_static(s, p) || cal.norm() == 0) continue;
     dip.add(std::asin(std::clamp(-cal.normalized().dot(s.accel.normalized()), -1.0, 1.0)));  // up = specific force
   }
-  const Moments heading = heading_errors(S, log, p, scan);
+  const Moments heading = heading_errors(S, log, p, scan, walk);
   LogQuality q;
   q.samples = field.n;
   q.field_mean = field.mean();
