@@ -267,7 +267,7 @@ CalibrationFile calibration_from_json(const std::string& text, const std::string
     const json& p = j["predicted_heading_error_deg"];
     std::array<double, 3> deg{};
     bool all = true;
-    for (int t = 0; t < 3; ++t) {
+    for (int t = 0; t < 3; ++t) {  // tilts 0/30/60°, as calibration_to_json writes them
       const std::string key = std::to_string(30 * t);
       all = all && p.contains(key) && p[key].is_number();
       if (all) deg[t] = p[key].get<double>();

@@ -3,7 +3,6 @@
 #include "util/errors.hpp"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <cstdio>
 
@@ -66,12 +65,12 @@ ExportItem item_of(const CalibrationFile& cal, const std::string& name, const Ex
   if (cal.quality == "poor")
     problems.push_back(name + ": diagnostics.quality is \"poor\" (delivered beyond its accuracy limit)");
   if (cal.quality == "marginal") {  // written, with what it predicts (docs/logs.md "The calibration as a prior")
-    const std::array<double, 3> p = cal.predicted_heading_error_deg.value_or(std::array<double, 3>{NAN, NAN, NAN});
-    char w[320];
-    std::snprintf(w, sizeof w, "%s: diagnostics.quality is \"marginal\": predicted heading error (1σ) %.1f / %.1f / %.1f° at "
-                  "tilt 0/30/60°, beyond the accuracy limit; it keeps the log's calibration where the flight did not "
-                  "determine it: check the heading at the tilts you fly", name.c_str(), p[0], p[1], p[2]);
-    warnings.push_back(w);
+    char predicted[96] = "predicted heading error not recorded";
+    if (const auto& p = cal.predicted_heading_error_deg)
+      std::snprintf(predicted, sizeof predicted, "predicted heading error (1σ) %.1f / %.1f / %.1f° at tilt 0/30/60°", (*p)[0], (*p)[1], (*p)[2]);
+    warnings.push_back(name + ": diagnostics.quality is \"marginal\": " + predicted +
+                       ", beyond the accuracy limit; it keeps the log's calibration where the flight did not determine it: "
+                       "check the heading at the tilts you fly");
   }
   if (opt.format != ExportFormat::CHeader)
     if (const std::string p = earth_field_problem(cal, opt.raw_units, units); !p.empty()) problems.push_back(name + ": " + p);

@@ -77,12 +77,10 @@ CalibrationResult result_from_calibration_json(const std::string& text, const st
   r.gyro_bias = vec3(j, "gyro_bias_rad_s");
   r.residual_rms = number(j, "residual_rms").value_or(0);
   r.samples_used = static_cast<long>(number(j, "samples_used").value_or(0));
-  const json p = j.value("predicted_heading_error_deg", json::object());
-  for (int t = 0; t < 3; ++t)
-    if (auto v = number(p, std::to_string(static_cast<int>(r.prediction.tilt_deg[t])).c_str())) {
-      r.prediction.rms_deg[t] = *v;
-      r.prediction.available = true;
-    }
+  if (file.predicted_heading_error_deg) {
+    for (int t = 0; t < 3; ++t) r.prediction.rms_deg[t] = (*file.predicted_heading_error_deg)[t];
+    r.prediction.available = true;
+  }
   const json d = j.value("diagnostics", json::object());
   if (!d.is_object()) return r;
   r.samples_rejected = static_cast<long>(number(d, "samples_rejected").value_or(0));
@@ -99,8 +97,8 @@ CalibrationResult result_from_calibration_json(const std::string& text, const st
   if (d.contains("limited_by") && d["limited_by"].is_string()) r.limited_by = d["limited_by"];
   r.noise_at_rest = number(d, "magnetometer_noise_at_rest").value_or(NAN);
   r.static_period_s = number(d, "static_period_s").value_or(0);
-  r.poor = d.value("quality", json()) == "poor";
-  r.marginal = d.value("quality", json()) == "marginal";
+  r.poor = file.quality == "poor";
+  r.marginal = file.quality == "marginal";
   for (const json& w : d.value("warnings", json::array()))
     if (w.is_string()) r.warnings.push_back(w);
   return r;
