@@ -672,12 +672,13 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   if (opt.refined.estimate_gyro_bias) {  // the rest measured the bias: say when the fit overrules it
     const Eigen::Vector3d z = p.segment<3>(kRefGyroBias).cwiseQuotient(pb.priors.bias_sigma);
     if (z.cwiseAbs().maxCoeff() > kBiasShiftWarnSigmas) {
-      char msg[560];
+      char msg[640];
       std::snprintf(msg, sizeof msg,
                     "the fit moved the gyro bias by [%.5f %.5f %.5f] rad/s, up to %.0f σ of what the %s allows: the "
                     "attitude bends to what the model lacks (field inhomogeneity along the path, timing, fast motion); "
-                    "--gyro-datasheet fits the gyro's scale and axes within a datasheet's spread with the bias held near "
-                    "the rest's (docs/accuracy.md), --no-gyro-bias keeps the bias measured",
+                    "on a long log through all orientations --gyro-datasheet fits the gyro's scale and axes within a "
+                    "datasheet's spread with the bias held near the rest's (on a short one its predicted error is too "
+                    "small: docs/accuracy.md), --no-gyro-bias keeps the bias measured",
                     p(kRefGyroBias), p(kRefGyroBias + 1), p(kRefGyroBias + 2), z.cwiseAbs().maxCoeff(),
                     al.bias_from_rest ? "rest" : "gyro–gravity fit");
       r.warnings.push_back(msg);
