@@ -13,6 +13,7 @@
 #include "io/ulog.hpp"
 #include "io/ulog_reader.hpp"
 #include "io/ulog_write.hpp"
+#include "util/parallel.hpp"
 #include "ironcal/conventions.hpp"
 #include "pipeline/calibrate.hpp"
 #include "sim/evaluate.hpp"
@@ -196,11 +197,11 @@ TEST(Writers, UlogRoundTripThroughTheReader) {
   const ulog::Subscription& bat = *subs["battery_status/0"];
   ASSERT_EQ(bat.data.size(), log.current.size());
   for (size_t i = 0; i < bat.data.size(); ++i)
-    ASSERT_FLOAT_EQ(ulog::value_at(bat.data[i].payload, bat.fields.at("current_a"), 0), log.current[i].amps);
+    ASSERT_FLOAT_EQ(ulog::value_at(bat.data[i].payload(), bat.fields.at("current_a"), 0), log.current[i].amps);
   const ulog::Subscription& gps = *subs["sensor_gps/0"];
   ASSERT_EQ(gps.data.size(), log.position.size());
-  EXPECT_EQ(ulog::value_at(gps.data[0].payload, gps.fields.at("latitude_deg"), 0), cfg.site.lat_deg);
-  EXPECT_EQ(ulog::value_at(gps.data[0].payload, gps.fields.at("altitude_ellipsoid_m"), 0), cfg.site.alt_m);
+  EXPECT_EQ(ulog::value_at(gps.data[0].payload(), gps.fields.at("latitude_deg"), 0), cfg.site.lat_deg);
+  EXPECT_EQ(ulog::value_at(gps.data[0].payload(), gps.fields.at("altitude_ellipsoid_m"), 0), cfg.site.alt_m);
 }
 
 TEST(Writers, DataflashRoundTripThroughTheReader) {
@@ -443,4 +444,40 @@ TEST_F(WritersCli, SimulateFlagsAndPriorCalibration) {
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.err.find("--prior-cal: only for --format bin"), std::string::npos) << bad.err;
   EXPECT_FALSE(std::filesystem::exists(p("s.csv")));
+}
+
+// A long ULog reads its IMU and magnetometer side by side (ulog.cpp): the samples, the order of
+// the notes, and which stream's error is reported are those of reading them in turn.
+TEST(Writers, LongUlogReadsImuAndMagnetometerAsInTurn) {
+  SimConfig cfg = short_procedure(6);
+  cfg.rate_hz = 1500;  // 30 000 IMU samples: above kSideBySideSamples
+  Log log = frd_log(cfg);
+  ASSERT_GE(log.imu.size(), kSideBySideSamples);
+  const Log back = parse_ulog(format_ulog(log, {}), "long.ulg", LogOptions{});
+  ASSERT_EQ(back.mag.size(), log.mag.size());
+  const auto [gyro, accel] = compare_imu(log, back);
+  EXPECT_LT(gyro.value, 1e-7);
+  EXPECT_LT(compare(log.mag, back.mag, [](const MagSample& s) { return s.mag; }).value, 1e-7);
+  const auto note_at = [&](const std::string& part) {
+    for (size_t i = 0; i < back.notes.size(); ++i)
+      if (back.notes[i].find(part) != std::string::npos) return static_cast<long>(i);
+    return -1L;
+  };
+  ASSERT_GE(note_at("IMU: sensor_combined"), 0);
+  EXPECT_LT(note_at("IMU: sensor_combined"), note_at("magnetometer: sensor_mag"));
+
+  const auto error_of = [](const Log& l) {
+    try {
+      parse_ulog(format_ulog(l, {}), "long.ulg", LogOptions{});
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  Log mag_back = log;
+  std::swap(mag_back.mag[20000].t, mag_back.mag[20001].t);
+  EXPECT_NE(error_of(mag_back).find("sensor_mag time goes backwards"), std::string::npos) << error_of(mag_back);
+  Log both = mag_back;
+  std::swap(both.imu[25000].t, both.imu[25001].t);  // later in the file than the magnetometer's
+  EXPECT_NE(error_of(both).find("sensor_combined timestamp goes backwards"), std::string::npos) << error_of(both);
 }

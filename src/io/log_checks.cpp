@@ -6,6 +6,7 @@
 #include "util/memory.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 
@@ -47,16 +48,45 @@ double median(std::vector<double>& v) {
   return *mid;
 }
 
+/// Whether median() of n values is above x, from the count of them at or below x: its element,
+/// the (n/2)-th smallest (from 0), is above x when no more than n/2 values are at or below x.
+bool median_above(size_t n, size_t at_or_below) { return at_or_below <= n / 2; }
+
+/// The largest of a series and its longest run of consecutive samples at exactly that value
+/// (the first longest), in one pass.
+struct PinnedRun {
+  double extreme = 0;
+  size_t run = 0, start = 0, best = 0, best_start = 0;
+  void add(double v, size_t k) {
+    if (v > extreme) {
+      extreme = v, run = 1, start = k, best = 1, best_start = k;
+    } else if (v == extreme) {
+      if (run++ == 0) start = k;
+      if (run > best) best = run, best_start = start;
+    } else {
+      run = 0;
+    }
+  }
+};
+
 
 // stream_rate over the n times time_at(0 … n − 1), read in place.
 template <class TimeAt> StreamRate stream_rate_of(size_t n, const TimeAt& time_at) {
   StreamRate r;
-  std::vector<double> dt;
-  reserve_huge(dt, n, true);
+  // A gap is 10 median intervals, at least 1 s. Whether the median sets it is counted (x ↦ 10·x
+  // is monotone in floating point too); only a slow stream's intervals are sorted for it.
+  size_t steps = 0, short_steps = 0;
   for (size_t k = 1; k < n; ++k)
-    if (time_at(k) > time_at(k - 1)) dt.push_back(time_at(k) - time_at(k - 1));
-  if (dt.empty()) return r;
-  const double gap = std::max(10 * median(dt), 1.0);
+    if (time_at(k) > time_at(k - 1)) ++steps, short_steps += 10 * (time_at(k) - time_at(k - 1)) <= 1.0;
+  if (steps == 0) return r;
+  double gap = 1.0;
+  if (median_above(steps, short_steps)) {
+    std::vector<double> dt;
+    reserve_huge(dt, steps, true);
+    for (size_t k = 1; k < n; ++k)
+      if (time_at(k) > time_at(k - 1)) dt.push_back(time_at(k) - time_at(k - 1));
+    gap = std::max(10 * median(dt), 1.0);
+  }
   double gap_time = 0;
   for (size_t k = 1; k < n; ++k)
     if (time_at(k) - time_at(k - 1) > gap) {
@@ -242,30 +272,57 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
     throw InputError(f + ": only " + std::to_string(log.mag.size()) + " distinct magnetometer samples" + where +
                      "; need at least 10");
 
-  // Units: a median or peak rate no IMU produces means the log is in other units.
+  // Units: a median or peak rate no IMU produces means the log is in other units. The median is
+  // judged by counting (median_above); it is sorted out only for the message.
   std::vector<double> buf;
-  reserve_huge(buf, std::max({log.imu.size(), accel_count(), log.mag.size()}), true);
-  double gmax = 0;
-  for (const auto& s : log.imu) {
-    buf.push_back(s.gyro.norm());
-    gmax = std::max(gmax, buf.back());
+  const auto median_of = [&buf](size_t n, const auto& value) {
+    buf.clear();
+    reserve_huge(buf, n, true);
+    for (size_t k = 0; k < n; ++k) buf.push_back(value(k));
+    return median(buf);
+  };
+  const auto gyro_norm = [&](size_t k) { return log.imu[k].gyro.norm(); };
+  const auto accel_norm = [&](size_t k) { return accel_at(k).norm(); };
+  if (ctx.gyro_units == GyroUnits::RadPerSec && !log.imu.empty()) {
+    double gmax = 0;
+    size_t at_most_20 = 0;
+    for (size_t k = 0; k < log.imu.size(); ++k) {
+      const double g = gyro_norm(k);
+      gmax = std::max(gmax, g);
+      at_most_20 += g <= 20;
+    }
+    if (median_above(log.imu.size(), at_most_20) || gmax > 40)
+      throw InputError(f + ": gyro rates up to " + num(gmax) + " rad/s (median " + num(median_of(log.imu.size(), gyro_norm)) +
+                       ") are not physical: is the log in deg/s? pass --gyro-units deg/s");
   }
-  const double gmed = median(buf);
-  if (ctx.gyro_units == GyroUnits::RadPerSec && (gmed > 20 || gmax > 40))
-    throw InputError(f + ": gyro rates up to " + num(gmax) + " rad/s (median " + num(gmed) +
-                     ") are not physical: is the log in deg/s? pass --gyro-units deg/s");
-  buf.clear();
-  for (size_t k = 0; k < accel_count(); ++k) buf.push_back(accel_at(k).norm());
-  const double amed = median(buf);
-  if (ctx.accel_units == AccelUnits::MetersPerSec2 && amed > 0.5 && amed < 2)
-    throw InputError(f + ": the accelerometer's median magnitude is " + num(amed) +
-                     " m/s2, about 1 if the log is in g: pass --accel-units g");
-  if (ctx.accel_units == AccelUnits::G && amed > 50)
-    throw InputError(f + ": the accelerometer's median magnitude is " + num(amed) +
-                     " m/s2 after converting from g: is the log in m/s2? pass --accel-units m/s2");
+  if (accel_count() > 0) {
+    size_t at_most_half = 0, below_2 = 0, at_most_50 = 0;
+    for (size_t k = 0; k < accel_count(); ++k) {
+      const double a = accel_norm(k);
+      at_most_half += a <= 0.5;
+      below_2 += a < 2;
+      at_most_50 += a <= 50;
+    }
+    const size_t n = accel_count();
+    if (ctx.accel_units == AccelUnits::MetersPerSec2 && median_above(n, at_most_half) && below_2 > n / 2)
+      throw InputError(f + ": the accelerometer's median magnitude is " + num(median_of(n, accel_norm)) +
+                       " m/s2, about 1 if the log is in g: pass --accel-units g");
+    if (ctx.accel_units == AccelUnits::G && median_above(n, at_most_50))
+      throw InputError(f + ": the accelerometer's median magnitude is " + num(median_of(n, accel_norm)) +
+                       " m/s2 after converting from g: is the log in m/s2? pass --accel-units m/s2");
+  }
 
-  // Saturation: a run of samples pinned at the axis's extreme, far above its typical value.
+  // Saturation: a run of samples pinned at the axis's extreme, far above its typical value. One
+  // pass per sensor finds each axis's extreme and its longest run there.
   const char* units[3] = {"rad/s", "m/s2", "(log units)"};
+  std::array<PinnedRun, 9> pinned;
+  for (int g = 0; g < 3; ++g) {
+    const size_t n = g == 0 ? log.imu.size() : g == 1 ? accel_count() : log.mag.size();
+    for (size_t k = 0; k < n; ++k) {
+      const Eigen::Vector3d& v = g == 0 ? log.imu[k].gyro : g == 1 ? accel_at(k) : log.mag[k].mag;
+      for (int i = 0; i < 3; ++i) pinned[3 * g + i].add(std::abs(v[i]), k);
+    }
+  }
   for (int axis = 0; axis < 9; ++axis) {
     const int g = axis / 3, i = axis % 3;
     const size_t n = g == 0 ? log.imu.size() : g == 1 ? accel_count() : log.mag.size();
@@ -275,19 +332,11 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
     const auto line = [&](size_t k) {
       return g == 0 ? log.imu[k].line : g == 1 ? accel_line(k) : log.mag[k].line;
     };
-    double vmax = 0;
-    for (size_t k = 0; k < n; ++k) vmax = std::max(vmax, val(k));
+    const double vmax = pinned[axis].extreme;
+    const size_t best = pinned[axis].best, best_start = pinned[axis].best_start;
     if (!(vmax > 0)) continue;
-    size_t run = 0, start = 0, best = 0, best_start = 0;
-    for (size_t k = 0; k < n; ++k) {
-      if (val(k) != vmax) { run = 0; continue; }
-      if (run++ == 0) start = k;
-      if (run > best) { best = run; best_start = start; }
-    }
     if (best < 5) continue;
-    buf.clear();
-    for (size_t k = 0; k < n; ++k) buf.push_back(val(k));
-    const double med = median(buf);
+    const double med = median_of(n, val);
     if (vmax < 3 * med) continue;
     const std::string msg = f + ":" + std::to_string(line(best_start)) + ":" + ctx.columns[axis] + ": saturated: " +
                             std::to_string(best) + " consecutive samples at " + num(vmax) + " " + units[g] +

@@ -13,6 +13,7 @@
 #include "io/ulog_reader.hpp"
 #include "util/errors.hpp"
 #include "util/memory.hpp"
+#include "util/parallel.hpp"
 
 #include <algorithm>
 #include <climits>
@@ -20,6 +21,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <exception>
 
 namespace ironcal::app {
 
@@ -61,7 +63,7 @@ const ulog::Subscription* pick(const ulog::File& f, const std::string& topic, in
 uint32_t device_id_of(const ulog::Subscription& s) {
   const auto it = s.fields.find("device_id");
   if (it == s.fields.end() || it->second.basic != ulog::Basic::UInt32 || it->second.count != 1 || s.data.empty()) return 0;
-  return static_cast<uint32_t>(ulog::value_at(s.data[0].payload, it->second, 0));
+  return static_cast<uint32_t>(ulog::value_at(s.data[0].payload(), it->second, 0));
 }
 
 std::string hex_id(uint32_t id) {
@@ -91,9 +93,9 @@ std::string unreadable(const ulog::File& f, const std::string& topic) {
 class MappedPayloads {
  public:
   MappedPayloads(const std::vector<ulog::DataMessage>& data, bool mapped_file)
-      : window_(data.empty() ? nullptr : data.front().payload.data(),
-                data.empty() ? nullptr : data.back().payload.data() + data.back().payload.size(), mapped_file && !data.empty()) {}
-  void operator()(const ulog::DataMessage& d) { window_(d.payload.data()); }
+      : window_(data.empty() ? nullptr : data.front().payload().data(),
+                data.empty() ? nullptr : data.back().payload().data() + data.back().payload().size(), mapped_file && !data.empty()) {}
+  void operator()(const ulog::DataMessage& d) { window_(d.payload().data()); }
 
  private:
   MappedReadWindow window_;
@@ -123,13 +125,13 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
   MappedPayloads window(s->data, opt.mapped_file);
   for (const auto& d : s->data) {
     window(d);
-    const double t = ulog::value_at(d.payload, *ts, 0) * 1e-6;
+    const double t = ulog::value_at(d.payload(), *ts, 0) * 1e-6;
     if (t < last_t)
-      throw InputError(fname + ":" + std::to_string(d.offset) + ": sensor_combined timestamp goes backwards (" +
+      throw InputError(fname + ":" + std::to_string(f.offset_of(d)) + ": sensor_combined timestamp goes backwards (" +
                        format_number(t, "%.6f") + " s after " + format_number(last_t, "%.6f") + " s)");
     last_t = t;
-    const Eigen::Vector3d g = vec3(d.payload, *gyro), a = vec3(d.payload, *acc);
-    const double r = rel ? ulog::value_at(d.payload, *rel, 0) : 0;
+    const Eigen::Vector3d g = vec3(d.payload(), *gyro), a = vec3(d.payload(), *acc);
+    const double r = rel ? ulog::value_at(d.payload(), *rel, 0) : 0;
     const bool accel_valid = r != kRelativeTimestampInvalid && a.allFinite();
     if (!g.allFinite()) { ++nonfinite; continue; }
     if (accel_valid) {
@@ -146,8 +148,8 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
       out.readings_are_imu = false;
       for (const auto& p : log.imu) out.readings.push_back({p.accel, p.line});
     }
-    if (accel_valid && !out.readings_are_imu) out.readings.push_back({accel, line_of_offset(d.offset)});
-    log.imu.push_back({t, opt.gyro_axes.apply(g), accel, line_of_offset(d.offset)});
+    if (accel_valid && !out.readings_are_imu) out.readings.push_back({accel, line_of_offset(f.offset_of(d))});
+    log.imu.push_back({t, opt.gyro_axes.apply(g), accel, line_of_offset(f.offset_of(d))});
   }
   std::string w = fname + ": IMU: sensor_combined instance " + std::to_string(s->multi_id) + ", " +
                   std::to_string(log.imu.size()) + " samples, " +
@@ -222,17 +224,17 @@ std::string read_vehicle_magnetometer(const ulog::File& f, const ulog::Subscript
   bool have_last = false;
   double last_t = -INFINITY;
   for (const auto& d : s.data) {
-    const double t = ulog::value_at(d.payload, sample ? *sample : *ts, 0) * 1e-6;
+    const double t = ulog::value_at(d.payload(), sample ? *sample : *ts, 0) * 1e-6;
     if (t < last_t)
-      throw InputError(fname + ":" + std::to_string(d.offset) + ": vehicle_magnetometer time goes backwards (" +
+      throw InputError(fname + ":" + std::to_string(f.offset_of(d)) + ": vehicle_magnetometer time goes backwards (" +
                        format_number(t, "%.6f") + " s after " + format_number(last_t, "%.6f") + " s)");
     last_t = t;
-    if (dev && ulog::value_at(d.payload, *dev, 0) != double(id0)) { ++changed; continue; }  // another sensor selected
-    const Eigen::Vector3d m = vec3(d.payload, *mag);
+    if (dev && ulog::value_at(d.payload(), *dev, 0) != double(id0)) { ++changed; continue; }  // another sensor selected
+    const Eigen::Vector3d m = vec3(d.payload(), *mag);
     const Eigen::Vector3d raw = dev && id0 ? px4_uncorrect(cal, m) : m;
     // sensor_mag holds floats: a field beyond them is no sensor's (a calibration that cannot be undone)
     if (!(raw.allFinite() && raw.cwiseAbs().maxCoeff() <= FLT_MAX)) { ++beyond; continue; }
-    add_mag(log, opt, t, raw, d.offset, nullptr, have_last);
+    add_mag(log, opt, t, raw, f.offset_of(d), nullptr, have_last);
   }
   for (int i = 0; i < 3; ++i) columns[i] = "vehicle_magnetometer.magnetometer_ga[" + std::to_string(i) + "]";
   log.mag_instance = s.multi_id;
@@ -278,14 +280,14 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     MappedPayloads window(s->data, opt.mapped_file);
     for (const auto& d : s->data) {
       window(d);
-      const double t = ulog::value_at(d.payload, sample ? *sample : *ts, 0) * 1e-6;
+      const double t = ulog::value_at(d.payload(), sample ? *sample : *ts, 0) * 1e-6;
       if (t < last_t)
-        throw InputError(fname + ":" + std::to_string(d.offset) + ": sensor_mag time goes backwards (" +
+        throw InputError(fname + ":" + std::to_string(f.offset_of(d)) + ": sensor_mag time goes backwards (" +
                          format_number(t, "%.6f") + " s after " + format_number(last_t, "%.6f") + " s)");
       last_t = t;
-      const Eigen::Vector3d m(ulog::value_at(d.payload, *xyz[0], 0), ulog::value_at(d.payload, *xyz[1], 0),
-                              ulog::value_at(d.payload, *xyz[2], 0));
-      if (m.allFinite()) add_mag(log, opt, t, m, d.offset, nullptr, have_last);
+      const Eigen::Vector3d m(ulog::value_at(d.payload(), *xyz[0], 0), ulog::value_at(d.payload(), *xyz[1], 0),
+                              ulog::value_at(d.payload(), *xyz[2], 0));
+      if (m.allFinite()) add_mag(log, opt, t, m, f.offset_of(d), nullptr, have_last);
     }
     const std::string inst = "sensor_mag instance " + std::to_string(s->multi_id);
     for (int i = 0; i < 3; ++i) columns[i] = std::string("sensor_mag.") + "xyz"[i];
@@ -293,9 +295,9 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     for (const auto& sub : f.subscriptions)
       if (sub.name == "sensor_mag" && std::find(log.mag_instances.begin(), log.mag_instances.end(), sub.multi_id) == log.mag_instances.end())
         log.mag_instances.push_back(sub.multi_id);
-    if (dev && !s->data.empty()) log.mag_device_id = static_cast<std::uint32_t>(ulog::value_at(s->data[0].payload, *dev, 0));
+    if (dev && !s->data.empty()) log.mag_device_id = static_cast<std::uint32_t>(ulog::value_at(s->data[0].payload(), *dev, 0));
     char id[32] = "";
-    if (dev && !s->data.empty()) std::snprintf(id, sizeof id, ", device_id 0x%X", unsigned(ulog::value_at(s->data[0].payload, *dev, 0)));
+    if (dev && !s->data.empty()) std::snprintf(id, sizeof id, ", device_id 0x%X", unsigned(ulog::value_at(s->data[0].payload(), *dev, 0)));
     log.notes.push_back(fname + ": magnetometer: " + inst + id + " (x, y, z in gauss, " +
                         (sample ? "timestamp_sample" : "timestamp") + "), " + std::to_string(log.mag.size()) +
                         " samples; instances in the log: " + instances_of(f, "sensor_mag"));
@@ -312,10 +314,10 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
   const auto* ts = field(*s, "timestamp", Basic::UInt64, 1, fname);
   const auto* rel = field(*s, "magnetometer_timestamp_relative", Basic::Int32, 1, fname, true);
   for (const auto& d : s->data) {
-    const double r = rel ? ulog::value_at(d.payload, *rel, 0) : 0;
-    const Eigen::Vector3d m = vec3(d.payload, *mag);
+    const double r = rel ? ulog::value_at(d.payload(), *rel, 0) : 0;
+    const Eigen::Vector3d m = vec3(d.payload(), *mag);
     if (r == kRelativeTimestampInvalid || !m.allFinite()) continue;
-    add_mag(log, opt, (ulog::value_at(d.payload, *ts, 0) + r) * 1e-6, m, d.offset, &last, have_last);
+    add_mag(log, opt, (ulog::value_at(d.payload(), *ts, 0) + r) * 1e-6, m, f.offset_of(d), &last, have_last);
   }
   for (int i = 0; i < 3; ++i) columns[i] = "sensor_combined.magnetometer_ga[" + std::to_string(i) + "]";
   log.notes.push_back(fname + ": magnetometer: sensor_combined.magnetometer_ga (this log has no sensor_mag), " +
@@ -368,18 +370,60 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   log.firmware = "px4";
   log.parameters = f.parameters;
   if (f.version > 1) log.warnings.push_back(fname + ": ULog version " + std::to_string(f.version) + " (this reader knows 1); read anyway");
-  ImuRead imu = read_imu(f, fname, opt, log);
-  // The IMU's message views (24 B each) are done with once its samples are built: freed before the
-  // magnetometer's samples are built beside their own views, unless read_mag falls back to
+  // The IMU and the magnetometer are read into their own fields; the magnetometer's notes and
+  // warnings follow the IMU's, and the IMU's error comes first, as when they ran in turn. A long
+  // log reads them side by side; a short one in turn, the IMU's message views (8 B each) freed
+  // before the magnetometer's samples are built, unless read_mag falls back to
   // sensor_combined.magnetometer_ga (no sensor_mag, no vehicle_magnetometer topic).
+  ImuRead imu;
+  Log mag_part;
+  std::array<std::string, 3> mag_cols;
+  std::string source;
+  std::exception_ptr imu_error, mag_error;
+  const auto imu_reading = [&] {
+    try {
+      imu = read_imu(f, fname, opt, log);
+    } catch (...) {
+      imu_error = std::current_exception();
+    }
+  };
+  const auto mag_reading = [&] {
+    try {
+      source = read_mag(f, fname, opt, mag_part, mag_cols);
+    } catch (...) {
+      mag_error = std::current_exception();
+    }
+  };
   const auto has_topic = [&f](const char* topic) {
     return std::any_of(f.subscriptions.begin(), f.subscriptions.end(), [topic](const ulog::Subscription& s) { return s.name == topic; });
   };
-  if (has_topic("sensor_mag") || has_topic("vehicle_magnetometer"))
+  const bool mag_topic = has_topic("sensor_mag") || has_topic("vehicle_magnetometer");
+  const auto free_imu_views = [&] {
     for (ulog::Subscription& s : f.subscriptions)
       if (s.name == "sensor_combined") std::vector<ulog::DataMessage>().swap(s.data);
-  std::array<std::string, 3> mag_cols;
-  const std::string source = read_mag(f, fname, opt, log, mag_cols);
+  };
+  const bool long_log = std::any_of(f.subscriptions.begin(), f.subscriptions.end(), [](const ulog::Subscription& s) {
+    return s.name == "sensor_combined" && s.data.size() >= kSideBySideSamples;
+  });
+  if (long_log) {
+    run_in_parallel(imu_reading, mag_reading);
+  } else {
+    imu_reading();
+    if (!imu_error) {
+      if (mag_topic) free_imu_views();
+      mag_reading();
+    }
+  }
+  if (imu_error) std::rethrow_exception(imu_error);
+  if (mag_error) std::rethrow_exception(mag_error);
+  if (mag_topic) free_imu_views();
+  log.mag = std::move(mag_part.mag);
+  log.held_mag_rows = mag_part.held_mag_rows;
+  log.mag_instance = mag_part.mag_instance;
+  log.mag_instances = std::move(mag_part.mag_instances);
+  log.mag_device_id = mag_part.mag_device_id;
+  log.notes.insert(log.notes.end(), mag_part.notes.begin(), mag_part.notes.end());
+  log.warnings.insert(log.warnings.end(), mag_part.warnings.begin(), mag_part.warnings.end());
   log.field_units = resolve_mag_units(opt.mag_units, "gauss", fname);  // msg/SensorMag.msg, and sensor_combined.magnetometer_ga
   log.source = "ulog " + source;
   warn_dropouts(f, fname, log);

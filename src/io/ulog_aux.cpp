@@ -13,8 +13,8 @@ namespace {
 double get(const ulog::Subscription& s, const ulog::DataMessage& d, const char* name) {
   const auto it = s.fields.find(name);
   if (it == s.fields.end() || it->second.basic == ulog::Basic::Nested) return NAN;
-  if (it->second.offset + ulog::basic_size(it->second.basic) > d.payload.size()) return NAN;
-  return ulog::value_at(d.payload, it->second, 0);
+  if (it->second.offset + ulog::basic_size(it->second.basic) > d.payload().size()) return NAN;
+  return ulog::value_at(d.payload(), it->second, 0);
 }
 
 const ulog::Subscription* largest(const ulog::File& f, const char* topic) {
@@ -56,15 +56,15 @@ void read_attitude(const ulog::File& f, Log& log) {
   const auto q = s->fields.find("q");
   if (q == s->fields.end() || q->second.count != 4 || q->second.basic != ulog::Basic::Float) return;
   for (const auto& d : s->data) {
-    if (q->second.offset + 16 > d.payload.size()) continue;
-    const Eigen::Quaterniond qi(ulog::value_at(d.payload, q->second, 0), ulog::value_at(d.payload, q->second, 1),
-                                ulog::value_at(d.payload, q->second, 2), ulog::value_at(d.payload, q->second, 3));
+    if (q->second.offset + 16 > d.payload().size()) continue;
+    const Eigen::Quaterniond qi(ulog::value_at(d.payload(), q->second, 0), ulog::value_at(d.payload(), q->second, 1),
+                                ulog::value_at(d.payload(), q->second, 2), ulog::value_at(d.payload(), q->second, 3));
     const double t = get(*s, d, "timestamp") * 1e-6, n = qi.norm();
     if (!std::isfinite(t) || !(n > 0.5 && n < 1.5)) continue;
     TruthSample a;
     a.t = t;
     a.q_b2t = ned_to_navigation(qi.normalized());
-    a.line = static_cast<int>(std::min<size_t>(d.offset, 2147483647));
+    a.line = static_cast<int>(std::min<size_t>(f.offset_of(d), 2147483647));
     log.fc_attitude.push_back(a);
   }
 }

@@ -80,6 +80,12 @@ class Parser {
   // 'D' messages per msg_id, from a walk over the message headers before the parse, so that each
   // subscription's vector is sized once (where the walk loses its way, the vectors just grow).
   void count_data(bool mapped_file);
+  // Each message's size gives the next one's offset: a chain of loads the hardware cannot run
+  // ahead of, so the bytes some messages further on are asked for in advance (a hint only).
+  void prefetch_ahead(size_t pos) const {
+    constexpr size_t kAhead = 4096;
+    if (pos + kAhead < b_.size()) __builtin_prefetch(b_.data() + pos + kAhead);
+  }
   size_t size_of(const std::string& format, int depth);
 
   std::string_view b_;
@@ -91,7 +97,8 @@ class Parser {
   };
   std::map<std::string, Skip> skips_;  // by Unparsed::key, in key order
   std::map<uint16_t, std::string> ignored_;  // msg_id -> topic of a skipped subscription
-  std::map<uint16_t, size_t> active_;  // msg_id -> index in f_.subscriptions
+  static constexpr size_t kInactive = SIZE_MAX;
+  std::vector<size_t> active_ = std::vector<size_t>(65536, kInactive);  // msg_id -> index in f_.subscriptions
   std::vector<FieldRef> timestamp_;    // by index in f_.subscriptions: its uint64 timestamp (Nested: none)
   std::vector<uint32_t> data_count_ = std::vector<uint32_t>(65536, 0);  // count_data's, by msg_id
   std::map<std::string, size_t> sizes_;
@@ -106,11 +113,13 @@ File Parser::run(bool mapped_file) {
     fail(b_.size(), "the file ends inside the 16-byte ULog header");
   f_.version = static_cast<unsigned char>(b_[7]);
   f_.start_us = le(b_, 8, 8);
+  f_.begin = b_.data();
   count_data(mapped_file);
   size_t pos = kHeaderBytes, next_append = 0;
   MappedReadWindow window(b_.data(), b_.data() + b_.size(), mapped_file);
   while (pos < b_.size()) {
     window(b_.data() + pos);
+    prefetch_ahead(pos);
     const auto& app = f_.appended_offsets;
     while (next_append < app.size() && app[next_append] <= pos) ++next_append;
     const size_t limit = next_append < app.size() ? app[next_append] : b_.size();
@@ -140,6 +149,7 @@ void Parser::count_data(bool mapped_file) {
   MappedReadWindow window(b_.data(), b_.data() + b_.size(), mapped_file);
   while (pos + 3 <= b_.size()) {
     window(b_.data() + pos);
+    prefetch_ahead(pos);
     const size_t size = le(b_, pos, 2);
     if (pos + 3 + size > b_.size()) break;
     if (b_[pos + 2] == 'D' && size >= 2) ++data_count_[le(b_, pos + 3, 2)];
@@ -193,7 +203,7 @@ void Parser::dispatch(size_t off, char type, std::string_view body) {
     case 'R': {
       need(type, body, 2);
       const auto id = static_cast<uint16_t>(le(body, 0, 2));
-      active_.erase(id);
+      active_[id] = kInactive;
       ignored_.erase(id);
       return;
     }
@@ -341,9 +351,9 @@ void Parser::subscribe(size_t off, std::string_view body) {
   s.msg_id = static_cast<uint16_t>(le(body, 1, 2));
   s.name = std::string(body.substr(3));
   s.offset = off;
-  if (active_.count(s.msg_id)) {  // the spec reuses a msg_id only after 'R'; the later one wins
+  if (active_[s.msg_id] != kInactive) {  // the spec reuses a msg_id only after 'R'; the later one wins
     skip(off, {"A twice", "msg_id " + std::to_string(s.msg_id) + " subscribed again without an 'R' (the later 'A' is used)"});
-    active_.erase(s.msg_id);
+    active_[s.msg_id] = kInactive;
   }
   ignored_.erase(s.msg_id);
   try {
@@ -376,21 +386,21 @@ void Parser::subscribe(size_t off, std::string_view body) {
 void Parser::data(size_t off, std::string_view body) {
   need('D', body, 2);
   const auto id = static_cast<uint16_t>(le(body, 0, 2));
-  const auto it = active_.find(id);
-  if (it == active_.end()) {
+  const size_t index = active_[id];
+  if (index == kInactive) {
     if (const auto ig = ignored_.find(id); ig != ignored_.end())
       bad("D of " + ig->second, "'D' messages of the skipped subscription to " + ig->second);
     bad("D id " + std::to_string(id), "'D' message for msg_id " + std::to_string(id) + ", which no 'A' message subscribed");
   }
-  Subscription& s = f_.subscriptions[it->second];
+  Subscription& s = f_.subscriptions[index];
   const std::string_view payload = body.substr(2);
   if (payload.size() < s.min_size || payload.size() > s.size)
     bad("D size " + s.name + " " + std::to_string(s.multi_id),
         "'D' message of " + printable(s.name) + " instance " + std::to_string(s.multi_id) + " with " + std::to_string(payload.size()) +
             " bytes; its format needs " +
             (s.min_size == s.size ? std::to_string(s.size) : std::to_string(s.min_size) + "-" + std::to_string(s.size)));
-  s.data.push_back({payload, off});
-  const FieldRef& ts = timestamp_[it->second];
+  s.data.push_back(DataMessage(b_.data() + off));
+  const FieldRef& ts = timestamp_[index];
   if (ts.basic == Basic::UInt64) last_t_ = std::max(last_t_, value_at(payload, ts, 0) * 1e-6);
 }
 

@@ -39,9 +39,28 @@ struct FieldRef {
   size_t offset = 0, count = 1;
 };
 
-struct DataMessage {
-  std::string_view payload;  ///< after msg_id; may lack the trailing _padding
-  size_t offset = 0;         ///< of the 'D' message in the file
+
+namespace detail {
+/// The little-endian unsigned integer of N bytes at p (one load where the compiler sees the pattern).
+template <int N> uint64_t le_bytes(const char* p) {
+  uint64_t v = 0;
+  for (int i = 0; i < N; ++i) v |= uint64_t(static_cast<unsigned char>(p[i])) << (8 * i);
+  return v;
+}
+}  // namespace detail
+
+/// A 'D' message: where it starts in the file (its 3-byte header). One pointer: logs hold millions
+/// of them, and every byte of their views is memory faulted in (docs/performance.md).
+class DataMessage {
+ public:
+  DataMessage() = default;
+  explicit DataMessage(const char* message) : at_(message) {}
+  /// After msg_id; may lack the trailing _padding.
+  std::string_view payload() const { return {at_ + 5, static_cast<size_t>(detail::le_bytes<2>(at_)) - 2}; }
+  const char* start() const { return at_; }
+
+ private:
+  const char* at_ = nullptr;
 };
 
 struct Subscription {
@@ -73,6 +92,9 @@ struct File {
   size_t logged_strings = 0, sync_messages = 0, unknown_messages = 0, parameter_changes = 0;
   std::map<std::string, std::string> unreadable;  ///< topic → why its format or subscription was skipped
   std::vector<std::string> notes;  ///< what was skipped, one line per kind and topic
+  const char* begin = nullptr;     ///< the file's first byte, for offsets
+  /// The offset of a 'D' message in the file.
+  size_t offset_of(const DataMessage& d) const { return static_cast<size_t>(d.start() - begin); }
 };
 
 /// Bytes of a basic type (0 for Nested).
@@ -83,15 +105,6 @@ Basic basic_of(std::string_view t);
 /// Parses the whole file. `name` is used in messages. `mapped_file`: the bytes are a read-only
 /// file mapping, whose pages the walk faults in ahead and releases behind it.
 File read(std::string_view bytes, const std::string& name, bool mapped_file = false);
-
-namespace detail {
-/// The little-endian unsigned integer of N bytes at p (one load where the compiler sees the pattern).
-template <int N> uint64_t le_bytes(const char* p) {
-  uint64_t v = 0;
-  for (int i = 0; i < N; ++i) v |= uint64_t(static_cast<unsigned char>(p[i])) << (8 * i);
-  return v;
-}
-}  // namespace detail
 
 /// Little-endian value of a basic type at payload[offset + index*size]; caller checked bounds.
 /// Inline: the readers call it for every field of millions of messages.

@@ -102,10 +102,22 @@ Fit fit_blocks(const std::vector<Sums>& blocks, bool with_parameters) {
 /// and the thresholds are per sample (σ) or physical, so they do not depend on k.
 constexpr size_t kDetectSamples = 100000;
 
-SegmentDetection detect_on_all(const std::vector<Observation>& obs, const SegmentOptions& opt,
-                               const std::vector<Eigen::Quaterniond>* attitudes) {
+/// Every stride-th observation, with its attitude from `attitudes` where given: the search's
+/// samples, read in place (a copy of a long log's would be memory faulted in for nothing).
+struct StridedSamples {
+  const std::vector<Observation>& all;
+  size_t stride = 1;
+  const std::vector<Eigen::Quaterniond>* attitudes = nullptr;
+  size_t size() const { return (all.size() + stride - 1) / stride; }
+  const Observation& operator[](size_t k) const { return all[k * stride]; }
+  const Observation& front() const { return all.front(); }
+  const Observation& back() const { return (*this)[size() - 1]; }
+  const Eigen::Quaterniond& q(size_t k) const { return attitudes ? (*attitudes)[k * stride] : all[k * stride].q_b2t; }
+};
+
+SegmentDetection detect_on_all(const StridedSamples& obs, const SegmentOptions& opt) {
   SegmentDetection d;
-  auto q_of = [&](size_t k) -> const Eigen::Quaterniond& { return attitudes ? (*attitudes)[k] : obs[k].q_b2t; };
+  auto q_of = [&](size_t k) -> const Eigen::Quaterniond& { return obs.q(k); };
   if (obs.size() < 100) return d;
   const double t0 = obs.front().t, g = opt.grid_s;
   const int cells = static_cast<int>((obs.back().t - t0) / g) + 1;
@@ -113,7 +125,7 @@ SegmentDetection detect_on_all(const std::vector<Observation>& obs, const Segmen
   const int margin_cells = static_cast<int>(std::ceil(opt.margin_s / g));
 
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const Observation& o : obs) mean += o.m_raw;
+  for (size_t k = 0; k < obs.size(); ++k) mean += obs[k].m_raw;
   mean /= static_cast<double>(obs.size());  // centring keeps the prefix differences accurate
   // Prefix sums per grid cell, and the samples of cells at rest (attitude within 0.6° of the
   // cell's first): at rest b = m − K·φ takes the whole attitude error, which grows after minutes
@@ -226,7 +238,7 @@ SegmentDetection detect_on_all(const std::vector<Observation>& obs, const Segmen
     const double from = i == 0 ? t0 : s.from + opt.margin_s, to = i == change_cells.size() ? s.to : s.to - opt.margin_s;
     std::vector<Observation> part;
     size_t in_part = 0;
-    for (const Observation& o : obs) in_part += o.t >= from && o.t <= to;
+    for (size_t k = 0; k < obs.size(); ++k) in_part += obs[k].t >= from && obs[k].t <= to;
     reserve_huge(part, in_part, true);
     for (size_t k = 0; k < obs.size(); ++k)
       if (obs[k].t >= from && obs[k].t <= to) {
@@ -261,16 +273,10 @@ SegmentDetection detect_on_all(const std::vector<Observation>& obs, const Segmen
 SegmentDetection detect_distortion_changes(const std::vector<Observation>& obs, const SegmentOptions& opt,
                                            const std::vector<Eigen::Quaterniond>* attitudes) {
   const size_t stride = obs.size() > 2 * kDetectSamples ? obs.size() / kDetectSamples : 1;
-  if (stride == 1) return detect_on_all(obs, opt, attitudes);
-  std::vector<Observation> thin;
-  thin.reserve(obs.size() / stride + 1);
-  for (size_t k = 0; k < obs.size(); k += stride) {
-    thin.push_back(obs[k]);
-    if (attitudes) thin.back().q_b2t = (*attitudes)[k];
-  }
-  SegmentDetection d = detect_on_all(thin, opt, nullptr);
+  if (stride == 1) return detect_on_all({obs, 1, attitudes}, opt);
+  SegmentDetection d = detect_on_all({obs, stride, attitudes}, opt);
   // Each segment's count on all samples, over the same grid cells (margins left out).
-  const double t0 = thin.front().t;
+  const double t0 = obs.front().t;
   auto cell = [&](double t) { return static_cast<long>(std::floor((t - t0) / opt.grid_s + 1e-9)); };
   const long margin_cells = static_cast<long>(std::ceil(opt.margin_s / opt.grid_s));
   for (size_t i = 0; i < d.segments.size(); ++i) {
