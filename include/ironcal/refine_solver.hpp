@@ -621,8 +621,10 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
       BiasCorrectionChain<Scalar> chain(db, ds, par.gyro_shape);
       int index = -1;
       Cols P = Cols::Zero();
+      // A run's total is its last P: added to its chain's where the run ends, not per sample.
       for (std::size_t i = 0; i < split; ++i) {
         const bool first = is_first(i);
+        if (first && i > 0) ws.chains[obs[i - 1].chain].attitude_total += P;
         if (first) P.setZero();
         const Cols c = column(i, chain, index);
         RefineChain<Scalar>& ch = ws.chains[obs[i].chain];
@@ -633,8 +635,8 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
           ch.attitude_duration += dt;
         }
         P += c;
-        ch.attitude_total += c;
       }
+      if (split > 0) ws.chains[obs[split - 1].chain].attitude_total += P;
       P0 = P;
     };
     auto one_pass_second = [&] {
@@ -645,6 +647,7 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
       bool cut = true;
       for (std::size_t i = split; i < n; ++i) {
         const bool first = is_first(i);
+        if (first && i > split) ws.chains[obs[i - 1].chain].attitude_total_second += P;
         if (first) P.setZero(), cut = false;
         const Cols c = column(i, chain, index);
         RefineChain<Scalar>& ch = ws.chains[obs[i].chain];
@@ -660,8 +663,8 @@ RefineMatrix<Scalar> refine_attitude_noise(const RefineWorkspace<Scalar>& ws, Sp
           }
         }
         P += c;
-        ch.attitude_total_second += c;
       }
+      if (n > split) ws.chains[obs[n - 1].chain].attitude_total_second += P;
     };
     parts(one_pass_first, one_pass_second);
     G += G_second;
