@@ -51,6 +51,8 @@ double median(std::vector<double>& v) {
 /// Whether median() of n values is above x, from the count of them at or below x: its element,
 /// the (n/2)-th smallest (from 0), is above x when no more than n/2 values are at or below x.
 bool median_above(size_t n, size_t at_or_below) { return at_or_below <= n / 2; }
+/// Whether median() of n values is below x, from the count of them below x.
+bool median_below(size_t n, size_t below) { return below > n / 2; }
 
 /// The largest of a series and its longest run of consecutive samples at exactly that value
 /// (the first longest), in one pass.
@@ -304,7 +306,7 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
       at_most_50 += a <= 50;
     }
     const size_t n = accel_count();
-    if (ctx.accel_units == AccelUnits::MetersPerSec2 && median_above(n, at_most_half) && below_2 > n / 2)
+    if (ctx.accel_units == AccelUnits::MetersPerSec2 && median_above(n, at_most_half) && median_below(n, below_2))
       throw InputError(f + ": the accelerometer's median magnitude is " + num(median_of(n, accel_norm)) +
                        " m/s2, about 1 if the log is in g: pass --accel-units g");
     if (ctx.accel_units == AccelUnits::G && median_above(n, at_most_50))

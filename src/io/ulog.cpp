@@ -125,13 +125,14 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
   MappedPayloads window(s->data, opt.mapped_file);
   for (const auto& d : s->data) {
     window(d);
-    const double t = ulog::value_at(d.payload(), *ts, 0) * 1e-6;
+    const std::string_view p = d.payload();
+    const double t = ulog::value_at(p, *ts, 0) * 1e-6;
     if (t < last_t)
       throw InputError(fname + ":" + std::to_string(f.offset_of(d)) + ": sensor_combined timestamp goes backwards (" +
                        format_number(t, "%.6f") + " s after " + format_number(last_t, "%.6f") + " s)");
     last_t = t;
-    const Eigen::Vector3d g = vec3(d.payload(), *gyro), a = vec3(d.payload(), *acc);
-    const double r = rel ? ulog::value_at(d.payload(), *rel, 0) : 0;
+    const Eigen::Vector3d g = vec3(p, *gyro), a = vec3(p, *acc);
+    const double r = rel ? ulog::value_at(p, *rel, 0) : 0;
     const bool accel_valid = r != kRelativeTimestampInvalid && a.allFinite();
     if (!g.allFinite()) { ++nonfinite; continue; }
     if (accel_valid) {
@@ -148,8 +149,9 @@ ImuRead read_imu(const ulog::File& f, const std::string& fname, const LogOptions
       out.readings_are_imu = false;
       for (const auto& p : log.imu) out.readings.push_back({p.accel, p.line});
     }
-    if (accel_valid && !out.readings_are_imu) out.readings.push_back({accel, line_of_offset(f.offset_of(d))});
-    log.imu.push_back({t, opt.gyro_axes.apply(g), accel, line_of_offset(f.offset_of(d))});
+    const int line = line_of_offset(f.offset_of(d));
+    if (accel_valid && !out.readings_are_imu) out.readings.push_back({accel, line});
+    log.imu.push_back({t, opt.gyro_axes.apply(g), accel, line});
   }
   std::string w = fname + ": IMU: sensor_combined instance " + std::to_string(s->multi_id) + ", " +
                   std::to_string(log.imu.size()) + " samples, " +
@@ -280,13 +282,13 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
     MappedPayloads window(s->data, opt.mapped_file);
     for (const auto& d : s->data) {
       window(d);
-      const double t = ulog::value_at(d.payload(), sample ? *sample : *ts, 0) * 1e-6;
+      const std::string_view p = d.payload();
+      const double t = ulog::value_at(p, sample ? *sample : *ts, 0) * 1e-6;
       if (t < last_t)
         throw InputError(fname + ":" + std::to_string(f.offset_of(d)) + ": sensor_mag time goes backwards (" +
                          format_number(t, "%.6f") + " s after " + format_number(last_t, "%.6f") + " s)");
       last_t = t;
-      const Eigen::Vector3d m(ulog::value_at(d.payload(), *xyz[0], 0), ulog::value_at(d.payload(), *xyz[1], 0),
-                              ulog::value_at(d.payload(), *xyz[2], 0));
+      const Eigen::Vector3d m(ulog::value_at(p, *xyz[0], 0), ulog::value_at(p, *xyz[1], 0), ulog::value_at(p, *xyz[2], 0));
       if (m.allFinite()) add_mag(log, opt, t, m, f.offset_of(d), nullptr, have_last);
     }
     const std::string inst = "sensor_mag instance " + std::to_string(s->multi_id);
@@ -352,33 +354,15 @@ std::string rate_advice(const ulog::File& f) {
          "where the firmware has it, bit 11 (high rate sensors, 100 Hz)" + now + ", reboot and record again";
 }
 
-}  // namespace
-
-bool is_ulog(std::string_view bytes) { return bytes.size() >= 7 && std::memcmp(bytes.data(), "ULog\x01\x12\x35", 7) == 0; }
-
-Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions& opt) {
-  detail::validate_options(opt);
-  std::string fname;  // one line whatever the path
-  for (char c : name) fname += (static_cast<unsigned char>(c) < 0x20) ? '?' : c;
-  ulog::File f = ulog::read(bytes, fname, opt.mapped_file);
-  Log log;
-  log.path = name;
-  log.gyro_axes = opt.gyro_axes;
-  log.notes = f.notes;
-  // FRD body axes (PX4 msg/SensorCombined.msg): x points forward.
-  log.reading = reading_of(opt, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2, "+x");
-  log.firmware = "px4";
-  log.parameters = f.parameters;
-  if (f.version > 1) log.warnings.push_back(fname + ": ULog version " + std::to_string(f.version) + " (this reader knows 1); read anyway");
-  // The IMU and the magnetometer are read into their own fields; the magnetometer's notes and
-  // warnings follow the IMU's, and the IMU's error comes first, as when they ran in turn. A long
-  // log reads them side by side; a short one in turn, the IMU's message views (8 B each) freed
-  // before the magnetometer's samples are built, unless read_mag falls back to
-  // sensor_combined.magnetometer_ga (no sensor_mag, no vehicle_magnetometer topic).
+/// read_imu, then read_mag: the magnetometer's samples and notes into `log` after the IMU's, and the
+/// IMU's error first, as when they ran in turn. A long log reads them side by side (each into its
+/// own fields); a short one in turn, the IMU's message views (8 B each) freed before the
+/// magnetometer's samples are built, unless read_mag falls back to
+/// sensor_combined.magnetometer_ga (no sensor_mag, no vehicle_magnetometer topic).
+ImuRead read_imu_and_magnetometer(ulog::File& f, const std::string& fname, const LogOptions& opt, Log& log,
+                                  std::array<std::string, 3>& mag_cols, std::string& source) {
   ImuRead imu;
   Log mag_part;
-  std::array<std::string, 3> mag_cols;
-  std::string source;
   std::exception_ptr imu_error, mag_error;
   const auto imu_reading = [&] {
     try {
@@ -399,8 +383,9 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   };
   const bool mag_topic = has_topic("sensor_mag") || has_topic("vehicle_magnetometer");
   const auto free_imu_views = [&] {
-    for (ulog::Subscription& s : f.subscriptions)
-      if (s.name == "sensor_combined") std::vector<ulog::DataMessage>().swap(s.data);
+    if (mag_topic)
+      for (ulog::Subscription& s : f.subscriptions)
+        if (s.name == "sensor_combined") std::vector<ulog::DataMessage>().swap(s.data);
   };
   const bool long_log = std::any_of(f.subscriptions.begin(), f.subscriptions.end(), [](const ulog::Subscription& s) {
     return s.name == "sensor_combined" && s.data.size() >= kSideBySideSamples;
@@ -409,14 +394,11 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
     run_in_parallel(imu_reading, mag_reading);
   } else {
     imu_reading();
-    if (!imu_error) {
-      if (mag_topic) free_imu_views();
-      mag_reading();
-    }
+    if (!imu_error) free_imu_views(), mag_reading();
   }
   if (imu_error) std::rethrow_exception(imu_error);
   if (mag_error) std::rethrow_exception(mag_error);
-  if (mag_topic) free_imu_views();
+  if (long_log) free_imu_views();
   log.mag = std::move(mag_part.mag);
   log.held_mag_rows = mag_part.held_mag_rows;
   log.mag_instance = mag_part.mag_instance;
@@ -424,6 +406,30 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   log.mag_device_id = mag_part.mag_device_id;
   log.notes.insert(log.notes.end(), mag_part.notes.begin(), mag_part.notes.end());
   log.warnings.insert(log.warnings.end(), mag_part.warnings.begin(), mag_part.warnings.end());
+  return imu;
+}
+
+}  // namespace
+
+bool is_ulog(std::string_view bytes) { return bytes.size() >= 7 && std::memcmp(bytes.data(), "ULog\x01\x12\x35", 7) == 0; }
+
+Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions& opt) {
+  detail::validate_options(opt);
+  std::string fname;  // one line whatever the path
+  for (char c : name) fname += (static_cast<unsigned char>(c) < 0x20) ? '?' : c;
+  ulog::File f = ulog::read(bytes, fname, opt.mapped_file);
+  Log log;
+  log.path = name;
+  log.gyro_axes = opt.gyro_axes;
+  log.notes = f.notes;
+  // FRD body axes (PX4 msg/SensorCombined.msg): x points forward.
+  log.reading = reading_of(opt, GyroUnits::RadPerSec, AccelUnits::MetersPerSec2, "+x");
+  log.firmware = "px4";
+  log.parameters = f.parameters;
+  if (f.version > 1) log.warnings.push_back(fname + ": ULog version " + std::to_string(f.version) + " (this reader knows 1); read anyway");
+  std::array<std::string, 3> mag_cols;
+  std::string source;
+  const ImuRead imu = read_imu_and_magnetometer(f, fname, opt, log, mag_cols, source);
   log.field_units = resolve_mag_units(opt.mag_units, "gauss", fname);  // msg/SensorMag.msg, and sensor_combined.magnetometer_ga
   log.source = "ulog " + source;
   warn_dropouts(f, fname, log);

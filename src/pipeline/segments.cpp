@@ -117,7 +117,6 @@ struct StridedSamples {
 
 SegmentDetection detect_on_all(const StridedSamples& obs, const SegmentOptions& opt) {
   SegmentDetection d;
-  auto q_of = [&](size_t k) -> const Eigen::Quaterniond& { return obs.q(k); };
   if (obs.size() < 100) return d;
   const double t0 = obs.front().t, g = opt.grid_s;
   const int cells = static_cast<int>((obs.back().t - t0) / g) + 1;
@@ -138,8 +137,8 @@ SegmentDetection detect_on_all(const StridedSamples& obs, const SegmentOptions& 
     const size_t first = k;
     bool still = true;
     for (; k < obs.size() && (obs[k].t - t0) / g < c + 1; ++k) {
-      prefix[c + 1].add(q_of(k).toRotationMatrix(), obs[k].m_raw - mean);
-      still = still && q_of(k).angularDistance(q_of(first)) < 0.01;
+      prefix[c + 1].add(obs.q(k).toRotationMatrix(), obs[k].m_raw - mean);
+      still = still && obs.q(k).angularDistance(obs.q(first)) < 0.01;
     }
     rest[c + 1] = rest[c] + (still ? static_cast<double>(k - first) : 0);
   }
@@ -243,7 +242,7 @@ SegmentDetection detect_on_all(const StridedSamples& obs, const SegmentOptions& 
     for (size_t k = 0; k < obs.size(); ++k)
       if (obs[k].t >= from && obs[k].t <= to) {
         part.push_back(obs[k]);
-        part.back().q_b2t = q_of(k);
+        part.back().q_b2t = obs.q(k);
       }
     // Rotation: how much the field's direction in body axes varies, Σ |φ − φ̄|².
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
