@@ -30,11 +30,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     std::fprintf(stderr, "format_dataflash's output read back with %zu IMU samples instead of %zu\n", back.imu.size(),
                  log->imu.size());
   } catch (const DegenerateData&) {
-    return 0;  // the magnetometer cut to int16 can read (0, 0, 0), or a slow one keep under 10 samples
+    return 0;  // the magnetometer cut to int16 can read (0, 0, 0), or keep under 10 distinct samples
   } catch (const InputError& e) {
-    const std::string msg = e.what();
-    if (msg.find("only ") != std::string::npos) return 0;  // too few distinct magnetometer samples after the cut
-    std::fprintf(stderr, "format_dataflash's output refused: %s\n", msg.c_str());
+    std::fprintf(stderr, "format_dataflash's output refused: %s\n", e.what());
   }
   std::abort();
 }

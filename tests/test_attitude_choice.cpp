@@ -189,7 +189,7 @@ TEST(AttitudeChoice, DataflashWithoutUsableImu) {
       EXPECT_LT(rms, 1.0);
     }
   }
-  // Neither an IMU nor an attitude: refused, naming both.
+  // Neither an IMU nor an attitude: a diagnosis of a valid log (exit 3), naming both.
   SimTruth truth;
   Log log = simulate(flight_config(), &truth);
   log.imu.clear();
@@ -197,13 +197,13 @@ TEST(AttitudeChoice, DataflashWithoutUsableImu) {
   try {
     parse_dataflash(file.bytes, "f.bin", {});
     ADD_FAILURE() << "a log with neither IMU nor attitude was read";
-  } catch (const InputError& e) {
+  } catch (const DegenerateData& e) {
     EXPECT_NE(std::string(e.what()).find("nor an attitude estimate"), std::string::npos);
   }
   try {
     parse_ulog(write_simulated(log, truth, SimFormat::Ulog).bytes, "f.ulg", {});
     ADD_FAILURE() << "a ULog with neither IMU nor attitude was read";
-  } catch (const InputError& e) {
+  } catch (const DegenerateData& e) {
     EXPECT_NE(std::string(e.what()).find("nor vehicle_attitude"), std::string::npos);
   }
 }

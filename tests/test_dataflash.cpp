@@ -276,8 +276,12 @@ TEST(DataFlash, EveryTruncationIsAnErrorOrDropsTheCutMessage) {
       const std::string m = e.what();
       EXPECT_EQ(m.rfind("cut.bin", 0), 0u) << m;
       EXPECT_EQ(m.find('\n'), std::string::npos) << m;
-    } catch (const DegenerateData& e) {
-      ADD_FAILURE() << cut << ": " << e.what();
+    } catch (const DegenerateData& e) {  // cut before enough IMU or MAG messages: a diagnosis of what is left
+      const std::string m = e.what();
+      EXPECT_TRUE(m.find("no IMU messages") != std::string::npos || m.find("no MAG messages") != std::string::npos ||
+                  m.find("in the log; need at least 10") != std::string::npos)
+          << cut << ": " << m;
+      EXPECT_EQ(m.find('\n'), std::string::npos) << m;
     }
   }
   const std::string cut = w.b.substr(0, w.b.size() - 7);  // into the last message, a MAG
@@ -693,4 +697,47 @@ TEST(DataFlash, SecondCompassAsItsOwnType) {
   EXPECT_TRUE(has(log.notes, "streams in the log: MAG (40), MAG2 (40)"));
   const Log first = parse_dataflash(b, "two.bin", LogOptions{});
   EXPECT_EQ(first.source, "dataflash MAG");
+}
+
+// A valid log too short to calibrate (a log cut at a message boundary after 3 MAG messages, like
+// the 80 KB fixtures other tools keep) and one without MAG messages: each a diagnosis of its data
+// (DegenerateData, exit 3), never bad input; `info` describes the short one and exits 0.
+TEST(DataFlash, TooFewOrNoMagnetometerSamplesIsADiagnosis) {
+  const Writer full = synthetic();
+  size_t mags = 0, cut = full.b.size(), no_mag_end = 0;
+  std::string no_mag;
+  for (size_t i = 0; i < full.starts.size(); ++i) {
+    const size_t from = full.starts[i], to = i + 1 < full.starts.size() ? full.starts[i + 1] : full.b.size();
+    const bool is_mag = static_cast<uint8_t>(full.b[from + 2]) == 132;
+    if (is_mag && ++mags == 4 && cut == full.b.size()) cut = from;
+    if (!is_mag) no_mag += full.b.substr(from, to - from);
+    no_mag_end = to;
+  }
+  ASSERT_EQ(no_mag_end, full.b.size());
+  const std::pair<std::string, std::string> cases[] = {
+      {full.b.substr(0, cut), ": only 3 distinct magnetometer samples in the log; need at least 10: record longer"},
+      {no_mag, ": no MAG messages: the log has no magnetometer stream to read"}};
+  for (const auto& [bytes, want] : cases) {
+    try {
+      parse_dataflash(bytes, "short.bin", LogOptions{});
+      ADD_FAILURE() << "expected DegenerateData: " << want;
+    } catch (const DegenerateData& e) {
+      EXPECT_NE(std::string(e.what()).find("short.bin" + want), std::string::npos) << e.what();
+    }
+  }
+  const std::string path = ::testing::TempDir() + "ironcal_df_short.bin", err = ::testing::TempDir() + "ironcal_df_short.err";
+  const std::string out = ::testing::TempDir() + "ironcal_df_short.json";
+  { std::ofstream(path, std::ios::binary) << cases[0].first; }
+  const int raw = std::system((std::string(IRONCAL_CLI) + " calibrate " + path + " -o " + out + " 2>" + err + " >/dev/null").c_str());
+  ASSERT_TRUE(WIFEXITED(raw));
+  EXPECT_EQ(WEXITSTATUS(raw), 3);
+  EXPECT_FALSE(std::filesystem::exists(out));
+  const int info = std::system((std::string(IRONCAL_CLI) + " info " + path + " >" + err + " 2>&1").c_str());
+  ASSERT_TRUE(WIFEXITED(info));
+  EXPECT_EQ(WEXITSTATUS(info), 0);
+  const std::string described = slurp_file(err);
+  EXPECT_NE(described.find("magnetometer: 3 samples"), std::string::npos) << described;
+  EXPECT_NE(described.find("calibrate will stop"), std::string::npos) << described;
+  std::filesystem::remove(err);
+  std::filesystem::remove(path);
 }

@@ -232,9 +232,11 @@ TEST(Ulog, EveryTruncationIsAnErrorWithOffsetOrDiscardsTheCutMessage) {
     for (size_t off : w.imu_offsets) complete_imu += off < *last || (at_boundary && off < n);
     const size_t got = f.subscriptions.empty() ? 0 : f.subscriptions[0].data.size();
     EXPECT_EQ(got, complete_imu) << n;
-    try {  // the whole reader: a clean message or a Log, never a crash
+    try {  // the whole reader: a clean message (a diagnosis where the cut leaves too little) or a Log, never a crash
       parse_ulog(cut, "t.ulg", LogOptions{});
     } catch (const InputError& e) {
+      EXPECT_EQ(std::string(e.what()).rfind("t.ulg", 0), 0u) << e.what();
+    } catch (const DegenerateData& e) {
       EXPECT_EQ(std::string(e.what()).rfind("t.ulg", 0), 0u) << e.what();
     }
   }
@@ -438,7 +440,7 @@ TEST(Ulog, ReadLogRecognisesUlogByContentAndMagInstance) {
   try {
     read_log(path, second);
     ADD_FAILURE() << "instance 1 has too few samples";
-  } catch (const InputError& e) {
+  } catch (const DegenerateData& e) {  // a valid log whose data are too few: exit 3
     EXPECT_TRUE(contains(e.what(), "only 3 distinct magnetometer samples")) << e.what();
   }
   second.mag_instance = 4;
@@ -482,8 +484,6 @@ TEST(UlogReal, FlightControllerAttitudeCarriesGravityUp) {
   EXPECT_LT(mean.head<2>().norm(), 0.1);
 }
 
-// A 1 Hz magnetometer is read, with a warning; its 6 samples cannot determine a calibration, and
-// the refusal says how to log it faster.
 // A 1 Hz magnetometer is judged by what its samples determine; 6 samples are too few even to read
 // (a diagnosis, exit 3, not bad input), and the refusal says how to log it faster.
 TEST(UlogReal, SmallLogRefusesTheOneHertzMagnetometer) {

@@ -251,7 +251,7 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
     if (opt.mag_instance >= 0 ? x.instance == opt.mag_instance : (!s || x.msgs.size() > s->msgs.size())) s = &x;
   if (opt.mag_instance >= 0 && !s && !ss.empty())
     throw InputError(fname + ": --mag " + std::to_string(opt.mag_instance) + ": the MAG streams are " + list(ss));
-  if (!s || s->msgs.empty()) throw InputError(fname + ": no MAG messages: the log has no magnetometer stream to read");
+  if (!s || s->msgs.empty()) throw DegenerateData(fname + ": no MAG messages: the log has no magnetometer stream to read");
   const df::Format& fm = *s->fmt;
   const Clock clk = clock_of(fm, fname);
   const auto mag = xyz(fm, "Mag", fname);
@@ -359,14 +359,14 @@ Log parse_dataflash(std::string_view bytes, const std::string& name, const LogOp
   const size_t outside = read_imu(f, fname, opt, log);
   read_dataflash_extra_streams(f, fname, log);
   if (log.imu.empty() && log.fc_attitude.size() < 2)
-    throw InputError(fname + ": no IMU messages: the log has no IMU stream to read, nor an attitude estimate (XKQ, NKQ, ATT)");
+    throw DegenerateData(fname + ": no IMU messages: the log has no IMU stream to read, nor an attitude estimate (XKQ, NKQ, ATT)");
   if (log.imu.empty())
     log.notes.push_back(fname + ": no IMU messages: the flight controller's attitude stands in for the gyro");
   std::array<std::string, 3> mag_cols;
   try {
     mag_cols = read_mag(f, fname, opt, log);
     log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));
-    detail::check_mag_rate(log, fname, "MAG", opt, rate_advice(f));
+    detail::check_firmware_streams(log, fname, "MAG", opt, rate_advice(f));
   } catch (const DegenerateData& e) {
     if (!opt.keep_degenerate) throw;
     log.refusal = e.what();

@@ -367,15 +367,30 @@ void check_log(Log& log, const std::vector<Reading>* readings, const CheckContex
   spans.resize(kept);
 }
 
-void check_mag_rate(Log& log, const std::string& fname, const std::string& source, const LogOptions& opt,
-                    const std::string& advice) {
+namespace {
+
+// A firmware log too short to calibrate is still a valid log: a diagnosis of its data (exit 3).
+void refuse_too_few_samples(const Log& log, const std::string& fname, const LogOptions& opt) {
+  const std::string where = opt.window ? " between --from and --to" : "";
+  const std::string advice = log.slow_magnetometer.empty() ? ": record longer" : "; " + log.slow_magnetometer;
+  const bool attitude_only = log.imu.empty() && log.fc_attitude.size() >= 2;
+  if (log.imu.size() < 10 && !attitude_only)
+    throw DegenerateData(fname + ": only " + std::to_string(log.imu.size()) + " IMU samples" + where +
+                         " in the log; need at least 10" + advice);
+  if (log.mag.size() < 10)
+    throw DegenerateData(fname + ": only " + std::to_string(log.mag.size()) + " distinct magnetometer samples" + where +
+                         " in the log; need at least 10" + advice);
+}
+
+void note_mag_rate(Log& log, const std::string& fname, const std::string& source, const LogOptions& opt,
+                   const std::string& advice) {
   const std::optional<TimeWindow>& w = opt.check_window ? opt.check_window : opt.window;
   std::vector<double> t;  // the window's times; without a window they are read in place
   if (w)
     for (const MagSample& m : log.mag)
       if (w->contains(m.t)) t.push_back(m.t);
   const size_t n = w ? t.size() : log.mag.size();
-  if (n < 2) return;  // check_log reports too few samples
+  if (n < 2) return;  // refuse_too_few_samples reports it
   const auto time_at = [&](size_t k) { return w ? t[k] : log.mag[k].t; };
   const StreamRate r = stream_rate_of(n, time_at);
   const std::string within = w && (t.front() > log.mag.front().t || t.back() < log.mag.back().t) ? " between --from and --to" : "";
@@ -392,10 +407,14 @@ void check_mag_rate(Log& log, const std::string& fname, const std::string& sourc
                            what + "), below the " + format_number(kMinMagRateHz) + " Hz that follows a turn";
   log.slow_magnetometer = rate + advice;
   log.warnings.push_back(fname + ": " + rate + ": the calibration is judged by what these samples determine" + advice);
-  // Too few for check_log is, for a slow magnetometer's valid log, a diagnosis (exit 3), not bad input.
-  if (log.mag.size() < 10)
-    throw DegenerateData(fname + ": only " + std::to_string(log.mag.size()) + " distinct magnetometer samples; need at least 10; " +
-                         log.slow_magnetometer);
+}
+
+}  // namespace
+
+void check_firmware_streams(Log& log, const std::string& fname, const std::string& source, const LogOptions& opt,
+                            const std::string& advice) {
+  note_mag_rate(log, fname, source, opt, advice);
+  refuse_too_few_samples(log, fname, opt);
 }
 
 }  // namespace detail

@@ -177,13 +177,14 @@ void validate_options(const LogOptions& opt);
 /// Throws InputError on too few samples, implausible units or a saturated axis; adds warnings.
 /// `accel_readings` null: the readings are the IMU samples' accel, one each.
 void check_log(Log& log, const std::vector<Reading>* accel_readings, const CheckContext& ctx);
-/// The magnetometer's rate (stream_rate) over the samples of opt.check_window, else all: a note
-/// giving it and its gaps; below kMinMagRateHz a warning and Log::slow_magnetometer naming `source`
-/// and ending with `advice` (what to set to log it faster). Not a refusal: what the samples
-/// determine is the calibration's to judge (its predicted error); only fewer than check_log's 10
-/// samples are DegenerateData here.
-void check_mag_rate(Log& log, const std::string& fname, const std::string& source, const LogOptions& opt,
-                    const std::string& advice);
+/// A firmware log's streams before check_log: the magnetometer's rate (stream_rate) over the
+/// samples of opt.check_window, else all, as a note giving it and its gaps; below kMinMagRateHz a
+/// warning and Log::slow_magnetometer naming `source` and ending with `advice` (what to set to log
+/// it faster). A slow rate is not a refusal: what the samples determine is the calibration's to
+/// judge (its predicted error). Fewer than 10 IMU (without the log's attitude) or magnetometer
+/// samples is DegenerateData: the log is valid, its data too few (exit 3, not bad input).
+void check_firmware_streams(Log& log, const std::string& fname, const std::string& source, const LogOptions& opt,
+                            const std::string& advice);
 }  // namespace detail
 
 }  // namespace ironcal::app

@@ -310,7 +310,7 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
   const ulog::Subscription* s = pick(f, "sensor_combined", -1, fname);
   const auto* mag = s ? field(*s, "magnetometer_ga", Basic::Float, 3, fname, true) : nullptr;
   if (!mag)
-    throw InputError(fname + ": no magnetometer stream: neither sensor_mag, vehicle_magnetometer nor "
+    throw DegenerateData(fname + ": no magnetometer stream: neither sensor_mag, vehicle_magnetometer nor "
                      "sensor_combined.magnetometer_ga is logged" + unreadable(f, "sensor_mag") +
                      unreadable(f, "vehicle_magnetometer"));
   const auto* ts = field(*s, "timestamp", Basic::UInt64, 1, fname);
@@ -435,7 +435,7 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   warn_dropouts(f, fname, log);
   read_ulog_extra_streams(f, fname, log);
   if (log.imu.empty() && log.fc_attitude.size() < 2)
-    throw InputError(fname + ": no sensor_combined data: the log has no IMU stream to read, nor vehicle_attitude" +
+    throw DegenerateData(fname + ": no sensor_combined data: the log has no IMU stream to read, nor vehicle_attitude" +
                      unreadable(f, "sensor_combined"));
   if (log.imu.empty())
     log.notes.push_back(fname + ": no sensor_combined data: the flight controller's attitude (vehicle_attitude) stands in for the gyro");
@@ -447,7 +447,7 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
                            "rotation between them in, so apply it to sensor_mag as logged");
   log.data_rows = static_cast<int>(std::min<size_t>(log.imu.size() + log.mag.size(), INT_MAX));
   try {
-    detail::check_mag_rate(log, fname, source, opt, rate_advice(f));
+    detail::check_firmware_streams(log, fname, source, opt, rate_advice(f));
   } catch (const DegenerateData& e) {
     if (!opt.keep_degenerate) throw;
     log.refusal = e.what();
