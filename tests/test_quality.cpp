@@ -1,6 +1,7 @@
 // Quality of a calibration from the log alone (src/sim/quality.hpp) and `compare` without
 // ground truth: in memory on simulations and through the CLI (the real HMC5883L log: tests/shared).
 #include "io/log_csv.hpp"
+#include "pipeline/heading_prediction.hpp"
 #include "sim/evaluate.hpp"
 #include "sim/quality.hpp"
 #include "sim/simulate.hpp"
@@ -248,4 +249,34 @@ TEST(LogQuality, ScreenedWindowsEqualEveryWindowOnSimulationsWithGaps) {
     }
     expect_screen_changes_nothing(log, "sim with gaps " + std::to_string(seed), 500);
   }
+}
+
+// The predicted heading error: linear in S's error where that is small (the draws agree with it),
+// and where the linear 1σ exceeds 10° the draws' RMS, never below the linear one.
+TEST(HeadingPrediction, DrawsAgreeWhenSmallAndTakeOverWhenLarge) {
+  Eigen::Matrix3d k;
+  k << 1.1, 0.05, -0.02, 0.03, 0.9, 0.04, -0.01, 0.02, 1.05;
+  const Eigen::Matrix<double, 3, 4> S = s_from_soft_hard<double>(k, Eigen::Vector3d(0.2, -0.1, 0.3));
+  Eigen::Matrix<double, 12, 12> A = Eigen::Matrix<double, 12, 12>::Identity();
+  for (int i = 0; i < 11; ++i) A(i + 1, i) = 0.3;  // correlated errors
+  const Eigen::Matrix<double, 12, 12> small = 1e-6 * A * A.transpose();
+  const double m0 = 1, incl = 1.0;
+  const HeadingPrediction lin = predict_heading_error(S, small, m0, incl), drawn = drawn_heading_error(S, small, m0, incl);
+  for (int t = 0; t < 3; ++t) {
+    EXPECT_GT(lin.rms_deg[t], 0.02) << t;
+    EXPECT_LT(lin.rms_deg[t], 1) << t;
+    EXPECT_NEAR(drawn.rms_deg[t] / lin.rms_deg[t], 1, 0.06) << t;  // 2000 draws: ~1.6 % of sampling error
+  }
+  // 300× the σ: linearly 300× the error, beyond 10°, where the heading is far from linear in S.
+  const Eigen::Matrix<double, 12, 12> large = 9e4 * small;
+  const HeadingPrediction p = predict_heading_error(S, large, m0, incl), d = drawn_heading_error(S, large, m0, incl);
+  bool drawn_larger = false;
+  for (int t = 0; t < 3; ++t) {
+    const double linear = 300 * lin.rms_deg[t];
+    EXPECT_GT(linear, 10) << t;
+    EXPECT_DOUBLE_EQ(p.rms_deg[t], std::max(linear, d.rms_deg[t])) << t;
+    EXPECT_LE(d.rms_deg[t], 180) << t;
+    drawn_larger = drawn_larger || d.rms_deg[t] > linear;
+  }
+  EXPECT_TRUE(drawn_larger);
 }

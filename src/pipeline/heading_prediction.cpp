@@ -3,7 +3,12 @@
 #include "ironcal/distortion.hpp"
 #include "ironcal/strapdown.hpp"
 
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
 #include <cmath>
+#include <random>
+#include <vector>
 
 namespace ironcal::app {
 
@@ -48,11 +53,61 @@ HeadingPrediction over_test_points(const Eigen::Matrix<double, 3, 4>& S, double 
   return p;
 }
 
+// Above this linear 1σ (at any tilt) the field's error is a large part of its horizontal
+// component, where the heading is far from linear in S: the error is then propagated by draws.
+constexpr double kLinearLimitDeg = 10;
+constexpr int kDraws = 2000;
+
+// A standard normal draw from a fully specified generator (std::normal_distribution's algorithm
+// is the library's own), so the prediction is the same on every platform.
+class NormalDraws {
+ public:
+  double next() {
+    if (have_spare_) return have_spare_ = false, spare_;
+    const double u1 = (static_cast<double>(gen_() >> 11) + 1) * 0x1p-53, u2 = static_cast<double>(gen_() >> 11) * 0x1p-53;
+    const double r = std::sqrt(-2 * std::log(u1));
+    spare_ = r * std::sin(2 * M_PI * u2), have_spare_ = true;
+    return r * std::cos(2 * M_PI * u2);
+  }
+
+ private:
+  std::mt19937_64 gen_{20261225};
+  double spare_ = 0;
+  bool have_spare_ = false;
+};
+
 }  // namespace
+
+HeadingPrediction drawn_heading_error(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Matrix<double, 12, 12>& S_cov,
+                                        double m0, double inclination, const Eigen::Vector3d& up_body) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 12, 12>> eig(S_cov);
+  const Eigen::Matrix<double, 12, 12> root = eig.eigenvectors() * eig.eigenvalues().cwiseMax(0).cwiseSqrt().asDiagonal();
+  std::vector<Eigen::Matrix<double, 3, 4>> draws(kDraws);
+  NormalDraws normal;
+  for (Eigen::Matrix<double, 3, 4>& d : draws) {
+    Eigen::Matrix<double, 12, 1> z;
+    for (int i = 0; i < 12; ++i) z[i] = normal.next();
+    const Eigen::Matrix<double, 12, 1> dv = root * z;  // row-major S: entry (r, c) at 4r + c
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) d(r, c) = S(r, c) + dv[4 * r + c];
+  }
+  return over_test_points(
+      S, m0, inclination,
+      [&](const TestPoint& tp) {
+        const double az = azimuth<double>(tp.w);
+        double sum = 0;
+        for (const Eigen::Matrix<double, 3, 4>& d : draws) {
+          const double e = wrap_pi(azimuth<double>(tp.R * (d * tp.phi)) - az);
+          sum += e * e;
+        }
+        return sum / kDraws;
+      },
+      up_body);
+}
 
 HeadingPrediction predict_heading_error(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Matrix<double, 12, 12>& S_cov,
                                         double m0, double inclination, const Eigen::Vector3d& up_body) {
-  return over_test_points(
+  HeadingPrediction linear = over_test_points(
       S, m0, inclination,
       [&](const TestPoint& tp) {
         Eigen::Matrix<double, 12, 1> g;
@@ -60,6 +115,12 @@ HeadingPrediction predict_heading_error(const Eigen::Matrix<double, 3, 4>& S, co
         return g.dot(S_cov * g);
       },
       up_body);
+  if (!linear.available || std::max({linear.rms_deg[0], linear.rms_deg[1], linear.rms_deg[2]}) <= kLinearLimitDeg)
+    return linear;
+  // Far from linear: the draws' RMS, never below the linear one (the draws can also saturate).
+  const HeadingPrediction drawn = drawn_heading_error(S, S_cov, m0, inclination, up_body);
+  for (int t = 0; t < 3; ++t) linear.rms_deg[t] = std::max(linear.rms_deg[t], drawn.rms_deg[t]);
+  return linear;
 }
 
 HeadingPrediction predict_heading_error(const CalibrationResult& r) {

@@ -15,9 +15,16 @@ namespace ironcal::app {
 HeadingPrediction predict_heading_error(const CalibrationResult& r);
 
 /// The same from S, its covariance and a field (m0 in S's units, inclination rad); `up_body`:
-/// the body axis that is up at tilt 0 (the paper's body frame: +z; an FRD log's: −z).
+/// the body axis that is up at tilt 0 (the paper's body frame: +z; an FRD log's: −z). Linear in
+/// S's error; where that exceeds 10° at any tilt (the field's error a large part of its horizontal
+/// component, where the heading is far from linear), the larger of it and drawn_heading_error.
 HeadingPrediction predict_heading_error(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Matrix<double, 12, 12>& S_cov,
                                         double m0, double inclination, const Eigen::Vector3d& up_body = Eigen::Vector3d::UnitZ());
+
+/// The RMS heading error at the same test points over 2000 draws of S from N(S, S_cov) (a fixed
+/// seed: the same on every platform), each draw's heading against S's, wrapped to ±180°.
+HeadingPrediction drawn_heading_error(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Matrix<double, 12, 12>& S_cov,
+                                      double m0, double inclination, const Eigen::Vector3d& up_body = Eigen::Vector3d::UnitZ());
 
 /// RMS of the heading difference between S and S_ref at the test points, the raw readings made
 /// by S_ref's distortion: the error of S if S_ref were right.
