@@ -717,6 +717,27 @@ TEST(DataFlash, TooFewOrNoMagnetometerSamplesIsADiagnosis) {
   const std::pair<std::string, std::string> cases[] = {
       {full.b.substr(0, cut), ": only 3 distinct magnetometer samples in the log; need at least 10: record longer"},
       {no_mag, ": no MAG messages: the log has no magnetometer stream to read"}};
+  // Without MAG messages, the vehicle's logging mask says whether the compass was left out.
+  const auto with_mask = [&](float mask) {
+    Writer w;
+    w.fmt(140, 67, "MSG", "Z", "Message");
+    w.head(140);
+    w.text("ArduCopter V3.1.3 (92cdd2a3)", 64);
+    w.parm("LOG_BITMASK", mask);
+    return no_mag + w.b;
+  };
+  const std::pair<std::string, std::string> masks[] = {
+      {with_mask(958), ": LOG_BITMASK = 958 leaves the compass out (bit 13, MASK_LOG_COMPASS of ArduCopter): set that bit"},
+      {with_mask(958 + 8192), ": LOG_BITMASK = 9150 logs the compass (bit 13, MASK_LOG_COMPASS of ArduCopter), yet no MAG"}};
+  for (const auto& [bytes, want] : masks) {
+    try {
+      parse_dataflash(bytes, "short.bin", LogOptions{});
+      ADD_FAILURE() << "expected DegenerateData: " << want;
+    } catch (const DegenerateData& e) {
+      EXPECT_NE(std::string(e.what()).find("no MAG messages: the log has no magnetometer stream to read" + want), std::string::npos)
+          << e.what();
+    }
+  }
   for (const auto& [bytes, want] : cases) {
     try {
       parse_dataflash(bytes, "short.bin", LogOptions{});

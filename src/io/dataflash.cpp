@@ -242,6 +242,26 @@ Unapply plan_unapply(const df::File& f, const df::Format& fm, int priority, cons
   return u;
 }
 
+// What LOG_BITMASK says of a log without MAG messages: the compass bit of the vehicle's logging
+// mask (MASK_LOG_COMPASS: ArduCopter/defines.h 1<<13, ArduPlane/defines.h 1<<10, Rover/defines.h
+// 1<<11, the same from Copter 3.1 on), clear or set. Empty where the vehicle or the mask is unknown.
+std::string compass_logging_advice(const df::File& f, const std::string& firmware) {
+  const auto mask = f.parameters.find("LOG_BITMASK");
+  if (mask == f.parameters.end() || !(mask->second >= 0) || mask->second >= 4294967296.0) return "";
+  int bit = -1;
+  std::string vehicle;
+  for (const auto& [name, b] : {std::pair<const char*, int>{"Copter", 13}, {"Plane", 10}, {"Rover", 11}})
+    if (firmware.find(name) != std::string::npos) bit = b, vehicle = name;
+  if (bit < 0) return "";
+  const auto bits = static_cast<uint32_t>(mask->second);
+  const std::string which = " (bit " + std::to_string(bit) + ", MASK_LOG_COMPASS of Ardu" + vehicle + ")";
+  if (bits & (uint32_t(1) << bit))
+    return ": LOG_BITMASK = " + format_number(mask->second, "%.0f") + " logs the compass" + which +
+           ", yet no MAG message was written: check that the compass is detected, and record again";
+  return ": LOG_BITMASK = " + format_number(mask->second, "%.0f") + " leaves the compass out" + which +
+         ": set that bit, and record again";
+}
+
 // Returns the check_log column names of the magnetometer axes.
 std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname, const LogOptions& opt, Log& log) {
   const auto ss = streams(f, "MAG", fname);
@@ -251,7 +271,9 @@ std::array<std::string, 3> read_mag(const df::File& f, const std::string& fname,
     if (opt.mag_instance >= 0 ? x.instance == opt.mag_instance : (!s || x.msgs.size() > s->msgs.size())) s = &x;
   if (opt.mag_instance >= 0 && !s && !ss.empty())
     throw InputError(fname + ": --mag " + std::to_string(opt.mag_instance) + ": the MAG streams are " + list(ss));
-  if (!s || s->msgs.empty()) throw DegenerateData(fname + ": no MAG messages: the log has no magnetometer stream to read");
+  if (!s || s->msgs.empty())
+    throw DegenerateData(fname + ": no MAG messages: the log has no magnetometer stream to read" +
+                         compass_logging_advice(f, log.firmware_version));
   const df::Format& fm = *s->fmt;
   const Clock clk = clock_of(fm, fname);
   const auto mag = xyz(fm, "Mag", fname);
