@@ -201,6 +201,50 @@ TEST(Ulog, SyntheticLogMessagesAndLayout) {
   EXPECT_EQ(f.subscriptions[2].data.size(), size_t(kMag1));
 }
 
+// A file whose data messages exceed what the reader counts before the parse (8 MB): the vectors
+// are sized from those first bytes, scaled to the file. A topic whose share of the bytes grows after
+// them, and one that first appears after them, outgrow the estimate and just grow: every message
+// is read, in order.
+TEST(Ulog, SizingFromTheFirstBytesReadsEveryMessageOfALargeFile) {
+  Writer w;
+  w.b.append("ULog\x01\x12\x35", 7);
+  w.b.push_back(1);
+  Writer::put<uint64_t>(w.b, 0);
+  const char* topics[] = {"a_t", "b_t", "c_t"};
+  w.msg('F', "a_t:uint64_t timestamp;uint32_t k;");
+  w.msg('F', "b_t:uint64_t timestamp;uint32_t k;");
+  w.msg('F', "c_t:uint64_t timestamp;uint32_t k;uint8_t[92] pad;");
+  for (uint16_t id = 0; id < 3; ++id) {
+    std::string body(1, '\0');
+    Writer::put<uint16_t>(body, id);
+    w.msg('A', body + topics[id]);
+  }
+  uint32_t count[3] = {0, 0, 0};
+  const auto data = [&](uint16_t id, uint64_t t) {
+    std::string body;
+    Writer::put<uint16_t>(body, id);
+    Writer::put<uint64_t>(body, t);
+    Writer::put<uint32_t>(body, count[id]++);
+    if (id == 2) body.append(92, '\0');
+    w.msg('D', body);
+  };
+  constexpr uint32_t kFirst = 200'000, kSecond = 400'000;  // 24 MB of a and c, then 12 MB of a and b
+  for (uint32_t i = 0; i < kFirst; ++i) data(0, i), data(2, i);
+  for (uint32_t i = 0; i < kSecond; ++i) data(0, kFirst + i), data(1, kFirst + i);
+  ASSERT_GT(w.b.size(), size_t(32) << 20);
+  const ulog::File f = ulog::read(w.b, "big.ulg");
+  ASSERT_EQ(f.subscriptions.size(), 3u);
+  for (size_t s = 0; s < 3; ++s) {
+    ASSERT_EQ(f.subscriptions[s].data.size(), size_t(count[s])) << s;
+    for (size_t i = 0; i < count[s]; i += 997) {
+      uint32_t k = 0;
+      std::memcpy(&k, f.subscriptions[s].data[i].payload().data() + 8, sizeof k);
+      ASSERT_EQ(k, i) << s;
+    }
+  }
+  EXPECT_TRUE(f.notes.empty());
+}
+
 TEST(Ulog, EveryTruncationIsAnErrorWithOffsetOrDiscardsTheCutMessage) {
   const Writer w = synthetic();
   // Message starts, to know which message each cut falls in.

@@ -9,6 +9,7 @@
 #include "util/memory.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 
 namespace ironcal::app::ulog {
@@ -78,8 +79,13 @@ class Parser {
   void subscribe(size_t off, std::string_view body);
   void data(size_t off, std::string_view body);
   // 'D' messages per msg_id, from a walk over the message headers before the parse, so that each
-  // subscription's vector is sized once (where the walk loses its way, the vectors just grow).
+  // subscription's vector is sized once: the whole file where its data messages fit in
+  // kCountedDataBytes, else those first bytes of them, scaled to the file's size with a margin (a
+  // log's topics run at steady rates; a second walk over a large file costs as much again as the
+  // parse's). Where the count falls short or the walk loses its way, the vectors just grow.
   void count_data(bool mapped_file);
+  static constexpr size_t kCountedDataBytes = size_t(8) << 20;
+  static constexpr double kCountMargin = 1.05;
   // Each message's size gives the next one's offset: a chain of loads the hardware cannot run
   // ahead of, so the bytes some messages further on are asked for in advance (a hint only).
   void prefetch_ahead(size_t pos) const {
@@ -145,16 +151,28 @@ File Parser::run(bool mapped_file) {
 }
 
 void Parser::count_data(bool mapped_file) {
-  size_t pos = kHeaderBytes;
+  size_t pos = kHeaderBytes, first_data = 0;
+  bool seen_data = false, whole = true;
   MappedReadWindow window(b_.data(), b_.data() + b_.size(), mapped_file);
   while (pos + 3 <= b_.size()) {
+    if (seen_data && pos - first_data >= kCountedDataBytes) {
+      whole = false;
+      break;
+    }
     window(b_.data() + pos);
     prefetch_ahead(pos);
     const size_t size = le(b_, pos, 2);
     if (pos + 3 + size > b_.size()) break;
-    if (b_[pos + 2] == 'D' && size >= 2) ++data_count_[le(b_, pos + 3, 2)];
+    if (b_[pos + 2] == 'D' && size >= 2) {
+      if (!seen_data) first_data = pos, seen_data = true;
+      ++data_count_[le(b_, pos + 3, 2)];
+    }
     pos += 3 + size;
   }
+  if (whole) return;
+  const double scale = static_cast<double>(b_.size() - first_data) / static_cast<double>(pos - first_data);
+  for (uint32_t& n : data_count_)
+    if (n) n = static_cast<uint32_t>(std::min(4e9, std::ceil(n * scale * kCountMargin) + 16));
 }
 
 void Parser::skip(size_t off, const Unparsed& u) {
