@@ -73,7 +73,7 @@ void add_simulate(CLI::App& app, Runner& run) {
   cmd->add_option("--current-coupling", *coupling, "X,Y,Z: the raw field gains (X,Y,Z)·I, gauss per ampere of battery current")
       ->delimiter(',')->expected(3);
   cmd->add_option("--prior-cal", *prior_cal,
-                  "bin: an ArduPilot .param file (COMPASS_OFS_*, DIA_*, ODI_*, SCALE, MOT_*, MOTCT) the firmware applies before logging MAG");
+                  "bin: an ArduPilot .param file (COMPASS_OFS_*, DIA_*, ODI_*, SCALE, MOT_*, MOTCT; OFS2_*, ... for the further compasses) the firmware applies before logging MAG");
   auto vehicle = std::make_shared<VehicleCompasses>();
   auto compasses = std::make_shared<int>(1);
   cmd->add_option("--compasses", *compasses, "ulg, bin: compasses logged (1-3); the further ones draw their distortion from seed + 1000, + 2000")
@@ -108,8 +108,10 @@ void add_simulate(CLI::App& app, Runner& run) {
       }
       if (!prior_cal->empty() && *format != "bin") throw InputError("--prior-cal: only for --format bin (an ArduPilot calibration)");
       DataflashWriteOptions dataflash;
-      if (!prior_cal->empty())
-        dataflash.compass_cals = {ardupilot_compass(parse_ardupilot_param_file(read_file(*prior_cal), *prior_cal), 0)};
+      if (!prior_cal->empty()) {  // one calibration per compass: COMPASS_OFS_*, COMPASS_OFS2_*, ...
+        const auto params = parse_ardupilot_param_file(read_file(*prior_cal), *prior_cal);
+        for (int i = 0; i < *compasses; ++i) dataflash.compass_cals.push_back(ardupilot_compass(params, i));
+      }
       SimTruth truth;
       const Log log = simulate(*cfg, &truth);
       const SimFormat f = *format == "ulg" ? SimFormat::Ulog : *format == "bin" ? SimFormat::Dataflash : SimFormat::Csv;

@@ -193,6 +193,57 @@ TEST_F(CliLogRead, TwoCompassesOnTheLogsAttitudeAgree) {
   EXPECT_LT(calibrated, 1.0);
 }
 
+namespace {
+// (t, heading_deg) of an `apply` output.
+std::vector<std::pair<double, double>> applied_headings(const std::string& text) {
+  std::istringstream in(text);
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::pair<double, double>> out;
+  while (std::getline(in, line)) {
+    const size_t last = line.rfind(',');
+    out.emplace_back(std::stod(line.substr(0, line.find(','))), std::stod(line.substr(last + 1)));
+  }
+  return out;
+}
+}  // namespace
+
+// A level flight of two compasses, each with its firmware calibration (exported from a full
+// procedure without the misalignment ArduPilot cannot hold), on the flight controller's attitude:
+// S's rotation about the vertical trades against ψ0, so calibrated one by one (--mag 0, --mag 1)
+// the compasses disagreed by a constant 2.5° (seed 3; 0.8-2.6° on seeds 1-3). ψ0 is the
+// attitude's: the second compass takes the default one's, and they agree.
+TEST_F(CliLogRead, TwoCompassesCalibratedOneByOneAgreeInALevelFlight) {
+  const std::string full = p("full.bin"), level = p("level.bin"), prior = p("prior.param");
+  ASSERT_EQ(run("simulate --seed 3 --format bin --compasses 2 -o " + full).status, 0);
+  ASSERT_EQ(run("calibrate " + full + " --mag all -o " + p("full.json")).status, 0);
+  ASSERT_EQ(run("export " + p("full.mag0.json") + " " + p("full.mag1.json") + " --format ardupilot --no-custom-rotation -o " +
+                prior).status, 0);
+  ASSERT_EQ(run("simulate --seed 3 --tilt 0 --format bin --compasses 2 --imu-rate 25 --fc-attitude 25 --prior-cal " + prior +
+                " -o " + level).status, 0);
+  std::vector<std::pair<double, double>> heading[2];
+  for (int m = 0; m < 2; ++m) {
+    const std::string cal = p("c" + std::to_string(m) + ".json"), out = p("a" + std::to_string(m) + ".csv");
+    const CmdResult c = run("calibrate " + level + " --mag " + std::to_string(m) + " --location 37,109,1000 --date 2026-01-01 -v -o " + cal);
+    ASSERT_EQ(c.status, 0) << c.err;
+    EXPECT_EQ(c.err.find("initial heading held at magnetometer instance 0's") != std::string::npos, m == 1) << c.err;
+    ASSERT_EQ(run("apply " + cal + " " + level + " --mag " + std::to_string(m) + " -o " + out).status, 0);
+    heading[m] = applied_headings(slurp(dir / ("a" + std::to_string(m) + ".csv")));
+  }
+  double sum = 0;
+  size_t n = 0, j = 0;
+  for (const auto& [t, h] : heading[0]) {  // each sample of compass 0 with compass 1's nearest in time
+    while (j + 1 < heading[1].size() && std::abs(heading[1][j + 1].first - t) < std::abs(heading[1][j].first - t)) ++j;
+    if (std::abs(heading[1][j].first - t) > 0.006) continue;
+    const double d = std::remainder(h - heading[1][j].second, 360.0);
+    sum += d * d, ++n;
+  }
+  ASSERT_GT(n, 5000u);
+  const double rms = std::sqrt(sum / n);
+  std::printf("two compasses calibrated one by one in a level flight: %.2f° RMS apart\n", rms);
+  EXPECT_LT(rms, 1.0);
+}
+
 // Two compasses in one DataFlash flight: `--mag all` writes one JSON per instance, `info` shows
 // how their headings agree.
 TEST_F(CliLogRead, EveryCompassInOneRun) {

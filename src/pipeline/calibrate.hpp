@@ -96,6 +96,14 @@ struct CalibrateOptions {
   std::optional<double> heading0;     ///< rad, guess of the initial heading (kf12: trusted)
   double inclination_sigma = deg2rad(5.0);  ///< rad, uncertainty of the guess, used as a prior
   double heading0_sigma = deg2rad(15.0);    ///< rad
+  /// refined: another magnetometer's estimate of ψ0 on the same log. ψ0 is the attitude's, not the
+  /// compass's (one IMU, one field): held there, so that S's rotation about the vertical, which a
+  /// level flight trades against ψ0, follows that compass's; its σ is counted in S's covariance.
+  struct SharedHeading0 {
+    double heading0 = 0, sigma = 0;  ///< rad
+    int instance = 0;                ///< the magnetometer instance it came from
+  };
+  std::optional<SharedHeading0> shared_heading0;
   std::optional<double> horizontal_field;  ///< m0 in log units; default from the data
   AttitudeSource attitude_source = AttitudeSource::Auto;
   /// Magnetometer samples used; unset: all. The attitude is still integrated from the log's first

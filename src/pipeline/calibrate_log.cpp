@@ -4,6 +4,7 @@
 
 #include "util/errors.hpp"
 
+#include <optional>
 #include <utility>
 
 namespace ironcal::app {
@@ -18,11 +19,32 @@ LogOptions whole_log(LogOptions log_opt, CalibrateOptions& opt) {
   log_opt.read_ground_truth = opt.attitude_source == AttitudeSource::GroundTruth;
   return log_opt;
 }
+
+// ψ0 belongs to the attitude (one IMU, one field), not to a compass: a compass other than the
+// log's default one is calibrated with the default one's ψ0 (refined, no --heading0 given), so that
+// in a level flight, where S's rotation about the vertical trades against ψ0, the compasses agree.
+bool shares_heading0(const CalibrateOptions& opt) { return opt.method == Method::Refined && !opt.heading0; }
+
+void share_heading0(const CalibrationResult& ref, int instance, CalibrateOptions& opt) {
+  if (!shares_heading0(opt) || !ref.heading0_sigma) return;
+  opt.shared_heading0 = CalibrateOptions::SharedHeading0{ref.heading0, *ref.heading0_sigma, instance};
+}
 }  // namespace
 
 CalibrationResult calibrate_log(const std::string& path, LogOptions log_opt, CalibrateOptions opt) {
   log_opt = whole_log(std::move(log_opt), opt);
-  return calibrate(read_log(path, log_opt), opt);
+  Log log = read_log(path, log_opt);
+  if (shares_heading0(opt) && log_opt.mag_instance >= 0 && log.mag_instances.size() > 1) {
+    LogOptions default_opt = log_opt;
+    default_opt.mag_instance = -1;
+    try {
+      const Log ref = read_log(path, default_opt);
+      if (ref.mag_instance != log.mag_instance) share_heading0(calibrate(ref, opt), ref.mag_instance, opt);
+    } catch (const DegenerateData&) {  // the default compass cannot be calibrated: this one stands alone
+    } catch (const InputError&) {
+    }
+  }
+  return calibrate(log, opt);
 }
 
 std::vector<InstanceCalibration> calibrate_log_instances(const std::string& path, LogOptions log_opt,
@@ -36,16 +58,35 @@ std::vector<InstanceCalibration> calibrate_log_instances(const std::string& path
     throw InputError(path + ": --mag all: this log has one magnetometer stream (a log CSV); leave --mag out");
   log_opt.keep_degenerate = false;
   std::vector<InstanceCalibration> out;
+  std::optional<CalibrationResult> default_result;  // the default compass first: the others share its ψ0
+  std::optional<std::string> default_error;
+  bool default_degenerate = false;
+  if (first.refusal.empty()) {
+    try {
+      default_result = calibrate(first, opt);
+    } catch (const DegenerateData& e) {
+      default_error = e.what(), default_degenerate = true;
+    } catch (const InputError& e) {
+      default_error = e.what();
+    }
+  }
+  CalibrateOptions others = opt;
+  if (default_result) share_heading0(*default_result, first.mag_instance, others);
   for (const int i : first.mag_instances) {
     InstanceCalibration c;
     c.instance = i;
     try {
       if (i == first.mag_instance && first.refusal.empty()) {
-        c.result = calibrate(first, opt);
+        if (default_error) {
+          c.error = *default_error;
+          c.degenerate = default_degenerate;
+        } else {
+          c.result = *default_result;
+        }
       } else {
         LogOptions one = log_opt;
         one.mag_instance = i;
-        c.result = calibrate(read_log(path, one), opt);
+        c.result = calibrate(read_log(path, one), others);
       }
     } catch (const DegenerateData& e) {
       c.error = e.what();

@@ -41,6 +41,9 @@ constexpr double kBiasShiftWarnSigmas = 3;
 constexpr double kTimeOffsetPriorSigma = 0.05;  // s
 // A common gyro scale error: a consumer MEMS gyro's sensitivity tolerance is a few percent.
 constexpr double kGyroScalePriorSigma = 0.02;
+// ψ0 held at another compass's estimate (CalibrateOptions::shared_heading0): far below any
+// estimate's σ, so the fit keeps it; that estimate's own σ is added to the covariance after.
+constexpr double kSharedHeadingHold = 1e-4;  // rad
 
 // A long log's coarse phases run on about this many samples (every k-th) and only bring the
 // start near, so they stop at a decrease of 1 χ² (docs/performance.md).
@@ -196,6 +199,10 @@ RefinePriors<double> refine_priors(const CalibrateOptions& opt, const Eigen::Vec
     pr.has_heading0 = true;
     pr.heading0 = *opt.heading0;
     pr.heading0_sigma = opt.heading0_sigma;
+  } else if (opt.shared_heading0) {
+    pr.has_heading0 = true;
+    pr.heading0 = opt.shared_heading0->heading0;
+    pr.heading0_sigma = kSharedHeadingHold;
   }
   if (opt.inclination) {
     pr.has_inclination = true;
@@ -632,6 +639,12 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   // are correlated; a cluster-robust sandwich predicts far too small an error on real logs
   // (docs/accuracy.md §3).
   RefineMatrix<double> cov = ldlt.solve(RefineMatrix<double>::Identity());
+  if (opt.shared_heading0 && !opt.heading0) {
+    // ψ0 held at the other compass's estimate: the solution moves with that estimate by
+    // dp/dψ0 = H⁻¹·e_ψ0 / σ_hold² (the held prior's pull), so its σ enters as σ²·g·gᵀ.
+    const Eigen::Matrix<double, kRefSize, 1> g = cov.col(kRefHeading0) / (kSharedHeadingHold * kSharedHeadingHold);
+    cov += (opt.shared_heading0->sigma * opt.shared_heading0->sigma) * g * g.transpose();
+  }
   const Eigen::Matrix<double, 14, 14> magnetometer_cov = cov.topLeftCorner<14, 14>();
   // The gyro's angle random walk moves the attitude the residuals are taken in, a correlation the
   // batch means see only up to their longest block: its density from the rest's noise, q = N·σ²
@@ -660,6 +673,14 @@ CalibrationResult run_refined(const Log& log, const Alignment& al, const std::ve
   r.horizontal_field = f.m0;
   r.heading0_sigma = std::sqrt(cov(kRefHeading0, kRefHeading0));
   r.inclination_sigma = std::sqrt(cov(kRefTanIncl, kRefTanIncl)) / (1 + p(kRefTanIncl) * p(kRefTanIncl));
+  if (opt.shared_heading0 && !opt.heading0) {
+    char note[300];
+    std::snprintf(note, sizeof note,
+                  "initial heading held at magnetometer instance %d's, %.2f° ± %.2f° (one attitude, one field): S's "
+                  "rotation about the vertical follows that compass's, its σ counted",
+                  opt.shared_heading0->instance, rad2deg(opt.shared_heading0->heading0), rad2deg(opt.shared_heading0->sigma));
+    r.notes.push_back(note);
+  }
   r.S_covariance = cov.topLeftCorner<12, 12>();
   r.magnetometer_covariance = magnetometer_cov;
   Eigen::Matrix<double, 3, 4> sig;
