@@ -134,7 +134,10 @@ CalibrationResult calibrate(const Log& log, const CalibrateOptions& opt);
 /// `ironcal calibrate LOG`: reads the log at `path` and calibrates it. The window of `log_opt`
 /// (--from/--to) selects the magnetometer samples (it replaces opt.window) while the whole
 /// log is read, so the attitude is integrated from its start; ground truth is read only for
-/// AttitudeSource::GroundTruth. Same errors as read_log and calibrate.
+/// AttitudeSource::GroundTruth. A compass other than the log's default one (log_opt.mag_instance
+/// of a log with several) is calibrated with the default one's ψ0 (CalibrateOptions::
+/// shared_heading0; refined, without opt.heading0), the default one calibrated first. Same
+/// errors as read_log and calibrate.
 CalibrationResult calibrate_log(const std::string& path, LogOptions log_opt, CalibrateOptions opt);
 
 /// One magnetometer instance of `calibrate --mag all`: its calibration, or why it failed.
@@ -145,7 +148,8 @@ struct InstanceCalibration {
   bool degenerate = false;  ///< the failure was DegenerateData (exit 3), else InputError (exit 2)
 };
 /// calibrate_log for each magnetometer instance of the log (Log::mag_instances, in the log's
-/// order); log_opt.mag_instance is ignored. One instance's failure is recorded in its entry and
+/// order; the default one first, the others with its ψ0 as calibrate_log does);
+/// log_opt.mag_instance is ignored. One instance's failure is recorded in its entry and
 /// the others go on. Throws what read_log throws when the log itself cannot be read, and
 /// InputError for a log of one magnetometer stream (a CSV).
 std::vector<InstanceCalibration> calibrate_log_instances(const std::string& path, LogOptions log_opt,
