@@ -491,3 +491,30 @@ TEST(Text, PrintfToStringFormatsNumbersAsDoublesAndLongTextWhole) {
   EXPECT_EQ(padded.substr(194), " 1.500|");
   EXPECT_EQ(line_of_offset(size_t(1) << 40), INT_MAX);
 }
+
+// A carriage return (with blanks) may end a line before its line end, as in "\r\n"; anywhere else
+// it is a control byte of the line it is on, as is any other, found in the same pass as the end.
+TEST(LogCsvErrors, CarriageReturnOnlyBeforeTheLineEnd) {
+  const Log ref = parse(clean_csv());
+  expect_same_samples(ref, parse(clean_csv(20, "\r\r\n")));
+  expect_same_samples(ref, parse(clean_csv(20, " \r \t\n")));
+  std::string text = clean_csv();
+  size_t at = 0;
+  for (int line = 1; line < 4; ++line) at = text.find('\n', at) + 1;  // the start of line 4
+  EXPECT_THAT(error_of(text.substr(0, at + 3) + "\r" + text.substr(at + 3)),
+              HasSubstr("log.csv:4: the file is not a text CSV (control byte 0x0D"));
+  EXPECT_THAT(error_of(text.substr(0, at + 3) + "\r \x01" + text.substr(at + 3)),
+              HasSubstr("log.csv:4: the file is not a text CSV (control byte 0x0D"));
+  const size_t end4 = text.find('\n', at);  // blanks and a control byte after them, before the end
+  EXPECT_THAT(error_of(text.substr(0, end4) + " \r\x1f" + text.substr(end4)),
+              HasSubstr("log.csv:4: the file is not a text CSV (control byte 0x0D"));
+  EXPECT_THAT(error_of(text.substr(0, end4) + " \t\x1f" + text.substr(end4)),
+              HasSubstr("log.csv:4: the file is not a text CSV (control byte 0x1F"));
+  // 16 bytes at a time and the tail byte by byte: a control byte at each place of a long line.
+  const std::string line4 = text.substr(at, end4 - at);
+  for (size_t k = 0; k < line4.size(); ++k) {
+    std::string bad = text;
+    bad[at + k] = '\x7f';
+    EXPECT_THAT(error_of(bad), HasSubstr("log.csv:4: the file is not a text CSV (control byte 0x7F")) << k;
+  }
+}

@@ -14,6 +14,10 @@
 
 #include <fast_float/fast_float.h>
 
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -334,6 +338,51 @@ std::string_view next_line(const char*& p, const char* end, char eol) {
   while (lend > lbeg && (lend[-1] == '\r' || lend[-1] == ' ' || lend[-1] == '\t')) --lend;
   return {lbeg, static_cast<size_t>(lend - lbeg)};
 }
+// The first byte at or after p that a text line may not hold (a control byte other than tab, or
+// DEL), end if none: the end-of-line byte is one, so one pass finds both the line's end and what
+// find_control would (16 bytes at a time where SSE2 is there).
+const char* first_control(const char* p, const char* end) {
+#ifdef __SSE2__
+  const __m128i tab = _mm_set1_epi8('\t'), del = _mm_set1_epi8(0x7F), top = _mm_set1_epi8(0x1F);
+  for (; end - p >= 16; p += 16) {
+    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+    const __m128i control = _mm_cmpeq_epi8(_mm_min_epu8(v, top), v);  // v <= 0x1F, unsigned
+    const __m128i bad = _mm_or_si128(_mm_andnot_si128(_mm_cmpeq_epi8(v, tab), control), _mm_cmpeq_epi8(v, del));
+    if (const int m = _mm_movemask_epi8(bad)) return p + __builtin_ctz(static_cast<unsigned>(m));
+  }
+#endif
+  for (; p < end; ++p) {
+    const auto u = static_cast<unsigned char>(*p);
+    if ((u < 0x20 && u != '\t') || u == 0x7F) return p;
+  }
+  return end;
+}
+
+// next_line and find_control of its line in one pass: the line (trailing '\r', ' ', '\t' left
+// out) and in *bad the first control byte inside it (null: none).
+std::string_view next_text_line(const char*& p, const char* end, char eol, const char** bad) {
+  const char* lbeg = p;
+  const char* q = first_control(p, end);
+  const char* lend = q;
+  *bad = nullptr;
+  if (q == end || *q == eol) {
+    p = q == end ? end : q + 1;
+  } else {
+    const char* r = q;  // a '\r' may only start the blanks before the end of the line
+    while (r < end && (*r == '\r' || *r == ' ' || *r == '\t')) ++r;
+    if (*q == '\r' && (r == end || *r == eol)) {
+      p = r == end ? end : r + 1;
+    } else {
+      *bad = q;
+      const char* nl = static_cast<const char*>(std::memchr(q, eol, end - q));
+      lend = nl ? nl : end;
+      p = nl ? nl + 1 : end;
+    }
+  }
+  while (lend > lbeg && (lend[-1] == '\r' || lend[-1] == ' ' || lend[-1] == '\t')) --lend;
+  return {lbeg, static_cast<size_t>(lend - lbeg)};
+}
+
 std::string not_text_message(char bad) {
   return "the file is not a text CSV (control byte " + hex_byte(bad) + " on this line)";
 }
@@ -378,10 +427,11 @@ void parse_rows(const char* b, const char* e, const char* reserve_end, char eol,
   MappedReadWindow window(b, e, mapped_file);
   while (p < e) {
     window(p);
-    const std::string_view line = next_line(p, e, eol);
+    const char* bad = nullptr;
+    const std::string_view line = next_text_line(p, e, eol, &bad);
     const char *lbeg = line.data(), *lend = lbeg + line.size();
     ++line_no;
-    if (const char* bad = find_control(lbeg, lend)) fail(line_no, "", not_text_message(*bad));
+    if (bad) fail(line_no, "", not_text_message(*bad));
     // Cells: only those of mapped columns are parsed; `present` has one bit per slot. Blank,
     // whitespace-only and comma-only lines carry nothing and end with present == 0.
     unsigned present = 0;
