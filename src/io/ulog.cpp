@@ -311,8 +311,8 @@ std::string read_mag(const ulog::File& f, const std::string& fname, const LogOpt
   const auto* mag = s ? field(*s, "magnetometer_ga", Basic::Float, 3, fname, true) : nullptr;
   if (!mag)
     throw DegenerateData(fname + ": no magnetometer stream: neither sensor_mag, vehicle_magnetometer nor "
-                     "sensor_combined.magnetometer_ga is logged" + unreadable(f, "sensor_mag") +
-                     unreadable(f, "vehicle_magnetometer"));
+                         "sensor_combined.magnetometer_ga is logged" + unreadable(f, "sensor_mag") +
+                         unreadable(f, "vehicle_magnetometer"));
   const auto* ts = field(*s, "timestamp", Basic::UInt64, 1, fname);
   const auto* rel = field(*s, "magnetometer_timestamp_relative", Basic::Int32, 1, fname, true);
   for (const auto& d : s->data) {
@@ -436,7 +436,7 @@ Log parse_ulog(std::string_view bytes, const std::string& name, const LogOptions
   read_ulog_extra_streams(f, fname, log);
   if (log.imu.empty() && log.fc_attitude.size() < 2)
     throw DegenerateData(fname + ": no sensor_combined data: the log has no IMU stream to read, nor vehicle_attitude" +
-                     unreadable(f, "sensor_combined"));
+                         unreadable(f, "sensor_combined"));
   if (log.imu.empty())
     log.notes.push_back(fname + ": no sensor_combined data: the flight controller's attitude (vehicle_attitude) stands in for the gyro");
   const auto rot = f.parameters.find("SENS_BOARD_ROT");
