@@ -102,6 +102,7 @@ struct CalibrateOptions {
   struct SharedHeading0 {
     double heading0 = 0, sigma = 0;  ///< rad
     int instance = 0;                ///< the magnetometer instance it came from
+    std::string attitude;            ///< its AttitudeSourceRecord::chosen: ψ0 is that attitude's
   };
   std::optional<SharedHeading0> shared_heading0;
   std::optional<double> horizontal_field;  ///< m0 in log units; default from the data

@@ -27,7 +27,18 @@ bool shares_heading0(const CalibrateOptions& opt) { return opt.method == Method:
 
 void share_heading0(const CalibrationResult& ref, int instance, CalibrateOptions& opt) {
   if (!shares_heading0(opt) || !ref.heading0_sigma) return;
-  opt.shared_heading0 = CalibrateOptions::SharedHeading0{ref.heading0, *ref.heading0_sigma, instance};
+  opt.shared_heading0 = CalibrateOptions::SharedHeading0{ref.heading0, *ref.heading0_sigma, instance, ref.attitude_source.chosen};
+}
+
+// The calibration with the shared ψ0, or without it where the attitude was chosen otherwise than
+// the default compass's (ψ0 is then another frame's heading).
+CalibrationResult calibrate_sharing(const Log& log, CalibrateOptions opt) {
+  CalibrationResult r = calibrate(log, opt);
+  if (opt.shared_heading0 && r.attitude_source.chosen != opt.shared_heading0->attitude) {
+    opt.shared_heading0.reset();
+    r = calibrate(log, opt);
+  }
+  return r;
 }
 }  // namespace
 
@@ -44,7 +55,7 @@ CalibrationResult calibrate_log(const std::string& path, LogOptions log_opt, Cal
     } catch (const InputError&) {
     }
   }
-  return calibrate(log, opt);
+  return calibrate_sharing(log, opt);
 }
 
 std::vector<InstanceCalibration> calibrate_log_instances(const std::string& path, LogOptions log_opt,
@@ -86,7 +97,7 @@ std::vector<InstanceCalibration> calibrate_log_instances(const std::string& path
       } else {
         LogOptions one = log_opt;
         one.mag_instance = i;
-        c.result = calibrate(read_log(path, one), others);
+        c.result = calibrate_sharing(read_log(path, one), others);
       }
     } catch (const DegenerateData& e) {
       c.error = e.what();
