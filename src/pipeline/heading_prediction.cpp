@@ -59,7 +59,7 @@ constexpr double kLinearLimitDeg = 10;
 constexpr int kDraws = 2000;
 
 // A standard normal draw from a fully specified generator (std::normal_distribution's algorithm
-// is the library's own), so the prediction is the same on every platform.
+// is the library's own), so the draws are the same, to rounding, on every platform.
 class NormalDraws {
  public:
   double next() {

@@ -22,7 +22,8 @@ HeadingPrediction predict_heading_error(const Eigen::Matrix<double, 3, 4>& S, co
                                         double m0, double inclination, const Eigen::Vector3d& up_body = Eigen::Vector3d::UnitZ());
 
 /// The RMS heading error at the same test points over 2000 draws of S from N(S, S_cov) (a fixed
-/// seed: the same on every platform), each draw's heading against S's, wrapped to ±180°.
+/// seed: reproducible, the same draws to rounding on every platform), each draw's heading
+/// against S's, wrapped to ±180°.
 HeadingPrediction drawn_heading_error(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Matrix<double, 12, 12>& S_cov,
                                       double m0, double inclination, const Eigen::Vector3d& up_body = Eigen::Vector3d::UnitZ());
 
