@@ -79,19 +79,29 @@ std::string group_names(unsigned group) {
     if ((group >> s) & 1u) out += (out.empty() ? "" : ",") + std::string(kSlotNames[s]);
   return out;
 }
-// First byte that no text CSV contains (tab is fine); branch-free scan so it vectorises.
+// The first byte at or after p that a text line may not hold (a control byte other than tab, or
+// DEL), end if none: the end-of-line byte is one, so one pass finds both a line's end and any
+// byte it may not hold (16 bytes at a time where SSE2 is there).
+const char* first_control(const char* p, const char* end) {
+#ifdef __SSE2__
+  const __m128i tab = _mm_set1_epi8('\t'), del = _mm_set1_epi8(0x7F), top = _mm_set1_epi8(0x1F);
+  for (; end - p >= 16; p += 16) {
+    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+    const __m128i control = _mm_cmpeq_epi8(_mm_min_epu8(v, top), v);  // v <= 0x1F, unsigned
+    const __m128i bad = _mm_or_si128(_mm_andnot_si128(_mm_cmpeq_epi8(v, tab), control), _mm_cmpeq_epi8(v, del));
+    if (const int m = _mm_movemask_epi8(bad)) return p + __builtin_ctz(static_cast<unsigned>(m));
+  }
+#endif
+  for (; p < end; ++p) {
+    const auto u = static_cast<unsigned char>(*p);
+    if ((u < 0x20 && u != '\t') || u == 0x7F) return p;
+  }
+  return end;
+}
+// The first byte in [b, e) that no text CSV contains (tab is fine), or null.
 const char* find_control(const char* b, const char* e) {
-  unsigned bad = 0;
-  for (const char* c = b; c < e; ++c) {
-    const auto u = static_cast<unsigned char>(*c);
-    bad |= static_cast<unsigned>((u < 0x20 && u != '\t') | (u == 0x7F));
-  }
-  if (!bad) return nullptr;
-  for (const char* c = b; c < e; ++c) {
-    const auto u = static_cast<unsigned char>(*c);
-    if ((u < 0x20 && u != '\t') || u == 0x7F) return c;
-  }
-  return nullptr;
+  const char* c = first_control(b, e);
+  return c == e ? nullptr : c;
 }
 bool looks_numeric(const std::string& s) {
   double x;
@@ -330,36 +340,9 @@ struct Part {
 };
 
 // The line at p, without its end of line and trailing CR, spaces and tabs; p moves past it.
-std::string_view next_line(const char*& p, const char* end, char eol) {
-  const char* nl = static_cast<const char*>(std::memchr(p, eol, end - p));
-  const char* lbeg = p;
-  const char* lend = nl ? nl : end;
-  p = nl ? nl + 1 : end;
-  while (lend > lbeg && (lend[-1] == '\r' || lend[-1] == ' ' || lend[-1] == '\t')) --lend;
-  return {lbeg, static_cast<size_t>(lend - lbeg)};
-}
-// The first byte at or after p that a text line may not hold (a control byte other than tab, or
-// DEL), end if none: the end-of-line byte is one, so one pass finds both the line's end and what
-// find_control would (16 bytes at a time where SSE2 is there).
-const char* first_control(const char* p, const char* end) {
-#ifdef __SSE2__
-  const __m128i tab = _mm_set1_epi8('\t'), del = _mm_set1_epi8(0x7F), top = _mm_set1_epi8(0x1F);
-  for (; end - p >= 16; p += 16) {
-    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
-    const __m128i control = _mm_cmpeq_epi8(_mm_min_epu8(v, top), v);  // v <= 0x1F, unsigned
-    const __m128i bad = _mm_or_si128(_mm_andnot_si128(_mm_cmpeq_epi8(v, tab), control), _mm_cmpeq_epi8(v, del));
-    if (const int m = _mm_movemask_epi8(bad)) return p + __builtin_ctz(static_cast<unsigned>(m));
-  }
-#endif
-  for (; p < end; ++p) {
-    const auto u = static_cast<unsigned char>(*p);
-    if ((u < 0x20 && u != '\t') || u == 0x7F) return p;
-  }
-  return end;
-}
 
-// next_line and find_control of its line in one pass: the line (trailing '\r', ' ', '\t' left
-// out) and in *bad the first control byte inside it (null: none).
+// The next line (trailing '\r', ' ', '\t' left out) and in *bad the first control byte inside it
+// (null: none), found in one pass.
 std::string_view next_text_line(const char*& p, const char* end, char eol, const char** bad) {
   const char* lbeg = p;
   const char* q = first_control(p, end);
@@ -630,11 +613,11 @@ Log detail::parse_log_in_parts(std::string_view text, const std::string& name, c
   long line_no = 0;
   std::string_view header_line;
   while (p < end && header_line.empty()) {
-    const std::string_view line = next_line(p, end, eol);
+    const char* bad = nullptr;
+    const std::string_view line = next_text_line(p, end, eol, &bad);
     const char *lbeg = line.data(), *lend = lbeg + line.size();
     ++line_no;
-    if (const char* bad = find_control(lbeg, lend))
-      throw InputError(fname + ":" + std::to_string(line_no) + ": " + not_text_message(*bad));
+    if (bad) throw InputError(fname + ":" + std::to_string(line_no) + ": " + not_text_message(*bad));
     const char* q = lbeg;
     while (q < lend && (*q == ' ' || *q == '\t' || *q == ',')) ++q;
     if (q != lend) header_line = std::string_view(lbeg, lend - lbeg);

@@ -79,7 +79,7 @@ class NormalDraws {
 }  // namespace
 
 HeadingPrediction drawn_heading_error(const Eigen::Matrix<double, 3, 4>& S, const Eigen::Matrix<double, 12, 12>& S_cov,
-                                        double m0, double inclination, const Eigen::Vector3d& up_body) {
+                                      double m0, double inclination, const Eigen::Vector3d& up_body) {
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 12, 12>> eig(S_cov);
   const Eigen::Matrix<double, 12, 12> root = eig.eigenvectors() * eig.eigenvalues().cwiseMax(0).cwiseSqrt().asDiagonal();
   std::vector<Eigen::Matrix<double, 3, 4>> draws(kDraws);
